@@ -1,0 +1,232 @@
+"""First-order (quasi-static, viscous) part dynamics on a force field (§3).
+
+The part's centroid moves with ``dp/dt = mt * F_P / A`` and it turns about its
+centroid with ``dtheta/dt = mr * M_P / J`` (A area, J polar moment about the
+centroid).  A viscous drag proportional to contact area gives exactly this form
+with ``mt = mr``.  Lifted forces are Lipschitz in the pose even for discontinuous
+fields (unit squeeze, unit radial, actuator grids), so an embedded Runge-Kutta
+pair with per-member step control settles on the discontinuities without chatter.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field as dc_field
+
+import numpy as np
+
+from .fields import Field
+from .jsonpath import check_keys, number, require
+from .part import Part, wrap_angle
+
+#: Default mobilities: (m/s) per (N/m^2), and (rad/s) per (N m / m^4).
+DEFAULT_TRANSLATIONAL_MOBILITY = 0.01
+DEFAULT_ROTATIONAL_MOBILITY = 0.01
+
+
+@dataclass(frozen=True)
+class Dynamics:
+    """Mobilities of the first-order model (recorded in every strategy).
+
+    Attributes
+    ----------
+    translational_mobility : float
+        mt, centroid speed per lifted force per area, (m/s)/(N/m^2).
+    rotational_mobility : float
+        mr, angular speed per lifted moment per polar moment, (rad/s)/(N/m^3).
+    """
+
+    translational_mobility: float = DEFAULT_TRANSLATIONAL_MOBILITY
+    rotational_mobility: float = DEFAULT_ROTATIONAL_MOBILITY
+
+    def __post_init__(self):
+        for name in ("translational_mobility", "rotational_mobility"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ValueError(f"dynamics.{name}: must be a positive finite number, got {v!r}")
+
+    def to_json(self):
+        return {"translational_mobility": self.translational_mobility,
+                "rotational_mobility": self.rotational_mobility}
+
+    @classmethod
+    def from_json(cls, obj, path="dynamics"):
+        keys = {"translational_mobility", "rotational_mobility"}
+        check_keys(obj, keys, path)
+        return cls(*(number(require(obj, k, path), f"{path}.{k}", positive=True)
+                     for k in ("translational_mobility", "rotational_mobility")))
+
+
+@dataclass(frozen=True)
+class SettleRule:
+    """When a part counts as settled: speed below ``speed_tol`` for ``dwell`` seconds.
+
+    Speed is ``max(|dp/dt|, |dtheta/dt| * r_P)``.  ``None`` picks defaults from the
+    characteristic time ``tau = r_P / (mt * m)`` (``m`` the field's force scale):
+    ``speed_tol = 1e-4 * r_P / tau`` and ``dwell = tau``.
+    """
+
+    speed_tol: float | None = None
+    dwell: float | None = None
+    rtol: float = 1e-5
+    max_time_factor: float = 400.0
+
+
+@dataclass
+class SimulationResult:
+    """Outcome of a batch simulation.
+
+    Attributes
+    ----------
+    final : ndarray (P, 3)
+        Final poses ``(x, y, theta)`` (body origin, theta wrapped to [0, 2 pi)).
+    settled : ndarray (P,) bool
+    settle_times : ndarray (P,)
+        Time (s from the start of the run) at which each part entered the speed
+        tolerance for good; NaN where it never settled.
+    end_time : float
+        Time the run covered (s).
+    trajectories : list of ndarray (T_k, 4)
+        ``[t, x, y, theta]`` rows per start (unwrapped theta), when recorded.
+    steps : int
+        Accepted integrator steps of the slowest member.
+    """
+
+    final: np.ndarray
+    settled: np.ndarray
+    settle_times: np.ndarray
+    end_time: float
+    trajectories: list = dc_field(default_factory=list)
+    steps: int = 0
+
+
+def characteristic_time(field: Field, part: Part, dynamics: Dynamics) -> float:
+    """tau = r_P / (mt * force scale): the time to move one part radius (s)."""
+    scale = field.magnitude_scale(part)
+    if not scale > 0:
+        return math.inf
+    return part.mass.radius / (dynamics.translational_mobility * scale)
+
+
+def velocities(field: Field, part: Part, centroids, thetas, dynamics: Dynamics, s=None):
+    """Centroid velocity ``(P, 2)`` (m/s) and angular velocity ``(P,)`` (rad/s)."""
+    poses = part.pose_from_centroid(centroids, thetas)
+    w = field.lift(part, poses, s)
+    v = dynamics.translational_mobility * w.force / part.mass.area
+    om = dynamics.rotational_mobility * w.moment / part.mass.polar_moment
+    return v, om
+
+
+def simulate(field: Field, part: Part, start_poses, duration=None, dynamics: Dynamics = Dynamics(),
+             settle: SettleRule = SettleRule(), record=False, stop_when_settled=None, progress=None):
+    """Batch-simulate parts from many start poses under one field.
+
+    Parameters
+    ----------
+    field : Field
+        Time-varying fields (morph) see ``s = t / duration``.
+    part : Part
+    start_poses : array_like (P, 3)
+    duration : float, optional
+        Run length (s).  ``None``: run until every part settled, at most
+        ``settle.max_time_factor * tau``.
+    dynamics : Dynamics
+    settle : SettleRule
+    record : bool
+        Keep every accepted step in ``trajectories``.
+    stop_when_settled : bool, optional
+        Freeze a part once settled (default: True unless the field is time-varying).
+    progress : callable, optional
+        ``progress(fraction_done)`` after each accepted batch step.
+
+    Returns
+    -------
+    SimulationResult
+    """
+    starts = np.atleast_2d(np.asarray(start_poses, dtype=float))
+    if starts.ndim != 2 or starts.shape[1] != 3 or not np.all(np.isfinite(starts)):
+        raise ValueError(f"start poses must be finite with shape (P, 3), got {starts.shape}")
+    if field.time_varying and duration is None:
+        raise ValueError("a time-varying (morph) field needs a step duration")
+    if duration is not None and not (math.isfinite(duration) and duration >= 0):
+        raise ValueError(f"duration must be finite and >= 0, got {duration}")
+    if stop_when_settled is None:
+        stop_when_settled = not field.time_varying
+    n = len(starts)
+    r = part.mass.radius
+    tau = characteristic_time(field, part, dynamics)
+    if not math.isfinite(tau):  # a zero field: nothing moves
+        tau = 1.0 if duration is None else max(duration, 1e-12)
+    speed_tol = settle.speed_tol if settle.speed_tol is not None else 1e-4 * r / tau
+    dwell = settle.dwell if settle.dwell is not None else tau
+    t_end = duration if duration is not None else settle.max_time_factor * tau
+    s_of = (lambda t: t / duration) if (field.time_varying and duration) else (lambda t: None)
+
+    mass = part.mass
+    y = np.column_stack([part.centroid_world(starts), starts[:, 2]])
+    t = np.zeros(n)
+    h = np.full(n, min(0.01 * tau, t_end if t_end > 0 else 0.01 * tau))
+    h_max = max(min(0.25 * dwell, 0.5 * tau), 1e-12)
+    h_min = 1e-9 * tau
+    tol = settle.rtol
+
+    def rhs(yy, tt):
+        s = s_of(tt)
+        v, om = velocities(field, part, yy[:, :2], yy[:, 2], dynamics,
+                           None if s is None else np.asarray(s))
+        return np.column_stack([v, om])
+
+    def speed(k):
+        return np.maximum(np.hypot(k[:, 0], k[:, 1]), np.abs(k[:, 2]) * r)
+
+    active = np.ones(n, dtype=bool) if t_end > 0 else np.zeros(n, dtype=bool)
+    settled = np.zeros(n, dtype=bool)
+    below_since = np.full(n, np.nan)
+    k1 = rhs(y, t) if n else np.zeros((0, 3))
+    sp0 = speed(k1)
+    below_since[sp0 < speed_tol] = 0.0
+    trajectories = [[np.array([0.0, *starts[i]])] for i in range(n)] if record else []
+    steps = 0
+    while active.any():
+        idx = np.flatnonzero(active)
+        hi = np.minimum(h[idx], t_end - t[idx])
+        yi, ti, k1i = y[idx], t[idx], k1[idx]
+        k2 = rhs(yi + (0.5 * hi)[:, None] * k1i, ti + 0.5 * hi)
+        k3 = rhs(yi + (0.75 * hi)[:, None] * k2, ti + 0.75 * hi)
+        ynew = yi + hi[:, None] * (2.0 / 9.0 * k1i + 1.0 / 3.0 * k2 + 4.0 / 9.0 * k3)
+        k4 = rhs(ynew, ti + hi)
+        err_vec = hi[:, None] * (-5.0 / 72.0 * k1i + 1.0 / 12.0 * k2 + 1.0 / 9.0 * k3 - 1.0 / 8.0 * k4)
+        err = np.maximum(np.hypot(err_vec[:, 0], err_vec[:, 1]) / (tol * r), np.abs(err_vec[:, 2]) / tol)
+        accept = (err <= 1.0) | (hi <= h_min)
+        factor = np.clip(0.9 * np.where(err > 0, err, 1e-10) ** (-1.0 / 3.0), 0.2, 5.0)
+        h[idx] = np.clip(hi * factor, h_min, h_max)
+        acc = idx[accept]
+        if acc.size:
+            steps += 1
+            y[acc] = ynew[accept]
+            t[acc] = ti[accept] + hi[accept]
+            k1[acc] = k4[accept]
+            sp = speed(k4[accept])
+            slow = sp < speed_tol
+            bs = below_since[acc]
+            bs = np.where(slow, np.where(np.isnan(bs), t[acc], bs), np.nan)
+            below_since[acc] = bs
+            done_settle = slow & (t[acc] - bs >= dwell)
+            settled[acc] = settled[acc] | done_settle
+            finished = t[acc] >= t_end - 1e-12 * max(1.0, t_end)
+            stop = finished | (done_settle if stop_when_settled else np.zeros_like(finished))
+            active[acc[stop]] = False
+            if record:
+                poses_now = part.pose_from_centroid(y[acc, :2], y[acc, 2])
+                for j, i in enumerate(acc):
+                    trajectories[i].append(np.array([t[i], *poses_now[j]]))
+            if progress is not None:
+                progress(float(np.mean(np.where(active, t / t_end if t_end > 0 else 1.0, 1.0))))
+    final = part.pose_from_centroid(y[:, :2], y[:, 2]) if n else np.zeros((0, 3))
+    # a part still under tolerance at the end of a fixed-duration run counts as settled
+    settled |= ~np.isnan(below_since) & (t - below_since >= dwell)
+    settle_times = np.where(settled, below_since, np.nan)
+    final = final.copy()
+    final[:, 2] = wrap_angle(final[:, 2])
+    trajs = [np.vstack(tr) for tr in trajectories] if record else []
+    return SimulationResult(final=final, settled=settled, settle_times=settle_times,
+                            end_time=float(t.max()) if n else 0.0, trajectories=trajs, steps=steps)

@@ -1,0 +1,635 @@
+"""Force fields on the plane, their potentials, and their lifted forces on parts.
+
+Every field maps points ``(N, 2)`` (metres) to forces per unit area ``(N, 2)``
+(N/m^2).  ``lift(part, poses)`` integrates the field over the part at each pose
+(Def. 6, eqs. 12-15): the force ``F = int f dA`` (N) and the moment
+``M = int (p - p_c) x f dA`` about the part's centroid (N m).  ``lifted_potential``
+gives ``U_P = int U dA`` (J) where a potential exists.  Fields compose: ``f + g``,
+``s * f``, :func:`morph`.  Lifting is linear, so composite fields lift exactly when
+their terms do.
+
+Exactness: constant, squeeze, skewed, coarse radial (half-plane clipping, Green's
+theorem), linear radial, elliptic (closed-form polygon moments) and unit radial
+(closed-form boundary integrals of ``|p - c|``) are exact to rounding.  The nodal
+attractor uses adaptive quadrature and reports its error bound.
+"""
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+
+from . import integrals
+from .jsonpath import check_keys, number, points as json_points, require, vector
+from .part import Part, cross2
+
+
+class NoPotentialError(ValueError):
+    """Raised when a potential is asked of a field that has none (e.g. skewed)."""
+
+
+class Wrench(NamedTuple):
+    """Lifted force ``(P, 2)`` (N), moment ``(P,)`` (N m) and an error bound ``(P,)``
+    on the force (N; the moment's bound is ``error * part radius``); zero when exact."""
+
+    force: np.ndarray
+    moment: np.ndarray
+    error: np.ndarray
+
+
+def _poses(poses):
+    poses = np.atleast_2d(np.asarray(poses, dtype=float))
+    if poses.ndim != 2 or poses.shape[1] != 3:
+        raise ValueError(f"poses must have shape (P, 3), got {poses.shape}")
+    return poses
+
+
+def _points(points):
+    pts = np.asarray(points, dtype=float)
+    if pts.shape[-1] != 2:
+        raise ValueError(f"points must have shape (..., 2), got {pts.shape}")
+    return pts
+
+
+def _zeros_wrench(n):
+    return Wrench(np.zeros((n, 2)), np.zeros(n), np.zeros(n))
+
+
+class Field:
+    """Base class: a force-per-area field ``f(p)`` with optional potential ``U``
+    (``f = -grad U``).  Time-varying fields (morph) take ``s`` in [0, 1], the
+    fraction of the step elapsed; others ignore it."""
+
+    type_name = "field"
+    has_potential = True
+    time_varying = False
+
+    def __call__(self, points, s=None):
+        raise NotImplementedError
+
+    def potential(self, points, s=None):
+        raise NoPotentialError(f"{self.type_name} field has no potential")
+
+    def lift(self, part: Part, poses, s=None) -> Wrench:
+        raise NotImplementedError
+
+    def lifted_potential(self, part: Part, poses, s=None):
+        raise NoPotentialError(f"{self.type_name} field has no potential")
+
+    def magnitude_scale(self, part: Part) -> float:
+        """Typical force per area over the part (N/m^2): sets speed and time scales."""
+        raise NotImplementedError
+
+    def to_json(self) -> dict:
+        raise NotImplementedError
+
+    # composition ------------------------------------------------------------
+    def __add__(self, other):
+        if isinstance(other, (int, float)) and other == 0:
+            return self
+        if not isinstance(other, Field):
+            return NotImplemented
+        terms = (self.terms if isinstance(self, Sum) else [self]) + \
+                (other.terms if isinstance(other, Sum) else [other])
+        return Sum(terms)
+
+    __radd__ = __add__
+
+    def __mul__(self, factor):
+        if isinstance(factor, (int, float, np.floating)) and not isinstance(factor, bool):
+            return Scaled(float(factor), self)
+        return NotImplemented
+
+    __rmul__ = __mul__
+
+    def __neg__(self):
+        return Scaled(-1.0, self)
+
+    def __repr__(self):
+        return f"{type(self).__name__}({self.to_json()})"
+
+
+class Constant(Field):
+    """Uniform force per area ``force`` (N/m^2); the gravity-like G of R + delta G."""
+
+    type_name = "constant"
+
+    def __init__(self, force):
+        self.force = np.asarray(force, dtype=float).reshape(2)
+
+    def __call__(self, points, s=None):
+        pts = _points(points)
+        return np.broadcast_to(self.force, pts.shape).copy()
+
+    def potential(self, points, s=None):
+        return -(_points(points) @ self.force)
+
+    def lift(self, part, poses, s=None):
+        poses = _poses(poses)
+        n = len(poses)
+        force = np.tile(part.mass.area * self.force, (n, 1))
+        return Wrench(force, np.zeros(n), np.zeros(n))
+
+    def lifted_potential(self, part, poses, s=None):
+        return -part.mass.area * (part.centroid_world(_poses(poses)) @ self.force)
+
+    def magnitude_scale(self, part):
+        return float(np.hypot(*self.force))
+
+    def to_json(self):
+        return {"type": "constant", "force": self.force.tolist()}
+
+
+class _LineField(Field):
+    """Shared geometry of fields split by a line through ``through`` at ``angle``."""
+
+    def __init__(self, angle, through=(0.0, 0.0), magnitude=1.0):
+        self.angle = float(angle)
+        self.through = np.asarray(through, dtype=float).reshape(2)
+        self.magnitude = float(magnitude)
+        self.direction = np.array([math.cos(self.angle), math.sin(self.angle)])
+        self.normal = np.array([-math.sin(self.angle), math.cos(self.angle)])
+
+    def signed_distance(self, points):
+        """Distance of points from the line, positive on its left (m)."""
+        return (_points(points) - self.through) @ self.normal
+
+    def _halfplane(self, part, poses):
+        poses = _poses(poses)
+        offset = (part.centroid_world(poses) - self.through) @ self.normal
+        a, b = part.centered_edges
+        area_pos, qu, qv = integrals.halfplane_moments(a, b, self.angle - poses[:, 2], offset)
+        return offset, area_pos, qu, qv
+
+
+class Squeeze(_LineField):
+    """Unit squeeze (Def. 1) scaled by ``magnitude``: ``f = -m sign(s) n``, where
+    ``s`` is the signed distance to the line and ``n`` its left normal; zero on the
+    line.  Potential ``U = m |s|``."""
+
+    type_name = "squeeze"
+
+    def __call__(self, points, s=None):
+        sd = self.signed_distance(points)
+        return -self.magnitude * np.sign(sd)[..., None] * self.normal
+
+    def potential(self, points, s=None):
+        return self.magnitude * np.abs(self.signed_distance(points))
+
+    def lift(self, part, poses, s=None):
+        offset, area_pos, qu, _ = self._halfplane(part, poses)
+        m = self.magnitude
+        force = -m * (2.0 * area_pos - part.mass.area)[:, None] * self.normal
+        return Wrench(force, -2.0 * m * qu, np.zeros(len(offset)))
+
+    def lifted_potential(self, part, poses, s=None):
+        offset, area_pos, _, qv = self._halfplane(part, poses)
+        return self.magnitude * (2.0 * qv + 2.0 * offset * area_pos - part.mass.area * offset)
+
+    def magnitude_scale(self, part):
+        return abs(self.magnitude)
+
+    def to_json(self):
+        return {"type": "squeeze", "angle": self.angle, "through": self.through.tolist(),
+                "magnitude": self.magnitude}
+
+
+class Skewed(_LineField):
+    """Skewed squeeze (Def. 5): ``f = -m sign(s) (n - epsilon d)``, ``d`` the line
+    direction.  With ``angle = pi/2`` this is the paper's ``-sign(x) (1, epsilon)``.
+    It has no potential (Prop. 11)."""
+
+    type_name = "skewed"
+    has_potential = False
+
+    def __init__(self, angle, through=(0.0, 0.0), epsilon=1.0, magnitude=1.0):
+        super().__init__(angle, through, magnitude)
+        self.epsilon = float(epsilon)
+        if self.epsilon == 0.0:
+            raise ValueError("skewed field: epsilon must be nonzero (epsilon = 0 is a squeeze)")
+        self.push = self.normal - self.epsilon * self.direction
+
+    def __call__(self, points, s=None):
+        return -self.magnitude * np.sign(self.signed_distance(points))[..., None] * self.push
+
+    def potential(self, points, s=None):
+        raise NoPotentialError("skewed field has no potential (Prop. 11)")
+
+    def lifted_potential(self, part, poses, s=None):
+        raise NoPotentialError("skewed field has no potential (Prop. 11)")
+
+    def lift(self, part, poses, s=None):
+        offset, area_pos, qu, qv = self._halfplane(part, poses)
+        m = self.magnitude
+        force = -m * (2.0 * area_pos - part.mass.area)[:, None] * self.push
+        return Wrench(force, -2.0 * m * (qu + self.epsilon * qv), np.zeros(len(offset)))
+
+    def magnitude_scale(self, part):
+        return abs(self.magnitude) * math.hypot(1.0, self.epsilon)
+
+    def to_json(self):
+        return {"type": "skewed", "angle": self.angle, "through": self.through.tolist(),
+                "epsilon": self.epsilon, "magnitude": self.magnitude}
+
+
+class Radial(Field):
+    """Unit radial field (Def. 7) scaled by ``magnitude``: ``f = -m (p - c)/|p - c|``,
+    zero at the centre; potential ``U = m |p - c|``.  Lifted exactly: by the
+    divergence theorem ``F = -m oint |p - c| n ds`` (closed form per edge),
+    ``M = (c - p_c) x F`` and ``U_P = (m/3) oint |p - c| (p - c).n ds``."""
+
+    type_name = "radial"
+
+    def __init__(self, center=(0.0, 0.0), magnitude=1.0):
+        self.center = np.asarray(center, dtype=float).reshape(2)
+        self.magnitude = float(magnitude)
+
+    def __call__(self, points, s=None):
+        rel = _points(points) - self.center
+        r = np.hypot(rel[..., 0], rel[..., 1])
+        return -self.magnitude * rel / np.where(r > 0, r, 1.0)[..., None]
+
+    def potential(self, points, s=None):
+        rel = _points(points) - self.center
+        return self.magnitude * np.hypot(rel[..., 0], rel[..., 1])
+
+    def _edge_terms(self, part, poses):
+        a, b = part.edges
+        n = len(poses)
+        fx, fy, u = np.empty(n), np.empty(n), np.empty(n)
+        for blk in integrals.pose_blocks(n, len(a)):
+            wa = part.world_points(a, poses[blk]) - self.center
+            wb = part.world_points(b, poses[blk]) - self.center
+            integral, k = integrals.distance_edge_integrals(wa, wb)
+            e = wb - wa
+            fx[blk] = (integral * e[..., 1]).sum(-1)
+            fy[blk] = -(integral * e[..., 0]).sum(-1)
+            u[blk] = (integral * k).sum(-1) / 3.0
+        return np.column_stack([fx, fy]), u
+
+    def lift(self, part, poses, s=None):
+        poses = _poses(poses)
+        grad, _ = self._edge_terms(part, poses)
+        force = -self.magnitude * grad
+        arm = self.center - part.centroid_world(poses)
+        return Wrench(force, cross2(arm, force), np.zeros(len(poses)))
+
+    def lifted_potential(self, part, poses, s=None):
+        _, u = self._edge_terms(part, _poses(poses))
+        return self.magnitude * u
+
+    def magnitude_scale(self, part):
+        return abs(self.magnitude)
+
+    def to_json(self):
+        return {"type": "radial", "center": self.center.tolist(), "magnitude": self.magnitude}
+
+
+class _QuadraticField(Field):
+    """``f = -K (p - c)`` with a symmetric gain matrix K (N/m^3); exact lifts from
+    the part's area, centroid and central second moments."""
+
+    def __init__(self, center, gain_matrix):
+        self.center = np.asarray(center, dtype=float).reshape(2)
+        self.K = np.asarray(gain_matrix, dtype=float)
+
+    def __call__(self, points, s=None):
+        return -(_points(points) - self.center) @ self.K.T
+
+    def potential(self, points, s=None):
+        rel = _points(points) - self.center
+        return 0.5 * np.einsum("...i,ij,...j->...", rel, self.K, rel)
+
+    def lift(self, part, poses, s=None):
+        poses = _poses(poses)
+        d = part.centroid_world(poses) - self.center
+        force = -part.mass.area * d @ self.K.T
+        wxx, wyy, wxy = integrals.world_central_second_moments(part.mass.second_moments, poses[:, 2])
+        k11, k12, k22 = self.K[0, 0], self.K[0, 1], self.K[1, 1]
+        moment = -(k12 * (wxx - wyy) + (k22 - k11) * wxy)
+        return Wrench(force, moment, np.zeros(len(poses)))
+
+    def lifted_potential(self, part, poses, s=None):
+        poses = _poses(poses)
+        d = part.centroid_world(poses) - self.center
+        wxx, wyy, wxy = integrals.world_central_second_moments(part.mass.second_moments, poses[:, 2])
+        k11, k12, k22 = self.K[0, 0], self.K[0, 1], self.K[1, 1]
+        trace = k11 * wxx + k22 * wyy + 2.0 * k12 * wxy
+        return 0.5 * (trace + part.mass.area * np.einsum("pi,ij,pj->p", d, self.K, d))
+
+    def magnitude_scale(self, part):
+        return float(np.abs(np.linalg.eigvalsh(self.K)).max()) * part.mass.radius
+
+
+class LinearRadial(_QuadraticField):
+    """Continuous radial field R'(p) = -k (p - c) (Cor. 5); pivot = centroid."""
+
+    type_name = "linear_radial"
+
+    def __init__(self, center=(0.0, 0.0), gain=1.0):
+        self.gain = float(gain)
+        super().__init__(center, self.gain * np.eye(2))
+
+    def to_json(self):
+        return {"type": "linear_radial", "center": self.center.tolist(), "gain": self.gain}
+
+
+class Elliptic(_QuadraticField):
+    """Elliptic field (Kavraki): ``f = -K (p - c)``, ``K = R(angle) diag(a, b) R(angle)^T``;
+    its equilibria align the part's principal axes with the field's axes."""
+
+    type_name = "elliptic"
+
+    def __init__(self, center=(0.0, 0.0), gains=(1.0, 0.5), angle=0.0):
+        self.gains = tuple(float(g) for g in gains)
+        self.angle = float(angle)
+        c, s = math.cos(self.angle), math.sin(self.angle)
+        rot = np.array([[c, -s], [s, c]])
+        super().__init__(center, rot @ np.diag(self.gains) @ rot.T)
+
+    def to_json(self):
+        return {"type": "elliptic", "center": self.center.tolist(), "gains": list(self.gains),
+                "angle": self.angle}
+
+
+class CoarseRadial(Field):
+    """Coarse radial field of Fig. 1b: ``m (-sign(x - cx), -sign(y - cy))``, the sum of
+    two orthogonal squeezes through ``center``; potential ``m (|x-cx| + |y-cy|)``."""
+
+    type_name = "coarse_radial"
+
+    def __init__(self, center=(0.0, 0.0), magnitude=1.0):
+        self.center = np.asarray(center, dtype=float).reshape(2)
+        self.magnitude = float(magnitude)
+        self._parts = (Squeeze(0.0, self.center, self.magnitude),
+                       Squeeze(0.5 * math.pi, self.center, self.magnitude))
+
+    def __call__(self, points, s=None):
+        return self._parts[0](points) + self._parts[1](points)
+
+    def potential(self, points, s=None):
+        return self._parts[0].potential(points) + self._parts[1].potential(points)
+
+    def lift(self, part, poses, s=None):
+        w0, w1 = (p.lift(part, poses) for p in self._parts)
+        return Wrench(w0.force + w1.force, w0.moment + w1.moment, w0.error + w1.error)
+
+    def lifted_potential(self, part, poses, s=None):
+        return sum(p.lifted_potential(part, poses) for p in self._parts)
+
+    def magnitude_scale(self, part):
+        return abs(self.magnitude) * math.sqrt(2.0)
+
+    def to_json(self):
+        return {"type": "coarse_radial", "center": self.center.tolist(), "magnitude": self.magnitude}
+
+
+class Nodal(Field):
+    """Nodal-line attractor of a vibratory plate (§2.2): unit force ``m`` toward the
+    nearest point of a polyline; potential ``U = m dist(p, curve)``.
+
+    Lifted by quadrature: force and moment from boundary integrals of the potential
+    (``F = -oint U n ds``, ``M = -oint U (p - p_c) x n ds``, exact identities for a
+    Lipschitz potential) with adaptive Gauss-Legendre panels; ``U_P`` by adaptive
+    triangle quadrature.  ``rtol`` bounds the error relative to ``m * area``
+    (and ``m * area * r_P`` for moment and potential)."""
+
+    type_name = "nodal"
+
+    def __init__(self, curve, magnitude=1.0, rtol=1e-7):
+        self.curve = np.asarray(curve, dtype=float)
+        if self.curve.ndim != 2 or self.curve.shape[1] != 2 or len(self.curve) < 2:
+            raise ValueError("nodal field: curve must be a list of at least 2 [x, y] points")
+        self.magnitude = float(magnitude)
+        self.rtol = float(rtol)
+
+    def __call__(self, points, s=None):
+        dist, vec = integrals.polyline_distance(_points(points), self.curve)
+        return self.magnitude * vec / np.where(dist > 0, dist, 1.0)[..., None]
+
+    def potential(self, points, s=None):
+        return self.magnitude * integrals.polyline_distance(_points(points), self.curve)[0]
+
+    def lift(self, part, poses, s=None):
+        poses = _poses(poses)
+        a, b = part.edges
+        r = part.mass.radius
+        m = self.magnitude
+        n = len(poses)
+        force, moment, error = np.empty((n, 2)), np.empty(n), np.empty(n)
+        tol = self.rtol * abs(m) * part.mass.area
+        for blk in integrals.pose_blocks(n, 8 * len(a)):
+            wa = part.world_points(a, poses[blk])
+            wb = part.world_points(b, poses[blk])
+            pc = part.centroid_world(poses[blk])[:, None, None, :]
+
+            def values(pts, evec, pc=pc):
+                d = m * integrals.polyline_distance(pts, self.curve)[0]
+                arm = ((pts - pc) * evec).sum(-1) / r
+                return np.stack([-d * evec[..., 1], d * evec[..., 0], d * arm], -1)
+
+            total, err = integrals.boundary_quadrature(values, wa, wb, tol)
+            force[blk] = total[:, :2]
+            moment[blk] = total[:, 2] * r
+            error[blk] = err
+        return Wrench(force, moment, error)
+
+    def lifted_potential(self, part, poses, s=None):
+        poses = _poses(poses)
+        tris = self.__dict__.setdefault("_tris", {})
+        key = id(part)
+        if key not in tris:
+            tris[key] = (part, integrals.triangulate(part.geometry))
+        tol = self.rtol * abs(self.magnitude) * part.mass.area * part.mass.radius
+        value, _ = integrals.area_quadrature(
+            lambda w: self.magnitude * integrals.polyline_distance(w, self.curve)[0],
+            tris[key][1], lambda pts: part.world_points(pts, poses), tol)
+        return value
+
+    def magnitude_scale(self, part):
+        return abs(self.magnitude)
+
+    def to_json(self):
+        return {"type": "nodal", "curve": self.curve.tolist(), "magnitude": self.magnitude}
+
+
+class Sum(Field):
+    """Superposition of fields."""
+
+    type_name = "sum"
+
+    def __init__(self, terms):
+        self.terms = list(terms)
+        if not self.terms:
+            raise ValueError("sum field needs at least one term")
+        self.has_potential = all(t.has_potential for t in self.terms)
+        self.time_varying = any(t.time_varying for t in self.terms)
+
+    def __call__(self, points, s=None):
+        return sum(t(points, s) for t in self.terms)
+
+    def potential(self, points, s=None):
+        return sum(t.potential(points, s) for t in self.terms)
+
+    def lift(self, part, poses, s=None):
+        ws = [t.lift(part, poses, s) for t in self.terms]
+        return Wrench(sum(w.force for w in ws), sum(w.moment for w in ws), sum(w.error for w in ws))
+
+    def lifted_potential(self, part, poses, s=None):
+        return sum(t.lifted_potential(part, poses, s) for t in self.terms)
+
+    def magnitude_scale(self, part):
+        return sum(t.magnitude_scale(part) for t in self.terms)
+
+    def to_json(self):
+        return {"type": "sum", "terms": [t.to_json() for t in self.terms]}
+
+
+class Scaled(Field):
+    """``factor * field``."""
+
+    type_name = "scaled"
+
+    def __init__(self, factor, field):
+        self.factor = float(factor)
+        self.field = field
+        self.has_potential = field.has_potential
+        self.time_varying = field.time_varying
+
+    def __call__(self, points, s=None):
+        return self.factor * self.field(points, s)
+
+    def potential(self, points, s=None):
+        return self.factor * self.field.potential(points, s)
+
+    def lift(self, part, poses, s=None):
+        w = self.field.lift(part, poses, s)
+        return Wrench(self.factor * w.force, self.factor * w.moment, abs(self.factor) * w.error)
+
+    def lifted_potential(self, part, poses, s=None):
+        return self.factor * self.field.lifted_potential(part, poses, s)
+
+    def magnitude_scale(self, part):
+        return abs(self.factor) * self.field.magnitude_scale(part)
+
+    def to_json(self):
+        return {"type": "scaled", "factor": self.factor, "field": self.field.to_json()}
+
+
+class Morph(Field):
+    """Continuous morph ``(1 - s) from + s to`` over a step, ``s`` the elapsed
+    fraction of the step (§5.2, Example 2)."""
+
+    type_name = "morph"
+    time_varying = True
+
+    def __init__(self, start, end):
+        self.start = start
+        self.end = end
+        self.has_potential = start.has_potential and end.has_potential
+
+    @staticmethod
+    def _weight(s):
+        if s is None:
+            raise ValueError("morph field needs the step fraction s in [0, 1]")
+        return np.clip(np.asarray(s, dtype=float), 0.0, 1.0)
+
+    def __call__(self, points, s=None):
+        w = self._weight(s)
+        return (1.0 - w) * self.start(points, s) + w * self.end(points, s)
+
+    def potential(self, points, s=None):
+        w = self._weight(s)
+        return (1.0 - w) * self.start.potential(points, s) + w * self.end.potential(points, s)
+
+    def lift(self, part, poses, s=None):
+        w = np.broadcast_to(self._weight(s), (len(_poses(poses)),))
+        a, b = self.start.lift(part, poses, s), self.end.lift(part, poses, s)
+        return Wrench((1 - w)[:, None] * a.force + w[:, None] * b.force,
+                      (1 - w) * a.moment + w * b.moment, (1 - w) * a.error + w * b.error)
+
+    def lifted_potential(self, part, poses, s=None):
+        w = self._weight(s)
+        return (1 - w) * self.start.lifted_potential(part, poses, s) + \
+            w * self.end.lifted_potential(part, poses, s)
+
+    def magnitude_scale(self, part):
+        return max(self.start.magnitude_scale(part), self.end.magnitude_scale(part))
+
+    def to_json(self):
+        return {"type": "morph", "from": self.start.to_json(), "to": self.end.to_json()}
+
+
+def morph(start: Field, end: Field) -> Morph:
+    """The field ``(1 - s) start + s end`` over a step."""
+    return Morph(start, end)
+
+
+# ---------------------------------------------------------------- JSON schema
+_SCHEMA = {
+    "constant": {"force"},
+    "squeeze": {"angle", "through", "magnitude"},
+    "radial": {"center", "magnitude"},
+    "linear_radial": {"center", "gain"},
+    "elliptic": {"center", "gains", "angle"},
+    "skewed": {"angle", "through", "epsilon", "magnitude"},
+    "coarse_radial": {"center", "magnitude"},
+    "nodal": {"curve", "magnitude"},
+    "sum": {"terms"},
+    "scaled": {"factor", "field"},
+    "morph": {"from", "to"},
+}
+
+FIELD_TYPES = tuple(_SCHEMA)
+
+
+def field_from_json(obj, path="field") -> Field:
+    """Parse a field object of the ``pff_ros/strategy/1`` schema.
+
+    Raises
+    ------
+    ValueError
+        Unknown type, missing or unknown key, wrong shape or non-finite number; the
+        message starts with the JSON path (e.g. ``steps[2].field.terms[0].angle``).
+    """
+    kind = require(obj, "type", path)
+    if kind not in _SCHEMA:
+        raise ValueError(f"{path}.type: unknown field type {kind!r} (known: {', '.join(FIELD_TYPES)})")
+    keys = _SCHEMA[kind]
+    check_keys(obj, keys | {"type"}, path)
+    get = {k: require(obj, k, path) for k in keys}
+
+    def p(k):
+        return f"{path}.{k}"
+
+    if kind == "constant":
+        return Constant(vector(get["force"], p("force")))
+    if kind == "squeeze":
+        return Squeeze(number(get["angle"], p("angle")), vector(get["through"], p("through")),
+                       number(get["magnitude"], p("magnitude")))
+    if kind == "skewed":
+        eps = number(get["epsilon"], p("epsilon"))
+        if eps == 0.0:
+            raise ValueError(f"{p('epsilon')}: must be nonzero")
+        return Skewed(number(get["angle"], p("angle")), vector(get["through"], p("through")),
+                      eps, number(get["magnitude"], p("magnitude")))
+    if kind == "radial":
+        return Radial(vector(get["center"], p("center")), number(get["magnitude"], p("magnitude")))
+    if kind == "coarse_radial":
+        return CoarseRadial(vector(get["center"], p("center")), number(get["magnitude"], p("magnitude")))
+    if kind == "linear_radial":
+        return LinearRadial(vector(get["center"], p("center")), number(get["gain"], p("gain")))
+    if kind == "elliptic":
+        return Elliptic(vector(get["center"], p("center")), vector(get["gains"], p("gains")),
+                        number(get["angle"], p("angle")))
+    if kind == "nodal":
+        return Nodal(json_points(get["curve"], p("curve")), number(get["magnitude"], p("magnitude")))
+    if kind == "sum":
+        terms = get["terms"]
+        if not isinstance(terms, list) or not terms:
+            raise ValueError(f"{p('terms')}: expected a non-empty list of fields")
+        return Sum([field_from_json(t, f"{path}.terms[{i}]") for i, t in enumerate(terms)])
+    if kind == "scaled":
+        return Scaled(number(get["factor"], p("factor")), field_from_json(get["field"], p("field")))
+    return Morph(field_from_json(get["from"], p("from")), field_from_json(get["to"], p("to")))

@@ -1,0 +1,245 @@
+"""Integration kernels behind the lifted forces: exact where the field allows it.
+
+All kernels are vectorised over poses and boundary edges and work on the part's
+oriented boundary (exteriors counter-clockwise, holes clockwise) through Green's
+theorem, so holes and disjoint pads need no special cases.
+"""
+from __future__ import annotations
+
+import numpy as np
+import shapely
+
+#: Elements (poses x edges) handled per vectorised block; keeps arrays in cache.
+BLOCK_ELEMENTS = 1 << 16
+
+
+def pose_blocks(n_poses, n_edges):
+    """Slices over poses such that each block holds about BLOCK_ELEMENTS pose-edges."""
+    step = max(1, BLOCK_ELEMENTS // max(1, n_edges))
+    for start in range(0, n_poses, step):
+        yield slice(start, min(n_poses, start + step))
+
+
+def halfplane_moments(a, b, phi, offset):
+    """Area and first moments of the part on the positive side of a line, per pose.
+
+    The part is given by its boundary edges ``a -> b`` (``(E, 2)``, relative to the
+    centroid).  For pose ``k`` the line coordinates are
+    ``u = cos(phi) x + sin(phi) y`` and ``v = -sin(phi) x + cos(phi) y + offset[k]``
+    (``phi = line angle - part angle``, ``offset`` = signed distance of the
+    centroid from the line, positive on its left).  Green's theorem with the forms
+    ``u dv``, ``u^2/2 dv`` and ``u v dv`` vanishes on the line ``v = 0``, so only
+    the clipped edges contribute and the result is exact to rounding.
+
+    Parameters
+    ----------
+    a, b : ndarray (E, 2)
+    phi, offset : ndarray (P,)
+
+    Returns
+    -------
+    area, qu, qv : ndarray (P,)
+        Area with ``v >= 0`` (m^2) and the integrals of ``u`` and of
+        ``v - offset`` over it (m^3), i.e. first moments about the centroid.
+    """
+    phi = np.asarray(phi, dtype=float)
+    offset = np.asarray(offset, dtype=float)
+    n = phi.shape[0]
+    area = np.empty(n)
+    qu = np.empty(n)
+    qv = np.empty(n)
+    ax, ay, bx, by = a[:, 0], a[:, 1], b[:, 0], b[:, 1]
+    for blk in pose_blocks(n, len(ax)):
+        c = np.cos(phi[blk])[:, None]
+        s = np.sin(phi[blk])[:, None]
+        off = offset[blk][:, None]
+        ua = c * ax + s * ay
+        va = c * ay - s * ax + off
+        ub = c * bx + s * by
+        vb = c * by - s * bx + off
+        ina = va >= 0.0
+        inb = vb >= 0.0
+        dv = va - vb
+        tstar = va / np.where(dv != 0.0, dv, 1.0)
+        ux = ua + tstar * (ub - ua)
+        u1 = np.where(ina, ua, ux)
+        v1 = np.where(ina, va, 0.0)
+        u2 = np.where(inb, ub, ux)
+        v2 = np.where(inb, vb, 0.0)
+        dvc = v2 - v1
+        area[blk] = 0.5 * ((u1 + u2) * dvc).sum(axis=1)
+        qu[blk] = ((u1 * u1 + u1 * u2 + u2 * u2) * dvc).sum(axis=1) / 6.0
+        qvl = ((2.0 * u1 * v1 + u1 * v2 + u2 * v1 + 2.0 * u2 * v2) * dvc).sum(axis=1) / 6.0
+        qv[blk] = qvl - offset[blk] * area[blk]
+    return area, qu, qv
+
+
+def distance_edge_integrals(wa, wb):
+    """For edges from ``wa`` to ``wb`` (relative to a centre c), the exact integrals
+    ``I = int_0^1 |p(t) - c| dt`` and the constant ``k = (p - c) x (b - a)``.
+
+    With arc-length ``s`` along the edge and ``h`` the distance of its line from c,
+    ``int sqrt(s^2 + h^2) ds = (s sqrt(s^2 + h^2) + h^2 asinh(s / h)) / 2``.
+
+    Parameters
+    ----------
+    wa, wb : ndarray (..., 2)
+
+    Returns
+    -------
+    integral, k : ndarray (...)
+    """
+    e = wb - wa
+    length2 = (e * e).sum(-1)
+    length = np.sqrt(length2)
+    safe_len = np.where(length > 0, length, 1.0)
+    k = wa[..., 0] * e[..., 1] - wa[..., 1] * e[..., 0]
+    s0 = (wa * e).sum(-1) / safe_len
+    s1 = s0 + length
+    h = np.abs(k) / safe_len
+    safe_h = np.where(h > 0, h, 1.0)
+    r0 = np.sqrt(s0 * s0 + h * h)
+    r1 = np.sqrt(s1 * s1 + h * h)
+    log_term = np.where(h > 0, h * h * (np.arcsinh(s1 / safe_h) - np.arcsinh(s0 / safe_h)), 0.0)
+    integral = np.where(length > 0, 0.5 * (s1 * r1 - s0 * r0 + log_term) / safe_len, 0.0)
+    return integral, k
+
+
+def world_central_second_moments(second_moments, theta):
+    """Rotate central second moments ``(Ixx, Iyy, Ixy)`` by angles ``theta`` (P,)."""
+    ixx, iyy, ixy = second_moments
+    c, s = np.cos(theta), np.sin(theta)
+    wxx = c * c * ixx - 2 * c * s * ixy + s * s * iyy
+    wyy = s * s * ixx + 2 * c * s * ixy + c * c * iyy
+    wxy = c * s * (ixx - iyy) + (c * c - s * s) * ixy
+    return wxx, wyy, wxy
+
+
+# ------------------------------------------------------------------ quadrature
+_GL_T, _GL_W = np.polynomial.legendre.leggauss(4)
+_GL_T = 0.5 * (_GL_T + 1.0)
+_GL_W = 0.5 * _GL_W
+
+# Degree-5, 7-point rule on the reference triangle (Dunavant / Radon), barycentrics.
+_a1, _b1 = 0.059715871789770, 0.470142064105115
+_a2, _b2 = 0.797426985353087, 0.101286507323456
+_TRI_BARY = np.array([
+    [1 / 3, 1 / 3, 1 / 3],
+    [_a1, _b1, _b1], [_b1, _a1, _b1], [_b1, _b1, _a1],
+    [_a2, _b2, _b2], [_b2, _a2, _b2], [_b2, _b2, _a2],
+])
+_TRI_W = np.array([0.225] + [0.132394152788506] * 3 + [0.125939180544827] * 3)
+
+
+def boundary_quadrature(values_fn, wa, wb, tol, max_panels=512):
+    """Adaptive composite Gauss-Legendre (4 points a panel) along straight edges.
+
+    Computes ``S_k = sum_edges int_0^1 values_fn(p(t))[k] * weights dt`` where
+    ``values_fn(points, edge_vectors)`` returns ``(..., m)`` integrand values already
+    multiplied by the edge's measure; panels double until two successive results
+    differ by less than ``tol`` (the difference is returned as the error bound).
+
+    Parameters
+    ----------
+    values_fn : callable
+    wa, wb : ndarray (P, E, 2)
+    tol : float
+
+    Returns
+    -------
+    total : ndarray (P, m)
+    error : ndarray (P,)
+    """
+    def composite(panels):
+        t = ((np.arange(panels)[:, None] + _GL_T[None, :]) / panels).ravel()
+        w = np.tile(_GL_W, panels) / panels
+        pts = wa[..., None, :] + (wb - wa)[..., None, :] * t[:, None]
+        vals = values_fn(pts, (wb - wa)[..., None, :])
+        return (vals * w[:, None]).sum(axis=(1, 2))
+
+    panels = 2
+    prev = composite(panels)
+    while True:
+        panels *= 2
+        cur = composite(panels)
+        err = np.abs(cur - prev).max(axis=-1)
+        if np.all(err <= tol) or panels >= max_panels:
+            return cur, err
+        prev = cur
+
+
+def triangulate(geometry):
+    """Triangles ``(T, 3, 2)`` of a (multi)polygon with holes (constrained Delaunay)."""
+    tris = shapely.constrained_delaunay_triangles(geometry)
+    coords = [np.asarray(t.exterior.coords)[:3] for t in tris.geoms]
+    return np.asarray(coords, dtype=float)
+
+
+def _split_triangles(tris):
+    a, b, c = tris[:, 0], tris[:, 1], tris[:, 2]
+    ab, bc, ca = 0.5 * (a + b), 0.5 * (b + c), 0.5 * (c + a)
+    return np.concatenate([
+        np.stack([a, ab, ca], 1), np.stack([ab, b, bc], 1),
+        np.stack([ca, bc, c], 1), np.stack([ab, bc, ca], 1)])
+
+
+def area_quadrature(values_fn, triangles, world_fn, tol, max_levels=7):
+    """Uniformly refined degree-5 triangle quadrature of a scalar field, per pose.
+
+    ``world_fn(body_points (N, 2)) -> world points (P, N, 2)``; ``values_fn(world)``
+    returns ``(P, N)``.  Every level splits each triangle in four; it stops when the
+    Richardson estimate ``|I_L - I_(L-1)| / 3`` (the rate of an integrand with kinks,
+    such as a distance function) is below ``tol`` or after ``max_levels`` splits.
+    Uniform refinement is used on purpose: locally adaptive acceptance can be fooled
+    by a chance agreement of two rules on a triangle that a kink crosses.
+
+    Returns
+    -------
+    integral, error_estimate : ndarray (P,)
+    """
+    def rule(tris):
+        pts = np.einsum("qk,tkd->tqd", _TRI_BARY, tris).reshape(-1, 2)
+        vals = values_fn(world_fn(pts)).reshape(-1, len(tris), len(_TRI_W))
+        return ((vals * _TRI_W).sum(-1) * _areas(tris)).sum(-1)
+
+    tris = triangles
+    prev = rule(tris)
+    for _ in range(max_levels):
+        tris = _split_triangles(tris)
+        cur = rule(tris)
+        err = np.abs(cur - prev) / 3.0
+        if np.all(err <= tol):
+            break
+        prev = cur
+    return cur, err
+
+
+def _areas(tris):
+    e1, e2 = tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0]
+    return 0.5 * np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])
+
+
+def polyline_distance(points, curve):
+    """Distance from points ``(..., 2)`` to a polyline ``(K, 2)``, and the vector to
+    the nearest point of the curve, ``(...)`` and ``(..., 2)``."""
+    pts = np.asarray(points, dtype=float)
+    shape = pts.shape[:-1]
+    flat = pts.reshape(-1, 2)
+    a = curve[:-1]
+    e = curve[1:] - a
+    e2 = np.maximum((e * e).sum(-1), 1e-300)
+    best_d2 = np.full(len(flat), np.inf)
+    best_vec = np.zeros_like(flat)
+    step = max(1, (1 << 18) // max(1, len(a)))
+    for start in range(0, len(flat), step):
+        q = flat[start:start + step]
+        rel = q[:, None, :] - a[None, :, :]
+        t = np.clip((rel * e[None]).sum(-1) / e2[None], 0.0, 1.0)
+        near = a[None] + t[..., None] * e[None]
+        vec = near - q[:, None, :]
+        d2 = (vec * vec).sum(-1)
+        idx = d2.argmin(axis=1)
+        rows = np.arange(len(q))
+        best_d2[start:start + step] = d2[rows, idx]
+        best_vec[start:start + step] = vec[rows, idx]
+    return np.sqrt(best_d2).reshape(shape), best_vec.reshape(shape + (2,))

@@ -1,0 +1,110 @@
+"""Configuration files: where they live, and the part library (``config/parts.yaml``)."""
+from __future__ import annotations
+
+import json
+import math
+import os
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from .part import Part
+
+
+def config_dir() -> Path:
+    """The ``config/`` directory: ``$PFF_ROS_CONFIG``, the source tree, or the
+    installed ``share/pff_ros/config`` (ament index, then the Python prefix)."""
+    env = os.environ.get("PFF_ROS_CONFIG")
+    if env:
+        return Path(env)
+    here = Path(__file__).resolve().parents[2] / "config"
+    if (here / "parts.yaml").is_file():
+        return here
+    try:
+        from ament_index_python.packages import get_package_share_directory
+        share = Path(get_package_share_directory("pff_ros")) / "config"
+        if share.is_dir():
+            return share
+    except Exception:  # noqa: BLE001 - not installed through ament: fall through
+        pass
+    import sys
+    return Path(sys.prefix) / "share" / "pff_ros" / "config"
+
+
+def random_star(vertices, r_min, r_max, seed):
+    """Star-shaped polygon with ``vertices`` random radii in [r_min, r_max] (m)."""
+    rng = np.random.default_rng(seed)
+    ang = np.linspace(0.0, 2.0 * math.pi, int(vertices), endpoint=False)
+    ang = ang + rng.uniform(0.0, 0.5, len(ang)) * (2.0 * math.pi / len(ang))
+    r = rng.uniform(r_min, r_max, len(ang))
+    return [np.column_stack([r * np.cos(ang), r * np.sin(ang)]).tolist()]
+
+
+def s_part(r_a, r_b, phi_deg, foot_area):
+    """Fig. 18: square feet centred at +-(r_a, 0) and +-(r_b cos phi, r_b sin phi)."""
+    half = 0.5 * math.sqrt(foot_area)
+    phi = math.radians(phi_deg)
+    centres = [(r_a, 0.0), (-r_a, 0.0), (r_b * math.cos(phi), r_b * math.sin(phi)),
+               (-r_b * math.cos(phi), -r_b * math.sin(phi))]
+    return [[[cx - half, cy - half], [cx + half, cy - half], [cx + half, cy + half], [cx - half, cy + half]]
+            for cx, cy in centres]
+
+
+_GENERATORS = {"random_star": random_star, "s_part": s_part}
+
+
+def _build(name, spec):
+    if "polygons" in spec:
+        return Part(spec["polygons"], name=name)
+    gen = spec.get("generator")
+    if gen not in _GENERATORS:
+        raise ValueError(f"part library: part {name!r} has neither polygons nor a known generator "
+                         f"(known: {', '.join(_GENERATORS)})")
+    args = {k: v for k, v in spec.items() if k not in ("generator", "description")}
+    return Part(_GENERATORS[gen](**args), name=name)
+
+
+@lru_cache(maxsize=4)
+def _library(path: str):
+    with open(path, encoding="utf-8") as fh:
+        data = yaml.safe_load(fh)
+    if not isinstance(data, dict) or not isinstance(data.get("parts"), dict):
+        raise ValueError(f"{path}: expected a mapping with 'parts'")
+    return data
+
+
+def part_library(path=None):
+    """``{name: description}`` of the library, and its default part name."""
+    data = _library(str(path or config_dir() / "parts.yaml"))
+    return {k: v.get("description", "") for k, v in data["parts"].items()}, data.get("default")
+
+
+def default_part_name(path=None):
+    return part_library(path)[1]
+
+
+def library_part(name, path=None) -> Part:
+    """A part of the library by name; ValueError listing the names otherwise."""
+    data = _library(str(path or config_dir() / "parts.yaml"))
+    parts = data["parts"]
+    if name not in parts:
+        raise ValueError(f"unknown part {name!r} (library parts: {', '.join(sorted(parts))})")
+    return _build(name, parts[name])
+
+
+def load_part(spec) -> Part:
+    """A part from a library name or a JSON/YAML file with ``polygons`` or ``vertices``."""
+    spec = str(spec)
+    p = Path(spec)
+    if p.suffix.lower() in (".json", ".yaml", ".yml") or p.is_file():
+        if not p.is_file():
+            raise ValueError(f"part file not found: {spec}")
+        text = p.read_text(encoding="utf-8")
+        try:
+            obj = json.loads(text) if p.suffix.lower() == ".json" else yaml.safe_load(text)
+        except (json.JSONDecodeError, yaml.YAMLError) as exc:
+            raise ValueError(f"part file {spec}: cannot parse: {exc}") from None
+        return Part.from_json(obj, name=p.stem, path=p.name)
+    return library_part(spec)

@@ -1,0 +1,324 @@
+"""Rigid planar parts: validated geometry, mass properties, symmetry and poses.
+
+A part is one or more disjoint polygons ("pads") in its own body frame, in metres.
+Each pad is an exterior ring with optional holes.  A pose ``(x, y, theta)`` places
+the body frame in the world: ``world = R(theta) @ body + (x, y)``, theta counter-
+clockwise in radians.  Every lifted-force routine works on the oriented boundary
+edges that :class:`Part` precomputes (exteriors counter-clockwise, holes clockwise).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+import shapely
+from shapely import affinity
+from shapely.geometry import MultiPolygon, Polygon
+from shapely.geometry.polygon import orient
+from shapely.validation import explain_validity
+
+DEFAULT_MAX_VERTICES = 10_000
+
+
+def rotation_matrices(theta):
+    """Rotation matrices for angles ``theta`` (rad), shape ``theta.shape + (2, 2)``."""
+    theta = np.asarray(theta, dtype=float)
+    c, s = np.cos(theta), np.sin(theta)
+    return np.stack([np.stack([c, -s], -1), np.stack([s, c], -1)], -2)
+
+
+def cross2(a, b):
+    """z-component of the cross product of 2-vectors along the last axis."""
+    return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+
+
+def wrap_angle(theta):
+    """Wrap angles to ``[0, 2*pi)``."""
+    return np.mod(theta, 2.0 * math.pi)
+
+
+def _ring_array(ring, where):
+    try:
+        arr = np.asarray(ring, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{where}: vertices must be numbers [[x, y], ...] ({exc})") from None
+    if arr.ndim != 2 or arr.shape[1] != 2:
+        raise ValueError(f"{where}: vertices must have shape (n, 2), got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        bad = int(np.argwhere(~np.isfinite(arr))[0][0])
+        raise ValueError(f"{where}: vertex {bad} is not finite: {arr[bad].tolist()}")
+    if len(arr) >= 2 and np.array_equal(arr[0], arr[-1]):
+        arr = arr[:-1]
+    if len(arr) < 3:
+        raise ValueError(f"{where}: a polygon needs at least 3 vertices, got {len(arr)}")
+    return arr
+
+
+def _is_ring(obj):
+    """True when ``obj`` looks like [[x, y], ...] rather than [[[x, y], ...], ...]."""
+    try:
+        first = obj[0]
+        return np.ndim(first) == 1 or (len(first) == 2 and np.isscalar(first[0]))
+    except (TypeError, IndexError, KeyError):
+        return False
+
+
+@dataclass(frozen=True)
+class MassProperties:
+    """Area-weighted mass properties of a part in its body frame (SI units).
+
+    Attributes
+    ----------
+    area : float
+        Area A (m^2).
+    centroid : ndarray (2,)
+        Centre of area in the body frame (m).
+    second_moments : ndarray (3,)
+        Central second moments ``(Ixx, Iyy, Ixy)`` = integrals of x^2, y^2, xy about
+        the centroid (m^4).
+    polar_moment : float
+        J = Ixx + Iyy about the centroid (m^4).
+    principal_angle : float
+        Angle (rad, in [0, pi)) of the major principal axis (direction of largest spread).
+    principal_moments : ndarray (2,)
+        Second moments along the major and the minor principal axis (m^4).
+    radius : float
+        r_P, the largest distance from the centroid to a point of the part (Def. 11), m.
+    """
+
+    area: float
+    centroid: np.ndarray
+    second_moments: np.ndarray
+    polar_moment: float
+    principal_angle: float
+    principal_moments: np.ndarray
+    radius: float
+
+
+class Part:
+    """A rigid planar part made of one or more polygons (body frame, metres).
+
+    Parameters
+    ----------
+    polygons : sequence
+        Each entry is a ring ``[[x, y], ...]`` or a list of rings
+        ``[exterior, hole, ...]``.  A ring may repeat its first vertex at the end.
+    name : str, optional
+        Label used in messages and pictures.
+    max_vertices : int
+        Largest total vertex count accepted (default 10,000).
+    area_tol : float
+        Relative area under which an overlap of pads counts as touching (default 1e-9).
+
+    Raises
+    ------
+    ValueError
+        Naming the defect: non-finite numbers, too few vertices, zero area,
+        self-intersection (with the location), overlapping pads, too many vertices.
+    """
+
+    def __init__(self, polygons, name=None, max_vertices=DEFAULT_MAX_VERTICES, area_tol=1e-9):
+        self.name = name or "part"
+        if isinstance(polygons, (Polygon, MultiPolygon)):
+            polygons = _rings_from_shapely(polygons)
+        if not isinstance(polygons, (list, tuple)) or len(polygons) == 0:
+            raise ValueError("part: 'polygons' must be a non-empty list of polygons")
+        pads = []
+        total = 0
+        for i, entry in enumerate(polygons):
+            rings = [entry] if _is_ring(entry) else list(entry)
+            if not rings:
+                raise ValueError(f"polygon {i}: no rings")
+            arrs = [_ring_array(r, f"polygon {i}" + ("" if k == 0 else f" hole {k - 1}"))
+                    for k, r in enumerate(rings)]
+            total += sum(len(a) for a in arrs)
+            if total > max_vertices:
+                raise ValueError(f"part has more than {max_vertices} vertices (limit max_vertices)")
+            centred = arrs[0] - arrs[0].mean(axis=0)
+            sv = np.linalg.svd(centred, compute_uv=False)
+            if not sv[-1] > 1e-12 * max(sv[0], 1e-300):
+                raise ValueError(f"polygon {i} has zero area (all vertices on one line)")
+            poly = Polygon(arrs[0], arrs[1:])
+            if not poly.is_valid:
+                raise ValueError(f"polygon {i}: invalid geometry: {explain_validity(poly)}")
+            if not poly.area > 0.0:
+                raise ValueError(f"polygon {i} has zero area")
+            pads.append(orient(poly, 1.0))
+        scale = sum(p.area for p in pads)
+        if len(pads) > 1:
+            tree = shapely.STRtree(pads)
+            for i, j in zip(*tree.query(pads, predicate="intersects")):
+                if i < j:
+                    overlap = pads[i].intersection(pads[j]).area
+                    if overlap > area_tol * scale:
+                        raise ValueError(f"polygons {i} and {j} overlap (shared area {overlap:.3g} m^2)")
+        self.pads = tuple(pads)
+        self.geometry = pads[0] if len(pads) == 1 else MultiPolygon(pads)
+        starts, ends = [], []
+        for poly in pads:
+            for ring in [poly.exterior, *poly.interiors]:
+                xy = np.asarray(ring.coords)[:-1]
+                starts.append(xy)
+                ends.append(np.roll(xy, -1, axis=0))
+        self._edge_a = np.concatenate(starts)
+        self._edge_b = np.concatenate(ends)
+
+    # ------------------------------------------------------------------ geometry
+    @property
+    def n_vertices(self):
+        return len(self._edge_a)
+
+    @property
+    def edges(self):
+        """Oriented boundary edges ``(a, b)`` in the body frame, each ``(E, 2)``."""
+        return self._edge_a, self._edge_b
+
+    @cached_property
+    def centered_edges(self):
+        """Boundary edges relative to the centroid, body axes, ``(a, b)`` each ``(E, 2)``."""
+        c = self.mass.centroid
+        return self._edge_a - c, self._edge_b - c
+
+    def to_json(self):
+        """``{"polygons": [...]}``: a ring per pad, or ``[exterior, holes...]`` with holes."""
+        out = []
+        for poly in self.pads:
+            ext = np.asarray(poly.exterior.coords)[:-1].tolist()
+            if poly.interiors:
+                out.append([ext] + [np.asarray(h.coords)[:-1].tolist() for h in poly.interiors])
+            else:
+                out.append(ext)
+        return {"polygons": out}
+
+    @classmethod
+    def from_json(cls, obj, name=None, path="part"):
+        """Parse ``{"polygons": [...]}`` or ``{"vertices": [[x, y], ...]}``."""
+        if not isinstance(obj, dict):
+            raise ValueError(f"{path}: expected an object with 'polygons' or 'vertices'")
+        if "polygons" in obj:
+            polys = obj["polygons"]
+        elif "vertices" in obj:
+            polys = [obj["vertices"]]
+        else:
+            raise ValueError(f"{path}: missing key 'polygons' (or 'vertices')")
+        try:
+            return cls(polys, name=name or obj.get("name"))
+        except ValueError as exc:
+            raise ValueError(f"{path}.polygons: {exc}") from None
+
+    def world_geometry(self, pose):
+        """The part as a shapely geometry placed at ``pose = (x, y, theta)``."""
+        x, y, th = (float(v) for v in pose)
+        g = affinity.rotate(self.geometry, th, origin=(0.0, 0.0), use_radians=True)
+        return affinity.translate(g, x, y)
+
+    def world_points(self, points, poses):
+        """Body points ``(N, 2)`` at poses ``(P, 3)`` -> world points ``(P, N, 2)``."""
+        poses = np.atleast_2d(np.asarray(poses, dtype=float))
+        rot = rotation_matrices(poses[:, 2])
+        return np.einsum("pij,nj->pni", rot, np.asarray(points, dtype=float)) + poses[:, None, :2]
+
+    def centroid_world(self, poses):
+        """World centroid of the part at poses ``(P, 3)`` -> ``(P, 2)``."""
+        return self.world_points(self.mass.centroid[None, :], poses)[:, 0, :]
+
+    def pose_from_centroid(self, centroid, theta):
+        """Body-origin pose from a world centroid ``(P, 2)`` and angles ``(P,)``."""
+        centroid = np.atleast_2d(centroid)
+        theta = np.atleast_1d(theta)
+        offset = np.einsum("pij,j->pi", rotation_matrices(theta), self.mass.centroid)
+        return np.column_stack([centroid - offset, theta])
+
+    # ------------------------------------------------------------ mass properties
+    @cached_property
+    def mass(self) -> MassProperties:
+        a, b = self._edge_a, self._edge_b
+        cr = cross2(a, b)
+        area = 0.5 * cr.sum()
+        cx = ((a[:, 0] + b[:, 0]) * cr).sum() / (6.0 * area)
+        cy = ((a[:, 1] + b[:, 1]) * cr).sum() / (6.0 * area)
+        c = np.array([cx, cy])
+        pa, pb = a - c, b - c
+        cr = cross2(pa, pb)
+        ixx = (cr * (pa[:, 0] ** 2 + pa[:, 0] * pb[:, 0] + pb[:, 0] ** 2)).sum() / 12.0
+        iyy = (cr * (pa[:, 1] ** 2 + pa[:, 1] * pb[:, 1] + pb[:, 1] ** 2)).sum() / 12.0
+        ixy = (cr * (pa[:, 0] * pb[:, 1] + 2 * pa[:, 0] * pa[:, 1]
+                     + 2 * pb[:, 0] * pb[:, 1] + pb[:, 0] * pa[:, 1])).sum() / 24.0
+        phi = 0.5 * math.atan2(2.0 * ixy, ixx - iyy)
+        mean, half = 0.5 * (ixx + iyy), math.hypot(0.5 * (ixx - iyy), ixy)
+        radius = float(np.sqrt((pa ** 2).sum(axis=1)).max())
+        return MassProperties(
+            area=float(area), centroid=c, second_moments=np.array([ixx, iyy, ixy]),
+            polar_moment=float(ixx + iyy), principal_angle=float(np.mod(phi, math.pi)),
+            principal_moments=np.array([mean + half, mean - half]), radius=radius)
+
+    # ------------------------------------------------------------------ symmetry
+    def symmetry_order(self, tol=1e-3, max_order=360):
+        """Largest k such that rotating the part by 2*pi/k about its centroid maps it
+        onto itself up to a symmetric-difference area of ``tol * area``.
+
+        Complex moments ``mu_d = int (z - z_c)^d conj(z - z_c) dA`` rule out every k
+        that does not divide a d with a moment too large for a k-fold near-symmetry
+        (a rotation by 2*pi/k changes mu_d by at most the symmetric-difference
+        area); survivors are confirmed with shapely, largest first.
+        """
+        cached = self.__dict__.setdefault("_sym_cache", {})
+        key = (tol, max_order)
+        if key not in cached:
+            cached[key] = self._symmetry_order(tol, max_order)
+        return cached[key]
+
+    def _symmetry_order(self, tol, max_order):
+        mp = self.mass
+        r = mp.radius
+        kmax = int(min(max_order, max(len(np.asarray(p.exterior.coords)) - 1 for p in self.pads)
+                       * len(self.pads)))
+        dmax = min(kmax, 64)
+        mu = _complex_moments((self._edge_a - mp.centroid) / r, (self._edge_b - mp.centroid) / r, dmax)
+        area_n = mp.area / r ** 2
+        budget = 2.0 * tol * area_n  # slack 2 over the rigorous bound
+        target = mp.area * tol
+        orders = np.arange(dmax)  # mu[d-1] turns by exp(i (d-1) beta) under a rotation by beta
+        for k in range(kmax, 1, -1):
+            bound = budget / (2.0 * math.sin(math.pi / k))
+            if np.any(np.abs(mu[(orders % k) != 0]) > bound):
+                continue
+            rotated = affinity.rotate(self.geometry, 2.0 * math.pi / k, origin=tuple(mp.centroid),
+                                      use_radians=True)
+            if self.geometry.symmetric_difference(rotated).area <= target:
+                return k
+        return 1
+
+
+def _complex_moments(a, b, dmax):
+    """mu_d = int z^d conj(z) dA for d = 1..dmax over the region bounded by edges a->b.
+
+    Green's theorem: int f dA = (1/2i) oint F dz with dF/dzbar = f; here
+    F = z^d zbar^2 / 2.  Gauss-Legendre on each straight edge is exact (degree d+2).
+    """
+    npts = dmax // 2 + 3
+    t, w = np.polynomial.legendre.leggauss(npts)
+    t = 0.5 * (t + 1.0)
+    w = 0.5 * w
+    za = a[:, 0] + 1j * a[:, 1]
+    zb = b[:, 0] + 1j * b[:, 1]
+    z = za[:, None] + (zb - za)[:, None] * t[None, :]
+    dz = (zb - za)[:, None] * w[None, :]
+    base = (np.conj(z) ** 2 / 2.0) * dz / 2j
+    out = np.empty(dmax, dtype=complex)
+    zp = z.copy()
+    for d in range(1, dmax + 1):
+        out[d - 1] = (zp * base).sum()
+        zp *= z
+    return out
+
+
+def _rings_from_shapely(geom):
+    polys = [geom] if isinstance(geom, Polygon) else list(geom.geoms)
+    out = []
+    for p in polys:
+        ext = np.asarray(p.exterior.coords)[:-1].tolist()
+        out.append([ext] + [np.asarray(h.coords)[:-1].tolist() for h in p.interiors])
+    return out

@@ -1,0 +1,210 @@
+"""Strategies: sequences of (field, duration) steps, their JSON form and execution.
+
+The JSON schema ``pff_ros/strategy/1`` is a public contract (``msg_docs/strategy.md``):
+other nodes and external tools read and write it.
+"""
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field as dc_field
+
+import numpy as np
+
+from .dynamics import Dynamics, SettleRule, SimulationResult, simulate
+from .fields import Field, field_from_json
+from .jsonpath import check_keys, number, require, vector
+from .part import Part, wrap_angle
+
+SCHEMA = "pff_ros/strategy/1"
+_TOP_KEYS = {"schema", "part", "device", "family", "dynamics", "steps", "predicted"}
+_OPTIONAL_TOP_KEYS = {"metadata"}
+
+
+@dataclass
+class Step:
+    """One field applied for ``duration`` seconds."""
+
+    field: Field
+    duration: float
+
+    def __post_init__(self):
+        if not (isinstance(self.duration, (int, float)) and math.isfinite(self.duration)
+                and self.duration > 0):
+            raise ValueError(f"step duration must be a positive finite number of seconds, got {self.duration!r}")
+
+    def to_json(self):
+        return {"field": self.field.to_json(), "duration": float(self.duration)}
+
+
+@dataclass
+class Prediction:
+    """Where a strategy leaves the part: equilibrium poses (body origin, world frame),
+    the part's rotational symmetry order k (angles count modulo 2 pi / k) and the
+    tolerances within which a final pose counts as the predicted one."""
+
+    poses: np.ndarray
+    symmetry_order: int = 1
+    position_tol: float = 1e-4
+    angle_tol: float = 0.05
+
+    def to_json(self):
+        return {"poses": np.asarray(self.poses, dtype=float).tolist(),
+                "symmetry_order": int(self.symmetry_order),
+                "tolerance": {"position": float(self.position_tol), "angle": float(self.angle_tol)}}
+
+    @classmethod
+    def from_json(cls, obj, path="predicted"):
+        check_keys(obj, {"poses", "symmetry_order", "tolerance"}, path)
+        poses = require(obj, "poses", path)
+        if not isinstance(poses, list) or not poses:
+            raise ValueError(f"{path}.poses: expected a non-empty list of [x, y, theta]")
+        arr = np.array([vector(p, f"{path}.poses[{i}]", 3) for i, p in enumerate(poses)])
+        k = require(obj, "symmetry_order", path)
+        if isinstance(k, bool) or not isinstance(k, int) or k < 1:
+            raise ValueError(f"{path}.symmetry_order: expected an integer >= 1, got {k!r}")
+        tol = require(obj, "tolerance", path)
+        check_keys(tol, {"position", "angle"}, f"{path}.tolerance")
+        return cls(arr, k, number(require(tol, "position", f"{path}.tolerance"), f"{path}.tolerance.position",
+                                  positive=True),
+                   number(require(tol, "angle", f"{path}.tolerance"), f"{path}.tolerance.angle", positive=True))
+
+
+@dataclass
+class Strategy:
+    """A field sequence for one part on one device."""
+
+    part: Part
+    steps: list
+    device: str = "ideal"
+    family: str = "custom"
+    dynamics: Dynamics = dc_field(default_factory=Dynamics)
+    predicted: Prediction | None = None
+    metadata: dict = dc_field(default_factory=dict)
+
+    @property
+    def total_duration(self):
+        return float(sum(s.duration for s in self.steps))
+
+    def to_json(self):
+        out = {"schema": SCHEMA, "part": self.part.to_json(), "device": self.device,
+               "family": self.family, "dynamics": self.dynamics.to_json(),
+               "steps": [s.to_json() for s in self.steps],
+               "predicted": None if self.predicted is None else self.predicted.to_json()}
+        if self.metadata:
+            out["metadata"] = self.metadata
+        return out
+
+    def dumps(self, **kw):
+        return json.dumps(self.to_json(), **kw)
+
+    @classmethod
+    def from_json(cls, obj):
+        """Parse a strategy object; ValueError messages start with the JSON path."""
+        if not isinstance(obj, dict):
+            raise ValueError(f"strategy: expected a JSON object, got {type(obj).__name__}")
+        check_keys(obj, _TOP_KEYS | _OPTIONAL_TOP_KEYS, "strategy")
+        schema = require(obj, "schema", "strategy")
+        if schema != SCHEMA:
+            raise ValueError(f"schema: expected {SCHEMA!r}, got {schema!r}")
+        part = Part.from_json(require(obj, "part", "strategy"), path="part")
+        device = require(obj, "device", "strategy")
+        family = require(obj, "family", "strategy")
+        for key, val in (("device", device), ("family", family)):
+            if not isinstance(val, str) or not val:
+                raise ValueError(f"{key}: expected a non-empty string")
+        dyn = require(obj, "dynamics", "strategy")
+        if not isinstance(dyn, dict):
+            raise ValueError("dynamics: expected an object")
+        dynamics = Dynamics.from_json(dyn)
+        steps_json = require(obj, "steps", "strategy")
+        if not isinstance(steps_json, list) or not steps_json:
+            raise ValueError("steps: expected a non-empty list of {field, duration}")
+        steps = []
+        for i, st in enumerate(steps_json):
+            p = f"steps[{i}]"
+            if not isinstance(st, dict):
+                raise ValueError(f"{p}: expected an object with 'field' and 'duration'")
+            check_keys(st, {"field", "duration"}, p)
+            fld = field_from_json(require(st, "field", p), f"{p}.field")
+            steps.append(Step(fld, number(require(st, "duration", p), f"{p}.duration", positive=True)))
+        pred = require(obj, "predicted", "strategy")
+        predicted = None if pred is None else Prediction.from_json(pred)
+        meta = obj.get("metadata", {})
+        if not isinstance(meta, dict):
+            raise ValueError("metadata: expected an object")
+        return cls(part, steps, device, family, dynamics, predicted, meta)
+
+    @classmethod
+    def loads(cls, text):
+        try:
+            obj = json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise ValueError(f"strategy: invalid JSON at line {exc.lineno} column {exc.colno}: {exc.msg}") from None
+        return cls.from_json(obj)
+
+
+def execute(strategy: Strategy, start_poses, fields=None, settle: SettleRule = SettleRule(),
+            record=False, progress=None):
+    """Simulate a strategy from many start poses, step after step.
+
+    Parameters
+    ----------
+    strategy : Strategy
+    start_poses : array_like (P, 3)
+    fields : list of Field, optional
+        Fields to apply instead of the ideal ones (e.g. a device's realised grids).
+    settle : SettleRule
+    record : bool
+    progress : callable, optional
+        ``progress(fraction)`` over the whole strategy.
+
+    Returns
+    -------
+    final : ndarray (P, 3)
+    results : list of SimulationResult, one per step
+    """
+    poses = np.atleast_2d(np.asarray(start_poses, dtype=float))
+    results = []
+    n_steps = len(strategy.steps)
+    for i, step in enumerate(strategy.steps):
+        fld = step.field if fields is None else fields[i]
+        cb = None if progress is None else (lambda f, i=i: progress((i + f) / n_steps))
+        res = simulate(fld, strategy.part, poses, step.duration, strategy.dynamics, settle,
+                       record=record, progress=cb)
+        results.append(res)
+        poses = res.final
+    return poses, results
+
+
+def pose_errors(part: Part, final, predicted: Prediction):
+    """Distance of final poses to the nearest predicted pose, up to symmetry.
+
+    Positions compare world centroids (m); angles compare modulo ``2 pi / k``.
+
+    Returns
+    -------
+    position_error, angle_error : ndarray (P,)
+    """
+    final = np.atleast_2d(final)
+    pred = np.atleast_2d(predicted.poses)
+    cf = part.centroid_world(final)
+    cp = part.centroid_world(pred)
+    period = 2.0 * math.pi / predicted.symmetry_order
+    dpos = np.linalg.norm(cf[:, None, :] - cp[None, :, :], axis=-1)
+    dang = np.mod(final[:, None, 2] - pred[None, :, 2] + 0.5 * period, period) - 0.5 * period
+    dang = np.abs(dang)
+    scale_pos = predicted.position_tol
+    scale_ang = predicted.angle_tol
+    best = np.argmin(np.maximum(dpos / scale_pos, dang / scale_ang), axis=1)
+    rows = np.arange(len(final))
+    return dpos[rows, best], dang[rows, best]
+
+
+def canonical_angle(theta, symmetry_order):
+    """Angle reduced to ``[0, 2 pi / k)``."""
+    return np.mod(wrap_angle(theta), 2.0 * math.pi / symmetry_order)
+
+
+__all__ = ["SCHEMA", "Step", "Prediction", "Strategy", "execute", "pose_errors", "canonical_angle",
+           "SimulationResult"]

@@ -1,0 +1,86 @@
+"""Actuator-grid fields: exact cell integrals against shapely, convergence to the
+continuous field, and nothing outside the array."""
+import math
+
+import numpy as np
+import pytest
+from shapely.geometry import box
+
+from pff_ros.core.fields import Radial, Squeeze
+from pff_ros.core.grid import GridField
+from pff_ros.core.part import Part
+from shapes import random_polygon, regular_polygon
+
+
+def shapely_cells(grid, part, pose):
+    geom = part.world_geometry(pose)
+    area = np.zeros((grid.rows, grid.cols))
+    mx, my = np.zeros_like(area), np.zeros_like(area)
+    (x0, y0), (px, py) = grid.origin, grid.pitch
+    for i in range(grid.rows):
+        for j in range(grid.cols):
+            piece = geom.intersection(box(x0 + j * px, y0 + i * py, x0 + (j + 1) * px, y0 + (i + 1) * py))
+            if piece.area > 0:
+                area[i, j] = piece.area
+                mx[i, j], my[i, j] = piece.centroid.x * piece.area, piece.centroid.y * piece.area
+    return area, mx, my
+
+
+def test_cell_pieces_are_exact(rng):
+    outer = random_polygon(rng, 40, 0.6e-3, 1.6e-3)
+    part = Part([[outer, regular_polygon(5, 0.2e-3)], regular_polygon(4, 0.3e-3, center=(2.6e-3, 0))])
+    grid = GridField((-2e-3, -2.1e-3), (0.23e-3, 0.31e-3), rng.normal(size=(14, 22, 2)))
+    pose = np.array([0.4e-3, 0.1e-3, 0.7])
+    got = grid.cell_pieces(part, pose)
+    ref = shapely_cells(grid, part, pose)
+    for g, r in zip(got, ref):
+        np.testing.assert_allclose(g, r, atol=1e-12 * np.abs(r).max())
+    w = grid.lift(part, [pose])
+    f = (ref[0][..., None] * grid.forces).sum((0, 1))
+    pc = part.centroid_world([pose])[0]
+    m = ((ref[1] - pc[0] * ref[0]) * grid.forces[..., 1] - (ref[2] - pc[1] * ref[0]) * grid.forces[..., 0]).sum()
+    np.testing.assert_allclose(w.force[0], f, rtol=1e-10)
+    assert w.moment[0] == pytest.approx(m, rel=1e-9)
+
+
+def test_part_off_the_array_feels_only_the_cells_under_it(l_part):
+    grid = GridField((0.0, 0.0), 0.25e-3, np.tile([1.0, 0.5], (8, 8, 1)))
+    pose = np.array([-1e-3, 1e-3, 0.3])  # hangs over the left edge
+    covered = l_part.world_geometry(pose).intersection(box(*grid.extent)).area
+    assert 0 < covered < l_part.mass.area
+    np.testing.assert_allclose(grid.lift(l_part, [pose]).force[0], covered * np.array([1.0, 0.5]), rtol=1e-10)
+    far = np.array([1.0, 1.0, 0.0])
+    np.testing.assert_array_equal(grid.lift(l_part, [far]).force[0], [0.0, 0.0])
+
+
+@pytest.mark.parametrize("field", [Squeeze(0.5, (0.1e-3, 0.2e-3)), Radial((0.05e-3, -0.1e-3))])
+def test_grid_converges_to_continuous_field(field, l_part):
+    poses = np.array([[-1e-3, -0.8e-3, 0.2], [-1.5e-3, -0.5e-3, 1.3]])
+    exact = field.lift(l_part, poses)
+    errors = []
+    for cells in (16, 64, 256):
+        pitch = 8e-3 / cells
+        grid = GridField.sample(field, (-4e-3, -4e-3), pitch, (cells, cells))
+        w = grid.lift(l_part, poses)
+        errors.append(np.abs(w.force - exact.force).max() / l_part.mass.area)
+    assert errors[0] > errors[1] > errors[2]
+    assert errors[2] < 0.02
+
+
+def test_grid_batch_equals_single_poses(rng, l_part):
+    grid = GridField((-3e-3, -3e-3), 0.2e-3, rng.normal(size=(30, 30, 2)))
+    poses = np.column_stack([rng.uniform(-1e-3, 1e-3, (6, 2)), rng.uniform(0, 2 * math.pi, 6)])
+    batch = grid.lift(l_part, poses)
+    for k, pose in enumerate(poses):
+        one = grid.lift(l_part, [pose])
+        np.testing.assert_allclose(batch.force[k], one.force[0], rtol=1e-12)
+        assert batch.moment[k] == pytest.approx(one.moment[0], rel=1e-12)
+
+
+def test_grid_rejects_bad_shapes():
+    with pytest.raises(ValueError, match="shape"):
+        GridField((0, 0), 1.0, np.zeros((3, 3)))
+    with pytest.raises(ValueError, match="pitch"):
+        GridField((0, 0), 0.0, np.zeros((3, 3, 2)))
+    with pytest.raises(ValueError, match="non-finite"):
+        GridField((0, 0), 1.0, np.full((3, 3, 2), np.nan))

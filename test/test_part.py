@@ -1,0 +1,91 @@
+"""Parts: mass properties against closed forms, symmetry, validation messages."""
+import math
+
+import numpy as np
+import pytest
+from shapely.geometry import Polygon
+
+from pff_ros.core.part import Part
+from shapes import random_polygon, regular_polygon
+
+
+def test_rectangle_mass_properties_match_closed_form():
+    w, h = 3e-3, 1e-3
+    theta = 0.3
+    c, s = math.cos(theta), math.sin(theta)
+    corners = np.array([[0, 0], [w, 0], [w, h], [0, h]]) @ np.array([[c, s], [-s, c]]) + [1e-3, 2e-3]
+    m = Part([corners]).mass
+    assert m.area == pytest.approx(w * h, rel=1e-12)
+    centre = np.array([w / 2, h / 2]) @ np.array([[c, s], [-s, c]]) + [1e-3, 2e-3]
+    np.testing.assert_allclose(m.centroid, centre, rtol=1e-12)
+    assert m.polar_moment == pytest.approx(w * h * (w * w + h * h) / 12, rel=1e-10)
+    np.testing.assert_allclose(m.principal_moments, [h * w ** 3 / 12, w * h ** 3 / 12], rtol=1e-10)
+    assert m.principal_angle == pytest.approx(theta, abs=1e-10)
+    assert m.radius == pytest.approx(math.hypot(w, h) / 2, rel=1e-12)
+
+
+def test_mass_properties_agree_with_shapely_for_holes_and_pads(rng):
+    outer = regular_polygon(7, 2e-3)
+    hole = regular_polygon(5, 0.5e-3, center=(0.3e-3, -0.2e-3))
+    pad = random_polygon(rng) + [6e-3, 0]
+    part = Part([[outer, hole], pad])
+    ref = Polygon(outer, [hole]).union(Polygon(pad))
+    assert part.mass.area == pytest.approx(ref.area, rel=1e-12)
+    np.testing.assert_allclose(part.mass.centroid, [ref.centroid.x, ref.centroid.y], rtol=1e-10)
+
+
+@pytest.mark.parametrize("n", [3, 4, 5, 6, 8, 64])
+def test_regular_polygons_have_their_symmetry_order(n):
+    assert Part([regular_polygon(n, 1e-3, 0.1)]).symmetry_order() == n
+
+
+def test_symmetry_of_irregular_and_nearly_regular_parts(rng, l_part):
+    assert l_part.symmetry_order() == 1
+    assert Part([random_polygon(rng)]).symmetry_order() == 1
+    sq = regular_polygon(4, 1e-3) + rng.normal(scale=1e-8, size=(4, 2))  # 1e-5 relative noise
+    assert Part([sq]).symmetry_order() == 4
+    rect = np.array([[-2, -1], [2, -1], [2, 1], [-2, 1]]) * 1e-3
+    assert Part([rect]).symmetry_order() == 2
+    # four pads placed with 4-fold symmetry around a centre away from the origin
+    pads = [regular_polygon(4, 0.3e-3, center=(1e-3 + 2e-3 * math.cos(a), 2e-3 * math.sin(a)))
+            for a in np.arange(4) * math.pi / 2]
+    assert Part(pads).symmetry_order() == 4
+
+
+def test_world_pose_convention():
+    part = Part([[[0, 0], [1, 0], [0, 1]]])
+    world = part.world_points(np.array([[1.0, 0.0]]), [[2.0, 3.0, math.pi / 2]])
+    np.testing.assert_allclose(world[0, 0], [2.0, 4.0], atol=1e-12)
+    pose = part.pose_from_centroid(part.centroid_world([[0.5, -0.2, 1.1]]), [1.1])
+    np.testing.assert_allclose(pose[0], [0.5, -0.2, 1.1], atol=1e-12)
+
+
+@pytest.mark.parametrize("polygons, message", [
+    ([[[0, 0], [1, 0], [float("nan"), 1]]], "vertex 2 is not finite"),
+    ([[[0, 0], [1, 0]]], "at least 3 vertices"),
+    ([[[0, 0], [1, 0], [2, 0]]], "zero area"),
+    ([[[0, 0], [1, 1], [1, 0], [0, 1]]], "Self-intersection[0.5 0.5]"),
+    ([[[0, 0], [2, 0], [2, 2], [0, 2]], [[1, 1], [3, 1], [3, 3], [1, 3]]], "polygons 0 and 1 overlap"),
+    ([[[0, 0], [1, 0], ["a", 1]]], "must be numbers"),
+    ([], "non-empty list"),
+])
+def test_bad_geometry_is_named(polygons, message):
+    with pytest.raises(ValueError) as err:
+        Part(polygons)
+    assert message in str(err.value)
+
+
+def test_vertex_limit():
+    ring = regular_polygon(50, 1.0)
+    with pytest.raises(ValueError, match="more than 40 vertices"):
+        Part([ring], max_vertices=40)
+    assert Part([ring], max_vertices=50).n_vertices == 50
+
+
+def test_json_round_trip_keeps_holes():
+    part = Part([[[[0, 0], [3, 0], [3, 3], [0, 3]], [[1, 1], [2, 1], [2, 2], [1, 2]]]])
+    back = Part.from_json(part.to_json())
+    assert back.mass.area == pytest.approx(8.0)
+    assert Part.from_json({"vertices": [[0, 0], [1, 0], [0, 1]]}).mass.area == pytest.approx(0.5)
+    with pytest.raises(ValueError, match="part.polygons: polygon 0"):
+        Part.from_json({"polygons": [[[0, 0], [1, 0]]]})
