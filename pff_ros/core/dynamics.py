@@ -4,8 +4,11 @@ The part's centroid moves with ``dp/dt = mt * F_P / A`` and it turns about its
 centroid with ``dtheta/dt = mr * M_P / J`` (A area, J polar moment about the
 centroid).  A viscous drag proportional to contact area gives exactly this form
 with ``mt = mr``.  Lifted forces are Lipschitz in the pose even for discontinuous
-fields (unit squeeze, unit radial, actuator grids), so an embedded Runge-Kutta
-pair with per-member step control settles on the discontinuities without chatter.
+fields (unit squeeze, unit radial, actuator grids).  Static fields are integrated with a
+linearly implicit, L-stable Rosenbrock method (ROS2) with per-member step control: the
+stiff approach to a squeeze line or a radial centre is damped in one step instead of
+chattering at an explicit method's stability limit.  Time-varying (morph) fields use the
+explicit Bogacki-Shampine 3(2) pair.
 """
 from __future__ import annotations
 
@@ -62,13 +65,20 @@ class SettleRule:
 
     Speed is ``max(|dp/dt|, |dtheta/dt| * r_P)``.  ``None`` picks defaults from the
     characteristic time ``tau = r_P / (mt * m)`` (``m`` the field's force scale):
-    ``speed_tol = 1e-4 * r_P / tau`` and ``dwell = tau``.
+    ``speed_tol = 1e-4 * r_P / tau`` and ``dwell = 2 tau``; a settled part has also been
+    slow over at least two accepted steps and is not faster than when it became slow
+    (a part creeping away from an unstable equilibrium speeds up).  For static fields the
+    linearised distance to the equilibrium, the Newton step ``|J^+ f|`` (pseudo-inverse:
+    a squeeze's along-line direction is neutral), must also be below ``distance_tol``
+    part radii (positions) and radians (angles): a slow mode then cannot pass for settled.  ``rtol`` is the integrator's local error
+    tolerance relative to r_P (positions) and 1 rad (angles).
     """
 
     speed_tol: float | None = None
     dwell: float | None = None
     rtol: float = 1e-5
     max_time_factor: float = 400.0
+    distance_tol: float = 1e-3
 
 
 @dataclass
@@ -157,17 +167,18 @@ def simulate(field: Field, part: Part, start_poses, duration=None, dynamics: Dyn
     if not math.isfinite(tau):  # a zero field: nothing moves
         tau = 1.0 if duration is None else max(duration, 1e-12)
     speed_tol = settle.speed_tol if settle.speed_tol is not None else 1e-4 * r / tau
-    dwell = settle.dwell if settle.dwell is not None else tau
+    dwell = settle.dwell if settle.dwell is not None else 2.0 * tau
     t_end = duration if duration is not None else settle.max_time_factor * tau
     s_of = (lambda t: t / duration) if (field.time_varying and duration) else (lambda t: None)
 
-    mass = part.mass
     y = np.column_stack([part.centroid_world(starts), starts[:, 2]])
     t = np.zeros(n)
+    stiff = not field.time_varying
     h = np.full(n, min(0.01 * tau, t_end if t_end > 0 else 0.01 * tau))
-    h_max = max(min(0.25 * dwell, 0.5 * tau), 1e-12)
+    h_max = max(50.0 * tau if stiff else 0.5 * dwell, 1e-12)
     h_min = 1e-9 * tau
     tol = settle.rtol
+    scale = np.array([r, r, 1.0])  # positions count in part radii, angles in radians
 
     def rhs(yy, tt):
         s = s_of(tt)
@@ -178,39 +189,95 @@ def simulate(field: Field, part: Part, start_poses, duration=None, dynamics: Dyn
     def speed(k):
         return np.maximum(np.hypot(k[:, 0], k[:, 1]), np.abs(k[:, 2]) * r)
 
+    def error_norm(e):
+        return np.abs(e / scale).max(axis=1) / tol
+
+    def step_bs23(yi, ti, hi, f0, idx):
+        """Bogacki-Shampine 3(2), explicit, first-same-as-last."""
+        k2 = rhs(yi + (0.5 * hi)[:, None] * f0, ti + 0.5 * hi)
+        k3 = rhs(yi + (0.75 * hi)[:, None] * k2, ti + 0.75 * hi)
+        ynew = yi + hi[:, None] * (2.0 / 9.0 * f0 + 1.0 / 3.0 * k2 + 4.0 / 9.0 * k3)
+        k4 = rhs(ynew, ti + hi)
+        err = hi[:, None] * (-5.0 / 72.0 * f0 + 1.0 / 12.0 * k2 + 1.0 / 9.0 * k3 - 1.0 / 8.0 * k4)
+        return ynew, error_norm(err), k4, 3.0
+
+    gamma = 1.0 + 1.0 / math.sqrt(2.0)
+    eye = np.eye(3)
+
+    jacobians = np.zeros((n, 3, 3))
+    jac_age = np.full(n, 10**9)
+
+    def refresh_jacobians(idx, yi, ti, f0):
+        stale = jac_age[idx] >= 10
+        if stale.any():
+            k = idx[stale]
+            m = len(k)
+            eta = 1e-7 * scale
+            probe = np.concatenate([yi[stale] + eta[j] * eye[j] for j in range(3)])
+            fp = rhs(probe, np.tile(ti[stale], 3)).reshape(3, m, 3)
+            jacobians[k] = np.transpose((fp - f0[stale][None]) / eta[:, None, None], (1, 2, 0))
+            jac_age[k] = 0
+
+    def step_ros2(yi, ti, hi, f0, idx):
+        """ROS2 (Verwer et al. 1999): linearly implicit, L-stable, of order 2 for any
+        Jacobian approximation (a W-method), so a finite-difference 3x3 Jacobian per member
+        is reused for up to ten accepted steps and refreshed after a rejection.  The
+        stiff translation of a part onto a squeeze line decays in one step, so the step
+        size follows the slow rotation instead of the fast translation."""
+        refresh_jacobians(idx, yi, ti, f0)
+        w = eye[None] - (gamma * hi)[:, None, None] * jacobians[idx]
+        k1 = np.linalg.solve(w, f0[..., None])[..., 0]
+        f1 = rhs(yi + hi[:, None] * k1, ti + hi)
+        k2 = np.linalg.solve(w, (f1 - 2.0 * k1)[..., None])[..., 0]
+        ynew = yi + hi[:, None] * (1.5 * k1 + 0.5 * k2)
+        err = 0.5 * hi[:, None] * (k1 + k2)
+        return ynew, error_norm(err), None, 2.0
+
+    step = step_ros2 if stiff else step_bs23
     active = np.ones(n, dtype=bool) if t_end > 0 else np.zeros(n, dtype=bool)
     settled = np.zeros(n, dtype=bool)
     below_since = np.full(n, np.nan)
+    entry_speed = np.full(n, np.inf)
+    low_steps = np.zeros(n, dtype=int)
     k1 = rhs(y, t) if n else np.zeros((0, 3))
     sp0 = speed(k1)
     below_since[sp0 < speed_tol] = 0.0
+    entry_speed[sp0 < speed_tol] = sp0[sp0 < speed_tol]
     trajectories = [[np.array([0.0, *starts[i]])] for i in range(n)] if record else []
     steps = 0
     while active.any():
         idx = np.flatnonzero(active)
         hi = np.minimum(h[idx], t_end - t[idx])
-        yi, ti, k1i = y[idx], t[idx], k1[idx]
-        k2 = rhs(yi + (0.5 * hi)[:, None] * k1i, ti + 0.5 * hi)
-        k3 = rhs(yi + (0.75 * hi)[:, None] * k2, ti + 0.75 * hi)
-        ynew = yi + hi[:, None] * (2.0 / 9.0 * k1i + 1.0 / 3.0 * k2 + 4.0 / 9.0 * k3)
-        k4 = rhs(ynew, ti + hi)
-        err_vec = hi[:, None] * (-5.0 / 72.0 * k1i + 1.0 / 12.0 * k2 + 1.0 / 9.0 * k3 - 1.0 / 8.0 * k4)
-        err = np.maximum(np.hypot(err_vec[:, 0], err_vec[:, 1]) / (tol * r), np.abs(err_vec[:, 2]) / tol)
-        accept = (err <= 1.0) | (hi <= h_min)
-        factor = np.clip(0.9 * np.where(err > 0, err, 1e-10) ** (-1.0 / 3.0), 0.2, 5.0)
+        yi, ti, f0 = y[idx], t[idx], k1[idx]
+        ynew, err, fnew, order = step(yi, ti, hi, f0, idx)
+        finite = np.all(np.isfinite(ynew), axis=1) & np.isfinite(err)
+        err = np.where(finite, err, np.inf)
+        accept = (err <= 1.0) | ((hi <= h_min) & finite)
+        factor = np.clip(0.9 * np.where(err > 0, err, 1e-10) ** (-1.0 / (order + 1.0)), 0.2, 5.0)
         h[idx] = np.clip(hi * factor, h_min, h_max)
         acc = idx[accept]
+        jac_age[acc] += 1
+        jac_age[idx[~accept]] = 10**9  # a rejected step gets a fresh Jacobian
         if acc.size:
             steps += 1
             y[acc] = ynew[accept]
             t[acc] = ti[accept] + hi[accept]
-            k1[acc] = k4[accept]
-            sp = speed(k4[accept])
+            k1[acc] = fnew[accept] if fnew is not None else rhs(y[acc], t[acc])
+            sp = speed(k1[acc])
             slow = sp < speed_tol
             bs = below_since[acc]
+            entering = slow & np.isnan(bs)
+            entry_speed[acc] = np.where(entering, sp, np.where(slow, entry_speed[acc], np.inf))
             bs = np.where(slow, np.where(np.isnan(bs), t[acc], bs), np.nan)
             below_since[acc] = bs
-            done_settle = slow & (t[acc] - bs >= dwell)
+            low_steps[acc] = np.where(slow, low_steps[acc] + 1, 0)
+            # slow but speeding up means leaving an unstable equilibrium: not settled
+            done_settle = slow & (t[acc] - bs >= dwell) & (low_steps[acc] >= 2) & (sp <= entry_speed[acc])
+            if stiff and done_settle.any():
+                cand = acc[done_settle]
+                newton = np.einsum("pij,pj->pi", np.linalg.pinv(jacobians[cand], rcond=1e-9), k1[cand])
+                near = np.abs(newton / scale).max(axis=1) <= settle.distance_tol
+                done_settle[np.flatnonzero(done_settle)[~near]] = False
             settled[acc] = settled[acc] | done_settle
             finished = t[acc] >= t_end - 1e-12 * max(1.0, t_end)
             stop = finished | (done_settle if stop_when_settled else np.zeros_like(finished))

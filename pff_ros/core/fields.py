@@ -259,12 +259,16 @@ class Radial(Field):
         n = len(poses)
         fx, fy, u = np.empty(n), np.empty(n), np.empty(n)
         for blk in integrals.pose_blocks(n, len(a)):
-            wa = part.world_points(a, poses[blk]) - self.center
-            wb = part.world_points(b, poses[blk]) - self.center
-            integral, k = integrals.distance_edge_integrals(wa, wb)
-            e = wb - wa
-            fx[blk] = (integral * e[..., 1]).sum(-1)
-            fy[blk] = -(integral * e[..., 0]).sum(-1)
+            p = poses[blk]
+            c, s = np.cos(p[:, 2])[:, None], np.sin(p[:, 2])[:, None]
+            tx, ty = (p[:, 0] - self.center[0])[:, None], (p[:, 1] - self.center[1])[:, None]
+            ax = c * a[:, 0] - s * a[:, 1] + tx
+            ay = s * a[:, 0] + c * a[:, 1] + ty
+            bx = c * b[:, 0] - s * b[:, 1] + tx
+            by = s * b[:, 0] + c * b[:, 1] + ty
+            integral, k = integrals.distance_edge_integrals(ax, ay, bx, by)
+            fx[blk] = (integral * (by - ay)).sum(-1)
+            fy[blk] = -(integral * (bx - ax)).sum(-1)
             u[blk] = (integral * k).sum(-1) / 3.0
         return np.column_stack([fx, fy]), u
 

@@ -20,7 +20,7 @@ def pose_blocks(n_poses, n_edges):
         yield slice(start, min(n_poses, start + step))
 
 
-def halfplane_moments(a, b, phi, offset):
+def halfplane_moments(a, b, phi, offset, chord=False):
     """Area and first moments of the part on the positive side of a line, per pose.
 
     The part is given by its boundary edges ``a -> b`` (``(E, 2)``, relative to the
@@ -36,11 +36,18 @@ def halfplane_moments(a, b, phi, offset):
     a, b : ndarray (E, 2)
     phi, offset : ndarray (P,)
 
+    chord : bool
+        Also return the length of the line inside the part (m), which is
+        ``d area / d offset``: upward boundary crossings add ``u``, downward ones
+        subtract it.
+
     Returns
     -------
     area, qu, qv : ndarray (P,)
         Area with ``v >= 0`` (m^2) and the integrals of ``u`` and of
         ``v - offset`` over it (m^3), i.e. first moments about the centroid.
+    length : ndarray (P,)
+        Only with ``chord=True``.
     """
     phi = np.asarray(phi, dtype=float)
     offset = np.asarray(offset, dtype=float)
@@ -48,6 +55,7 @@ def halfplane_moments(a, b, phi, offset):
     area = np.empty(n)
     qu = np.empty(n)
     qv = np.empty(n)
+    length = np.empty(n) if chord else None
     ax, ay, bx, by = a[:, 0], a[:, 1], b[:, 0], b[:, 1]
     for blk in pose_blocks(n, len(ax)):
         c = np.cos(phi[blk])[:, None]
@@ -71,36 +79,39 @@ def halfplane_moments(a, b, phi, offset):
         qu[blk] = ((u1 * u1 + u1 * u2 + u2 * u2) * dvc).sum(axis=1) / 6.0
         qvl = ((2.0 * u1 * v1 + u1 * v2 + u2 * v1 + 2.0 * u2 * v2) * dvc).sum(axis=1) / 6.0
         qv[blk] = qvl - offset[blk] * area[blk]
+        if chord:
+            up = ~ina & inb
+            down = ina & ~inb
+            length[blk] = (np.where(up, ux, 0.0) - np.where(down, ux, 0.0)).sum(axis=1)
+    if chord:
+        return area, qu, qv, length
     return area, qu, qv
 
 
-def distance_edge_integrals(wa, wb):
-    """For edges from ``wa`` to ``wb`` (relative to a centre c), the exact integrals
-    ``I = int_0^1 |p(t) - c| dt`` and the constant ``k = (p - c) x (b - a)``.
+def distance_edge_integrals(ax, ay, bx, by):
+    """For edges from ``a`` to ``b`` (coordinates relative to a centre c, any equal
+    shapes), the exact integrals ``I = int_0^1 |p(t) - c| dt`` and the constant
+    ``k = (p - c) x (b - a)``.
 
     With arc-length ``s`` along the edge and ``h`` the distance of its line from c,
     ``int sqrt(s^2 + h^2) ds = (s sqrt(s^2 + h^2) + h^2 asinh(s / h)) / 2``.
 
-    Parameters
-    ----------
-    wa, wb : ndarray (..., 2)
-
     Returns
     -------
-    integral, k : ndarray (...)
+    integral, k : ndarray
     """
-    e = wb - wa
-    length2 = (e * e).sum(-1)
-    length = np.sqrt(length2)
+    ex, ey = bx - ax, by - ay
+    length = np.sqrt(ex * ex + ey * ey)
     safe_len = np.where(length > 0, length, 1.0)
-    k = wa[..., 0] * e[..., 1] - wa[..., 1] * e[..., 0]
-    s0 = (wa * e).sum(-1) / safe_len
+    k = ax * ey - ay * ex
+    s0 = (ax * ex + ay * ey) / safe_len
     s1 = s0 + length
     h = np.abs(k) / safe_len
+    h2 = h * h
     safe_h = np.where(h > 0, h, 1.0)
-    r0 = np.sqrt(s0 * s0 + h * h)
-    r1 = np.sqrt(s1 * s1 + h * h)
-    log_term = np.where(h > 0, h * h * (np.arcsinh(s1 / safe_h) - np.arcsinh(s0 / safe_h)), 0.0)
+    r0 = np.sqrt(s0 * s0 + h2)
+    r1 = np.sqrt(s1 * s1 + h2)
+    log_term = np.where(h > 0, h2 * (np.arcsinh(s1 / safe_h) - np.arcsinh(s0 / safe_h)), 0.0)
     integral = np.where(length > 0, 0.5 * (s1 * r1 - s0 * r0 + log_term) / safe_len, 0.0)
     return integral, k
 

@@ -217,8 +217,13 @@ class Part:
     def world_points(self, points, poses):
         """Body points ``(N, 2)`` at poses ``(P, 3)`` -> world points ``(P, N, 2)``."""
         poses = np.atleast_2d(np.asarray(poses, dtype=float))
-        rot = rotation_matrices(poses[:, 2])
-        return np.einsum("pij,nj->pni", rot, np.asarray(points, dtype=float)) + poses[:, None, :2]
+        pts = np.asarray(points, dtype=float)
+        c = np.cos(poses[:, 2])[:, None]
+        s = np.sin(poses[:, 2])[:, None]
+        out = np.empty((len(poses), len(pts), 2))
+        out[..., 0] = c * pts[:, 0] - s * pts[:, 1] + poses[:, 0:1]
+        out[..., 1] = s * pts[:, 0] + c * pts[:, 1] + poses[:, 1:2]
+        return out
 
     def centroid_world(self, poses):
         """World centroid of the part at poses ``(P, 3)`` -> ``(P, 2)``."""
@@ -226,10 +231,11 @@ class Part:
 
     def pose_from_centroid(self, centroid, theta):
         """Body-origin pose from a world centroid ``(P, 2)`` and angles ``(P,)``."""
-        centroid = np.atleast_2d(centroid)
-        theta = np.atleast_1d(theta)
-        offset = np.einsum("pij,j->pi", rotation_matrices(theta), self.mass.centroid)
-        return np.column_stack([centroid - offset, theta])
+        centroid = np.atleast_2d(np.asarray(centroid, dtype=float))
+        theta = np.atleast_1d(np.asarray(theta, dtype=float))
+        cx, cy = self.mass.centroid
+        c, s = np.cos(theta), np.sin(theta)
+        return np.column_stack([centroid[:, 0] - (c * cx - s * cy), centroid[:, 1] - (s * cx + c * cy), theta])
 
     # ------------------------------------------------------------ mass properties
     @cached_property
