@@ -2,7 +2,7 @@
 #   polygons: a list of pads; a pad is a ring [[x, y], ...] or [exterior, hole, ...]
 #   generator: a named generator with its parameters (deterministic, seeded)
 # `pff parts` lists them; any command that takes PART accepts these names.
-default: l_shape
+default: chip_4x2mm
 parts:
   square:
     description: 2 mm square (symmetry 4)
@@ -20,7 +20,7 @@ parts:
     description: trapezoid of Fig. 6 type, 3 mm base, 1.5 mm high
     polygons: [[[0.0, 0.0], [0.003, 0.0], [0.002, 0.0015], [0.0005, 0.0015]]]
   l_shape:
-    description: L-shaped chip, 3 mm x 2 mm, 1 mm arms (asymmetric; the default part)
+    description: L-shaped chip, 3 mm x 2 mm, 1 mm arms (asymmetric)
     polygons: [[[0.0, 0.0], [0.003, 0.0], [0.003, 0.001], [0.001, 0.001], [0.001, 0.002], [0.0, 0.002]]]
   dumbbell:
     description: Fig. 9 - 2 mm and 1 mm squares on a 50 um rod, 8 mm apart (centroid outside the big square)
@@ -49,7 +49,7 @@ parts:
     phi_deg: 60.0
     foot_area: 0.00000001
   chip_4x2mm:
-    description: 4 mm x 2 mm MEMS die
+    description: 4 mm x 2 mm MEMS die (the default part)
     polygons: [[[-0.002, -0.001], [0.002, -0.001], [0.002, 0.001], [-0.002, 0.001]]]
   die_3x3mm:
     description: 3 mm x 3 mm x 0.5 mm die (footprint)

@@ -91,8 +91,10 @@ class SimulationResult:
         Final poses ``(x, y, theta)`` (body origin, theta wrapped to [0, 2 pi)).
     settled : ndarray (P,) bool
     settle_times : ndarray (P,)
-        Time (s from the start of the run) at which each part entered the speed
-        tolerance for good; NaN where it never settled.
+        Time (s from the start of the run) at which each part met the settle rule (slow
+        for a dwell, not speeding up, and linearised distance to equilibrium within
+        tolerance); NaN where it never settled.  A part that creeps (an equilibrium
+        approached algebraically, not exponentially) is not settled while it creeps.
     end_time : float
         Time the run covered (s).
     trajectories : list of ndarray (T_k, 4)
@@ -237,6 +239,7 @@ def simulate(field: Field, part: Part, start_poses, duration=None, dynamics: Dyn
     active = np.ones(n, dtype=bool) if t_end > 0 else np.zeros(n, dtype=bool)
     settled = np.zeros(n, dtype=bool)
     below_since = np.full(n, np.nan)
+    settled_at = np.full(n, np.nan)
     entry_speed = np.full(n, np.inf)
     low_steps = np.zeros(n, dtype=int)
     k1 = rhs(y, t) if n else np.zeros((0, 3))
@@ -278,6 +281,8 @@ def simulate(field: Field, part: Part, start_poses, duration=None, dynamics: Dyn
                 newton = np.einsum("pij,pj->pi", np.linalg.pinv(jacobians[cand], rcond=1e-9), k1[cand])
                 near = np.abs(newton / scale).max(axis=1) <= settle.distance_tol
                 done_settle[np.flatnonzero(done_settle)[~near]] = False
+            newly = done_settle & ~settled[acc]
+            settled_at[acc[newly]] = t[acc[newly]]
             settled[acc] = settled[acc] | done_settle
             finished = t[acc] >= t_end - 1e-12 * max(1.0, t_end)
             stop = finished | (done_settle if stop_when_settled else np.zeros_like(finished))
@@ -290,8 +295,10 @@ def simulate(field: Field, part: Part, start_poses, duration=None, dynamics: Dyn
                 progress(float(np.mean(np.where(active, t / t_end if t_end > 0 else 1.0, 1.0))))
     final = part.pose_from_centroid(y[:, :2], y[:, 2]) if n else np.zeros((0, 3))
     # a part still under tolerance at the end of a fixed-duration run counts as settled
-    settled |= ~np.isnan(below_since) & (t - below_since >= dwell)
-    settle_times = np.where(settled, below_since, np.nan)
+    late = ~settled & ~np.isnan(below_since) & (t - below_since >= dwell)
+    settled_at[late] = t[late]
+    settled |= late
+    settle_times = np.where(settled, settled_at, np.nan)
     final = final.copy()
     final[:, 2] = wrap_angle(final[:, 2])
     trajs = [np.vstack(tr) for tr in trajectories] if record else []

@@ -217,21 +217,32 @@ class SqueezeFunction:
         j = np.searchsorted(self.unstable, p, side="right") - 1  # -1 wraps to the last
         return self.stable[j]
 
-    def reduced(self, period):
-        """The same map modulo a smaller period dividing ``self.period`` (part symmetry)."""
-        if abs(self.period / period - round(self.period / period)) > 1e-9:
+    def reduced(self, period, tol=1e-3):
+        """The same map modulo a smaller period dividing ``self.period`` (part symmetry).
+
+        Orientations that coincide modulo ``period`` within ``tol`` rad are merged (their
+        circular mean), so that a nearly symmetric part keeps its symmetry.
+        """
+        ratio = self.period / period
+        if abs(ratio - round(ratio)) > 1e-9:
             raise ValueError("the reduced period must divide the period")
-        tol = 1e-6 * period
-        u = np.unique(np.round(np.mod(self.unstable, period) / tol) * tol)
-        s = self(u + 0.5 * tol)
-        s = np.mod(s, period)
-        order = np.argsort(u)
-        u, s = u[order], s[order]
-        keep = np.ones(len(u), dtype=bool)
-        keep[1:] = np.abs(np.diff(s)) > tol
-        if len(u) > 1 and abs(s[0] - s[-1]) <= tol:
-            keep[0] = False if keep[1:].any() else True
-        return SqueezeFunction(s[keep], u[keep], period)
+
+        def merge(values):
+            v = np.sort(np.mod(values, period))
+            groups = [[v[0]]]
+            for x in v[1:]:
+                if x - groups[-1][-1] <= tol:
+                    groups[-1].append(x)
+                else:
+                    groups.append([x])
+            if len(groups) > 1 and groups[0][0] + period - groups[-1][-1] <= tol:
+                groups[0] = [g - period for g in groups.pop()] + groups[0]
+            return np.mod([np.mean(g) for g in groups], period)
+
+        stable, unstable = merge(self.stable), merge(self.unstable)
+        roots = np.concatenate([stable, unstable])
+        slopes = np.concatenate([-np.ones(len(stable)), np.ones(len(unstable))])
+        return SqueezeFunction.from_roots(roots, slopes, period)
 
     def intervals(self):
         """``(start, width, image)`` of each step (its full pre-image); the image is
@@ -493,3 +504,67 @@ def elliptic_equilibria(part: Part, gains, angle=0.0, tol=1e-9):
     eqs = [Equilibrium(float(np.mod(base + k * 0.5 * math.pi, TWO_PI)), 0.0, k % 2 == 0) for k in range(4)]
     eqs.sort(key=lambda e: e.psi)
     return eqs, False
+
+
+# ----------------------------------------------------------- total equilibria
+def total_equilibria(field, part: Part, guesses, dynamics=None):
+    """Refine approximate equilibrium poses of ``field`` into exact total equilibria
+    (lifted force and moment zero) and classify them by the eigenvalues of the
+    first-order dynamics' Jacobian (stable: all real parts negative).
+
+    Parameters
+    ----------
+    field : Field
+    part : Part
+    guesses : array_like (K, 3)
+        Body-origin poses near equilibria.
+
+    Returns
+    -------
+    list of ``(pose (3,), stable, residual)``
+    """
+    from scipy.optimize import root
+
+    from .dynamics import Dynamics
+
+    dyn = dynamics or Dynamics()
+    area, r = part.mass.area, part.mass.radius
+
+    def rhs(z):
+        pose = part.pose_from_centroid([z[:2]], [z[2]])
+        w = field.lift(part, pose)
+        return np.array([*(dyn.translational_mobility * w.force[0] / area),
+                         dyn.rotational_mobility * w.moment[0] / part.mass.polar_moment * r])
+
+    out = []
+    for g in np.atleast_2d(guesses):
+        z0 = np.array([*part.centroid_world([g])[0], g[2]])
+        sol = root(rhs, z0, method="hybr", options={"xtol": 1e-13})
+        z = sol.x
+        h = np.array([1e-7 * r, 1e-7 * r, 1e-7])
+        jac = np.column_stack([(rhs(z + h[j] * np.eye(3)[j]) - rhs(z - h[j] * np.eye(3)[j])) / (2 * h[j])
+                               for j in range(3)])
+        stable = bool(np.all(np.linalg.eigvals(jac).real < 0))
+        pose = part.pose_from_centroid([z[:2]], [z[2]])[0]
+        pose[2] = np.mod(pose[2], TWO_PI)
+        out.append((pose, stable, float(np.abs(rhs(z)).max())))
+    return out
+
+
+def radial_squeeze_equilibria(part: Part, delta, angle=0.0):
+    """Total equilibria of R + delta S (centre at the origin, squeeze line through it at
+    ``angle``): the pinned analysis gives the guesses, :func:`total_equilibria` the exact
+    poses.  Returns a list of :class:`Equilibrium` with absolute ``psi`` (body rotation)
+    and the centroid's signed offset from the squeeze line."""
+    an = radial_squeeze_analysis(part)
+    if an.neutral:
+        return []
+    field = Radial((0.0, 0.0)) + delta * Squeeze(angle)
+    guesses = poses_with_pivot_at(part, an.pivot, (0.0, 0.0), [e.psi + angle for e in an.equilibria])
+    normal = np.array([-math.sin(angle), math.cos(angle)])
+    eqs = []
+    for pose, stable, _ in total_equilibria(field, part, guesses):
+        offset = float(part.centroid_world([pose])[0] @ normal)
+        eqs.append(Equilibrium(float(pose[2]), offset, stable))
+    eqs.sort(key=lambda e: e.psi)
+    return eqs

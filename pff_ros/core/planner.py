@@ -16,46 +16,23 @@ from dataclasses import dataclass, field as dc_field
 
 import numpy as np
 
+from .compiler import NotRealisableError, compile_field
+from .devices import DeviceProfile, Workspace, load_device
 from .dynamics import Dynamics, SettleRule, characteristic_time, simulate
 from .equilibria import (radial_squeeze_analysis, squeeze_analysis, symmetry_period, elliptic_equilibria)
-from .fields import Constant, Elliptic, Field, Radial, Squeeze
+from .fields import CoarseRadial, Constant, Elliptic, Morph, Radial, Squeeze
 from .goldberg import plan_orienting
 from .part import Part
 from .strategy import Prediction, Step, Strategy, execute, pose_errors
 
-FAMILIES = ("squeeze", "radial", "elliptic", "ufo")
+FAMILIES = ("squeeze", "radial", "elliptic", "ufo", "grammar")
 
 
 class PlanningError(ValueError):
     """A family cannot produce a strategy for this part (the message says why)."""
 
 
-@dataclass(frozen=True)
-class Workspace:
-    """The device's active area (m): part centroids start inside it, shrunk by r_P."""
-
-    xmin: float = -0.01
-    ymin: float = -0.01
-    xmax: float = 0.01
-    ymax: float = 0.01
-
-    @property
-    def centre(self):
-        return np.array([0.5 * (self.xmin + self.xmax), 0.5 * (self.ymin + self.ymax)])
-
-    def random_starts(self, part: Part, n, rng):
-        """``n`` body-origin poses with the whole part on the device, any orientation."""
-        r = part.mass.radius
-        lo = np.array([self.xmin + r, self.ymin + r])
-        hi = np.array([self.xmax - r, self.ymax - r])
-        if np.any(hi <= lo):
-            raise PlanningError(f"part {part.name!r} (radius {r * 1e3:.2f} mm) does not fit on the device")
-        c = lo + (hi - lo) * rng.random((n, 2))
-        th = rng.uniform(0.0, 2.0 * math.pi, n)
-        return part.pose_from_centroid(c, th)
-
-
-IDEAL_WORKSPACE = Workspace()
+IDEAL_WORKSPACE = Workspace()  # the ideal device's 2 cm x 2 cm
 
 
 @dataclass
@@ -67,7 +44,7 @@ class PlanOptions:
     delta : float
         Squeeze (or G) weight relative to the unit radial field, R + delta S.
     duration_margin : float
-        Each duration is (longest settle time + dwell) * (1 + margin).
+        Each duration is the longest settle time * (1 + margin).
     duration_samples : int
         Arbitrary starts pushed through the steps to size the durations.
     position_tol, angle_tol : float or None
@@ -158,26 +135,67 @@ def _unstable_orientations(func, first_angle, period):
     return np.mod((base[:, None] + period * np.arange(copies)[None, :]).ravel(), 2.0 * math.pi)
 
 
-def _finish(part, fields, family, device, workspace, opts, notes, progress=None, first_extra=None):
-    """Durations by simulation, predicted poses by clustering, a Strategy."""
+class DeviceContext:
+    """What a family needs to know of the device: its workspace, the centre (snapped to a
+    pixel corner so squeeze lines run along cell edges), the force per area that a unit
+    field maps to, the mobilities, and how to realise fields on it."""
+
+    def __init__(self, device: DeviceProfile, workspace: Workspace | None = None):
+        self.device = device
+        self.workspace = workspace or device.workspace
+        self.centre = device.grid_node_near(self.workspace.centre)
+        self.magnitude = device.force_per_area
+        self.dynamics = device.dynamics
+
+    @property
+    def name(self):
+        return self.device.name
+
+    def realise(self, fields):
+        """``(strategy_fields, realised_fields)``: the multiple of each field the device
+        realises exactly, and what it produces.  PlanningError names the first refusal."""
+        if self.device.kind == "ideal":
+            return list(fields), list(fields)
+        out, real = [], []
+        for f in fields:
+            if f.time_varying:
+                raise PlanningError(f"{self.name} cannot stream a morph step exactly "
+                                    "(a morph needs continuous magnitudes)")
+            try:
+                c = compile_field(f, self.device)
+            except NotRealisableError as exc:
+                raise PlanningError(str(exc)) from None
+            out.append(f if c.scale == 1.0 else c.scale * f)
+            real.append(c.realised)
+        return out, real
+
+
+def _context(device, workspace=None):
+    if isinstance(device, DeviceContext):
+        return device
+    return DeviceContext(load_device(device), workspace)
+
+
+def _finish(part, fields, family, ctx: DeviceContext, opts, notes, progress=None, first_extra=None):
+    """Realise the fields on the device, size the durations by simulation on what the
+    device produces, predict the final poses by clustering, and build the Strategy."""
+    fields, realised = ctx.realise(fields)
     rng = np.random.default_rng(opts.seed + 7919)
-    poses = workspace.random_starts(part, opts.duration_samples, rng)
+    poses = ctx.workspace.random_starts(part, opts.duration_samples, rng)
     if first_extra is not None and len(first_extra):
         poses = np.vstack([poses, first_extra])
     durations = []
     k = part.symmetry_order()
     pos_tol, ang_tol = _tolerances(part, opts)
-    for i, fld in enumerate(fields):
-        res = simulate(fld, part, poses, None, opts.dynamics, opts.settle)
+    for i, fld in enumerate(realised):
+        res = simulate(fld, part, poses, None, ctx.dynamics, opts.settle)
         if not res.settled.all():
             bad = int((~res.settled).sum())
             raise PlanningError(f"{family}: step {i + 1} does not settle from {bad} of {len(poses)} states "
                                 f"within {opts.settle.max_time_factor:g} characteristic times")
-        tau = characteristic_time(fld, part, opts.dynamics)
-        dwell = opts.settle.dwell if opts.settle.dwell is not None else 2.0 * tau
-        durations.append(float((np.nanmax(res.settle_times) + dwell) * (1.0 + opts.duration_margin)))
+        durations.append(float(np.nanmax(res.settle_times) * (1.0 + opts.duration_margin)))
         poses = res.final
-        if i + 1 < len(fields):
+        if i + 1 < len(realised):
             # the states a step leaves: its equilibria.  Where they collapse to a few, the
             # next step starts from each of them and from perturbed copies
             reps = _cluster(part, poses, k, 0.1 * pos_tol, 0.1 * ang_tol)
@@ -187,16 +205,30 @@ def _finish(part, fields, family, device, workspace, opts, notes, progress=None,
                 jitter *= np.array([0.5 * pos_tol, 0.5 * pos_tol, 0.5 * ang_tol])
                 poses = (rep[:, None, :] + jitter[None]).reshape(-1, 3)
         if progress:
-            progress((i + 1) / len(fields))
+            progress((i + 1) / len(realised))
     reps = _cluster(part, poses, k, pos_tol, ang_tol)
     predicted = Prediction(np.array([r[0] for r in reps]), k, pos_tol, ang_tol)
-    strategy = Strategy(part, [Step(f, d) for f, d in zip(fields, durations)], device, family,
-                        opts.dynamics, predicted, {"notes": notes})
-    return strategy
+    meta = {"notes": notes}
+    if ctx.device.kind == "array":
+        meta["notes"] = notes + [_discrete_report(part, fields, durations, predicted, ctx, opts)]
+    return Strategy(part, [Step(f, d) for f, d in zip(fields, durations)], ctx.name, family,
+                    ctx.dynamics, predicted, meta)
+
+
+def _discrete_report(part, fields, durations, predicted, ctx, opts):
+    """Where the continuous model (density assumption, §3.3) and the realised grid disagree."""
+    strat = Strategy(part, [Step(f, d) for f, d in zip(fields, durations)], "ideal", "check", ctx.dynamics)
+    rng = np.random.default_rng(opts.seed + 31)
+    starts = ctx.workspace.random_starts(part, 16, rng)
+    final, _ = execute(strat, starts, settle=opts.settle)
+    dpos, dang = pose_errors(part, final, predicted)
+    width = 2 * part.mass.radius / float(ctx.device.pitch.max())
+    return (f"continuous model vs realised grid ({width:.1f} pixels across the part): final poses differ by up to "
+            f"{dpos.max() * 1e3:.4f} mm and {math.degrees(dang.max()):.3f} deg")
 
 
 # ------------------------------------------------------------------ families
-def squeeze_family(part: Part, workspace=IDEAL_WORKSPACE, opts=PlanOptions(), device="ideal"):
+def squeeze_family(part: Part, ctx: DeviceContext, opts=PlanOptions()):
     """Goldberg's plan on the field squeeze function (2Phase), plus the orthogonal squeeze
     of §6.2 footnote 6 so that the position is unique too."""
     analysis = squeeze_analysis(part)
@@ -204,19 +236,113 @@ def squeeze_family(part: Part, workspace=IDEAL_WORKSPACE, opts=PlanOptions(), de
         raise PlanningError("squeeze: the part has no isolated orientation equilibria in a squeeze (neutral)")
     period, k = symmetry_period(part)
     func = analysis.function.reduced(period)
-    plan = plan_orienting(func)
-    c = workspace.centre
-    fields = [Squeeze(a, tuple(c)) for a in plan.angles]
-    extra = near_unstable_starts(part, workspace, _unstable_orientations(func, plan.angles[0], period))
-    fields.append(Squeeze(plan.angles[-1] + 0.5 * math.pi, tuple(c)))
-    notes = [f"Goldberg plan of {len(plan.angles)} squeeze(s) on a squeeze function with {analysis.function.n} "
-             f"stable orientations per pi; orientation known modulo {math.degrees(period):.1f} deg",
-             "orthogonal squeeze appended: position unique (footnote 6)"]
-    return _finish(part, fields, "squeeze", device, workspace, opts, notes, first_extra=extra)
+    plan_ = plan_orienting(func)
+    c, m = tuple(ctx.centre), ctx.magnitude
+    fields = [Squeeze(a, c, m) for a in plan_.angles]
+    extra = near_unstable_starts(part, ctx.workspace, _unstable_orientations(func, plan_.angles[0], period))
+    alpha = plan_.angles[-1]
+    extra_fields, how = _positioning(part, ctx, opts, analysis, alpha, alpha + plan_.final_psi)
+    fields.extend(extra_fields)
+    notes = [f"Goldberg plan of {len(plan_.angles)} squeeze(s) on a squeeze function with {analysis.function.n} "
+             f"stable orientations per pi; orientation known modulo {math.degrees(period):.1f} deg", how]
+    return _finish(part, fields, "squeeze", ctx, opts, notes, first_extra=extra)
 
 
-def _pendulum_field(part, centre, delta, direction=(1.0, 0.0)):
-    return Radial(tuple(centre)) + Constant(tuple(delta * np.asarray(direction, dtype=float)))
+MIN_MARGIN = math.radians(5.0)
+
+
+def _positioning(part, ctx, opts, analysis, alpha, theta_f):
+    """Steps that fix the position once the orientation is known (theta_f after a squeeze
+    at alpha), robust to orientation errors.
+
+    1. The orthogonal squeeze (footnote 6), if the part does not arrive within 5 deg of
+       one of its unstable orientations (a rectangle arrives exactly on one).
+    2. Else a squeeze at alpha + gamma and then its orthogonal squeeze, gamma chosen (among
+       the angles the device realises) to keep both arrivals furthest from instability.
+    3. Else a unit radial or a coarse radial on alpha's axes, if simulation from several
+       positions along the line and +-2 deg agrees on one outcome.
+    4. Else the orthogonal squeeze anyway, flagged FRAGILE in the notes.
+    """
+    func = analysis.function
+    unstable = np.asarray(func.unstable)
+    c, m = tuple(ctx.centre), ctx.magnitude
+
+    def margin(rel):
+        return float(np.abs(np.mod(rel - unstable + 0.5 * math.pi, math.pi) - 0.5 * math.pi).min())
+
+    tried = []
+    orth = alpha + 0.5 * math.pi
+    m0 = margin(theta_f - orth)
+    if m0 >= MIN_MARGIN:
+        try:
+            ctx.realise([Squeeze(orth, c, m)])
+            return [Squeeze(orth, c, m)], (f"orthogonal squeeze appended: position unique (footnote 6); "
+                                          f"arrives {math.degrees(m0):.1f} deg from instability")
+        except PlanningError as exc:
+            tried.append(f"orthogonal squeeze: {exc}")
+    else:
+        tried.append(f"orthogonal squeeze: the part arrives {math.degrees(m0):.2f} deg from its unstable orientation")
+    gammas = np.radians([45.0, 90.0, 135.0]) if ctx.device.kind != "ideal" else np.radians(np.arange(5.0, 180.0, 5.0))
+    best = None
+    for g in gammas:
+        rel1 = theta_f - (alpha + g)
+        m1 = margin(rel1)
+        new_theta = alpha + g + float(func(np.array([rel1]))[0])
+        m2 = margin(new_theta - (alpha + g + 0.5 * math.pi))
+        score = min(m1, m2)
+        if best is None or score > best[0]:
+            best = (score, g)
+    if best is not None and best[0] >= MIN_MARGIN:
+        g = best[1]
+        pair = [Squeeze(alpha + g, c, m), Squeeze(alpha + g + 0.5 * math.pi, c, m)]
+        try:
+            ctx.realise(pair)
+            return pair, (f"squeeze at +{math.degrees(g):.0f} deg and its orthogonal squeeze appended: position "
+                          f"unique, both arrivals {math.degrees(best[0]):.1f} deg or more from instability "
+                          f"({tried[-1]})")
+        except PlanningError as exc:
+            tried.append(f"rotated pair: {exc}")
+    for name, fld in (("unit radial", Radial(c, m)),
+                      ("coarse radial on the last squeeze's axes (Claim 1)", Squeeze(alpha, c, m) + Squeeze(orth, c, m))):
+        try:
+            _, (real,) = ctx.realise([fld])
+        except PlanningError as exc:
+            tried.append(f"{name}: {exc}")
+            continue
+        if _same_outcome(part, ctx, opts, real, alpha, theta_f):
+            return [fld], f"{name} appended: position unique ({'; '.join(tried)})"
+        tried.append(f"{name}: its outcome depends on where along the line or how exactly the part arrives")
+    if m0 > 0.0:
+        try:
+            ctx.realise([Squeeze(orth, c, m)])
+            return [Squeeze(orth, c, m)], (f"orthogonal squeeze appended although FRAGILE: the part arrives only "
+                                          f"{math.degrees(m0):.2f} deg from its unstable orientation ({'; '.join(tried)})")
+        except PlanningError as exc:
+            tried.append(f"orthogonal squeeze: {exc}")
+    raise PlanningError("squeeze: no realisable positioning step is robust from the oriented state ("
+                        + "; ".join(tried) + ")")
+
+
+def _same_outcome(part, ctx, opts, field, alpha, theta_f, jitter_deg=2.0):
+    """Does ``field`` take the oriented part to one pose from several positions along the
+    squeeze line and +-``jitter_deg`` (for each half-turn candidate separately)?"""
+    k = part.symmetry_order()
+    pos_tol, ang_tol = _tolerances(part, opts)
+    ws = ctx.workspace
+    d = np.array([math.cos(alpha), math.sin(alpha)])
+    reach = 0.3 * min(ws.xmax - ws.xmin, ws.ymax - ws.ymin)
+    j = math.radians(jitter_deg)
+    for th in (theta_f, theta_f + math.pi):
+        cents = np.array([ctx.centre + t * reach * d for t in (-1.0, 0.0, 1.0) for _ in (0, 1, 2)])
+        angs = np.array([th + dj for _ in (-1.0, 0.0, 1.0) for dj in (-j, 0.0, j)])
+        res = simulate(field, part, part.pose_from_centroid(cents, angs), None, ctx.dynamics, opts.settle)
+        if not res.settled.all() or len(_cluster(part, res.final, k, pos_tol, ang_tol)) != 1:
+            return False
+    return True
+
+
+def _pendulum_field(centre, delta, magnitude=1.0, direction=(1.0, 0.0)):
+    return Radial(tuple(centre), magnitude) + Constant(tuple(magnitude * delta * np.asarray(direction, dtype=float)))
 
 
 def pendulum_weight(part: Part, pivot, stiffness, delta, dynamics=Dynamics(), max_time_factor=3000.0):
@@ -228,8 +354,8 @@ def pendulum_weight(part: Part, pivot, stiffness, delta, dynamics=Dynamics(), ma
     the pivot by up to delta_G A / stiffness, and across the arm by as much when the
     stiffness is anisotropic, so delta_G <= rho * stiffness / (2 A) keeps that shift
     under half the arm and the pendulum unique.  Its time constant is about
-    J / (mr delta_G A rho); slower than ``max_time_factor`` characteristic times is
-    refused.
+    J / (mr delta_G A rho) for a unit field; slower than a tenth of ``max_time_factor``
+    characteristic times is refused.
     """
     rho = float(np.linalg.norm(np.asarray(pivot) - part.mass.centroid))
     area, r = part.mass.area, part.mass.radius
@@ -240,142 +366,222 @@ def pendulum_weight(part: Part, pivot, stiffness, delta, dynamics=Dynamics(), ma
     tau = r / dynamics.translational_mobility
     if t_rot > max_time_factor * tau / 10.0:
         return None, (f"the pivot is only {rho * 1e3:.4f} mm off the centroid: a unique pendulum needs "
-                      f"delta_G <= {weight:.2g} and would take about {t_rot:.0f} s per e-fold")
-    return weight, f"delta_G = {weight:.3g}, pendulum time constant about {t_rot:.1f} s"
+                      f"delta_G <= {weight:.2g} and would take about {t_rot:.0f} time units per e-fold")
+    return weight, f"delta_G = {weight:.3g}, pendulum time constant about {t_rot:.1f} s at unit field"
 
 
-def radial_family(part: Part, workspace=IDEAL_WORKSPACE, opts=PlanOptions(), device="ideal", morph=False):
+def radial_family(part: Part, ctx: DeviceContext, opts=PlanOptions(), morph=False):
     """(R + delta S_1) * ... * (R + delta S_k) * R (§6.1).  R + delta S is symmetric under
     a half turn about the centre, so without 2-fold part symmetry two poses remain; a
-    gravity-like step R + delta G (its pendulum equilibrium is unique when the pivot is off
-    the centroid) then picks one, and a last R centres the pivot."""
-    from .fields import Morph
-
+    gravity-like step R + delta_G G (its pendulum equilibrium is unique when the pivot is
+    off the centroid), aimed across the pivot arm, then picks one, and a last R centres
+    the pivot.  ``morph``: each step morphs continuously into the next (§6.1)."""
     analysis = radial_squeeze_analysis(part)
     if analysis.neutral:
         raise PlanningError("radial: the part is neutral in R + delta S (no isolated orientations)")
     period, k = symmetry_period(part)
     func = analysis.function.reduced(period)
-    plan = plan_orienting(func)
-    c = workspace.centre
-    d = opts.delta
-    extra = near_unstable_starts(part, workspace, _unstable_orientations(func, plan.angles[0], period))
-    steps = [Radial(tuple(c)) + d * Squeeze(a, tuple(c)) for a in plan.angles]
+    plan_ = plan_orienting(func)
+    c, m, d = tuple(ctx.centre), ctx.magnitude, opts.delta
+    steps = [Radial(c, m) + d * Squeeze(a, c, m) for a in plan_.angles]
+    extra = near_unstable_starts(part, ctx.workspace, _unstable_orientations(func, plan_.angles[0], period))
     eps = analysis.pivot_bound(d)
-    notes = [f"Goldberg plan of {len(plan.angles)} R + {d:g} S step(s); pivot at body point "
+    notes = [f"Goldberg plan of {len(plan_.angles)} R + {d:g} S step(s); pivot at body point "
              f"{np.round(analysis.pivot * 1e3, 4).tolist()} mm, kept within {eps * 1e3:.4f} mm of the centre "
              f"(delta * A / stiffness)"]
     offset = np.linalg.norm(analysis.pivot - part.mass.centroid)
     if k % 2 == 1:
-        dg, why = pendulum_weight(part, analysis.pivot, analysis.stiffness, d, opts.dynamics)
+        dg, why = pendulum_weight(part, analysis.pivot, analysis.stiffness, d, ctx.dynamics)
         if dg is None:
             notes.append(f"no 2-fold symmetry, but {why}: the half-turn ambiguity remains (two predicted poses)")
         else:
             # aim G across the pivot->centroid arm of the predicted orientation, so that
             # both half-turn candidates start a quarter turn from the stable pendulum pose
-            th = plan.final_theta
+            th = plan_.final_theta
             arm = analysis.pivot - part.mass.centroid
             world_arm = np.array([math.cos(th) * arm[0] - math.sin(th) * arm[1],
                                   math.sin(th) * arm[0] + math.cos(th) * arm[1]])
             direction = np.array([-world_arm[1], world_arm[0]]) / np.linalg.norm(world_arm)
-            steps.append(_pendulum_field(part, c, dg, direction))
+            steps.append(_pendulum_field(c, dg, m, direction))
             notes.append(f"R + delta_G G appended: the pivot is {offset * 1e3:.3f} mm off the centroid, so the "
                          f"gravity-like step has one stable orientation and removes the half-turn ambiguity ({why})")
-    steps.append(Radial(tuple(c)))
-    strategy = _finish(part, steps, "radial", device, workspace, opts, notes, first_extra=extra)
+    steps.append(Radial(c, m))
+    strategy = _finish(part, steps, "radial", ctx, opts, notes, first_extra=extra)
     if not morph:
         return strategy
-    # (R + d S_1) ~> ... ~> (R + d S_k) ~> R: each step morphs into the next, same durations
     morphed = [Step(Morph(a.field, b.field), a.duration) for a, b in zip(strategy.steps, strategy.steps[1:])]
     morphed.append(strategy.steps[-1])
     strategy.steps = morphed
     strategy.family = "radial_morph"
     notes.append("morph variant: each step morphs continuously into the next")
-    strategy.predicted = _predict(part, strategy, workspace, opts)
+    strategy.predicted = _predict(part, strategy, ctx, opts)
     return strategy
 
 
-def _predict(part, strategy, workspace, opts):
+def _predict(part, strategy, ctx, opts):
     """Predicted poses of a strategy with fixed durations: clusters of the final states
     of the dense duration sample."""
     rng = np.random.default_rng(opts.seed + 7919)
-    final, _ = execute(strategy, workspace.random_starts(part, opts.duration_samples, rng), settle=opts.settle)
+    final, _ = execute(strategy, ctx.workspace.random_starts(part, opts.duration_samples, rng), settle=opts.settle)
     k = part.symmetry_order()
     pos_tol, ang_tol = _tolerances(part, opts)
     return Prediction(np.array([r[0] for r in _cluster(part, final, k, pos_tol, ang_tol)]), k, pos_tol, ang_tol)
 
 
-def elliptic_family(part: Part, workspace=IDEAL_WORKSPACE, opts=PlanOptions(), device="ideal"):
+def elliptic_family(part: Part, ctx: DeviceContext, opts=PlanOptions()):
     """One elliptic step aligns the principal axes (theta and theta + pi); a 2-fold
     symmetric part is then uniquely posed.  Otherwise a gravity-like step R + delta G
     first puts the part in its unique pendulum pose, from which the elliptic step is
     deterministic."""
     r = part.mass.radius
-    gains = (1.0 / r, 2.0 / r)
+    m = ctx.magnitude
+    gains = (m / r, 2.0 * m / r)
     eqs, neutral = elliptic_equilibria(part, gains)
     if neutral:
         raise PlanningError("elliptic: the part's second moments are isotropic, an elliptic field cannot "
                             "orient it")
     period, k = symmetry_period(part)
-    c = workspace.centre
-    fields = [Elliptic(tuple(c), gains, 0.0)]
+    c = tuple(ctx.centre)
+    fields = [Elliptic(c, gains, 0.0)]
     notes = ["elliptic field aligns the principal axes with the field axes"]
     if k % 2 == 1:
         from .equilibria import pivot_point
         pivot, stiffness = pivot_point(part)
-        dg, why = pendulum_weight(part, pivot, stiffness, opts.delta, opts.dynamics)
+        dg, why = pendulum_weight(part, pivot, stiffness, opts.delta, ctx.dynamics)
         if dg is None:
             raise PlanningError(f"elliptic: no 2-fold symmetry, and a gravity-like step cannot fix the half turn: {why}")
-        fields.insert(0, _pendulum_field(part, c, dg))
+        fields.insert(0, _pendulum_field(c, dg, m))
         notes.append(f"no 2-fold symmetry: R + delta_G G first fixes the half turn ({why})")
     else:
         notes.append(f"{k}-fold symmetry makes the elliptic equilibrium unique")
-    return _finish(part, fields, "elliptic", device, workspace, opts, notes)
+    return _finish(part, fields, "elliptic", ctx, opts, notes)
 
 
 def ufo_equilibria(part: Part, delta=0.1, direction=(1.0, 0.0), samples=96, seed=0,
-                   dynamics=Dynamics(), settle=SettleRule(rtol=2e-3, max_time_factor=2000.0), centre=(0.0, 0.0),
-                   position_tol=None, angle_tol=0.02):
+                   dynamics=Dynamics(), settle=SettleRule(rtol=2e-3, max_time_factor=10000.0), centre=(0.0, 0.0),
+                   position_tol=None, angle_tol=0.02, magnitude=1.0):
     """Distinct stable equilibria of the universal feeder-orienter R + delta G, found by
     batch simulation from a dense set of starts (§7; the paper conjectures one); final
     poses within ``position_tol`` (default 2% of r_P) and ``angle_tol`` count as one.
-    Returns a list of ``(pose, count)``."""
-    field = _pendulum_field(part, centre, delta, direction)
+    Returns a list of ``(pose, count)`` and the number of starts that did not settle."""
+    field = _pendulum_field(centre, delta, magnitude, direction)
     rng = np.random.default_rng(seed)
-    ws = Workspace(centre[0] - 4 * part.mass.radius, centre[1] - 4 * part.mass.radius,
-                   centre[0] + 4 * part.mass.radius, centre[1] + 4 * part.mass.radius)
+    r = part.mass.radius
+    ws = Workspace(centre[0] - 4 * r, centre[1] - 4 * r, centre[0] + 4 * r, centre[1] + 4 * r)
     starts = ws.random_starts(part, samples, rng)
     res = simulate(field, part, starts, None, dynamics, settle)
-    pos_tol = position_tol if position_tol is not None else 0.02 * part.mass.radius
+    pos_tol = position_tol if position_tol is not None else 0.02 * r
     reps = _cluster(part, res.final[res.settled], part.symmetry_order(), pos_tol, angle_tol)
-    return [(r[0], r[2]) for r in reps]
+    return [(rp[0], rp[2]) for rp in reps], int((~res.settled).sum())
 
 
-def ufo_family(part: Part, workspace=IDEAL_WORKSPACE, opts=PlanOptions(), device="ideal"):
+def ufo_family(part: Part, ctx: DeviceContext, opts=PlanOptions()):
     """One field, R + delta G: unique pose where its equilibrium is unique."""
     pos_tol, ang_tol = _tolerances(part, opts)
-    eqs = ufo_equilibria(part, opts.delta, dynamics=opts.dynamics, settle=opts.settle, seed=opts.seed,
-                         centre=tuple(workspace.centre), position_tol=pos_tol, angle_tol=ang_tol)
+    eqs, unsettled = ufo_equilibria(part, opts.delta, dynamics=ctx.dynamics, settle=opts.settle, seed=opts.seed,
+                                    centre=tuple(ctx.centre), position_tol=pos_tol, angle_tol=ang_tol,
+                                    magnitude=ctx.magnitude)
     notes = [f"R + {opts.delta:g} G has {len(eqs)} distinct stable equilibri{'um' if len(eqs) == 1 else 'a'} "
-             "(batch simulation from 96 starts)"]
-    if len(eqs) != 1:
-        raise PlanningError(f"ufo: R + delta G has {len(eqs)} distinct equilibria for this part, not one")
-    return _finish(part, [_pendulum_field(part, workspace.centre, opts.delta)], "ufo", device, workspace,
-                   opts, notes)
+             f"(batch simulation from 96 starts, {unsettled} did not settle)"]
+    if len(eqs) != 1 or unsettled:
+        raise PlanningError(f"ufo: R + delta G has {len(eqs)} distinct equilibria for this part"
+                            + (f" and {unsettled} starts did not settle" if unsettled else "") + ", not one")
+    return _finish(part, [_pendulum_field(ctx.centre, opts.delta, ctx.magnitude)], "ufo", ctx, opts, notes)
+
+
+def device_vocabulary(ctx: DeviceContext):
+    """Finite field operators a device realises exactly: orthogonal squeeze pairs at
+    multiples of 45 deg and coarse radial fields (Claim 1) on arrays; ordered pairs of
+    vocabulary fields on plates."""
+    from .grammar import Operator
+    c, m = tuple(ctx.centre), ctx.magnitude
+    cands = []
+    if ctx.device.kind == "plate":
+        voc = ctx.device.vocabulary
+        for a in voc:
+            for b in voc:
+                if a is not b:
+                    cands.append(Operator(f"{a.name}*{b.name}", [a.field, b.field]))
+    else:
+        for deg in (0, 45, 90, 135):
+            a = math.radians(deg)
+            cands.append(Operator(f"S{deg}*S{deg + 90}", [Squeeze(a, c, m), Squeeze(a + 0.5 * math.pi, c, m)]))
+        cands.append(Operator("C0", [CoarseRadial(c, m)]))
+        cands.append(Operator("C45", [Squeeze(math.pi / 4, c, m) + Squeeze(3 * math.pi / 4, c, m)]))
+    ops, refused = [], []
+    for op in cands:
+        try:
+            fields, real = ctx.realise(op.fields)
+        except PlanningError as exc:
+            refused.append(f"{op.name}: {exc}")
+            continue
+        ops.append(Operator(op.name, fields, real))
+    return ops, refused
+
+
+def grammar_family(part: Part, ctx: DeviceContext, opts=PlanOptions(), operators=None, progress=None):
+    """Shortest sequence of the device's finite field operators that leaves one
+    equilibrium (Prop. 14); PlanningError with the smallest reachable set otherwise."""
+    from .grammar import build_table, search
+    refused = []
+    if operators is None:
+        operators, refused = device_vocabulary(ctx)
+    if not operators:
+        raise PlanningError(f"grammar: {ctx.name} realises no finite field operator ({'; '.join(refused)})")
+    pos_tol, ang_tol = _tolerances(part, opts)
+    table = build_table(part, operators, ctx.workspace, ctx.dynamics, opts.settle, opts.duration_samples,
+                        opts.seed, pos_tol, ang_tol, opts.duration_margin, progress)
+    result = search(table)
+    names = [table.operators[i].name for i in result.sequence]
+    sizes = ", ".join(f"{op.name}: {n}" for op, n in zip(table.operators, table.sizes))
+    notes = [f"grammar over {len(operators)} operators (equilibria {sizes}); shortest sequence "
+             f"{' * '.join(names)}"] + [f"not realisable: {r}" for r in refused] + table.notes
+    last = result.sequence[-1]
+    final_poses = table.equilibria[last][list(result.final_set)]
+    if not result.unique:
+        raise PlanningError(f"grammar: no operator sequence leaves one equilibrium; the smallest reachable set "
+                            f"has {len(result.final_set)} ({' * '.join(names)})")
+    steps = []
+    for i in result.sequence:
+        op = table.operators[i]
+        steps.extend(Step(f, d) for f, d in zip(op.fields, table.durations[i]))
+    k = part.symmetry_order()
+    strategy = Strategy(part, steps, ctx.name, "grammar", ctx.dynamics,
+                        Prediction(final_poses, k, pos_tol, ang_tol), {"notes": notes})
+    return strategy
 
 
 _FAMILY_FUNCS = {"squeeze": squeeze_family, "radial": radial_family, "elliptic": elliptic_family,
-                 "ufo": ufo_family}
+                 "ufo": ufo_family, "grammar": grammar_family}
 
 
 # ------------------------------------------------------------------ verification
-def verify(strategy: Strategy, trials=200, seed=0, workspace=IDEAL_WORKSPACE, fields=None,
-           settle=SettleRule(rtol=2e-3, max_time_factor=2000.0), progress=None) -> Verification:
+def realised_fields(strategy: Strategy, device=None):
+    """What the strategy's device produces for each step (the ideal fields on the ideal
+    device; realised grids on arrays; vocabulary fields on plates)."""
+    try:
+        dev = load_device(device or strategy.device)
+    except ValueError:
+        return None
+    if dev.kind == "ideal":
+        return None
+    return DeviceContext(dev).realise([s.field for s in strategy.steps])[1]
+
+
+def verify(strategy: Strategy, trials=200, seed=0, workspace=None, fields=None,
+           settle=SettleRule(rtol=2e-3, max_time_factor=10000.0), progress=None, device=None) -> Verification:
     """Batch-simulate ``trials`` random starts (positions over the device, all
-    orientations) through the strategy; success means the final pose is within the
-    predicted tolerances of a predicted pose, up to symmetry."""
+    orientations) through the strategy, on the fields the device realises; success means
+    the final pose is within the predicted tolerances of a predicted pose, up to symmetry."""
     if strategy.predicted is None:
         raise ValueError("verify: the strategy has no prediction to check against")
+    if workspace is None:
+        try:
+            workspace = load_device(device or strategy.device).workspace
+        except ValueError:
+            workspace = IDEAL_WORKSPACE
+    if fields is None:
+        fields = realised_fields(strategy, device)
     rng = np.random.default_rng(seed)
     starts = workspace.random_starts(strategy.part, trials, rng)
     final, _ = execute(strategy, starts, fields=fields, settle=settle, progress=progress)
@@ -391,11 +597,13 @@ def plan(part: Part, device="ideal", family="auto", workspace=None, options=None
     Parameters
     ----------
     part : Part
-    device : str
-        Device the strategy is for (the ideal device realises any field).
-    family : {"auto", "squeeze", "radial", "elliptic", "ufo"}
-        "auto" plans every family and returns the shortest verified strategy.
+    device : str or DeviceProfile
+        The strategy is planned, sized and verified on what this device realises.
+    family : {"auto", "squeeze", "radial", "elliptic", "ufo", "grammar"}
+        "auto" tries every family the device can realise and returns the shortest
+        verified strategy (the grammar is the fall-back on limited devices).
     workspace : Workspace, optional
+        Defaults to the device's active area.
     options : PlanOptions, optional
 
     Raises
@@ -404,21 +612,31 @@ def plan(part: Part, device="ideal", family="auto", workspace=None, options=None
         If no family (or not the one asked for) yields a strategy; says why.
     """
     opts = options or PlanOptions()
-    ws = workspace or IDEAL_WORKSPACE
+    ctx = _context(device, workspace)
     if family != "auto" and family not in _FAMILY_FUNCS:
         raise PlanningError(f"unknown family {family!r} (choose auto, {', '.join(FAMILIES)})")
-    families = FAMILIES if family == "auto" else (family,)
+    if family == "auto":
+        families = [f for f in FAMILIES if f != "grammar"]
+    else:
+        families = [family]
     results, reasons = [], []
-    for fam in families:
+
+    def attempt(fam):
         try:
-            strat = _FAMILY_FUNCS[fam](part, ws, opts, device)
-        except PlanningError as exc:
+            strat = _FAMILY_FUNCS[fam](part, ctx, opts)
+        except (PlanningError, ValueError) as exc:
             reasons.append(str(exc))
-            continue
-        ver = verify(strat, opts.trials, opts.seed, ws, settle=opts.settle) if opts.verify else None
+            return
+        ver = verify(strat, opts.trials, opts.seed, ctx.workspace, settle=opts.settle) if opts.verify else None
         if ver is not None:
             strat.metadata["verification"] = ver.to_json()
         results.append(PlanResult(strat, ver, list(strat.metadata.get("notes", []))))
+
+    for fam in families:
+        attempt(fam)
+    if family == "auto" and not any(r.verification is None or r.verification.success_rate >= 1.0
+                                    for r in results):
+        attempt("grammar")  # the fall-back where the ideal families cannot be realised
     if not results:
         raise PlanningError("no strategy: " + "; ".join(reasons))
     if family != "auto":
@@ -426,13 +644,16 @@ def plan(part: Part, device="ideal", family="auto", workspace=None, options=None
 
     def rank(r):
         rate = r.verification.success_rate if r.verification else 0.0
-        return (-(rate >= 1.0), len(r.strategy.steps), r.strategy.total_duration)
+        unique = len(r.strategy.predicted.poses) == 1
+        return (-(rate >= 1.0), -unique, len(r.strategy.steps), r.strategy.total_duration)
 
     best = min(results, key=rank)
     best.notes.append("auto: chose " + best.strategy.family + " among " +
                       ", ".join(f"{r.strategy.family} ({len(r.strategy.steps)} steps, "
+                                f"{len(r.strategy.predicted.poses)} pose(s), "
                                 f"{(r.verification.success_rate if r.verification else float('nan')):.0%})"
                                 for r in results))
     for reason in reasons:
         best.notes.append("skipped: " + reason)
+    best.strategy.metadata["notes"] = best.notes
     return best

@@ -1,0 +1,240 @@
+"""Device profiles (``config/devices/*.yaml``): what an actuator array or plate can realise.
+
+A profile declares geometry (origin, pitch, rows x cols, or a plate size), control
+granularity (``field`` for the ideal device, ``global``, ``row``, ``column``, ``pixel``),
+the actuator directions of a pixel, magnitude control (``binary``, ``levels`` with N
+levels, ``continuous``), the force per area of one fully-on actuator direction, the
+command update rate, the mobilities of its parts, and, for plates, a finite vocabulary
+of realisable fields.  See ``msg_docs/devices.md``.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field as dc_field
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from .dynamics import Dynamics
+from .fields import Field, field_from_json
+from .jsonpath import number
+from .library import config_dir
+
+CONTROLS = ("field", "global", "row", "column", "pixel")
+MAGNITUDE_MODES = ("binary", "levels", "continuous")
+KINDS = ("ideal", "array", "plate")
+DEFAULT_DEVICE = "microcilia"
+
+
+@dataclass(frozen=True)
+class Workspace:
+    """The device's active area (m): part centroids start inside it, shrunk by r_P."""
+
+    xmin: float = -0.01
+    ymin: float = -0.01
+    xmax: float = 0.01
+    ymax: float = 0.01
+
+    @property
+    def centre(self):
+        return np.array([0.5 * (self.xmin + self.xmax), 0.5 * (self.ymin + self.ymax)])
+
+    def random_starts(self, part, n, rng):
+        """``n`` body-origin poses with the whole part on the device, any orientation."""
+        r = part.mass.radius
+        lo = np.array([self.xmin + r, self.ymin + r])
+        hi = np.array([self.xmax - r, self.ymax - r])
+        if np.any(hi <= lo):
+            raise ValueError(f"part {part.name!r} (radius {r * 1e3:.2f} mm) does not fit on the device")
+        c = lo + (hi - lo) * rng.random((n, 2))
+        th = rng.uniform(0.0, 2.0 * math.pi, n)
+        return part.pose_from_centroid(c, th)
+
+    def contains(self, points):
+        p = np.atleast_2d(points)
+        return (p[:, 0] >= self.xmin) & (p[:, 0] <= self.xmax) & (p[:, 1] >= self.ymin) & (p[:, 1] <= self.ymax)
+
+
+@dataclass(frozen=True)
+class VocabularyEntry:
+    name: str
+    description: str
+    field: Field
+
+
+@dataclass(frozen=True)
+class DeviceProfile:
+    """A validated device profile.  Arrays have ``rows x cols`` pixels of ``pitch``;
+    plates and the ideal device have a ``size`` and realise fields directly."""
+
+    name: str
+    description: str
+    kind: str
+    origin: np.ndarray
+    size: np.ndarray
+    control: str
+    magnitude_mode: str
+    force_per_area: float
+    update_rate_hz: float
+    dynamics: Dynamics
+    pitch: np.ndarray | None = None
+    rows: int = 0
+    cols: int = 0
+    directions: np.ndarray | None = None
+    direction_names: tuple = ()
+    levels: int = 2
+    vocabulary: tuple = dc_field(default_factory=tuple)
+
+    @property
+    def workspace(self) -> Workspace:
+        x0, y0 = self.origin
+        return Workspace(float(x0), float(y0), float(x0 + self.size[0]), float(y0 + self.size[1]))
+
+    @property
+    def is_array(self):
+        return self.kind == "array"
+
+    @property
+    def n_actuators(self):
+        return self.rows * self.cols * (len(self.directions) if self.directions is not None else 0)
+
+    def grid_node_near(self, point):
+        """The pixel corner nearest to ``point`` (squeeze lines through it run along cell edges)."""
+        if not self.is_array:
+            return np.asarray(point, dtype=float)
+        k = np.round((np.asarray(point) - self.origin) / self.pitch)
+        k = np.clip(k, 0, [self.cols, self.rows])
+        return self.origin + k * self.pitch
+
+    def unit_shape(self):
+        """Shape of the command tensor (control units x directions) and its labels."""
+        d = len(self.directions) if self.directions is not None else 0
+        if self.control == "pixel":
+            return (self.rows, self.cols, d), ("row", "col", "direction")
+        if self.control == "row":
+            return (self.rows, d), ("row", "direction")
+        if self.control == "column":
+            return (self.cols, d), ("col", "direction")
+        if self.control == "global" and self.kind == "array":
+            return (1, d), ("unit", "direction")
+        if self.kind == "plate":
+            return (len(self.vocabulary),), ("mode",)
+        return (0,), ("field",)
+
+    def summary(self):
+        out = {"name": self.name, "description": self.description, "kind": self.kind,
+               "control": self.control, "magnitude": self.magnitude_mode, "force_per_area": self.force_per_area,
+               "update_rate_hz": self.update_rate_hz, "workspace": list(map(float, (
+                   self.workspace.xmin, self.workspace.ymin, self.workspace.xmax, self.workspace.ymax)))}
+        if self.is_array:
+            out.update(rows=self.rows, cols=self.cols, pitch=self.pitch.tolist(),
+                       directions=list(self.direction_names), actuators=self.n_actuators)
+            if self.magnitude_mode == "levels":
+                out["levels"] = self.levels
+        if self.kind == "plate":
+            out["vocabulary"] = [v.name for v in self.vocabulary]
+        return out
+
+
+def _req(obj, key, where):
+    if not isinstance(obj, dict) or key not in obj:
+        raise ValueError(f"{where}: missing key {key!r}")
+    return obj[key]
+
+
+def parse_device(data, where="device") -> DeviceProfile:
+    """Validate a profile mapping; ValueError names the file and key at fault."""
+    if not isinstance(data, dict):
+        raise ValueError(f"{where}: expected a mapping")
+    name = _req(data, "name", where)
+    kind = _req(data, "kind", where)
+    if kind not in KINDS:
+        raise ValueError(f"{where}.kind: {kind!r} is not one of {', '.join(KINDS)}")
+    control = _req(data, "control", where)
+    if control not in CONTROLS:
+        raise ValueError(f"{where}.control: {control!r} is not one of {', '.join(CONTROLS)}")
+    geo = _req(data, "geometry", where)
+    origin = np.array([number(v, f"{where}.geometry.origin[{i}]") for i, v in
+                       enumerate(_req(geo, "origin", f"{where}.geometry"))])
+    if origin.shape != (2,):
+        raise ValueError(f"{where}.geometry.origin: expected [x, y]")
+    mag = _req(data, "magnitude", where)
+    mode = _req(mag, "mode", f"{where}.magnitude")
+    if mode not in MAGNITUDE_MODES:
+        raise ValueError(f"{where}.magnitude.mode: {mode!r} is not one of {', '.join(MAGNITUDE_MODES)}")
+    levels = 2
+    if mode == "levels":
+        levels = int(_req(mag, "levels", f"{where}.magnitude"))
+        if levels < 2:
+            raise ValueError(f"{where}.magnitude.levels: need at least 2, got {levels}")
+    fpa = number(_req(data, "force_per_area", where), f"{where}.force_per_area", positive=True)
+    rate = number(_req(data, "update_rate_hz", where), f"{where}.update_rate_hz", positive=True)
+    dyn = Dynamics.from_json(_req(data, "dynamics", where), f"{where}.dynamics")
+    common = dict(name=str(name), description=str(data.get("description", "")), kind=kind, origin=origin,
+                  control=control, magnitude_mode=mode, force_per_area=fpa, update_rate_hz=rate, dynamics=dyn,
+                  levels=levels)
+    if kind == "array":
+        pitch = np.array([number(v, f"{where}.geometry.pitch[{i}]", positive=True)
+                          for i, v in enumerate(_req(geo, "pitch", f"{where}.geometry"))])
+        rows, cols = int(_req(geo, "rows", f"{where}.geometry")), int(_req(geo, "cols", f"{where}.geometry"))
+        if pitch.shape != (2,) or rows < 1 or cols < 1:
+            raise ValueError(f"{where}.geometry: need pitch [px, py] and rows, cols >= 1")
+        dirs = np.asarray(_req(data, "directions", where), dtype=float)
+        if dirs.ndim != 2 or dirs.shape[1] != 2 or len(dirs) < 1 or not np.all(np.isfinite(dirs)):
+            raise ValueError(f"{where}.directions: expected a list of [dx, dy] unit vectors")
+        norms = np.hypot(dirs[:, 0], dirs[:, 1])
+        if np.any(np.abs(norms - 1) > 1e-9):
+            raise ValueError(f"{where}.directions: every direction must be a unit vector")
+        names = tuple(data.get("direction_names", [f"d{i}" for i in range(len(dirs))]))
+        if len(names) != len(dirs):
+            raise ValueError(f"{where}.direction_names: {len(names)} names for {len(dirs)} directions")
+        if control == "field":
+            raise ValueError(f"{where}.control: an array is controlled by pixel, row, column or global")
+        return DeviceProfile(size=pitch * [cols, rows], pitch=pitch, rows=rows, cols=cols, directions=dirs,
+                             direction_names=names, **common)
+    size = np.array([number(v, f"{where}.geometry.size[{i}]", positive=True)
+                     for i, v in enumerate(_req(geo, "size", f"{where}.geometry"))])
+    vocab = ()
+    if kind == "plate":
+        entries = _req(data, "vocabulary", where)
+        if not isinstance(entries, list) or not entries:
+            raise ValueError(f"{where}.vocabulary: a plate needs a non-empty list of fields")
+        vocab = tuple(VocabularyEntry(str(_req(e, "name", f"{where}.vocabulary[{i}]")), str(e.get("description", "")),
+                                      field_from_json(_req(e, "field", f"{where}.vocabulary[{i}]"),
+                                                      f"{where}.vocabulary[{i}].field"))
+                      for i, e in enumerate(entries))
+    return DeviceProfile(size=size, vocabulary=vocab, **common)
+
+
+def devices_dir() -> Path:
+    return config_dir() / "devices"
+
+
+@lru_cache(maxsize=32)
+def _load(path: str) -> DeviceProfile:
+    with open(path, encoding="utf-8") as fh:
+        try:
+            data = yaml.safe_load(fh)
+        except yaml.YAMLError as exc:
+            raise ValueError(f"{path}: invalid YAML: {exc}") from None
+    return parse_device(data, Path(path).name)
+
+
+def device_names():
+    return sorted(p.stem for p in devices_dir().glob("*.yaml"))
+
+
+def load_device(name_or_path) -> DeviceProfile:
+    """A device by profile name (``config/devices/NAME.yaml``) or by a YAML path."""
+    if isinstance(name_or_path, DeviceProfile):
+        return name_or_path
+    spec = str(name_or_path)
+    p = Path(spec)
+    if p.suffix in (".yaml", ".yml") and p.is_file():
+        return _load(str(p.resolve()))
+    path = devices_dir() / f"{spec}.yaml"
+    if not path.is_file():
+        raise ValueError(f"unknown device {spec!r} (devices: {', '.join(device_names())})")
+    return _load(str(path))

@@ -1,0 +1,189 @@
+"""Manipulation grammars for devices with a small vocabulary (§6.2, Def. 13, Prop. 14).
+
+A *finite field operator* is a field sequence that leaves any part, from any start, in
+one of finitely many equilibria.  Given m operators, the transition table says where each
+equilibrium of operator i goes under operator j (found by simulation); a breadth-first
+search over sets of possible equilibria then finds the shortest operator sequence that
+leaves one equilibrium (up to the part's symmetry), or reports that none exists and the
+smallest set reachable.  Cost O(m^2 E (s(n) + 2^E)).
+"""
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass, field as dc_field
+
+import numpy as np
+
+from .dynamics import Dynamics, SettleRule, simulate
+from .fields import Field
+from .part import Part
+
+
+@dataclass
+class Operator:
+    """A named finite field operator: fields applied in sequence.  ``realised`` are the
+    fields the device actually produces (default: the fields themselves)."""
+
+    name: str
+    fields: list
+    realised: list | None = None
+
+    def sim_fields(self):
+        return self.realised if self.realised is not None else self.fields
+
+
+@dataclass
+class TransitionTable:
+    """Equilibria of each operator, where each goes under each operator, and the step
+    durations that cover every simulated transition."""
+
+    part: Part
+    operators: list
+    equilibria: list            # per operator: (E_i, 3) poses
+    table: list                 # table[i][e][j] -> equilibrium index under operator j
+    durations: list             # per operator: one duration per field
+    symmetry_order: int = 1
+    notes: list = dc_field(default_factory=list)
+
+    @property
+    def sizes(self):
+        return [len(e) for e in self.equilibria]
+
+
+def _match(part, poses, reps, k, pos_tol, ang_tol):
+    """Index of the representative each pose matches (-1 if none)."""
+    if len(reps) == 0:
+        return np.full(len(poses), -1)
+    cp, cr = part.centroid_world(poses), part.centroid_world(reps)
+    period = 2.0 * math.pi / k
+    dpos = np.linalg.norm(cp[:, None] - cr[None], axis=-1)
+    dang = np.abs(np.mod(poses[:, None, 2] - reps[None, :, 2] + 0.5 * period, period) - 0.5 * period)
+    score = np.maximum(dpos / pos_tol, dang / ang_tol)
+    best = np.argmin(score, axis=1)
+    return np.where(score[np.arange(len(poses)), best] <= 1.0, best, -1)
+
+
+def _run_operator(op, part, starts, dynamics, settle, margin, durations=None):
+    """Push starts through an operator's fields until settled; returns final poses and
+    the duration each field needed (longest settle time, times 1 + margin)."""
+    poses = starts
+    needed = []
+    for i, fld in enumerate(op.sim_fields()):
+        res = simulate(fld, part, poses, None if durations is None else durations[i], dynamics, settle)
+        if durations is None and not res.settled.all():
+            raise ValueError(f"operator {op.name}: field {i + 1} does not settle from "
+                             f"{int((~res.settled).sum())} of {len(poses)} states")
+        needed.append(float(np.nanmax(res.settle_times) * (1.0 + margin)) if res.settled.any() else 0.0)
+        poses = res.final
+    return poses, needed
+
+
+def build_table(part: Part, operators, workspace, dynamics=Dynamics(), settle=SettleRule(rtol=2e-3,
+                max_time_factor=10000.0), samples=48, seed=0, position_tol=None, angle_tol=0.02,
+                margin=0.25, progress=None) -> TransitionTable:
+    """Equilibria of every operator from ``samples`` random starts, then the transition of
+    every equilibrium of every operator under every operator (by simulation)."""
+    rng = np.random.default_rng(seed)
+    k = part.symmetry_order()
+    pos_tol = position_tol if position_tol is not None else 0.02 * part.mass.radius
+    starts = workspace.random_starts(part, samples, rng)
+    m = len(operators)
+    eqs, durations = [], []
+    total = m + m
+    done = 0
+    for op in operators:
+        final, needed = _run_operator(op, part, starts, dynamics, settle, margin)
+        reps = []
+        for pose in final:
+            if _match(part, pose[None], np.array(reps) if reps else np.zeros((0, 3)), k, pos_tol, angle_tol)[0] < 0:
+                reps.append(pose)
+        eqs.append(np.array(reps))
+        durations.append(needed)
+        done += 1
+        if progress:
+            progress(done / total)
+    table = [[[0] * m for _ in range(len(eqs[i]))] for i in range(m)]
+    notes = []
+    for j, op in enumerate(operators):
+        batch = np.vstack([eqs[i] for i in range(m)])
+        owner = np.concatenate([[(i, e) for e in range(len(eqs[i]))] for i in range(m) if len(eqs[i])])
+        # perturb slightly: real executions never sit exactly on an unstable equilibrium
+        jitter = np.array([0.1 * pos_tol, -0.1 * pos_tol, 0.1 * angle_tol])
+        final, needed = _run_operator(op, part, batch + jitter, dynamics, settle, margin)
+        durations[j] = [max(a, b) for a, b in zip(durations[j], needed)]
+        idx = _match(part, final, eqs[j], k, pos_tol, angle_tol)
+        if np.any(idx < 0):  # an equilibrium the random sample missed: add it
+            for pose in final[idx < 0]:
+                if _match(part, pose[None], eqs[j], k, pos_tol, angle_tol)[0] < 0:
+                    eqs[j] = np.vstack([eqs[j], pose])
+                    notes.append(f"operator {op.name}: equilibrium found only from another operator's equilibria")
+            idx = _match(part, final, eqs[j], k, pos_tol, angle_tol)
+        for (i, e), target in zip(owner, idx):
+            table[int(i)][int(e)][j] = int(target)
+        done += 1
+        if progress:
+            progress(done / total)
+    # equilibria added late have no outgoing rows yet: they are reached only through
+    # transitions, so give them rows by one more pass for those operators
+    for i in range(m):
+        while len(table[i]) < len(eqs[i]):
+            e = len(table[i])
+            row = []
+            for j, op in enumerate(operators):
+                final, _ = _run_operator(op, part, eqs[i][e][None], dynamics, settle, margin, durations[j])
+                t = _match(part, final, eqs[j], k, pos_tol, angle_tol)[0]
+                row.append(int(max(t, 0)))
+            table[i].append(row)
+    return TransitionTable(part, list(operators), eqs, table, durations, k, notes)
+
+
+@dataclass
+class GrammarPlan:
+    """Shortest operator sequence (indices into the table's operators), whether it leaves
+    one equilibrium, and the size of the final set."""
+
+    sequence: list
+    unique: bool
+    final_set: tuple
+    explored: int
+
+
+def search(table: TransitionTable, max_length=12) -> GrammarPlan:
+    """Breadth-first search over (operator, set of equilibria) states (Prop. 14)."""
+    m = len(table.operators)
+    start = [(j, tuple(range(len(table.equilibria[j])))) for j in range(m)]
+    parent = {}
+    queue = deque()
+    for j, s in start:
+        key = (j, s)
+        if key not in parent:
+            parent[key] = None
+            queue.append((key, 1))
+    best = min(start, key=lambda st: len(st[1]))
+    best_len = 1
+    explored = 0
+    while queue:
+        (j, s), depth = queue.popleft()
+        explored += 1
+        if len(s) < len(best[1]):
+            best, best_len = (j, s), depth
+        if len(s) == 1:
+            return GrammarPlan(_path(parent, (j, s)), True, s, explored)
+        if depth >= max_length:
+            continue
+        for k in range(m):
+            nxt = tuple(sorted({table.table[j][e][k] for e in s}))
+            key = (k, nxt)
+            if key not in parent:
+                parent[key] = (j, s)
+                queue.append((key, depth + 1))
+    return GrammarPlan(_path(parent, best), False, best[1], explored)
+
+
+def _path(parent, key):
+    seq = []
+    while key is not None:
+        seq.append(key[0])
+        key = parent[key]
+    return seq[::-1]
