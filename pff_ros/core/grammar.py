@@ -41,7 +41,7 @@ class TransitionTable:
     part: Part
     operators: list
     equilibria: list            # per operator: (E_i, 3) poses
-    table: list                 # table[i][e][j] -> equilibrium index under operator j
+    table: list                 # table[i][e][j] -> tuple of equilibrium indices under operator j
     durations: list             # per operator: one duration per field
     symmetry_order: int = 1
     notes: list = dc_field(default_factory=list)
@@ -64,12 +64,16 @@ def _match(part, poses, reps, k, pos_tol, ang_tol):
     return np.where(score[np.arange(len(poses)), best] <= 1.0, best, -1)
 
 
-def _run_operator(op, part, starts, dynamics, settle, margin, durations=None):
+def _run_operator(op, part, starts, dynamics, settle, margin, durations=None, jitter=None):
     """Push starts through an operator's fields until settled; returns final poses and
-    the duration each field needed (longest settle time, times 1 + margin)."""
+    the duration each field needed (longest settle time, times 1 + margin).  ``jitter``
+    ``(P, 3)`` offsets are added before every field: a device never hands a part over
+    exactly, and an exact hand-over onto an unstable equilibrium would hide fragility."""
     poses = starts
     needed = []
     for i, fld in enumerate(op.sim_fields()):
+        if jitter is not None:
+            poses = poses + jitter
         res = simulate(fld, part, poses, None if durations is None else durations[i], dynamics, settle)
         if durations is None and not res.settled.all():
             raise ValueError(f"operator {op.name}: field {i + 1} does not settle from "
@@ -81,60 +85,71 @@ def _run_operator(op, part, starts, dynamics, settle, margin, durations=None):
 
 def build_table(part: Part, operators, workspace, dynamics=Dynamics(), settle=SettleRule(rtol=2e-3,
                 max_time_factor=10000.0), samples=48, seed=0, position_tol=None, angle_tol=0.02,
-                margin=0.25, progress=None) -> TransitionTable:
-    """Equilibria of every operator from ``samples`` random starts, then the transition of
-    every equilibrium of every operator under every operator (by simulation)."""
+                margin=0.25, progress=None, jitter_deg=2.0) -> TransitionTable:
+    """Equilibria of every operator from ``samples`` random starts, then where every
+    equilibrium of every operator goes under every operator, by simulation.
+
+    States are perturbed by up to ``jitter_deg`` and 2% of a pixel-free tolerance before
+    each field, and every transition is tried from the exact equilibrium and from turns of
+    -jitter and +jitter: a transition whose outcome depends on that is recorded as the
+    set of its outcomes (so the search never relies on a knife-edge hand-over).
+    """
     rng = np.random.default_rng(seed)
     k = part.symmetry_order()
     pos_tol = position_tol if position_tol is not None else 0.02 * part.mass.radius
     starts = workspace.random_starts(part, samples, rng)
+    j_ang = math.radians(jitter_deg)
     m = len(operators)
     eqs, durations = [], []
-    total = m + m
+    total = 2 * m
     done = 0
+
+    def shake(n):
+        return np.column_stack([rng.uniform(-0.1, 0.1, (n, 2)) * pos_tol, rng.uniform(-j_ang, j_ang, n)])
+
     for op in operators:
-        final, needed = _run_operator(op, part, starts, dynamics, settle, margin)
-        reps = []
+        final, needed = _run_operator(op, part, starts, dynamics, settle, margin, jitter=shake(len(starts)))
+        reps = np.zeros((0, 3))
         for pose in final:
-            if _match(part, pose[None], np.array(reps) if reps else np.zeros((0, 3)), k, pos_tol, angle_tol)[0] < 0:
-                reps.append(pose)
-        eqs.append(np.array(reps))
+            if _match(part, pose[None], reps, k, pos_tol, angle_tol)[0] < 0:
+                reps = np.vstack([reps, pose])
+        eqs.append(reps)
         durations.append(needed)
         done += 1
         if progress:
             progress(done / total)
-    table = [[[0] * m for _ in range(len(eqs[i]))] for i in range(m)]
-    notes = []
+    turns = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, -j_ang], [0.0, 0.0, j_ang]])
+    outcomes = [[[set() for _ in range(m)] for _ in range(len(eqs[i]))] for i in range(m)]
     for j, op in enumerate(operators):
-        batch = np.vstack([eqs[i] for i in range(m)])
-        owner = np.concatenate([[(i, e) for e in range(len(eqs[i]))] for i in range(m) if len(eqs[i])])
-        # perturb slightly: real executions never sit exactly on an unstable equilibrium
-        jitter = np.array([0.1 * pos_tol, -0.1 * pos_tol, 0.1 * angle_tol])
-        final, needed = _run_operator(op, part, batch + jitter, dynamics, settle, margin)
+        owner = [(i, e) for i in range(m) for e in range(len(eqs[i]))]
+        batch = np.vstack([eqs[i][e][None] + turns for i, e in owner])
+        final, needed = _run_operator(op, part, batch, dynamics, settle, margin)
         durations[j] = [max(a, b) for a, b in zip(durations[j], needed)]
         idx = _match(part, final, eqs[j], k, pos_tol, angle_tol)
-        if np.any(idx < 0):  # an equilibrium the random sample missed: add it
-            for pose in final[idx < 0]:
-                if _match(part, pose[None], eqs[j], k, pos_tol, angle_tol)[0] < 0:
-                    eqs[j] = np.vstack([eqs[j], pose])
-                    notes.append(f"operator {op.name}: equilibrium found only from another operator's equilibria")
-            idx = _match(part, final, eqs[j], k, pos_tol, angle_tol)
-        for (i, e), target in zip(owner, idx):
-            table[int(i)][int(e)][j] = int(target)
+        for pose in final[idx < 0]:  # an equilibrium the random sample missed: add it
+            if _match(part, pose[None], eqs[j], k, pos_tol, angle_tol)[0] < 0:
+                eqs[j] = np.vstack([eqs[j], pose])
+                outcomes[j].append([set() for _ in range(m)])
+        idx = _match(part, final, eqs[j], k, pos_tol, angle_tol)
+        for n, (i, e) in enumerate(owner):
+            outcomes[i][e][j].update(int(t) for t in idx[3 * n:3 * n + 3])
         done += 1
         if progress:
             progress(done / total)
-    # equilibria added late have no outgoing rows yet: they are reached only through
-    # transitions, so give them rows by one more pass for those operators
+    notes = []
+    # equilibria added late get their own rows
     for i in range(m):
-        while len(table[i]) < len(eqs[i]):
-            e = len(table[i])
-            row = []
+        for e in range(len(eqs[i])):
             for j, op in enumerate(operators):
-                final, _ = _run_operator(op, part, eqs[i][e][None], dynamics, settle, margin, durations[j])
-                t = _match(part, final, eqs[j], k, pos_tol, angle_tol)[0]
-                row.append(int(max(t, 0)))
-            table[i].append(row)
+                if outcomes[i][e][j]:
+                    continue
+                final, _ = _run_operator(op, part, eqs[i][e][None] + turns, dynamics, settle, margin, durations[j])
+                outcomes[i][e][j].update(int(t) for t in _match(part, final, eqs[j], k, pos_tol, angle_tol))
+                notes.append(f"operator {operators[i].name}: equilibrium {e} found only as an outcome")
+    fragile = sum(len(o) > 1 for row in outcomes for eqrow in row for o in eqrow)
+    if fragile:
+        notes.append(f"{fragile} transition(s) depend on +-{jitter_deg:g} deg and count as all their outcomes")
+    table = [[[tuple(sorted(o - {-1})) or (0,) for o in eqrow] for eqrow in row] for row in outcomes]
     return TransitionTable(part, list(operators), eqs, table, durations, k, notes)
 
 
@@ -173,7 +188,7 @@ def search(table: TransitionTable, max_length=12) -> GrammarPlan:
         if depth >= max_length:
             continue
         for k in range(m):
-            nxt = tuple(sorted({table.table[j][e][k] for e in s}))
+            nxt = tuple(sorted(set().union(*(table.table[j][e][k] for e in s))))
             key = (k, nxt)
             if key not in parent:
                 parent[key] = (j, s)

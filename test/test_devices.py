@@ -1,0 +1,161 @@
+"""Device profiles, the field compiler, command encoding and manipulation grammars."""
+import math
+
+import numpy as np
+import pytest
+
+from pff_ros.core.compiler import (NotRealisableError, command_layout, compile_field, decode_command,
+                                   rect_fraction_positive, realised_from_command)
+from pff_ros.core.devices import device_names, load_device, parse_device
+from pff_ros.core.fields import CoarseRadial, Radial, Squeeze
+from pff_ros.core.grammar import Operator, TransitionTable, build_table, search
+from pff_ros.core.library import library_part
+from pff_ros.core.planner import DeviceContext, PlanningError, grammar_family, plan, verify
+
+
+def test_shipped_profiles_load_with_their_geometry():
+    assert set(device_names()) >= {"microcilia", "m_chip_gen1", "m_chip_pixel", "vibratory_plate", "ideal"}
+    mc = load_device("microcilia")
+    assert (mc.rows, mc.cols, mc.control) == (16, 16, "pixel")
+    assert mc.size == pytest.approx([0.02, 0.02])
+    mg = load_device("m_chip_gen1")
+    assert mg.control == "row" and mg.n_actuators > 15_000
+    assert mg.size[0] * mg.size[1] == pytest.approx(0.0254 ** 2, rel=0.02)  # about 1 in^2
+    assert mg.pitch.tolist() == [0.00024, 0.00018]
+    assert load_device("m_chip_pixel").control == "pixel"
+    assert len(load_device("vibratory_plate").vocabulary) >= 2
+
+
+@pytest.mark.parametrize("edit, message", [
+    (lambda d: d.pop("control"), "missing key 'control'"),
+    (lambda d: d.update(control="hexel"), "control: 'hexel' is not one of"),
+    (lambda d: d["geometry"].update(pitch=[0.001, -1]), "geometry.pitch[1]: must be > 0"),
+    (lambda d: d.update(directions=[[1, 0], [0, 2]]), "unit vector"),
+    (lambda d: d["magnitude"].update(mode="analog"), "magnitude.mode"),
+])
+def test_bad_profiles_name_the_key(edit, message):
+    import yaml
+    from pff_ros.core.devices import devices_dir
+    data = yaml.safe_load((devices_dir() / "microcilia.yaml").read_text())
+    edit(data)
+    with pytest.raises(ValueError) as err:
+        parse_device(data, "microcilia.yaml")
+    assert message in str(err.value)
+
+
+def test_unknown_device_lists_the_known_ones():
+    with pytest.raises(ValueError, match="unknown device 'nanobot'.*microcilia"):
+        load_device("nanobot")
+
+
+@pytest.mark.parametrize("field, scale", [(Squeeze(0.0), 1.0), (Squeeze(math.pi / 2), 1.0),
+                                          (Squeeze(math.pi / 4), math.sqrt(2)), (CoarseRadial(), 1.0)])
+def test_microcilia_realises_axis_and_diagonal_squeezes_and_coarse_radial_exactly(field, scale):
+    c = compile_field(field, load_device("microcilia"))
+    assert c.exact and c.scale == pytest.approx(scale)
+    assert c.errors["realisation_max"] < 1e-12
+    assert c.command.shape == (16, 16, 4) and set(np.unique(c.command)) <= {0.0, 1.0}
+
+
+def test_arbitrary_squeeze_on_a_binary_array_is_refused_or_approximated():
+    mc = load_device("microcilia")
+    field = Squeeze(math.radians(30.0))
+    with pytest.raises(NotRealisableError, match="squeeze field at 30.0 deg needs finer magnitude control; "
+                                                 "microcilia is binary"):
+        compile_field(field, mc)
+    c = compile_field(field, mc, nearest=True)
+    assert not c.exact and c.nearest
+    assert c.errors["rms_vector_error"] > 0.05 and 0 < c.errors["lifted_force_error"] < 1.0
+
+
+def test_row_controlled_m_chip():
+    mg = load_device("m_chip_gen1")
+    with pytest.raises(NotRealisableError) as err:
+        compile_field(Radial(), mg)
+    assert str(err.value).startswith("radial field needs per-pixel control; m_chip_gen1 is row-controlled")
+    centre = mg.grid_node_near((0.0, 0.0))
+    c = compile_field(Squeeze(0.0, centre, mg.force_per_area), mg)
+    assert c.exact and c.command.shape == (141, 4) and c.labels == ("row", "direction")
+    # the realised field is the ideal squeeze: rows below push +y, rows above push -y
+    pts = np.array([[0.001, centre[1] - 0.002], [-0.004, centre[1] + 0.003]])
+    np.testing.assert_allclose(c.realised(pts), [[0, 231.0], [0, -231.0]])
+
+
+def test_plate_realises_only_its_vocabulary():
+    plate = load_device("vibratory_plate")
+    entry = plate.vocabulary[0]
+    c = compile_field(entry.field, plate)
+    assert c.exact and c.command.tolist() == [1.0, 0.0, 0.0]
+    with pytest.raises(NotRealisableError, match="not in vibratory_plate's vocabulary"):
+        compile_field(Squeeze(0.3), plate)
+
+
+def test_rect_fraction_matches_sampling(rng):
+    for _ in range(20):
+        a, b = rng.normal(size=2)
+        c = rng.normal() * 0.3
+        got = rect_fraction_positive(-0.2, 0.5, -0.1, 0.4, a, b, c)
+        xs, ys = np.meshgrid(np.linspace(-0.2, 0.5, 801)[:-1] + 0.7 / 1600, np.linspace(-0.1, 0.4, 801)[:-1] + 0.5 / 1600)
+        assert got == pytest.approx(np.mean(a * xs + b * ys + c > 0), abs=3e-3)
+
+
+def test_command_layout_round_trip_and_checks():
+    mc = load_device("microcilia")
+    c = compile_field(CoarseRadial(), mc)
+    shape, labels = mc.unit_shape()
+    layout = command_layout(shape, labels)
+    assert layout == [("row", 16, 1024), ("col", 16, 64), ("direction", 4, 4)]  # stride = size of the rest
+    flat = c.command.ravel().tolist()
+    back = decode_command(layout, flat, labels, shape)
+    np.testing.assert_array_equal(back, c.command)
+    grid = realised_from_command(mc, back)
+    np.testing.assert_array_equal(grid.forces, c.realised.forces)
+    with pytest.raises(ValueError, match="labels"):
+        decode_command([("row", 16, 64), ("direction", 4, 4)], flat[:64], labels, shape)
+    with pytest.raises(ValueError, match="sizes"):
+        decode_command(command_layout((16, 15, 4), labels), flat[:960], labels, shape)
+    with pytest.raises(ValueError, match="NaN"):
+        decode_command(layout, [float("nan")] * 1024, labels, shape)
+    with pytest.raises(ValueError, match=r"\[0, 1\]"):
+        decode_command(layout, [2.0] * 1024, labels, shape)
+
+
+def test_grammar_search_finds_the_known_optimum_on_a_hand_built_table():
+    """A and B leave three equilibria, C two.  B maps A's {0,1,2} to {0,1}; C maps B's
+    {0,1} to {0}; no pair of operators reaches one equilibrium, so A*B*C (length 3) is
+    the optimum.  Transition 2 of B under C is uncertain: it may end in 0 or 1."""
+    part = library_part("square")
+    eq = [np.zeros((3, 3)), np.zeros((3, 3)), np.zeros((2, 3))]
+    t = lambda *xs: [tuple(x) if isinstance(x, tuple) else (x,) for x in xs]  # noqa: E731
+    table = [[t(0, 0, 0), t(1, 0, 1), t(2, 1, 1)],          # A's equilibria under A, B, C
+             [t(0, 0, 0), t(1, 1, 0), t(2, 2, (0, 1))],     # B's
+             [t(0, 0, 0), t(1, 1, 1)]]                      # C's
+    tt = TransitionTable(part, [Operator("A", []), Operator("B", []), Operator("C", [])], eq, table, [[], [], []])
+    res = search(tt)
+    assert res.unique and [tt.operators[i].name for i in res.sequence] == ["A", "B", "C"]
+
+
+def test_grammar_reports_no_strategy_with_the_best_set_size():
+    """An L-shape with orthogonal squeeze pairs only: the half turn can never be undone."""
+    part = library_part("l_shape")
+    ctx = DeviceContext(load_device("ideal"))
+    ops = [Operator("S0*S90", [Squeeze(0.0), Squeeze(math.pi / 2)])]
+    with pytest.raises(PlanningError, match="smallest reachable set has 2"):
+        grammar_family(part, ctx, operators=ops)
+
+
+def test_grammar_on_the_microcilia_vocabulary_poses_a_rectangle():
+    part = library_part("rect_3x1")
+    ctx = DeviceContext(load_device("microcilia"))
+    strategy = grammar_family(part, ctx)
+    assert strategy.family == "grammar" and len(strategy.predicted.poses) == 1
+    assert verify(strategy, trials=200, seed=8).success_rate == 1.0
+
+
+@pytest.mark.parametrize("name", ["chip_4x2mm", "l_shape"])
+def test_microcilia_strategies_verify_on_the_realised_grid(name):
+    part = library_part(name)
+    result = plan(part, device="microcilia")
+    assert result.strategy.device == "microcilia"
+    assert result.verification.success_rate == 1.0
+    assert any("realised grid" in n for n in result.notes)  # discrete vs continuous reported

@@ -1,0 +1,122 @@
+"""Complete planners: every family orients and positions parts from any start, verified
+by batch simulation from random starts (seeded), against the paper's claims."""
+import math
+
+import numpy as np
+import pytest
+
+from pff_ros.core.equilibria import pivot_point
+from pff_ros.core.fields import Squeeze
+from pff_ros.core.library import library_part
+from pff_ros.core.part import Part
+from pff_ros.core.planner import (IDEAL_WORKSPACE, PlanOptions, PlanningError, plan, ufo_equilibria, verify)
+from pff_ros.core.strategy import Step, Strategy, execute
+from shapes import comet, random_polygon
+
+
+def check_unique(result, trials=200, seed=11):
+    s = result.strategy
+    assert len(s.predicted.poses) == 1, s.metadata
+    v = verify(s, trials=trials, seed=seed)  # an independent sample, not the planner's
+    assert v.success_rate == 1.0, (v, s.metadata)
+    return v
+
+
+@pytest.mark.parametrize("make", [lambda: library_part("l_shape"), lambda: Part([comet(1)])],
+                         ids=["L-shape", "random-20-vertex"])
+def test_radial_squeeze_poses_asymmetric_parts_uniquely(make):
+    part = make()
+    assert part.symmetry_order() == 1
+    result = plan(part, family="radial")
+    check_unique(result)
+    # the pivot of R + delta S stays within the stated bound of the centre
+    final, _ = execute(result.strategy, IDEAL_WORKSPACE.random_starts(part, 6, np.random.default_rng(2)))
+    pivot, stiffness = pivot_point(part)
+    rot = np.array([[np.cos(final[:, 2]), -np.sin(final[:, 2])], [np.sin(final[:, 2]), np.cos(final[:, 2])]])
+    world_pivot = np.einsum("ijp,j->pi", rot, pivot) + final[:, :2]
+    assert np.linalg.norm(world_pivot, axis=1).max() < 1e-3 * part.mass.radius  # last step is plain R
+
+
+def test_squeeze_family_leaves_position_open_without_positioning_step():
+    part = library_part("rect_3x1")
+    result = plan(part, family="squeeze")
+    check_unique(result)
+    orient_only = Strategy(part, result.strategy.steps[:-1], dynamics=result.strategy.dynamics)
+    starts = IDEAL_WORKSPACE.random_starts(part, 40, np.random.default_rng(5))
+    final, _ = execute(orient_only, starts)
+    line = result.strategy.steps[-2].field
+    along = part.centroid_world(final) @ line.direction
+    across = part.centroid_world(final) @ line.normal
+    assert np.ptp(along) > 5e-3  # position along the final squeeze line unknown
+    assert np.ptp(across) < 1e-6  # offset fixed
+    assert np.allclose(np.mod(final[:, 2] - line.angle + 0.01, math.pi), 0.01, atol=2e-3)
+
+
+@pytest.mark.parametrize("family", ["squeeze", "radial", "elliptic"])
+def test_every_family_orients_random_parts_up_to_symmetry(family):
+    rng = np.random.default_rng(21)
+    part = Part([random_polygon(rng, 14, 0.4e-3, 1.6e-3)])
+    try:
+        result = plan(part, family=family)
+    except PlanningError as exc:  # elliptic may refuse a nearly isotropic part, with a reason
+        assert family == "elliptic" and "elliptic" in str(exc)
+        return
+    v = verify(result.strategy, trials=200, seed=3)
+    assert v.success_rate == 1.0
+    assert result.strategy.predicted.symmetry_order == 1
+
+
+def test_elliptic_field_poses_a_two_fold_part_in_one_step():
+    part = library_part("chip_4x2mm")
+    result = plan(part, family="elliptic")
+    assert len(result.strategy.steps) == 1
+    check_unique(result)
+    pose = result.strategy.predicted.poses[0]
+    np.testing.assert_allclose(part.centroid_world([pose])[0], [0, 0], atol=1e-6)
+    # the long axis ends along the weaker gain (field axis 0)
+    assert abs(math.remainder(pose[2] + part.mass.principal_angle, math.pi)) < 0.02
+
+
+def test_universal_feeder_orienter_equilibria():
+    eqs, unsettled = ufo_equilibria(library_part("l_shape"))
+    assert len(eqs) == 1 and unsettled == 0  # the conjecture holds for the L
+    eqs, _ = ufo_equilibria(library_part("square"), samples=24)
+    assert len(eqs) > 4  # pivot = centroid: orientation is neutral, no unique pose
+    with pytest.raises(PlanningError, match="ufo"):
+        plan(library_part("square"), family="ufo")
+
+
+def test_morph_variant_reaches_the_same_pose():
+    part = library_part("l_shape")
+    from pff_ros.core.planner import DeviceContext, radial_family
+    from pff_ros.core.devices import load_device
+    ctx = DeviceContext(load_device("ideal"))
+    static = radial_family(part, ctx)
+    morphed = radial_family(part, ctx, morph=True)
+    assert morphed.family == "radial_morph"
+    assert any(s.field.type_name == "morph" for s in morphed.steps)
+    v = verify(morphed, trials=200, seed=4)
+    assert v.success_rate == 1.0
+    d = part.centroid_world(morphed.predicted.poses[:1]) - part.centroid_world(static.predicted.poses[:1])
+    assert np.linalg.norm(d) < static.predicted.position_tol
+
+
+def test_auto_prefers_the_shortest_verified_unique_strategy():
+    result = plan(library_part("chip_4x2mm"))
+    families = result.notes[-1]
+    assert result.strategy.family == "elliptic" and len(result.strategy.steps) == 1, families
+    assert result.verification.success_rate == 1.0
+
+
+def test_durations_cover_an_independent_sample_and_shorter_ones_fail():
+    part = library_part("triangle")
+    s = plan(part, family="squeeze", options=PlanOptions(verify=False)).strategy
+    assert verify(s, trials=200, seed=99).success_rate == 1.0
+    short = Strategy(part, [Step(st.field, 0.1 * st.duration) for st in s.steps], predicted=s.predicted,
+                     dynamics=s.dynamics)
+    assert verify(short, trials=60, seed=99).success_rate < 1.0
+
+
+def test_unknown_family_is_refused():
+    with pytest.raises(PlanningError, match="unknown family 'spiral'"):
+        plan(library_part("square"), family="spiral")
