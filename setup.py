@@ -35,6 +35,10 @@ setup(
     entry_points={
         "console_scripts": [
             "pff = pff_ros.cli:main",
+            "planner_node = pff_ros.nodes.planner_node:main",
+            "field_compiler_node = pff_ros.nodes.field_compiler_node:main",
+            "array_sim_node = pff_ros.nodes.array_sim_node:main",
+            "pff_bringup = pff_ros.nodes.bringup:main",
         ],
     },
 )

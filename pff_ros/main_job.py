@@ -11,6 +11,7 @@ from .core.devices import DEFAULT_DEVICE, load_device
 from .core.library import default_part_name, load_part
 from .core.planner import PlanOptions, plan, realised_fields
 from .core.strategy import execute, pose_errors
+from .viz import deg, field_label
 
 
 def run_main_job(part_name=None, device_name=None, starts=5, seed=1, picture="pff_demo.png", progress=None):
@@ -30,17 +31,17 @@ def run_main_job(part_name=None, device_name=None, starts=5, seed=1, picture="pf
     lines = [f"pff_ros main job: part {part.name} on device {device.name}",
              f"strategy: family {strategy.family}, {len(strategy.steps)} steps, {strategy.total_duration:.2f} s"]
     for i, st in enumerate(strategy.steps):
-        lines.append(f"  step {i + 1}: {st.duration:7.2f} s  {_field_label(st.field)}")
+        lines.append(f"  step {i + 1}: {st.duration:7.2f} s  {field_label(st.field)}")
     ver = result.verification
     if ver is not None:
         lines.append(f"verification: {ver.successes}/{ver.trials} random starts reach the predicted pose")
     for pose in strategy.predicted.poses:
         lines.append(f"predicted final pose: x {pose[0] * 1e3:+.4f} mm  y {pose[1] * 1e3:+.4f} mm  "
-                     f"theta {_deg(pose[2]):8.3f} deg (mod {360 / strategy.predicted.symmetry_order:g})")
+                     f"theta {deg(pose[2]):8.3f} deg (mod {360 / strategy.predicted.symmetry_order:g})")
     lines.append("executed on the realised device field:")
     for s, f, e, a, good in zip(start_poses, final, dpos, dang, ok):
-        lines.append(f"  start ({s[0] * 1e3:+6.2f}, {s[1] * 1e3:+6.2f}) mm {_deg(s[2]):7.1f} deg -> "
-                     f"({f[0] * 1e3:+.4f}, {f[1] * 1e3:+.4f}) mm {_deg(f[2]):8.3f} deg   "
+        lines.append(f"  start ({s[0] * 1e3:+6.2f}, {s[1] * 1e3:+6.2f}) mm {deg(s[2]):7.1f} deg -> "
+                     f"({f[0] * 1e3:+.4f}, {f[1] * 1e3:+.4f}) mm {deg(f[2]):8.3f} deg   "
                      f"error {e * 1e3:.4f} mm {math.degrees(a):.3f} deg  {'OK' if good else 'MISSED'}")
     out = {"part": part.name, "device": device.name, "strategy": strategy.to_json(),
            "verification": None if ver is None else ver.to_json(),
@@ -50,7 +51,7 @@ def run_main_job(part_name=None, device_name=None, starts=5, seed=1, picture="pf
            "all_within_tolerance": bool(ok.all())}
     if picture:
         from .viz import plot_run
-        labels = [(_field_label(st.field), fld if fld is not None else st.field)
+        labels = [(field_label(st.field), fld if fld is not None else st.field)
                   for st, fld in zip(strategy.steps, fields or [None] * len(strategy.steps))]
         ws = device.workspace
         plot_run(part, labels, start_poses, final, [r.trajectories for r in runs], picture,
@@ -63,21 +64,3 @@ def run_main_job(part_name=None, device_name=None, starts=5, seed=1, picture="pf
                                f"{int((~ok).sum())} run(s) missed the predicted pose"))
     out["summary"] = "\n".join(lines)
     return out
-
-
-def _deg(rad):
-    """Degrees in [0, 360) for display (2 pi - 1e-12 shows as 0)."""
-    d = math.degrees(rad) % 360.0
-    return 0.0 if d > 360.0 - 5e-4 else d
-
-
-def _field_label(field):
-    j = field.to_json()
-    t = j["type"]
-    if t == "squeeze":
-        return f"squeeze at {math.degrees(j['angle']) % 180:.0f} deg"
-    if t == "scaled":
-        return f"{j['factor']:.3g} x {_field_label(field.field)}"
-    if t == "sum":
-        return " + ".join(_field_label(f) for f in field.terms)
-    return t.replace("_", " ")

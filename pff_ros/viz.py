@@ -1,6 +1,8 @@
 """Pictures of fields, parts and runs (matplotlib, headless)."""
 from __future__ import annotations
 
+import math
+
 import matplotlib
 
 matplotlib.use("Agg")
@@ -78,3 +80,21 @@ def plot_run(part: Part, steps, starts, finals, trajectories, path, title="", ex
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def deg(rad):
+    """Degrees in [0, 360) for display (2 pi - 1e-12 shows as 0)."""
+    d = math.degrees(rad) % 360.0
+    return 0.0 if d > 360.0 - 5e-4 else d
+
+
+def field_label(field):
+    j = field.to_json()
+    t = j["type"]
+    if t == "squeeze":
+        return f"squeeze at {math.degrees(j['angle']) % 180:.0f} deg"
+    if t == "scaled":
+        return f"{j['factor']:.3g} x {field_label(field.field)}"
+    if t == "sum":
+        return " + ".join(field_label(f) for f in field.terms)
+    return t.replace("_", " ")

@@ -128,6 +128,31 @@ def velocities(field: Field, part: Part, centroids, thetas, dynamics: Dynamics, 
     return v, om
 
 
+ROS2_GAMMA = 1.0 + 1.0 / math.sqrt(2.0)
+_EYE3 = np.eye(3)
+
+
+def fd_jacobians(rhs, y, t, f0, scale):
+    """Finite-difference 3x3 Jacobians ``[member, f_i, y_j]`` of ``rhs`` at ``y`` (one
+    batched call over the three probes)."""
+    m = len(y)
+    eta = 1e-7 * scale
+    probe = np.concatenate([y + eta[j] * _EYE3[j] for j in range(3)])
+    fp = rhs(probe, np.tile(t, 3)).reshape(3, m, 3)
+    return np.transpose((fp - f0[None]) / eta[:, None, None], (1, 2, 0))
+
+
+def ros2_step(rhs, y, t, h, f0, jac):
+    """One ROS2 step (Verwer et al. 1999): linearly implicit, L-stable and of order 2
+    for any Jacobian approximation (a W-method).  Returns the new state and the local
+    error estimate (difference to the embedded first-order solution)."""
+    w = _EYE3[None] - (ROS2_GAMMA * h)[:, None, None] * jac
+    k1 = np.linalg.solve(w, f0[..., None])[..., 0]
+    f1 = rhs(y + h[:, None] * k1, t + h)
+    k2 = np.linalg.solve(w, (f1 - 2.0 * k1)[..., None])[..., 0]
+    return y + h[:, None] * (1.5 * k1 + 0.5 * k2), 0.5 * h[:, None] * (k1 + k2)
+
+
 def simulate(field: Field, part: Part, start_poses, duration=None, dynamics: Dynamics = Dynamics(),
              settle: SettleRule = SettleRule(), record=False, stop_when_settled=None, progress=None):
     """Batch-simulate parts from many start poses under one field.
@@ -203,8 +228,6 @@ def simulate(field: Field, part: Part, start_poses, duration=None, dynamics: Dyn
         err = hi[:, None] * (-5.0 / 72.0 * f0 + 1.0 / 12.0 * k2 + 1.0 / 9.0 * k3 - 1.0 / 8.0 * k4)
         return ynew, error_norm(err), k4, 3.0
 
-    gamma = 1.0 + 1.0 / math.sqrt(2.0)
-    eye = np.eye(3)
 
     jacobians = np.zeros((n, 3, 3))
     jac_age = np.full(n, 10**9)
@@ -213,11 +236,7 @@ def simulate(field: Field, part: Part, start_poses, duration=None, dynamics: Dyn
         stale = jac_age[idx] >= 10
         if stale.any():
             k = idx[stale]
-            m = len(k)
-            eta = 1e-7 * scale
-            probe = np.concatenate([yi[stale] + eta[j] * eye[j] for j in range(3)])
-            fp = rhs(probe, np.tile(ti[stale], 3)).reshape(3, m, 3)
-            jacobians[k] = np.transpose((fp - f0[stale][None]) / eta[:, None, None], (1, 2, 0))
+            jacobians[k] = fd_jacobians(rhs, yi[stale], ti[stale], f0[stale], scale)
             jac_age[k] = 0
 
     def step_ros2(yi, ti, hi, f0, idx):
@@ -227,12 +246,7 @@ def simulate(field: Field, part: Part, start_poses, duration=None, dynamics: Dyn
         stiff translation of a part onto a squeeze line decays in one step, so the step
         size follows the slow rotation instead of the fast translation."""
         refresh_jacobians(idx, yi, ti, f0)
-        w = eye[None] - (gamma * hi)[:, None, None] * jacobians[idx]
-        k1 = np.linalg.solve(w, f0[..., None])[..., 0]
-        f1 = rhs(yi + hi[:, None] * k1, ti + hi)
-        k2 = np.linalg.solve(w, (f1 - 2.0 * k1)[..., None])[..., 0]
-        ynew = yi + hi[:, None] * (1.5 * k1 + 0.5 * k2)
-        err = 0.5 * hi[:, None] * (k1 + k2)
+        ynew, err = ros2_step(rhs, yi, ti, hi, f0, jacobians[idx])
         return ynew, error_norm(err), None, 2.0
 
     step = step_ros2 if stiff else step_bs23
@@ -278,7 +292,7 @@ def simulate(field: Field, part: Part, start_poses, duration=None, dynamics: Dyn
             done_settle = slow & (t[acc] - bs >= dwell) & (low_steps[acc] >= 2) & (sp <= entry_speed[acc])
             if stiff and done_settle.any():
                 cand = acc[done_settle]
-                newton = np.einsum("pij,pj->pi", np.linalg.pinv(jacobians[cand], rcond=1e-9), k1[cand])
+                newton = np.einsum("pij,pj->pi", np.linalg.pinv(jacobians[cand], rcond=1e-9), k1[cand])  # noqa
                 near = np.abs(newton / scale).max(axis=1) <= settle.distance_tol
                 done_settle[np.flatnonzero(done_settle)[~near]] = False
             newly = done_settle & ~settled[acc]
@@ -304,3 +318,78 @@ def simulate(field: Field, part: Part, start_poses, duration=None, dynamics: Dyn
     trajs = [np.vstack(tr) for tr in trajectories] if record else []
     return SimulationResult(final=final, settled=settled, settle_times=settle_times,
                             end_time=float(t.max()) if n else 0.0, trajectories=trajs, steps=steps)
+
+
+class Stepper:
+    """Advances many parts through whatever field is applied, tick by tick (the loop of
+    an array driver).  Keeps each part's step size and Jacobian between ticks, so a
+    tick costs about one ROS2 step; a new field invalidates the Jacobians.
+
+    Parameters
+    ----------
+    part : Part
+    poses : array_like (P, 3)
+    dynamics : Dynamics
+    rtol : float
+        Local error tolerance (part radii / radians).
+    """
+
+    def __init__(self, part: Part, poses, dynamics: Dynamics = Dynamics(), rtol=2e-3):
+        self.part, self.dynamics, self.rtol = part, dynamics, rtol
+        self.scale = np.array([part.mass.radius, part.mass.radius, 1.0])
+        self.set_poses(poses)
+
+    def set_poses(self, poses):
+        poses = np.atleast_2d(np.asarray(poses, dtype=float))
+        self.y = np.column_stack([self.part.centroid_world(poses), poses[:, 2]])
+        self.h = np.full(len(poses), np.nan)
+        self.jac = None
+        self._field = None
+
+    @property
+    def poses(self):
+        p = self.part.pose_from_centroid(self.y[:, :2], self.y[:, 2])
+        p[:, 2] = wrap_angle(p[:, 2])
+        return p
+
+    def advance(self, field: Field | None, dt, s=None):
+        """Move every part ``dt`` seconds under ``field`` (None: nothing moves)."""
+        if field is None or dt <= 0 or not len(self.y):
+            return self.poses
+        part, dyn = self.part, self.dynamics
+
+        def rhs(yy, tt):
+            v, om = velocities(field, part, yy[:, :2], yy[:, 2], dyn, s)
+            return np.column_stack([v, om])
+
+        n = len(self.y)
+        t = np.zeros(n)
+        f0 = rhs(self.y, t)
+        if field is not self._field or self.jac is None:
+            self.jac = fd_jacobians(rhs, self.y, t, f0, self.scale)
+            self._field = field
+        tau = characteristic_time(field, part, dyn)
+        h = np.where(np.isnan(self.h), min(dt, 0.01 * tau if math.isfinite(tau) else dt), self.h)
+        active = np.ones(n, dtype=bool)
+        for _ in range(10000):
+            idx = np.flatnonzero(active)
+            if not idx.size:
+                break
+            hi = np.minimum(h[idx], dt - t[idx])
+            ynew, err = ros2_step(rhs, self.y[idx], t[idx], hi, f0[idx], self.jac[idx])
+            norm = np.abs(err / self.scale).max(axis=1) / self.rtol
+            norm = np.where(np.all(np.isfinite(ynew), axis=1), norm, np.inf)
+            ok = (norm <= 1.0) | (hi <= 1e-9 * dt)
+            factor = np.clip(0.9 * np.where(norm > 0, norm, 1e-10) ** (-1.0 / 3.0), 0.2, 5.0)
+            h[idx] = np.maximum(hi * factor, 1e-12)
+            acc = idx[ok]
+            self.y[acc] = ynew[ok]
+            t[acc] += hi[ok]
+            if acc.size:
+                f0[acc] = rhs(self.y[acc], t[acc])
+            rej = idx[~ok]
+            if rej.size:
+                self.jac[rej] = fd_jacobians(rhs, self.y[rej], t[rej], f0[rej], self.scale)
+            active[acc[t[acc] >= dt - 1e-12 * dt]] = False
+        self.h = h
+        return self.poses

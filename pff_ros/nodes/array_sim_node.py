@@ -1,0 +1,228 @@
+"""``pff_array`` (executable ``array_sim_node``): a simulated actuator array, the
+stand-in for the M-CHIP or microcilia driver.
+
+Subscribes ``array/command`` and checks it against its own device profile; simulates the
+parts with the core first-order dynamics on the realised grid field at ``rate_hz``;
+publishes ``parts/poses`` (geometry_msgs/PoseArray), ``part/pose`` (PoseStamped, the
+first part) and ``/diagnostics``.  Services ``~/reset`` (std_srvs/Trigger) and
+``~/set_enabled`` (std_srvs/SetBool).  With ``publish_clock`` it publishes ``/clock`` and
+runs ``time_scale`` times faster than real time (other nodes: ``use_sim_time``).
+"""
+from __future__ import annotations
+
+import threading
+
+import numpy as np
+from geometry_msgs.msg import PoseStamped
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.time import Time
+from rosgraph_msgs.msg import Clock as ClockMsg
+from std_msgs.msg import Float32MultiArray
+from std_srvs.srv import SetBool, Trigger
+from geometry_msgs.msg import PoseArray
+
+from ..core.compiler import realised_from_command
+from ..core.devices import DEFAULT_DEVICE, device_names, load_device
+from ..core.dynamics import Stepper
+from ..core.library import default_part_name, load_part
+from .common import (DEFAULT_FRAME, ERROR, OK, STREAM_QOS, WARN, Diagnostics, accept, command_from_msg, describe,
+                     optional_parameter, poses_to_msg, refuse, run_node)
+
+
+class ArraySimNode(Node):
+    def __init__(self, **kwargs):
+        super().__init__("pff_array", **kwargs)
+        d = self.declare_parameter
+        d("device", DEFAULT_DEVICE, describe("device profile", constraints="one of: " + ", ".join(device_names())))
+        d("part.name", default_part_name(), describe("part from config/parts.yaml"))
+        d("parts", 1, describe("number of parts on the array", minimum=1, maximum=100, integer=True))
+        d("seed", 0, describe("seed of the random start poses", minimum=0, integer=True))
+        d("start_poses", Parameter.Type.DOUBLE_ARRAY, describe(
+            "start poses [x0, y0, theta0, x1, ...] (m, rad); unset: seeded random poses on the array"))
+        d("rate_hz", 100.0, describe("simulation and pose publication rate (wall clock), Hz", minimum=1.0,
+                                     maximum=2000.0))
+        d("watchdog_timeout", 1.0, describe("no command for this long (s) turns every actuator off",
+                                            minimum=0.01, maximum=3600.0))
+        d("dead_rows", Parameter.Type.INTEGER_ARRAY, describe("fault: rows whose actuators never fire"))
+        d("dead_actuators", Parameter.Type.INTEGER_ARRAY, describe(
+            "fault: flat indices into the command tensor that never fire"))
+        d("drop_probability", 0.0, describe("fault: probability that a command is lost", minimum=0.0, maximum=1.0))
+        d("pose_noise", 0.0, describe("fault: std of noise on published positions (m) and angles (rad / 1 mm)",
+                                      minimum=0.0, maximum=1.0))
+        d("publish_clock", False, describe("publish /clock (sim time) - set use_sim_time on the other nodes"))
+        d("time_scale", 1.0, describe("simulated seconds per wall second with publish_clock", minimum=0.01,
+                                      maximum=10000.0))
+        d("frame_id", DEFAULT_FRAME, describe("frame of the published poses"))
+        self.lock = threading.Lock()
+        self.device = load_device(self.get_parameter("device").value)
+        if self.device.kind == "ideal":
+            raise ValueError("pff_array simulates an actuator array or a plate; the 'ideal' profile has no actuators")
+        self.part = load_part(self.get_parameter("part.name").value)
+        self.diag = Diagnostics(self, "pff_array", self.device.name)
+        self.rng = np.random.default_rng(int(self.get_parameter("seed").value))
+        self.fault_rng = np.random.default_rng(int(self.get_parameter("seed").value) + 1)
+        self.enabled = True
+        self.field = None
+        self.command = None
+        self.sim_time = 0.0
+        self.last_command = None
+        self.watchdog_tripped = False
+        self.rejected = 0
+        self.stepper = Stepper(self.part, self._place(), self.device.dynamics)
+        self.add_on_set_parameters_callback(self._on_parameters)
+        self.pose_pub = self.create_publisher(PoseArray, "parts/poses", STREAM_QOS)
+        self.first_pub = self.create_publisher(PoseStamped, "part/pose", STREAM_QOS)
+        self.clock_pub = self.create_publisher(ClockMsg, "/clock", STREAM_QOS)
+        self.create_subscription(Float32MultiArray, "array/command", self._on_command, STREAM_QOS)
+        self.create_service(Trigger, "~/reset", self._on_reset)
+        self.create_service(SetBool, "~/set_enabled", self._on_set_enabled)
+        self.wall = Clock(clock_type=ClockType.STEADY_TIME)
+        self.timer = self.create_timer(1.0 / self.get_parameter("rate_hz").value, self._tick, clock=self.wall)
+        self.create_timer(1.0, self._report, clock=self.wall)
+        n = len(self.stepper.y)
+        self.diag.report(OK, f"{n} x {self.part.name} on {self.device.name}", parts=n)
+
+    # ------------------------------------------------------------ helpers
+    def _place(self):
+        poses = optional_parameter(self, "start_poses")
+        n = int(self.get_parameter("parts").value)
+        if poses:
+            arr = np.asarray(poses, dtype=float)
+            if arr.size % 3 or not np.all(np.isfinite(arr)):
+                raise ValueError("start_poses needs finite triples [x, y, theta, ...]")
+            return arr.reshape(-1, 3)
+        return self.device.workspace.random_starts(self.part, n, self.rng)
+
+    def _stamp(self):
+        if self.get_parameter("publish_clock").value:
+            return Time(nanoseconds=int(self.sim_time * 1e9)).to_msg()
+        return self.get_clock().now().to_msg()
+
+    def _now(self):
+        if self.get_parameter("publish_clock").value:
+            return self.sim_time
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def _faulty(self, command):
+        cmd = np.array(command, dtype=float)
+        rows = optional_parameter(self, "dead_rows") or []
+        if rows and cmd.ndim >= 2 and self.device.control in ("pixel", "row"):
+            bad = [r for r in rows if 0 <= r < cmd.shape[0]]
+            cmd[bad] = 0.0
+        dead = optional_parameter(self, "dead_actuators") or []
+        if dead:
+            flat = cmd.reshape(-1)
+            flat[[i for i in dead if 0 <= i < flat.size]] = 0.0
+        return cmd
+
+    # ------------------------------------------------------------ parameters
+    def _on_parameters(self, params):
+        for p in params:
+            try:
+                if p.name == "device":
+                    dev = load_device(p.value)
+                    with self.lock:
+                        self.device, self.field, self.command = dev, None, None
+                        self.stepper = Stepper(self.part, self.stepper.poses, dev.dynamics)
+                elif p.name == "part.name":
+                    part = load_part(p.value)
+                    with self.lock:
+                        self.part = part
+                        self.stepper = Stepper(part, self.stepper.poses, self.device.dynamics)
+                elif p.name == "start_poses" and p.type_ != Parameter.Type.NOT_SET:
+                    arr = np.asarray(p.value, dtype=float)
+                    if arr.size == 0 or arr.size % 3 or not np.all(np.isfinite(arr)):
+                        raise ValueError("start_poses needs finite triples [x, y, theta, ...]")
+                elif p.name == "rate_hz":
+                    self.timer.cancel()
+                    self.timer = self.create_timer(1.0 / p.value, self._tick, clock=self.wall)
+            except ValueError as exc:
+                return refuse(self.diag.reject(f"parameter {p.name}", exc))
+        return accept()
+
+    # ------------------------------------------------------------ inputs
+    def _on_command(self, msg):
+        if self.fault_rng.random() < self.get_parameter("drop_probability").value:
+            return  # injected fault: the command is lost
+        shape, labels = self.device.unit_shape()
+        try:
+            cmd = command_from_msg(msg, labels, shape)
+        except ValueError as exc:
+            self.rejected += 1
+            self.diag.reject("array/command", exc)
+            return
+        with self.lock:
+            if self.command is None or self.field is None or not np.array_equal(cmd, self.command):
+                self.command = cmd
+                self.field = realised_from_command(self.device, self._faulty(cmd))
+            self.last_command = self._now()
+            if self.watchdog_tripped:
+                self.watchdog_tripped = False
+                self.diag.report(OK, "commands resumed")
+
+    def _on_reset(self, request, response):
+        try:
+            with self.lock:
+                self.stepper.set_poses(self._place())
+        except ValueError as exc:
+            response.success, response.message = False, self.diag.reject("reset", exc)
+            return response
+        response.success = True
+        poses = self.stepper.poses
+        response.message = "parts placed at " + "; ".join(f"({p[0]:.6f}, {p[1]:.6f}, {p[2]:.4f})" for p in poses)
+        self.diag.report(OK, f"reset: {len(poses)} part(s) placed")
+        return response
+
+    def _on_set_enabled(self, request, response):
+        self.enabled = bool(request.data)
+        response.success, response.message = True, "enabled" if self.enabled else "disabled: all actuators off"
+        self.diag.report(OK if self.enabled else WARN, response.message)
+        return response
+
+    # ------------------------------------------------------------ simulation
+    def _tick(self):
+        dt = 1.0 / self.get_parameter("rate_hz").value
+        if self.get_parameter("publish_clock").value:
+            dt *= self.get_parameter("time_scale").value
+            self.sim_time += dt
+            self.clock_pub.publish(ClockMsg(clock=Time(nanoseconds=int(self.sim_time * 1e9)).to_msg()))
+        with self.lock:
+            timeout = self.get_parameter("watchdog_timeout").value
+            now = self._now()
+            if self.field is not None and self.last_command is not None and now - self.last_command > timeout:
+                self.field = None
+                self.watchdog_tripped = True
+                self.diag.report(WARN, f"watchdog: no command for {timeout:g} s, all actuators off")
+            if self.enabled and self.field is not None:
+                self.stepper.advance(self.field, dt)
+            poses = self.stepper.poses
+        noise = self.get_parameter("pose_noise").value
+        if noise > 0:
+            poses = poses + self.fault_rng.normal(scale=[noise, noise, noise * 1e3], size=poses.shape)
+        stamp = self._stamp()
+        frame = self.get_parameter("frame_id").value
+        self.pose_pub.publish(poses_to_msg(poses, stamp, frame))
+        first = PoseStamped()
+        first.header = poses_to_msg(poses[:1], stamp, frame).header
+        first.pose = poses_to_msg(poses[:1], stamp, frame).poses[0]
+        self.first_pub.publish(first)
+
+    def _report(self):
+        with self.lock:
+            cents = self.part.centroid_world(self.stepper.poses)
+            off = ~self.device.workspace.contains(cents)
+        if off.any():
+            self.diag.report(ERROR, f"{int(off.sum())} part(s) left the array", off_array=int(off.sum()))
+        else:
+            self.diag.values["rejected_commands"] = str(self.rejected)
+            self.diag.publish()
+
+
+def main(args=None):
+    return run_node(ArraySimNode, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

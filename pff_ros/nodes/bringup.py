@@ -1,0 +1,258 @@
+"""``pff_bringup``: the three nodes in one process (one executor thread per node) and a client
+that does what other robot software would: ``~/plan``, wait for the compiled strategy,
+``~/execute``, wait for ``done``, then report the predicted and the simulated final poses
+(and draw the run).  The simulated array publishes ``/clock`` and runs ``--time-scale``
+times faster than real time; the planner and the compiler use sim time."""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+import threading
+import time
+
+import numpy as np
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from geometry_msgs.msg import PoseArray
+from std_msgs.msg import String
+from std_srvs.srv import Trigger
+
+from ..core.devices import DEFAULT_DEVICE, load_device
+from ..core.library import default_part_name, load_part
+from ..core.strategy import Strategy, pose_errors
+from ..viz import deg
+from .array_sim_node import ArraySimNode
+from .common import STREAM_QOS, network_guard, poses_from_msg
+from .field_compiler_node import FieldCompilerNode
+from .planner_node import PlannerNode
+
+
+class Client(Node):
+    """What another robot program does: call the services and watch the topics."""
+
+    def __init__(self, **kwargs):
+        super().__init__("pff_client", **kwargs)
+        self.status = {}
+        self.poses = []
+        self.recording = False
+        self.cv = threading.Condition()
+        self.create_subscription(String, "strategy/status", self._on_status, STREAM_QOS)
+        self.create_subscription(PoseArray, "parts/poses", self._on_poses, STREAM_QOS)
+        self.plan = self.create_client(Trigger, "/pff_planner/plan")
+        self.execute = self.create_client(Trigger, "/pff_field_compiler/execute")
+        self.reset = self.create_client(Trigger, "/pff_array/reset")
+        self.last_poses = None
+
+    def _on_status(self, msg):
+        with self.cv:
+            self.status = json.loads(msg.data)
+            self.cv.notify_all()
+
+    def _on_poses(self, msg):
+        arr = poses_from_msg(msg)
+        t = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+        with self.cv:
+            self.last_poses = arr
+            if self.recording:
+                self.poses.append((t, arr))
+            self.cv.notify_all()
+
+    def call(self, client, timeout=120.0):
+        if not client.wait_for_service(timeout_sec=timeout):
+            raise RuntimeError(f"service {client.srv_name} not available")
+        fut = client.call_async(Trigger.Request())
+        end = time.monotonic() + timeout
+        while not fut.done():
+            if time.monotonic() > end:
+                raise RuntimeError(f"service {client.srv_name} timed out")
+            time.sleep(0.01)
+        return fut.result()
+
+    def wait_for(self, predicate, timeout):
+        end = time.monotonic() + timeout
+        with self.cv:
+            while not predicate():
+                left = end - time.monotonic()
+                if left <= 0:
+                    return False
+                self.cv.wait(left)
+        return True
+
+
+class Bringup:
+    """Owns a Context, the three nodes, a client and the executor thread."""
+
+    def __init__(self, part=None, device=None, parts=1, seed=0, time_scale=20.0, rate_hz=100.0,
+                 start_poses=None, extra_array=None):
+        network_guard()
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context)
+        sim = [Parameter("use_sim_time", value=True)]
+        part = part or default_part_name()
+        device = device or DEFAULT_DEVICE
+        self.planner = PlannerNode(context=self.context, parameter_overrides=sim + [
+            Parameter("device", value=device), Parameter("part.name", value=part), Parameter("seed", value=seed)])
+        # sim-time timers run time_scale times faster in wall time: a slow heartbeat
+        self.compiler = FieldCompilerNode(context=self.context, parameter_overrides=sim + [
+            Parameter("device", value=device), Parameter("heartbeat_hz", value=2.0)])
+        array_params = [Parameter("device", value=device), Parameter("part.name", value=part),
+                        Parameter("parts", value=int(parts)), Parameter("seed", value=int(seed)),
+                        Parameter("publish_clock", value=True), Parameter("time_scale", value=float(time_scale)),
+                        Parameter("rate_hz", value=float(rate_hz)),
+                        Parameter("watchdog_timeout", value=max(1.0, 0.5 * float(time_scale)))]
+        if start_poses is not None:
+            array_params.append(Parameter("start_poses", value=[float(v) for v in np.ravel(start_poses)]))
+        self.array = ArraySimNode(context=self.context, parameter_overrides=array_params + list(extra_array or []))
+        self.client = Client(context=self.context)
+        self.nodes = [self.planner, self.compiler, self.array, self.client]
+        # one SingleThreadedExecutor thread per node: rclpy 7.1's MultiThreadedExecutor
+        # busy-spins under /clock traffic (ros2/rclpy#1452, fixed upstream by #1547) and
+        # held the simulated array at a tenth of its rate; threads still run concurrently
+        self.executors = [SingleThreadedExecutor(context=self.context) for _ in self.nodes]
+        for ex, n in zip(self.executors, self.nodes):
+            ex.add_node(n)
+        self.threads = [threading.Thread(target=ex.spin, daemon=True) for ex in self.executors]
+        for t in self.threads:
+            t.start()
+
+    def close(self):
+        # quiesce before shutdown: the multi-threaded executor otherwise races entities
+        # being destroyed under in-flight callbacks (ros2/rclpy#1142, #1355)
+        for n in self.nodes:
+            for t in list(n.timers):
+                t.cancel()
+        time.sleep(0.3)
+        for ex in self.executors:
+            ex.shutdown(timeout_sec=5.0)
+        for t in self.threads:
+            t.join(timeout=10.0)
+        for n in self.nodes:
+            n.destroy_node()
+        rclpy.shutdown(context=self.context)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    def run_once(self, timeout=600.0):
+        """Plan, execute, and return (strategy, start poses, final poses, trajectory)."""
+        c = self.client
+        res = c.call(c.plan, timeout)
+        if not res.success:
+            raise RuntimeError(f"planning failed: {res.message}")
+        strategy = Strategy.loads(res.message)
+        if not c.wait_for(lambda: c.status.get("state") == "ready" and c.last_poses is not None, 60.0):
+            raise RuntimeError(f"the field compiler did not load the strategy (status {c.status})")
+        with c.cv:
+            c.poses = []
+            c.recording = True
+            starts = c.last_poses.copy()
+        res = c.call(c.execute, 60.0)
+        if not res.success:
+            raise RuntimeError(f"execute failed: {res.message}")
+        if not c.wait_for(lambda: c.status.get("state") == "running", 60.0):
+            raise RuntimeError("execution did not start")
+        if not c.wait_for(lambda: c.status.get("state") in ("done", "aborted"), timeout):
+            raise RuntimeError(f"execution did not finish in {timeout:.0f} s (status {c.status})")
+        # a few more ticks so the last poses reflect the final command
+        time.sleep(0.1)
+        with c.cv:
+            c.recording = False
+            final = c.last_poses.copy()
+            trajectory = list(c.poses)
+        return strategy, starts, final, trajectory
+
+
+def report(strategy, starts, final, name=None):
+    part = strategy.part
+    part.name = name or part.name
+    dpos, dang = pose_errors(part, final, strategy.predicted)
+    ok = (dpos <= strategy.predicted.position_tol) & (dang <= strategy.predicted.angle_tol)
+    lines = [f"pff_bringup: {part.name} on {strategy.device}, {strategy.family} strategy of {len(strategy.steps)} "
+             f"steps ({strategy.total_duration:.2f} s simulated)"]
+    for pose in strategy.predicted.poses:
+        lines.append(f"  predicted final pose : x {pose[0] * 1e3:+.4f} mm  y {pose[1] * 1e3:+.4f} mm  "
+                     f"theta {deg(pose[2]):8.3f} deg (mod {360 / strategy.predicted.symmetry_order:g})")
+    for s, f, e, a, g in zip(starts, final, dpos, dang, ok):
+        lines.append(f"  simulated: start ({s[0] * 1e3:+.3f}, {s[1] * 1e3:+.3f}) mm {deg(s[2]):6.1f} deg"
+                     f" -> ({f[0] * 1e3:+.4f}, {f[1] * 1e3:+.4f}) mm {deg(f[2]):8.3f} deg, "
+                     f"error {e * 1e3:.4f} mm / {math.degrees(a):.3f} deg  {'OK' if g else 'MISSED'}")
+    return "\n".join(lines), ok, dpos, dang
+
+
+def draw(strategy, device_name, starts, final, trajectory, path):
+    """Per-step snapshots from the recorded parts/poses stream."""
+    from ..core.planner import realised_fields
+    from ..viz import field_label, plot_run
+    if not trajectory:
+        return None
+    t = np.array([tt for tt, _ in trajectory])
+    arr = np.array([p for _, p in trajectory])  # (T, P, 3)
+    t = t - t[0]
+    bounds = np.concatenate([[0.0], np.cumsum([s.duration for s in strategy.steps])])
+    fields = realised_fields(strategy) or [s.field for s in strategy.steps]
+    per_step = []
+    for i in range(len(strategy.steps)):
+        sel = (t >= bounds[i] - 1e-9) & (t <= bounds[i + 1] + 1e-9)
+        if not sel.any():
+            sel = np.zeros(len(t), dtype=bool)
+            sel[-1] = True
+        per_step.append([np.column_stack([t[sel], arr[sel, k]]) for k in range(arr.shape[1])])
+    ws = load_device(device_name).workspace
+    labels = [(field_label(s.field), f) for s, f in zip(strategy.steps, fields)]
+    plot_run(strategy.part, labels, starts, final, per_step, path,
+             title=f"{strategy.part.name} on {device_name} via ROS 2 (parts/poses; dashed red: predicted)",
+             extent=(ws.xmin, ws.ymin, ws.xmax, ws.ymax), predicted=strategy.predicted.poses)
+    return path
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(prog="pff_bringup", description=__doc__)
+    ap.add_argument("--part", help="library part (default: the library default)")
+    ap.add_argument("--device", help=f"device profile (default: {DEFAULT_DEVICE})")
+    ap.add_argument("--parts", type=int, default=3, help="parts placed at seeded random poses")
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--time-scale", type=float, default=20.0, help="simulated seconds per wall second")
+    ap.add_argument("--output", default="pff_demo.png", help="PNG of the run ('' for none)")
+    ap.add_argument("--json", action="store_true")
+    args, ros_args = ap.parse_known_args(argv)
+    network_guard()
+    os.environ.setdefault("ROS_DOMAIN_ID", str(20 + os.getpid() % 80))
+    try:
+        load_part(args.part or default_part_name())
+        load_device(args.device or DEFAULT_DEVICE)
+    except ValueError as exc:
+        print(f"pff_bringup: error: {exc}", file=sys.stderr)
+        return 2
+    t0 = time.monotonic()
+    with Bringup(args.part, args.device, args.parts, args.seed, args.time_scale) as b:
+        try:
+            strategy, starts, final, traj = b.run_once()
+        except RuntimeError as exc:
+            print(f"pff_bringup: error: {exc}", file=sys.stderr)
+            return 1
+    text, ok, dpos, dang = report(strategy, starts, final, args.part or default_part_name())
+    picture = draw(strategy, strategy.device, starts, final, traj, args.output) if args.output else None
+    wall = time.monotonic() - t0
+    if args.json:
+        print(json.dumps({"strategy": strategy.to_json(), "starts": starts.tolist(), "final": final.tolist(),
+                          "position_errors": dpos.tolist(), "angle_errors": dang.tolist(),
+                          "all_within_tolerance": bool(ok.all()), "picture": picture, "wall_time_s": wall}))
+    else:
+        print(text)
+        if picture:
+            print(f"  picture written to {picture}")
+        print(f"  result: {'every part reached the predicted pose' if ok.all() else 'a part missed'} "
+              f"({wall:.1f} s wall clock)")
+    return 0 if ok.all() else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

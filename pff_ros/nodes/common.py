@@ -1,0 +1,172 @@
+"""Shared ROS 2 plumbing of the pff_ros nodes: QoS, diagnostics, message conversions,
+parameter descriptors and the Jazzy ``main()`` pattern.  No science here."""
+from __future__ import annotations
+
+import math
+import os
+import sys
+import traceback
+
+import numpy as np
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import Point, Pose, PoseArray, Quaternion
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import Float32MultiArray, MultiArrayDimension
+
+from ..core.compiler import command_layout, decode_command
+
+#: ``strategy``: reliable, transient-local, depth 1 - a late subscriber gets the latest.
+STRATEGY_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST)
+#: commands, poses, status, markers, diagnostics: reliable, volatile, depth 10.
+STREAM_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
+
+OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
+DEFAULT_FRAME = "pff_array"
+
+
+def network_guard():
+    """Keep DDS discovery on this machine unless the user chose otherwise."""
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+
+
+# ------------------------------------------------------------------ parameters
+def describe(description, *, minimum=None, maximum=None, integer=False, read_only=False, constraints=""):
+    """A ParameterDescriptor with an optional numeric range (enforced by rclpy)."""
+    d = ParameterDescriptor(description=description, read_only=read_only, additional_constraints=constraints)
+    if minimum is not None or maximum is not None:
+        if integer:
+            d.integer_range = [IntegerRange(from_value=int(minimum if minimum is not None else -2 ** 31),
+                                            to_value=int(maximum if maximum is not None else 2 ** 31 - 1), step=0)]
+        else:
+            d.floating_point_range = [FloatingPointRange(from_value=float(minimum if minimum is not None else -1e300),
+                                                         to_value=float(maximum if maximum is not None else 1e300),
+                                                         step=0.0)]
+    return d
+
+
+def optional_parameter(node, name):
+    """Value of a parameter declared without a default, or None while unset."""
+    from rclpy.exceptions import ParameterUninitializedException
+    try:
+        return node.get_parameter(name).value
+    except ParameterUninitializedException:
+        return None
+
+
+def refuse(reason):
+    return SetParametersResult(successful=False, reason=reason)
+
+
+def accept():
+    return SetParametersResult(successful=True)
+
+
+# ------------------------------------------------------------------ diagnostics
+class Diagnostics:
+    """Publishes one DiagnosticStatus per node on ``/diagnostics`` and keeps the last
+    problem so that the periodic report repeats it until something good replaces it."""
+
+    def __init__(self, node, name, hardware_id):
+        self.node = node
+        self.name = name
+        self.hardware_id = hardware_id
+        self.pub = node.create_publisher(DiagnosticArray, "/diagnostics", STREAM_QOS)
+        self.level = OK
+        self.message = "ok"
+        self.values = {}
+
+    def report(self, level, message, **values):
+        self.level, self.message = level, message
+        self.values.update({k: str(v) for k, v in values.items()})
+        self.publish()
+
+    def publish(self):
+        msg = DiagnosticArray()
+        msg.header.stamp = self.node.get_clock().now().to_msg()
+        st = DiagnosticStatus(level=self.level, name=self.name, message=self.message, hardware_id=self.hardware_id)
+        st.values = [KeyValue(key=k, value=v) for k, v in sorted(self.values.items())]
+        msg.status = [st]
+        self.pub.publish(msg)
+
+    def reject(self, what, exc):
+        """Log and report a rejected input; the caller keeps its previous good state."""
+        text = f"rejected {what}: {exc}"
+        self.node.get_logger().error(text)
+        self.report(ERROR, text, last_rejection=text)
+        return text
+
+
+# ------------------------------------------------------------------ conversions
+def command_to_msg(values, labels):
+    msg = Float32MultiArray()
+    arr = np.asarray(values, dtype=np.float32)
+    msg.layout.dim = [MultiArrayDimension(label=lab, size=size, stride=stride)
+                      for lab, size, stride in command_layout(arr.shape, labels)]
+    msg.layout.data_offset = 0
+    msg.data = arr.ravel().tolist()
+    return msg
+
+
+def command_from_msg(msg, labels, shape):
+    """Decode and check a command against the receiver's device (ValueError on mismatch)."""
+    if msg.layout.data_offset != 0:
+        raise ValueError(f"command layout data_offset must be 0, got {msg.layout.data_offset}")
+    layout = [(d.label, d.size, d.stride) for d in msg.layout.dim]
+    return decode_command(layout, np.asarray(msg.data, dtype=float), labels, shape)
+
+
+def yaw_quaternion(theta):
+    return Quaternion(x=0.0, y=0.0, z=math.sin(0.5 * theta), w=math.cos(0.5 * theta))
+
+
+def quaternion_yaw(q):
+    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+
+
+def poses_to_msg(poses, stamp, frame_id):
+    msg = PoseArray()
+    msg.header.stamp = stamp
+    msg.header.frame_id = frame_id
+    msg.poses = [Pose(position=Point(x=float(p[0]), y=float(p[1]), z=0.0), orientation=yaw_quaternion(float(p[2])))
+                 for p in poses]
+    return msg
+
+
+def poses_from_msg(msg):
+    return np.array([[p.position.x, p.position.y, quaternion_yaw(p.orientation)] for p in msg.poses])
+
+
+# ------------------------------------------------------------------ main()
+def run_node(node_class, args=None):
+    """The Jazzy pattern: init, spin, shut down cleanly on Ctrl-C or external shutdown.
+
+    A SingleThreadedExecutor: rclpy 7.1's MultiThreadedExecutor busy-spins under /clock
+    traffic (ros2/rclpy#1452) and starved the simulated array to a tenth of its rate;
+    long work (planning) runs in a worker process and is awaited, not blocked on."""
+    network_guard()
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = node_class()
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except Exception:  # noqa: BLE001 - a start-up error: say it once, exit non-zero
+        traceback.print_exc()
+        return 1
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+def exit_with(code):
+    sys.exit(code)
