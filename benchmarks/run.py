@@ -11,7 +11,8 @@ import sys
 
 from benchmarks.common import machine
 
-MODULES = ["benchmarks.bench_core"]
+MODULES = ["benchmarks.bench_core", "benchmarks.bench_planning", "benchmarks.bench_devices",
+           "benchmarks.bench_nodes"]
 
 
 def collect(quick=False, only=None):

@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-EXECUTABLES = ["pff"]
+EXECUTABLES = ["pff", "planner_node", "field_compiler_node", "array_sim_node", "pff_bringup"]
 
 
 @pytest.fixture(scope="module")
@@ -62,3 +62,35 @@ def test_installed_cli_runs_from_the_install_tree(colcon_install, tmp_path):
                           env=env, cwd=tmp_path, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
     assert (tmp_path / "d.png").stat().st_size > 10_000
+
+
+def test_installed_node_starts_and_answers_a_service(colcon_install):
+    """Start the installed array_sim_node (the file `ros2 run pff_ros array_sim_node`
+    runs) and call its ~/reset from a separate client with its own Context."""
+    import signal
+
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from std_srvs.srv import Trigger
+
+    env, _ = installed_env(colcon_install)
+    exe = colcon_install / "pff_ros" / "lib" / "pff_ros" / "array_sim_node"
+    proc = subprocess.Popen([str(exe)], env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    node = rclpy.create_node("package_test_client", context=ctx)
+    executor = SingleThreadedExecutor(context=ctx)
+    executor.add_node(node)
+    try:
+        client = node.create_client(Trigger, "/pff_array/reset")
+        assert client.wait_for_service(timeout_sec=30.0), "installed array_sim_node never offered ~/reset"
+        fut = client.call_async(Trigger.Request())
+        executor.spin_until_future_complete(fut, timeout_sec=30.0)
+        assert fut.done() and fut.result().success and "parts placed at" in fut.result().message
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.shutdown(context=ctx)
+        proc.send_signal(signal.SIGINT)
+        out, _ = proc.communicate(timeout=30)
+    assert proc.returncode == 0, out

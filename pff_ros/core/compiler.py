@@ -119,31 +119,51 @@ def cell_targets(field: Field, device: DeviceProfile, s=None):
     """Average of the field over every pixel, ``(rows, cols, 2)`` (N/m^2): exact for
     constant, squeeze, skewed and coarse radial terms (area fractions on each side of a
     line), a 2 x 2 Gauss rule for the other terms."""
-    from .fields import CoarseRadial, Constant, Morph, Scaled, Skewed, Squeeze, Sum
+    return _cell_targets(field, device, s)[0]
 
-    if isinstance(field, Sum):
-        return sum(cell_targets(t, device, s) for t in field.terms)
-    if isinstance(field, Scaled):
-        return field.factor * cell_targets(field.field, device, s)
-    if isinstance(field, Morph):
-        w = float(np.clip(0.0 if s is None else s, 0.0, 1.0))
-        return (1.0 - w) * cell_targets(field.start, device, s) + w * cell_targets(field.end, device, s)
-    if isinstance(field, Constant):
-        return np.broadcast_to(field.force, (device.rows, device.cols, 2)).copy()
-    if isinstance(field, CoarseRadial):
-        return sum(cell_targets(t, device, s) for t in field._parts)
-    if isinstance(field, (Squeeze, Skewed)):
-        n = field.normal
-        frac = rect_fraction_positive(*_cell_edges(device), n[0], n[1], -float(n @ field.through))
-        push = field.push if isinstance(field, Skewed) else n
-        return -field.magnitude * (2.0 * frac - 1.0)[..., None] * push
+
+def _gauss_points(device):
     g = 0.5 / math.sqrt(3.0)
     q = np.array([0.5 - g, 0.5 + g])
     xs = device.origin[0] + (np.arange(device.cols)[:, None] + q[None, :]).ravel() * device.pitch[0]
     ys = device.origin[1] + (np.arange(device.rows)[:, None] + q[None, :]).ravel() * device.pitch[1]
     gx, gy = np.meshgrid(xs, ys)
-    f = field(np.stack([gx, gy], -1), s)
-    return f.reshape(device.rows, 2, device.cols, 2, 2).mean(axis=(1, 3))
+    return np.stack([gx, gy], -1)
+
+
+def _cell_targets(field, device, s=None):
+    """``(averages, gauss_samples or None)``: the field at the 2 x 2 Gauss points of every
+    pixel, ``(rows, 2, cols, 2, 2)``, when a quadrature was needed (reused for the error
+    figures)."""
+    from .fields import CoarseRadial, Constant, Morph, Scaled, Skewed, Squeeze, Sum
+
+    def combine(parts, weights):
+        avg = sum(w * p[0] for w, p in zip(weights, parts))
+        samples = None if any(p[1] is None for p in parts) else sum(w * p[1] for w, p in zip(weights, parts))
+        return avg, samples
+
+    if isinstance(field, Sum):
+        return combine([_cell_targets(t, device, s) for t in field.terms], [1.0] * len(field.terms))
+    if isinstance(field, Scaled):
+        return combine([_cell_targets(field.field, device, s)], [field.factor])
+    if isinstance(field, Morph):
+        w = float(np.clip(0.0 if s is None else s, 0.0, 1.0))
+        return combine([_cell_targets(field.start, device, s), _cell_targets(field.end, device, s)], [1 - w, w])
+    if isinstance(field, Constant):
+        return np.broadcast_to(field.force, (device.rows, device.cols, 2)).copy(), None
+    if isinstance(field, CoarseRadial):
+        return combine([_cell_targets(t, device, s) for t in field._parts], [1.0, 1.0])
+    if isinstance(field, (Squeeze, Skewed)):
+        n = field.normal
+        frac = rect_fraction_positive(*_cell_edges(device), n[0], n[1], -float(n @ field.through))
+        push = field.push if isinstance(field, Skewed) else n
+        return -field.magnitude * (2.0 * frac - 1.0)[..., None] * push, None
+    f = field(_gauss_points(device), s).reshape(device.rows, 2, device.cols, 2, 2)
+    avg = f[:, 0, :, 0] + f[:, 0, :, 1]
+    avg += f[:, 1, :, 0]
+    avg += f[:, 1, :, 1]
+    avg *= 0.25
+    return avg, f
 
 
 def decompose(vectors, directions):
@@ -154,6 +174,14 @@ def decompose(vectors, directions):
     flat = v.reshape(-1, 2)
     d = np.asarray(directions, dtype=float)
     n_dir = len(d)
+    if n_dir == 4 and np.allclose(d, [[1, 0], [0, 1], [-1, 0], [0, -1]]):
+        # the common +-x, +-y pixel: exact and separable
+        out = np.empty((len(flat), 4))
+        np.maximum(flat[:, 0], 0, out=out[:, 0])
+        np.maximum(flat[:, 1], 0, out=out[:, 1])
+        np.maximum(-flat[:, 0], 0, out=out[:, 2])
+        np.maximum(-flat[:, 1], 0, out=out[:, 3])
+        return out.reshape(v.shape[:-1] + (4,))
     coef = np.zeros((len(flat), n_dir))
     ang = np.mod(np.arctan2(d[:, 1], d[:, 0]), 2 * math.pi)
     order = np.argsort(ang)
@@ -180,10 +208,6 @@ def decompose(vectors, directions):
         proj = flat[rest] @ d.T
         best = np.argmax(proj, axis=1)
         coef[rows[rest], best] = np.maximum(proj[np.arange(rest.sum()), best], 0.0)
-    if n_dir == 4 and np.allclose(d, [[1, 0], [0, 1], [-1, 0], [0, -1]]):
-        # the common +-x, +-y pixel: exact and separable
-        coef = np.stack([np.maximum(flat[:, 0], 0), np.maximum(flat[:, 1], 0),
-                         np.maximum(-flat[:, 0], 0), np.maximum(-flat[:, 1], 0)], -1)
     return coef.reshape(v.shape[:-1] + (n_dir,))
 
 
@@ -249,7 +273,8 @@ def compile_field(field: Field, device: DeviceProfile, s=None, nearest=False, al
         return _compile_plate(field, device, s, nearest)
     ref = reference_part or default_reference_part(device)
     fpa = device.force_per_area
-    target = cell_targets(field, device, s) / fpa  # (rows, cols, 2), in actuator units
+    averages, samples = _cell_targets(field, device, s)
+    target = averages / fpa  # (rows, cols, 2), in actuator units
     peak = float(np.abs(target).max()) or 1.0
     reasons = []
     # control granularity
@@ -304,28 +329,24 @@ def compile_field(field: Field, device: DeviceProfile, s=None, nearest=False, al
     exact = not reasons and float(diff.max()) <= 1e-9 * fpa * max(peak, 1e-300)
     if reasons and not nearest:
         raise NotRealisableError(reasons[0] + " (ask for the nearest realisable field to approximate it)")
-    # vector error of the realised grid against the ideal field, over the array
-    pts = _sample_points(device)
-    vec = np.hypot(*np.moveaxis(grid(pts) - ideal_scaled(pts, s), -1, 0))
+    # vector error of the realised grid against the ideal field over the array: at the
+    # Gauss points where those were evaluated, else at the pixel centres
+    if samples is None:
+        vdiff = grid.forces - ideal_scaled(grid.cell_centres(), s)
+    else:
+        vdiff = grid.forces[:, None, :, None, :] - scale * samples
+    vec2 = np.einsum("...i,...i->...", vdiff, vdiff)
     # one command per control unit (units with a shared command are identical in q)
     command = {"pixel": q, "row": q[:, 0, :], "column": q[0, :, :], "global": q[:1, 0, :]}[device.control]
     shape, labels = device.unit_shape()
     command = np.asarray(command, dtype=float).reshape(shape)
     errors = {"realisation_rms": float(np.sqrt((diff ** 2).mean())), "realisation_max": float(diff.max()),
-              "rms_vector_error": float(np.sqrt((vec ** 2).mean())), "max_vector_error": float(vec.max()),
-              "relative_rms": float(np.sqrt((vec ** 2).mean()) / fpa), "lifted_force_error": ferr,
+              "rms_vector_error": float(np.sqrt(vec2.mean())), "max_vector_error": float(np.sqrt(vec2.max())),
+              "relative_rms": float(np.sqrt(vec2.mean()) / fpa), "lifted_force_error": ferr,
               "lifted_moment_error": merr, "error_diffusion": bool(diffuse), "reference_part": ref.name}
     if reasons:
         errors["approximations"] = reasons
     return CompiledField(device, field, command, labels, grid, scale, exact, bool(reasons), errors)
-
-
-def _sample_points(device, per_cell=2):
-    q = (np.arange(per_cell) + 0.5) / per_cell
-    xs = device.origin[0] + (np.arange(device.cols)[:, None] + q[None, :]).ravel() * device.pitch[0]
-    ys = device.origin[1] + (np.arange(device.rows)[:, None] + q[None, :]).ravel() * device.pitch[1]
-    gx, gy = np.meshgrid(xs, ys)
-    return np.stack([gx, gy], -1)
 
 
 def _compile_plate(field, device, s, nearest):

@@ -247,8 +247,11 @@ class Radial(Field):
 
     def __call__(self, points, s=None):
         rel = _points(points) - self.center
-        r = np.hypot(rel[..., 0], rel[..., 1])
-        return -self.magnitude * rel / np.where(r > 0, r, 1.0)[..., None]
+        r2 = np.einsum("...i,...i->...", rel, rel)
+        inv = np.zeros_like(r2)
+        np.divide(-self.magnitude, np.sqrt(r2, out=r2), out=inv, where=r2 > 0)
+        rel *= inv[..., None]
+        return rel
 
     def potential(self, points, s=None):
         rel = _points(points) - self.center

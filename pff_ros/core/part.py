@@ -265,10 +265,11 @@ class Part:
         """Largest k such that rotating the part by 2*pi/k about its centroid maps it
         onto itself up to a symmetric-difference area of ``tol * area``.
 
-        Complex moments ``mu_d = int (z - z_c)^d conj(z - z_c) dA`` rule out every k
-        that does not divide a d with a moment too large for a k-fold near-symmetry
-        (a rotation by 2*pi/k changes mu_d by at most the symmetric-difference
-        area); survivors are confirmed with shapely, largest first.
+        Complex moments ``mu_d = int (z - z_c)^d conj(z - z_c) dA`` (z scaled by r_P)
+        rule out k quickly: a rotation by 2 pi / k multiplies mu_d by
+        ``exp(i (d - 1) 2 pi / k)`` and changes it by at most the symmetric-difference
+        area, so ``|mu_d| * 2 |sin(pi (d - 1) / k)| <= 2 tol A`` must hold; survivors
+        are confirmed with shapely, largest k first.
         """
         cached = self.__dict__.setdefault("_sym_cache", {})
         key = (tol, max_order)
@@ -287,15 +288,49 @@ class Part:
         budget = 2.0 * tol * area_n  # slack 2 over the rigorous bound
         target = mp.area * tol
         orders = np.arange(dmax)  # mu[d-1] turns by exp(i (d-1) beta) under a rotation by beta
+        raster = None
         for k in range(kmax, 1, -1):
-            bound = budget / (2.0 * math.sin(math.pi / k))
-            if np.any(np.abs(mu[(orders % k) != 0]) > bound):
+            # a rotation by 2 pi / k turns mu_d by d 2 pi / k: |mu_d| |2 sin(pi d / k)| <= S
+            off = (orders % k) != 0
+            factor = 2.0 * np.abs(np.sin(math.pi * orders[off] / k))
+            if np.any(np.abs(mu[off]) * factor > budget):
+                continue
+            if raster is None:
+                raster = _PolarRaster(self.geometry, mp.centroid, r, angles=max(2880, 8 * self.n_vertices))
+            if raster.rotation_difference(k) > target + raster.slack:
                 continue
             rotated = affinity.rotate(self.geometry, 2.0 * math.pi / k, origin=tuple(mp.centroid),
                                       use_radians=True)
             if self.geometry.symmetric_difference(rotated).area <= target:
                 return k
         return 1
+
+
+class _PolarRaster:
+    """The part sampled on a polar grid about its centroid (48 radii x ``angles``).
+    ``rotation_difference(k)`` estimates the symmetric-difference area between the part
+    and its rotation by 2 pi / k.  Both images share the radial sampling, so the only
+    sampling error is the linear interpolation of a fractional angular shift, at most one
+    angular cell along the boundary: ``slack = perimeter * r_P * dphi``.  The test then
+    only rejects rotations that are clearly not symmetries."""
+
+    def __init__(self, geometry, centre, radius, radii=48, angles=2880):
+        self.dr = radius / radii
+        self.dphi = 2.0 * math.pi / angles
+        r = (np.arange(radii) + 0.5) * self.dr
+        phi = np.arange(angles) * self.dphi
+        x = centre[0] + r[:, None] * np.cos(phi)[None, :]
+        y = centre[1] + r[:, None] * np.sin(phi)[None, :]
+        self.inside = shapely.contains_xy(geometry, x, y).astype(float)
+        self.weight = (r * self.dr * self.dphi)[:, None]
+        self.slack = geometry.length * radius * self.dphi
+
+    def rotation_difference(self, k):
+        shift = self.inside.shape[1] / k
+        whole = int(math.floor(shift))
+        frac = shift - whole
+        rolled = (1.0 - frac) * np.roll(self.inside, whole, axis=1) + frac * np.roll(self.inside, whole + 1, axis=1)
+        return float((np.abs(rolled - self.inside) * self.weight).sum())
 
 
 def _complex_moments(a, b, dmax):

@@ -626,33 +626,49 @@ def plan(part: Part, device="ideal", family="auto", workspace=None, options=None
             strat = _FAMILY_FUNCS[fam](part, ctx, opts)
         except (PlanningError, ValueError) as exc:
             reasons.append(str(exc))
-            return
-        ver = verify(strat, opts.trials, opts.seed, ctx.workspace, settle=opts.settle) if opts.verify else None
-        if ver is not None:
-            strat.metadata["verification"] = ver.to_json()
-        results.append(PlanResult(strat, ver, list(strat.metadata.get("notes", []))))
+            return None
+        result = PlanResult(strat, None, list(strat.metadata.get("notes", [])))
+        results.append(result)
+        return result
 
-    for fam in families:
-        attempt(fam)
-    if family == "auto" and not any(r.verification is None or r.verification.success_rate >= 1.0
-                                    for r in results):
-        attempt("grammar")  # the fall-back where the ideal families cannot be realised
-    if not results:
-        raise PlanningError("no strategy: " + "; ".join(reasons))
-    if family != "auto":
-        return results[0]
+    def check(result):
+        ver = verify(result.strategy, opts.trials, opts.seed, ctx.workspace, settle=opts.settle)
+        result.verification = ver
+        result.strategy.metadata["verification"] = ver.to_json()
+        return ver.success_rate >= 1.0
 
     def rank(r):
-        rate = r.verification.success_rate if r.verification else 0.0
         unique = len(r.strategy.predicted.poses) == 1
-        return (-(rate >= 1.0), -unique, len(r.strategy.steps), r.strategy.total_duration)
+        return (-unique, len(r.strategy.steps), r.strategy.total_duration)
 
-    best = min(results, key=rank)
+    if family != "auto":
+        result = attempt(family)
+        if result is None:
+            raise PlanningError("no strategy: " + "; ".join(reasons))
+        if opts.verify:
+            check(result)
+        return result
+    for fam in families:
+        attempt(fam)
+    # verify in order of preference and stop at the first that reaches 100 %
+    best = None
+    for r in sorted(results, key=rank):
+        if not opts.verify or check(r):
+            best = r
+            break
+    if best is None:
+        grammar = attempt("grammar")  # the fall-back where the ideal families cannot be realised
+        if grammar is not None and (not opts.verify or check(grammar)):
+            best = grammar
+    if best is None:
+        if not results:
+            raise PlanningError("no strategy: " + "; ".join(reasons))
+        best = max(results, key=lambda r: r.verification.success_rate if r.verification else 0.0)
     best.notes.append("auto: chose " + best.strategy.family + " among " +
                       ", ".join(f"{r.strategy.family} ({len(r.strategy.steps)} steps, "
-                                f"{len(r.strategy.predicted.poses)} pose(s), "
-                                f"{(r.verification.success_rate if r.verification else float('nan')):.0%})"
-                                for r in results))
+                                f"{len(r.strategy.predicted.poses)} pose(s)"
+                                + (f", verified {r.verification.success_rate:.0%}" if r.verification else "")
+                                + ")" for r in results))
     for reason in reasons:
         best.notes.append("skipped: " + reason)
     best.strategy.metadata["notes"] = best.notes

@@ -1,0 +1,187 @@
+"""Issue 4 targets over real rclpy + Fast DDS: pff_array's pose rate with 10 parts on
+microcilia and its command-to-pose latency, and the ~/plan round trip for a 50-vertex
+part with verification."""
+from __future__ import annotations
+
+import os
+import threading
+import time
+
+import numpy as np
+
+from benchmarks.common import Row
+
+os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+
+
+class Rig:
+    def __init__(self, nodes_factory):
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        self.rclpy = rclpy
+        self.ctx = rclpy.Context()
+        rclpy.init(context=self.ctx)
+        self.nodes = nodes_factory(self.ctx)
+        self.executors = [SingleThreadedExecutor(context=self.ctx) for _ in self.nodes]
+        for ex, n in zip(self.executors, self.nodes):
+            ex.add_node(n)
+        self.threads = [threading.Thread(target=ex.spin, daemon=True) for ex in self.executors]
+        for t in self.threads:
+            t.start()
+
+    def close(self):
+        for n in self.nodes:
+            for t in list(n.timers):
+                t.cancel()
+        time.sleep(0.2)
+        for ex in self.executors:
+            ex.shutdown(timeout_sec=5.0)
+        for t in self.threads:
+            t.join(timeout=5.0)
+        for n in self.nodes:
+            n.destroy_node()
+        self.rclpy.shutdown(context=self.ctx)
+
+
+def array_figures(duration=3.0, trials=20):
+    from geometry_msgs.msg import PoseArray
+    from rclpy.parameter import Parameter
+    from std_msgs.msg import Float32MultiArray
+
+    from pff_ros.core.compiler import compile_field
+    from pff_ros.core.devices import load_device
+    from pff_ros.core.fields import CoarseRadial, Constant
+    from pff_ros.nodes.array_sim_node import ArraySimNode
+    from pff_ros.nodes.common import STREAM_QOS, command_to_msg
+
+    dev = load_device("microcilia")
+    centre = compile_field(CoarseRadial(), dev)
+    push = compile_field(Constant((1.0, 0.0)), dev)
+    off = np.zeros_like(push.command)
+    box = {"stamps": [], "x": None, "event": threading.Event(), "want": None}
+
+    def make(ctx):
+        import rclpy
+        array = ArraySimNode(context=ctx, parameter_overrides=[Parameter("parts", value=10),
+                                                               Parameter("rate_hz", value=100.0),
+                                                               Parameter("watchdog_timeout", value=60.0)])
+        probe = rclpy.create_node("bench_probe", context=ctx)
+
+        def on_poses(msg):
+            now = time.monotonic()
+            box["stamps"].append(now)
+            x = np.array([p.position.x for p in msg.poses])
+            if box["want"] is not None and box["x"] is not None and np.all(x > box["x"] + 1e-12):
+                box["latency"] = now - box["want"]
+                box["want"] = None
+                box["event"].set()
+            box["x"] = x
+
+        probe.create_subscription(PoseArray, "parts/poses", on_poses, STREAM_QOS)
+        box["pub"] = probe.create_publisher(Float32MultiArray, "array/command", STREAM_QOS)
+        return [array, probe]
+
+    rig = Rig(make)
+    try:
+        time.sleep(1.0)
+        box["pub"].publish(command_to_msg(centre.command, centre.labels))
+        time.sleep(0.5)
+        box["stamps"].clear()
+        time.sleep(duration)
+        stamps = np.array(box["stamps"])
+        rate = (len(stamps) - 1) / (stamps[-1] - stamps[0])
+        latencies = []
+        for _ in range(trials):
+            box["pub"].publish(command_to_msg(off, push.labels))
+            time.sleep(0.15)
+            box["event"].clear()
+            box["latency"] = None
+            box["want"] = time.monotonic()
+            box["pub"].publish(command_to_msg(push.command, push.labels))
+            if box["event"].wait(2.0) and box["latency"] is not None:
+                latencies.append(box["latency"])
+            time.sleep(0.1)
+    finally:
+        rig.close()
+    return rate, latencies
+
+
+def tick_baseline(parts=10):
+    """Per-tick cost of the simple loop (a fresh simulate() per tick) vs the Stepper."""
+    from pff_ros.core.compiler import compile_field
+    from pff_ros.core.devices import load_device
+    from pff_ros.core.dynamics import SettleRule, Stepper, simulate
+    from pff_ros.core.fields import CoarseRadial
+    from pff_ros.core.library import load_part
+    dev = load_device("microcilia")
+    part = load_part("chip_4x2mm")
+    grid = compile_field(CoarseRadial(), dev).realised
+    poses = dev.workspace.random_starts(part, parts, np.random.default_rng(0))
+    t = time.perf_counter()
+    p = poses
+    for _ in range(100):
+        p = simulate(grid, part, p, 0.01, dev.dynamics, SettleRule(rtol=2e-3)).final
+    naive = (time.perf_counter() - t) / 100
+    st = Stepper(part, poses, dev.dynamics)
+    t = time.perf_counter()
+    for _ in range(100):
+        st.advance(grid, 0.01)
+    return naive, (time.perf_counter() - t) / 100
+
+
+def plan_round_trip():
+    from rclpy.parameter import Parameter
+    from std_srvs.srv import Trigger
+
+    from pff_ros.core.library import random_star
+    from pff_ros.nodes.planner_node import PlannerNode
+
+    verts = np.asarray(random_star(50, 0.5e-3, 1.5e-3, 11)[0]).ravel().tolist()
+
+    def make(ctx):
+        import rclpy
+        # the ideal device: a random 50-vertex star's Goldberg angles are not multiples of
+        # 45 deg, so binary microcilia has no strategy for it (the planner says so)
+        planner = PlannerNode(context=ctx, parameter_overrides=[Parameter("part.vertices", value=verts),
+                                                                Parameter("device", value="ideal")])
+        return [planner, rclpy.create_node("bench_client", context=ctx)]
+
+    rig = Rig(make)
+    try:
+        client = rig.nodes[1].create_client(Trigger, "/pff_planner/plan")
+        client.wait_for_service(timeout_sec=10.0)
+        times, results = [], []
+        for _ in range(3):
+            t = time.perf_counter()
+            fut = client.call_async(Trigger.Request())
+            while not fut.done():
+                time.sleep(0.002)
+            times.append(time.perf_counter() - t)
+            results.append(fut.result())
+    finally:
+        rig.close()
+    return times, results[-1]
+
+
+def run(quick=False):
+    import json
+    rows = []
+    rate, lat = array_figures(2.0 if quick else 3.0, 10 if quick else 20)
+    naive, stepper = tick_baseline()
+    rows.append(Row(4, "pff_array pose publication, 10 parts on microcilia", "Hz", 100.0, rate,
+                    higher_is_better=True,
+                    note=f"simulation per tick {stepper * 1e3:.2f} ms (Stepper) vs {naive * 1e3:.2f} ms "
+                         f"(fresh simulate() per tick): {naive / stepper:.1f}x"))
+    med = float(np.median(lat)) * 1e3 if lat else float("inf")
+    rows.append(Row(4, "median latency, command -> first pose reflecting it", "ms", 20.0, med,
+                    note=f"{len(lat)} trials, max {max(lat) * 1e3 if lat else float('nan'):.1f} ms"))
+    times, res = plan_round_trip()
+    fam = json.loads(res.message).get("family") if res.success else "FAILED: " + res.message[:200]
+    rows.append(Row(4, "~/plan round trip, 50-vertex part (ideal device), with verification", "s", 2.0,
+                    min(times[1:]), note=f"first call {times[0]:.2f} s (worker warm-up); family {fam}"))
+    return rows
+
+
+if __name__ == "__main__":
+    from benchmarks.run import print_table
+    print_table(run())

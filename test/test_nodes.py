@@ -1,0 +1,236 @@
+"""The ROS 2 node suite over real rclpy and Fast DDS (launch-free): each fixture owns its
+Context, one executor thread per node, destroys the nodes before shutdown and joins
+its threads."""
+import json
+import math
+import time
+
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import Point32, PolygonStamped
+from rclpy.parameter import Parameter
+from std_msgs.msg import Float32MultiArray, MultiArrayDimension, String
+from std_srvs.srv import SetBool, Trigger
+
+from pff_ros.core.strategy import Strategy, pose_errors
+from pff_ros.nodes.bringup import Bringup
+from pff_ros.nodes.common import STRATEGY_QOS, STREAM_QOS
+
+
+class Watcher:
+    """Extra endpoints on the harness's client node: diagnostics and raw publishers."""
+
+    def __init__(self, b: Bringup):
+        self.b = b
+        self.node = b.client
+        self.diags = []
+        self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, STREAM_QOS)
+        self.strategy_pub = self.node.create_publisher(String, "strategy", STRATEGY_QOS)
+        self.cmd_pub = self.node.create_publisher(Float32MultiArray, "array/command", STREAM_QOS)
+        self.shape_pub = self.node.create_publisher(PolygonStamped, "part/shape", 10)
+
+    def _on_diag(self, msg):
+        with self.node.cv:
+            self.diags.extend((s.name, s.level, s.message) for s in msg.status)
+            self.node.cv.notify_all()
+
+    def wait_diag(self, name, text, timeout=10.0):
+        return self.node.wait_for(lambda: any(n == name and text in m for n, _, m in self.diags), timeout)
+
+    def call(self, srv_type, name, request=None, timeout=60.0):
+        client = self.node.create_client(srv_type, name)
+        assert client.wait_for_service(timeout_sec=10.0), name
+        fut = client.call_async(request or srv_type.Request())
+        end = time.monotonic() + timeout
+        while not fut.done() and time.monotonic() < end:
+            time.sleep(0.01)
+        assert fut.done(), f"{name} timed out"
+        return fut.result()
+
+
+@pytest.fixture
+def rig():
+    b = Bringup(parts=5, seed=3, time_scale=40.0)
+    w = Watcher(b)
+    time.sleep(0.5)
+    yield b, w
+    b.close()
+
+
+@pytest.mark.parametrize("part, seed", [("chip_4x2mm", 3), ("rect_3x1", 8)])
+def test_plan_execute_end_to_end_over_dds(part, seed):
+    """Five parts at seeded random poses on microcilia: plan -> execute -> every
+    simulated final pose equals the predicted one within tolerance (up to symmetry)."""
+    with Bringup(part=part, parts=5, seed=seed, time_scale=40.0) as b:
+        strategy, starts, final, trajectory = b.run_once()
+    assert len(starts) == 5 and len({tuple(np.round(s, 6)) for s in starts}) == 5
+    dpos, dang = pose_errors(strategy.part, final, strategy.predicted)
+    assert np.all(dpos <= strategy.predicted.position_tol), dpos
+    assert np.all(dang <= strategy.predicted.angle_tol), dang
+    assert strategy.device == "microcilia" and len(trajectory) > 10
+
+
+def test_client_node_uses_every_service_and_topic(rig):
+    b, w = rig
+    status = []
+    w.node.create_subscription(String, "strategy/status", lambda m: status.append(json.loads(m.data)), STREAM_QOS)
+    markers = []
+    from visualization_msgs.msg import MarkerArray
+    w.node.create_subscription(MarkerArray, "field/markers", markers.append, STREAM_QOS)
+    strategies = []
+    w.node.create_subscription(String, "strategy", lambda m: strategies.append(m.data), STRATEGY_QOS)
+    res = w.call(Trigger, "/pff_planner/plan")
+    assert res.success and Strategy.loads(res.message).family
+    assert w.node.wait_for(lambda: strategies and strategies[-1] == res.message, 10.0)  # transient-local latch
+    assert w.node.wait_for(lambda: status and status[-1]["state"] == "ready", 10.0)
+    assert w.call(Trigger, "/pff_field_compiler/execute").success
+    assert w.node.wait_for(lambda: status and status[-1]["state"] == "running", 10.0)
+    assert w.node.wait_for(lambda: markers, 10.0)
+    assert len([m for m in markers[-1].markers if m.type == m.ARROW]) > 0
+    running = [s for s in status if s["state"] == "running"]
+    assert running[-1]["steps"] >= 1 and running[-1]["total_time_left"] >= 0
+    ab = w.call(Trigger, "/pff_field_compiler/abort")
+    assert ab.success and "all actuators off" in ab.message
+    assert w.node.wait_for(lambda: status[-1]["state"] == "aborted", 10.0)
+    again = w.call(Trigger, "/pff_field_compiler/abort")
+    assert not again.success and "nothing to abort" in again.message
+    reset = w.call(Trigger, "/pff_array/reset")
+    assert reset.success and reset.message.count("(") == 5
+    off = w.call(SetBool, "/pff_array/set_enabled", SetBool.Request(data=False))
+    assert off.success and "disabled" in off.message
+    time.sleep(0.2)
+    before = b.client.last_poses.copy()
+    assert w.call(Trigger, "/pff_field_compiler/execute").success
+    time.sleep(0.1)
+    np.testing.assert_allclose(b.client.last_poses, before)  # disabled: nothing moves
+    assert w.call(Trigger, "/pff_field_compiler/abort").success
+    assert w.call(SetBool, "/pff_array/set_enabled", SetBool.Request(data=True)).success
+    assert w.call(Trigger, "/pff_field_compiler/execute").success
+    time.sleep(0.1)
+    assert np.abs(b.client.last_poses - before).max() > 1e-5  # enabled: the field moves them
+
+
+def test_bad_strategies_are_rejected_and_the_compiler_keeps_serving(rig):
+    b, w = rig
+    good = w.call(Trigger, "/pff_planner/plan")
+    assert good.success
+    assert b.client.wait_for(lambda: b.client.status.get("state") == "ready", 10.0)
+    family = b.client.status["family"]
+    w.strategy_pub.publish(String(data="{not json"))
+    assert w.wait_diag("pff_field_compiler", "rejected strategy: strategy: invalid JSON at line 1")
+    bad = json.loads(good.message)
+    bad["steps"][0]["field"]["angle"] = "north"
+    w.strategy_pub.publish(String(data=json.dumps(bad)))
+    assert w.wait_diag("pff_field_compiler", "steps[0].field")
+    unrealisable = json.loads(good.message)
+    unrealisable["steps"][0]["field"] = {"type": "radial", "center": [0, 0], "magnitude": 1.0}
+    w.strategy_pub.publish(String(data=json.dumps(unrealisable)))
+    assert w.wait_diag("pff_field_compiler", "radial field needs finer magnitude control; microcilia is binary")
+    time.sleep(0.5)
+    assert b.client.status["family"] == family  # the previous good strategy stays in force
+    assert w.call(Trigger, "/pff_field_compiler/execute").success
+
+
+def _command(labels, sizes, data):
+    msg = Float32MultiArray()
+    strides, acc = [], 1
+    for s in reversed(sizes):
+        acc *= s
+        strides.append(acc)
+    msg.layout.dim = [MultiArrayDimension(label=lab, size=s, stride=st)
+                      for lab, s, st in zip(labels, sizes, reversed(strides))]
+    msg.data = data
+    return msg
+
+
+def test_bad_commands_are_rejected_and_the_array_keeps_serving(rig):
+    b, w = rig
+    w.cmd_pub.publish(_command(["row", "direction"], [16, 4], [0.0] * 64))
+    assert w.wait_diag("pff_array", "labels ['row', 'direction'] do not match the device's ['row', 'col', 'direction']")
+    w.cmd_pub.publish(_command(["row", "col", "direction"], [16, 15, 4], [0.0] * 960))
+    assert w.wait_diag("pff_array", "sizes [16, 15, 4] do not match")
+    w.cmd_pub.publish(_command(["row", "col", "direction"], [16, 16, 4], [float("nan")] * 1024))
+    assert w.wait_diag("pff_array", "NaN")
+    w.cmd_pub.publish(_command(["row", "col", "direction"], [16, 16, 4], [0.5] * 1023))
+    assert w.wait_diag("pff_array", "1023 values")
+    assert w.call(Trigger, "/pff_array/reset").success  # still serving
+
+
+def test_bad_part_inputs_and_parameters(rig):
+    b, w = rig
+    msg = PolygonStamped()
+    msg.polygon.points = [Point32(x=0.0, y=0.0), Point32(x=0.001, y=0.0), Point32(x=0.002, y=0.0)]
+    w.shape_pub.publish(msg)
+    assert w.wait_diag("pff_planner", "rejected part/shape: polygon 0 has zero area")
+    bowtie = PolygonStamped()
+    bowtie.polygon.points = [Point32(x=0.0, y=0.0), Point32(x=0.001, y=0.001), Point32(x=0.001, y=0.0),
+                             Point32(x=0.0, y=0.001)]
+    w.shape_pub.publish(bowtie)
+    assert w.wait_diag("pff_planner", "Self-intersection")
+    r = b.planner.set_parameters([Parameter("part.name", value="unicorn")])[0]
+    assert not r.successful and "unknown part 'unicorn'" in r.reason
+    r = b.planner.set_parameters([Parameter("device", value="nanobot")])[0]
+    assert not r.successful and "unknown device 'nanobot'" in r.reason
+    r = b.planner.set_parameters([Parameter("family", value="spiral")])[0]
+    assert not r.successful and "unknown family 'spiral'" in r.reason
+    r = b.planner.set_parameters([Parameter("trials", value=0)])[0]
+    assert not r.successful  # below the descriptor's range
+    r = b.array.set_parameters([Parameter("drop_probability", value=2.0)])[0]
+    assert not r.successful
+    r = b.planner.set_parameters([Parameter("part.vertices", value=[0.0, 0.0, 0.001])])[0]
+    assert not r.successful and "even number" in r.reason
+    # good changes take effect; the previous part stayed in force meanwhile
+    assert b.planner.part.name == "chip_4x2mm"
+    r = b.planner.set_parameters([Parameter("family", value="squeeze"), Parameter("part.name", value="rect_3x1")])
+    assert all(x.successful for x in r)
+    res = w.call(Trigger, "/pff_planner/plan")
+    assert res.success and json.loads(res.message)["family"] == "squeeze"
+    poly = json.loads(res.message)["part"]["polygons"][0]
+    assert np.ptp(np.array(poly)[:, 0]) == pytest.approx(0.003)
+
+
+def test_planning_failure_is_a_clear_answer():
+    with Bringup(part="square", parts=1, seed=1) as b:
+        w = Watcher(b)
+        assert all(r.successful for r in b.planner.set_parameters([Parameter("family", value="ufo")]))
+        res = w.call(Trigger, "/pff_planner/plan")
+        assert not res.success and "ufo" in res.message
+        assert w.wait_diag("pff_planner", "rejected plan request for square")
+        assert all(r.successful for r in b.planner.set_parameters([Parameter("family", value="squeeze")]))
+        assert w.call(Trigger, "/pff_planner/plan").success
+
+
+def test_watchdog_turns_the_array_off_when_commands_stop():
+    with Bringup(parts=2, seed=2, time_scale=10.0,
+                 extra_array=[Parameter("watchdog_timeout", value=2.0)]) as b:
+        w = Watcher(b)
+        assert b.client.wait_for(lambda: b.array.last_command is not None, 10.0)
+        b.compiler.timer.cancel()  # the compiler goes silent
+        assert w.wait_diag("pff_array", "watchdog: no command for 2 s, all actuators off", timeout=10.0)
+        assert b.array.field is None
+
+
+def test_parameter_yaml_loads_through_rcl():
+    """config/pff_ros.yaml is a valid --params-file for all three nodes."""
+    import rclpy
+    from pff_ros.core.library import config_dir
+    from pff_ros.nodes.array_sim_node import ArraySimNode
+    from pff_ros.nodes.field_compiler_node import FieldCompilerNode
+    from pff_ros.nodes.planner_node import PlannerNode
+    path = str(config_dir() / "pff_ros.yaml")
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, args=["--ros-args", "--params-file", path])
+    nodes = []
+    try:
+        nodes = [cls(context=ctx) for cls in (PlannerNode, FieldCompilerNode, ArraySimNode)]
+        planner, compiler, array = nodes
+        assert planner.get_parameter("device").value == "microcilia"
+        assert planner.get_parameter("trials").value == 200
+        assert compiler.get_parameter("heartbeat_hz").value == 10.0
+        assert array.get_parameter("watchdog_timeout").value == 1.0
+        assert array.get_parameter("part.name").value == "chip_4x2mm"
+    finally:
+        for n in nodes:
+            n.destroy_node()
+        rclpy.shutdown(context=ctx)
