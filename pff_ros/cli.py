@@ -173,6 +173,132 @@ def cmd_demo(args):
     return 0 if out["all_within_tolerance"] else 1
 
 
+def parse_field(spec):
+    """A field from JSON text, a JSON file, or a shorthand: squeeze[:DEG], skewed[:DEG],
+    radial, coarse_radial, linear_radial, elliptic (centred at the origin, unit strength)."""
+    from .core.fields import (CoarseRadial, Elliptic, LinearRadial, Radial, Skewed, Squeeze, field_from_json)
+    text = spec.strip()
+    if text.startswith("{"):
+        try:
+            return field_from_json(json.loads(text))
+        except json.JSONDecodeError as exc:
+            raise ValueError(f"--field: invalid JSON: {exc.msg}") from None
+    name, _, arg = text.partition(":")
+    angle = math.radians(float(arg)) if arg else 0.0
+    short = {"squeeze": lambda: Squeeze(angle), "skewed": lambda: Skewed(angle, (0, 0), -2 / 3),
+             "radial": Radial, "coarse_radial": CoarseRadial, "linear_radial": lambda: LinearRadial((0, 0), 500.0),
+             "elliptic": lambda: Elliptic((0, 0), (500.0, 1000.0), angle)}
+    if name in short:
+        return short[name]()
+    try:
+        with open(text, encoding="utf-8") as fh:
+            return field_from_json(json.load(fh))
+    except OSError:
+        raise ValueError(f"--field: {spec!r} is neither JSON, a file, nor one of {', '.join(short)}") from None
+
+
+def cmd_devices(args):
+    from .core.devices import DEFAULT_DEVICE, device_names, load_device
+    rows = [dict(load_device(n).summary(), default=n == DEFAULT_DEVICE) for n in device_names()]
+    text = "\n".join(f"{'*' if r['default'] else ' '} {r['name']:<16} {r['kind']:<6} {r['control']:<6} "
+                     f"{r['magnitude']:<10} {r['description']}" for r in rows)
+    _emit(args, {"devices": rows}, text + "\n(* default)")
+    return 0
+
+
+def cmd_compile(args):
+    from .core.compiler import compile_field
+    from .core.devices import load_device
+    device = load_device(args.device)
+    field = parse_field(args.field)
+    compiled = compile_field(field, device, s=args.s, nearest=args.nearest)
+    out = compiled.summary()
+    if args.plot:
+        from .viz import plot_command_map
+        plot_command_map(compiled, args.plot)
+        out["picture"] = args.plot
+    text = (f"{field.type_name} field on {device.name}: {'exact' if compiled.exact else 'approximated'}, "
+            f"scale {compiled.scale:.4g}, command {list(compiled.command.shape)} {list(compiled.labels)}\n"
+            + "\n".join(f"  {k}: {v}" for k, v in compiled.errors.items()))
+    _emit(args, out, text)
+    return 0
+
+
+def cmd_plot(args):
+    from . import viz
+    kind = args.kind
+    out = args.output or f"pff_{kind}.png"
+    if kind == "architecture":
+        viz.plot_architecture(out)
+    elif kind == "field":
+        part = load_part(args.part or default_part_name())
+        field = parse_field(args.field or "squeeze")
+        viz.plot_field(part, field, args.pose or [0.0, 0.0, 0.3], out)
+    elif kind == "squeeze":
+        viz.plot_squeeze_functions(load_part(args.part or default_part_name()), out)
+    elif kind == "potential":
+        names = [args.part] if args.part else ["s_part_10", "s_part_5", "s_part_1"]
+        viz.plot_potential_moment([load_part(n) for n in names], out)
+    elif kind == "command":
+        from .core.compiler import compile_field
+        from .core.devices import DEFAULT_DEVICE, load_device
+        dev = load_device(args.device or DEFAULT_DEVICE)
+        viz.plot_command_map(compile_field(parse_field(args.field or "squeeze"), dev, nearest=True), out)
+    elif kind == "run":
+        return _plot_run(args, out)
+    _emit(args, {"picture": out}, f"picture written to {out}")
+    return 0
+
+
+def _run_strategy(args):
+    from .core.planner import realised_fields
+    from .core.strategy import execute
+    from .core.devices import load_device
+    strategy = _load_strategy(args.strategy)
+    try:
+        ws = load_device(strategy.device).workspace
+    except ValueError:
+        from .core.planner import IDEAL_WORKSPACE as ws
+    starts = ws.random_starts(strategy.part, args.starts, np.random.default_rng(args.seed))
+    fields = realised_fields(strategy)
+    final, runs = execute(strategy, starts, fields=fields, record=True)
+    return strategy, starts, final, runs, fields, ws
+
+
+def _plot_run(args, out):
+    from .viz import field_label, plot_run
+    if not args.strategy:
+        raise ValueError("pff plot run needs --strategy FILE")
+    strategy, starts, final, runs, fields, ws = _run_strategy(args)
+    labels = [(field_label(s.field), f if f is not None else s.field)
+              for s, f in zip(strategy.steps, fields or [None] * len(strategy.steps))]
+    plot_run(strategy.part, labels, starts, final, [r.trajectories for r in runs], out,
+             extent=(ws.xmin, ws.ymin, ws.xmax, ws.ymax), predicted=strategy.predicted.poses if strategy.predicted
+             else None, title=f"{strategy.family} strategy on {strategy.device}")
+    _emit(args, {"picture": out}, f"picture written to {out}")
+    return 0
+
+
+def cmd_animate(args):
+    from .viz import animate_run
+    strategy, starts, final, runs, fields, ws = _run_strategy(args)
+    animate_run(strategy.part, strategy, [r.trajectories for r in runs], args.output, fields=fields,
+                frames=args.frames, extent=(ws.xmin, ws.ymin, ws.xmax, ws.ymax))
+    _emit(args, {"animation": args.output}, f"animation written to {args.output}")
+    return 0
+
+
+def cmd_bench(args):
+    try:
+        from benchmarks import run as bench
+    except ImportError:
+        raise ValueError("pff bench runs the benchmarks of a source checkout (benchmarks/); "
+                         "run it from the repository root") from None
+    argv = (["--quick"] if args.quick else []) + (["--json"] if args.json else []) + \
+        (["--only", *args.only] if args.only else [])
+    return bench.main(argv)
+
+
 # ------------------------------------------------------------------ parser
 def build_parser():
     p = argparse.ArgumentParser(
@@ -223,6 +349,49 @@ def build_parser():
     s.add_argument("--seed", type=int, default=0)
     s.add_argument("--json", action="store_true")
     s.set_defaults(func=cmd_verify)
+
+    s = sub.add_parser("devices", help="list the device profiles")
+    s.add_argument("--json", action="store_true")
+    s.set_defaults(func=cmd_devices)
+
+    s = sub.add_parser("compile", help="compile a field for a device: command tensor and error figures",
+                       description="FIELD is JSON, a JSON file, or squeeze[:DEG], skewed[:DEG], radial, "
+                                   "coarse_radial, linear_radial, elliptic[:DEG].")
+    s.add_argument("device")
+    s.add_argument("--field", required=True)
+    s.add_argument("--s", type=float, help="step fraction for a morph field")
+    s.add_argument("--nearest", action="store_true", help="approximate a field the device cannot realise")
+    s.add_argument("--plot", help="also draw the command map and the realised field to this PNG")
+    s.add_argument("--json", action="store_true")
+    s.set_defaults(func=cmd_compile)
+
+    s = sub.add_parser("plot", help="pictures: field, squeeze, potential, command, run, architecture")
+    s.add_argument("kind", choices=["field", "squeeze", "potential", "command", "run", "architecture"])
+    s.add_argument("--part")
+    s.add_argument("--field", help="as for compile")
+    s.add_argument("--pose", type=float, nargs=3, metavar=("X", "Y", "THETA"))
+    s.add_argument("--device")
+    s.add_argument("--strategy", help="strategy JSON (plot run)")
+    s.add_argument("--starts", type=int, default=5)
+    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--output", help="PNG (default pff_KIND.png)")
+    s.add_argument("--json", action="store_true")
+    s.set_defaults(func=cmd_plot)
+
+    s = sub.add_parser("animate", help="animated GIF of a strategy from random starts")
+    s.add_argument("strategy")
+    s.add_argument("--starts", type=int, default=5)
+    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--frames", type=int, default=60)
+    s.add_argument("--output", default="pff_run.gif")
+    s.add_argument("--json", action="store_true")
+    s.set_defaults(func=cmd_animate)
+
+    s = sub.add_parser("bench", help="run every benchmark and print one table (from a source checkout)")
+    s.add_argument("--quick", action="store_true")
+    s.add_argument("--only", nargs="*")
+    s.add_argument("--json", action="store_true")
+    s.set_defaults(func=cmd_bench)
 
     s = sub.add_parser("demo", help="the main job: plan + execute for the default part on the default device")
     s.add_argument("--part", help="library part or part file (default: library default)")

@@ -77,9 +77,7 @@ def plot_run(part: Part, steps, starts, finals, trajectories, path, title="", ex
     if title:
         fig.suptitle(title, fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def deg(rad):
@@ -98,3 +96,225 @@ def field_label(field):
     if t == "sum":
         return " + ".join(field_label(f) for f in field.terms)
     return t.replace("_", " ")
+
+
+# ------------------------------------------------------------------ figures of issue 5
+STABLE_COLOR = "#1a9850"
+UNSTABLE_COLOR = "#d73027"
+PART_COLOR = "#4575b4"
+
+
+#: path -> [(pixel box (x0, y0, width, height) from the image's bottom-left, xlim, ylim)]
+#: of every axes of the last figure saved there (lets tests read the picture's pixels)
+LAYOUT = {}
+DPI = 110
+
+
+def _save(fig, path):
+    fig.set_dpi(DPI)
+    fig.savefig(path, dpi=DPI)
+    fig.canvas.draw()
+    LAYOUT[str(path)] = [(ax.get_window_extent().bounds, ax.get_xlim(), ax.get_ylim()) for ax in fig.axes]
+    plt.close(fig)
+    return path
+
+
+def plot_field(part: Part, field: Field, pose, path, extent=None, title=None):
+    """A part on a field: quiver of the field, the part outline (filled), its centroid
+    (black x) and its pivot in a unit radial field (white o)."""
+    from .core.equilibria import pivot_point
+    pose = np.asarray(pose, dtype=float)
+    r = part.mass.radius
+    c = part.centroid_world([pose])[0]
+    if extent is None:
+        extent = (c[0] - 1.6 * r, c[1] - 1.6 * r, c[0] + 1.6 * r, c[1] + 1.6 * r)
+    fig, ax = plt.subplots(figsize=(5, 5))
+    draw_field(ax, field, extent, n=25)
+    ax.add_patch(part_patch(part, pose, facecolor=PART_COLOR, alpha=0.85, edgecolor="k", lw=1.0, zorder=2))
+    ax.plot(c[0] * MM, c[1] * MM, "x", color="k", ms=10, mew=2, zorder=4, label="centroid")
+    v, _ = pivot_point(part)
+    pv = part.world_points(v[None], [pose])[0, 0]
+    ax.plot(pv[0] * MM, pv[1] * MM, "o", mfc="white", mec="k", ms=8, zorder=3, label="pivot (radial field)")
+    ax.set_xlim(extent[0] * MM, extent[2] * MM)
+    ax.set_ylim(extent[1] * MM, extent[3] * MM)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (mm)")
+    ax.set_ylabel("y (mm)")
+    ax.legend(loc="upper right", fontsize=8)
+    ax.set_title(title or f"{part.name} on a {field.type_name} field", fontsize=10)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def _step_plot(ax, func, color, label):
+    """A squeeze function as a step graph over [0, 2 pi) (degrees)."""
+    psi = np.linspace(0, 2 * math.pi, 2001)
+    out = np.mod(func(psi), math.pi)
+    # add the period back so the steps rise monotonically over two periods
+    out = out + math.pi * np.floor(psi / math.pi)
+    out = np.where(out < psi - math.pi / 2, out + math.pi, out)
+    ax.plot(np.degrees(psi), np.degrees(out), color=color, lw=1.5, label=label)
+
+
+def plot_squeeze_functions(part: Part, path):
+    """Fig. 12 b, c and Fig. 13: the field's turn function (normalised moment at the
+    bisector) with stable (green) and unstable (red) equilibria, its squeeze function, and
+    the parallel-jaw gripper's squeeze function beside it."""
+    from .core.equilibria import gripper_squeeze_function, squeeze_analysis, squeeze_moment
+    an = squeeze_analysis(part)
+    psi = np.linspace(0, 2 * math.pi, 1441)
+    m, _ = squeeze_moment(part, psi)
+    scale = part.mass.area * part.mass.radius
+    fig, axes = plt.subplots(1, 3, figsize=(13, 3.8))
+    ax = axes[0]
+    ax.plot(np.degrees(psi), m / scale, color="0.2", lw=1.2)
+    ax.axhline(0, color="0.6", lw=0.8)
+    for e in an.equilibria:
+        ax.plot(math.degrees(e.psi), 0, "o", color=STABLE_COLOR if e.stable else UNSTABLE_COLOR, ms=7, zorder=3)
+    ax.set_title("turn function: moment at the bisector / (A r_P)", fontsize=9)
+    ax.set_xlabel("orientation (deg)")
+    if an.function is not None:
+        _step_plot(axes[1], an.function, PART_COLOR, "field")
+    axes[1].set_title("squeeze function: unit squeeze field", fontsize=9)
+    g = gripper_squeeze_function(part)
+    _step_plot(axes[2], g, "#984ea3", "gripper")
+    axes[2].set_title("squeeze function: parallel-jaw gripper", fontsize=9)
+    for ax in axes[1:]:
+        ax.plot([0, 360], [0, 360], color="0.8", lw=0.8, ls="--")
+        ax.set_xlabel("initial orientation (deg)")
+        ax.set_ylabel("final orientation (deg)")
+    for ax in axes:
+        ax.set_xlim(0, 360)
+    fig.suptitle(f"{part.name}: squeeze field vs gripper (Fig. 12, 13)", fontsize=10)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def plot_potential_moment(parts, path, colors=("#1b9e77", "#d95f02", "#7570b3")):
+    """Fig. 20: lifted potential U and moment M over theta for parts with their reference
+    point (centroid) held at the origin of a unit squeeze along the y axis."""
+    from .core.fields import Squeeze
+    field = Squeeze(math.pi / 2)
+    theta = np.linspace(-math.pi, math.pi, 721)
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.8))
+    for part, col in zip(parts, colors):
+        poses = part.pose_from_centroid(np.zeros((len(theta), 2)), theta)
+        u = field.lifted_potential(part, poses) / (part.mass.area * part.mass.radius)
+        mo = field.lift(part, poses).moment / (part.mass.area * part.mass.radius)
+        axes[0].plot(np.degrees(theta), u, color=col, lw=1.5, label=part.name)
+        axes[1].plot(np.degrees(theta), mo, color=col, lw=1.5, label=part.name)
+    axes[0].set_title("lifted potential U / (A r_P)", fontsize=9)
+    axes[1].set_title("lifted moment M / (A r_P)", fontsize=9)
+    axes[1].axhline(0, color="0.6", lw=0.8)
+    for ax in axes:
+        ax.set_xlabel("theta (deg)")
+        ax.set_xlim(-180, 180)
+        ax.legend(fontsize=8)
+    fig.suptitle("S-part with shrinking feet in a squeeze along the y axis (Fig. 20)", fontsize=10)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def plot_command_map(compiled, path):
+    """Which actuators fire, per direction (black on, white off), and the realised field."""
+    dev = compiled.device
+    if dev.kind != "array":
+        raise ValueError("a command map needs an actuator array device")
+    shape, labels = dev.unit_shape()
+    cmd = np.asarray(compiled.command)
+    if dev.control == "row":
+        cmd = np.broadcast_to(cmd[:, None, :], (dev.rows, dev.cols, cmd.shape[-1]))
+    elif dev.control == "column":
+        cmd = np.broadcast_to(cmd[None, :, :], (dev.rows, dev.cols, cmd.shape[-1]))
+    elif dev.control == "global":
+        cmd = np.broadcast_to(cmd.reshape(1, 1, -1), (dev.rows, dev.cols, cmd.shape[-1]))
+    nd = cmd.shape[-1]
+    ws = dev.workspace
+    ext = (ws.xmin * MM, ws.xmax * MM, ws.ymin * MM, ws.ymax * MM)
+    fig, axes = plt.subplots(1, nd + 1, figsize=(3.2 * (nd + 1), 3.6))
+    for d in range(nd):
+        axes[d].imshow(cmd[..., d], origin="lower", cmap="Greys", vmin=0, vmax=1, extent=ext,
+                       interpolation="nearest")
+        axes[d].set_title(f"actuators {dev.direction_names[d]}", fontsize=9)
+    draw_field(axes[-1], compiled.realised, (ws.xmin, ws.ymin, ws.xmax, ws.ymax), n=min(dev.cols, 24))
+    axes[-1].set_title("realised field", fontsize=9)
+    for ax in axes:
+        ax.set_aspect("equal")
+        ax.set_xlabel("x (mm)")
+    fig.suptitle(f"{dev.name}: {compiled.field.type_name} field, scale {compiled.scale:.3g}, "
+                 f"{'exact' if compiled.exact else 'approximated'}", fontsize=10)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def animate_run(part: Part, strategy, trajectories, path, fields=None, frames=60, extent=None, fps=12):
+    """Animated GIF of a run: parts from every start, the current step's field behind.
+    ``trajectories`` is a list per step of per-start ``[t, x, y, theta]`` arrays."""
+    from matplotlib.animation import FuncAnimation, PillowWriter
+    bounds = np.concatenate([[0.0], np.cumsum([s.duration for s in strategy.steps])])
+    total = bounds[-1]
+    fields = fields or [s.field for s in strategy.steps]
+    if extent is None:
+        pts = np.vstack([t[:, 1:3] for tr in trajectories for t in tr])
+        pad = 1.5 * part.mass.radius
+        extent = (pts[:, 0].min() - pad, pts[:, 1].min() - pad, pts[:, 0].max() + pad, pts[:, 1].max() + pad)
+    n_starts = len(trajectories[0])
+    colors = plt.cm.viridis(np.linspace(0, 0.9, n_starts))
+    fig, ax = plt.subplots(figsize=(5, 5))
+
+    def pose_at(t):
+        i = min(int(np.searchsorted(bounds, t, side="right") - 1), len(trajectories) - 1)
+        out = []
+        for k in range(n_starts):
+            tr = trajectories[i][k]
+            tt = tr[:, 0] - tr[0, 0] + bounds[i]
+            out.append([np.interp(t, tt, tr[:, j]) for j in (1, 2, 3)])
+        return i, np.array(out)
+
+    def draw(frame):
+        ax.clear()
+        t = total * frame / max(frames - 1, 1)
+        i, poses = pose_at(t)
+        draw_field(ax, fields[i], extent, n=17)
+        for k, p in enumerate(poses):
+            ax.add_patch(part_patch(part, p, facecolor=colors[k], alpha=0.8, edgecolor="k", lw=0.6))
+        ax.set_xlim(extent[0] * MM, extent[2] * MM)
+        ax.set_ylim(extent[1] * MM, extent[3] * MM)
+        ax.set_aspect("equal")
+        ax.set_title(f"step {i + 1}/{len(fields)}  t = {t:.1f} s", fontsize=9)
+
+    anim = FuncAnimation(fig, draw, frames=frames)
+    anim.save(path, writer=PillowWriter(fps=fps))
+    plt.close(fig)
+    return path
+
+
+def plot_architecture(path):
+    """The three nodes and their topics (the README's architecture picture)."""
+    fig, ax = plt.subplots(figsize=(11, 4.2))
+    ax.set_xlim(0, 11)
+    ax.set_ylim(0, 4.2)
+    ax.axis("off")
+    boxes = {"pff_planner\n(planner_node)": (0.4, 2.2), "pff_field_compiler\n(field_compiler_node)": (4.2, 2.2),
+             "pff_array\n(array_sim_node)": (8.0, 2.2)}
+    for text, (x, y) in boxes.items():
+        ax.add_patch(plt.Rectangle((x, y), 2.6, 1.1, facecolor="#deebf7", edgecolor="#08519c", lw=1.5))
+        ax.text(x + 1.3, y + 0.55, text, ha="center", va="center", fontsize=9)
+
+    def arrow(x0, y0, x1, y1, label, dy=0.12):
+        ax.annotate("", xy=(x1, y1), xytext=(x0, y0), arrowprops=dict(arrowstyle="->", lw=1.3, color="#333333"))
+        ax.text(0.5 * (x0 + x1), 0.5 * (y0 + y1) + dy, label, ha="center", va="bottom", fontsize=8)
+
+    arrow(3.0, 2.9, 4.2, 2.9, "strategy\n(String JSON, latched)")
+    arrow(6.8, 2.9, 8.0, 2.9, "array/command\n(Float32MultiArray)")
+    arrow(9.3, 2.2, 9.3, 1.2, "", 0)
+    ax.text(9.4, 0.85, "parts/poses (PoseArray)\npart/pose (PoseStamped)\n/clock (optional)", fontsize=8, va="center")
+    arrow(1.7, 4.05, 1.7, 3.3, "", 0)
+    ax.text(1.8, 3.75, "part/shape (PolygonStamped)\n~/plan (Trigger)", fontsize=8, va="center")
+    arrow(5.5, 2.2, 5.5, 1.2, "", 0)
+    ax.text(5.6, 0.85, "strategy/status (String JSON)\nfield/markers (MarkerArray)\n~/execute, ~/abort (Trigger)",
+            fontsize=8, va="center")
+    ax.text(9.4, 3.75, "~/reset (Trigger)\n~/set_enabled (SetBool)", fontsize=8, va="center")
+    ax.text(0.4, 0.5, "all nodes -> /diagnostics (DiagnosticArray)", fontsize=8)
+    fig.tight_layout()
+    return _save(fig, path)
