@@ -12,7 +12,7 @@ import sys
 from benchmarks.common import machine
 
 MODULES = ["benchmarks.bench_core", "benchmarks.bench_planning", "benchmarks.bench_devices",
-           "benchmarks.bench_nodes"]
+           "benchmarks.bench_nodes", "benchmarks.bench_robustness"]
 
 
 def collect(quick=False, only=None):

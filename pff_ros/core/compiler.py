@@ -67,6 +67,12 @@ class CompiledField:
     nearest: bool = False
     errors: dict = dc_field(default_factory=dict)
 
+    def analyse(self, part_radius, s=None):
+        """The field analysis (potential, inward criterion, Lemma 4) of the realised field
+        over the device area, for parts of ``part_radius``."""
+        from .analysis import analyse
+        return analyse(self.realised, self.device.workspace, part_radius, s=s)
+
     def summary(self):
         return {"device": self.device.name, "field": self.field.to_json(), "labels": list(self.labels),
                 "shape": list(self.command.shape), "scale": self.scale, "exact": self.exact,

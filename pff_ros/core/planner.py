@@ -65,6 +65,9 @@ class PlanOptions:
     trials: int = 200
     seed: int = 0
     dynamics: Dynamics = dc_field(default_factory=Dynamics)
+    robustness: object = None        # an Uncertainty: prefer the most robust of equal length
+    target_success: float | None = None  # with robustness: lengthen steps until reached
+    robustness_runs: int = 200
     settle: SettleRule = dc_field(default_factory=lambda: SettleRule(rtol=2e-3, max_time_factor=10000.0))
 
 
@@ -208,11 +211,27 @@ def _finish(part, fields, family, ctx: DeviceContext, opts, notes, progress=None
             progress((i + 1) / len(realised))
     reps = _cluster(part, poses, k, pos_tol, ang_tol)
     predicted = Prediction(np.array([r[0] for r in reps]), k, pos_tol, ang_tol)
-    meta = {"notes": notes}
+    meta = {"notes": notes, "analysis": step_analysis(part, fields, ctx.workspace)}
     if ctx.device.kind == "array":
         meta["notes"] = notes + [_discrete_report(part, fields, durations, predicted, ctx, opts)]
     return Strategy(part, [Step(f, d) for f, d in zip(fields, durations)], ctx.name, family,
                     ctx.dynamics, predicted, meta)
+
+
+def step_analysis(part, fields, workspace):
+    """Per step: potential test, inward criterion on the device area for this part's radius,
+    and the Lemma 4 guarantee.  A step without potential is allowed here only because the
+    durations pass checked that every state the previous step leaves settles (outside the
+    bad limit set, the weak pre-image methodology of §4.2)."""
+    from .analysis import analyse
+    out = []
+    for i, f in enumerate(fields):
+        rep = analyse(f, workspace, part.mass.radius, s=0.5 if f.time_varying else None).to_json()
+        if not rep["potential"]:
+            rep["notes"].append(f"step {i + 1} has no potential: every state the previous step leaves was "
+                                "simulated to settle, so the part stays out of the bad limit set")
+        out.append(rep)
+    return out
 
 
 def _discrete_report(part, fields, durations, predicted, ctx, opts):
@@ -556,6 +575,27 @@ _FAMILY_FUNCS = {"squeeze": squeeze_family, "radial": radial_family, "elliptic":
 
 
 # ------------------------------------------------------------------ verification
+def _most_robust(best, results, opts, ctx):
+    """Among verified strategies as short as ``best``, the one with the highest Monte Carlo
+    success under ``opts.robustness``; then lengthened to ``opts.target_success``."""
+    from .robustness import harden, monte_carlo
+    dev = None if ctx.device.kind == "ideal" else ctx.device
+    same = [r for r in results if len(r.strategy.steps) == len(best.strategy.steps)
+            and (r.verification is None or r.verification.success_rate >= 1.0)]
+    scored = [(monte_carlo(r.strategy, opts.robustness, opts.robustness_runs, 20, opts.seed, dev), r) for r in same]
+    report, chosen = max(scored, key=lambda x: x[0].success_probability)
+    chosen.notes.append("robustness: " + ", ".join(f"{r.strategy.family} {rep.success_probability:.3f}"
+                                                   for rep, r in scored))
+    if opts.target_success is not None and report.success_probability < opts.target_success:
+        hardened, report = harden(chosen.strategy, opts.robustness, opts.target_success, opts.robustness_runs, 20,
+                                  opts.seed, dev)
+        chosen.notes.append(f"durations lengthened to reach {report.success_probability:.3f} "
+                            f"(target {opts.target_success:g})")
+        chosen.strategy = hardened
+    chosen.strategy.metadata["robustness"] = report.to_json()
+    return chosen
+
+
 def realised_fields(strategy: Strategy, device=None):
     """What the strategy's device produces for each step (the ideal fields on the ideal
     device; realised grids on arrays; vocabulary fields on plates)."""
@@ -664,6 +704,8 @@ def plan(part: Part, device="ideal", family="auto", workspace=None, options=None
         if not results:
             raise PlanningError("no strategy: " + "; ".join(reasons))
         best = max(results, key=lambda r: r.verification.success_rate if r.verification else 0.0)
+    if opts.robustness is not None:
+        best = _most_robust(best, results, opts, ctx)
     best.notes.append("auto: chose " + best.strategy.family + " among " +
                       ", ".join(f"{r.strategy.family} ({len(r.strategy.steps)} steps, "
                                 f"{len(r.strategy.predicted.poses)} pose(s)"
