@@ -51,6 +51,9 @@ parts:
   chip_4x2mm:
     description: 4 mm x 2 mm MEMS die (the default part)
     polygons: [[[-0.002, -0.001], [0.002, -0.001], [0.002, 0.001], [-0.002, 0.001]]]
+  chip_1x1mm:
+    description: 1 mm x 1 mm chip (the small part of the sorting example)
+    polygons: [[[-0.0005, -0.0005], [0.0005, -0.0005], [0.0005, 0.0005], [-0.0005, 0.0005]]]
   die_3x3mm:
     description: 3 mm x 3 mm x 0.5 mm die (footprint)
     polygons: [[[-0.0015, -0.0015], [0.0015, -0.0015], [0.0015, 0.0015], [-0.0015, 0.0015]]]

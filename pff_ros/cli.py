@@ -246,6 +246,18 @@ def cmd_plot(args):
         viz.plot_command_map(compile_field(parse_field(args.field or "squeeze"), dev, nearest=True), out)
     elif kind == "run":
         return _plot_run(args, out)
+    elif kind == "sorting":
+        from .core.devices import load_device
+        from .core.sorting import fig1_sorter, plan_sorting
+        ws = load_device("ideal").workspace
+        small, large = load_part(args.part or "chip_1x1mm"), load_part(args.part2 or "die_3x3mm")
+        vocabulary, regions = fig1_sorter(small, large, ws)
+        result = plan_sorting([small, large], regions, vocabulary, ws, starts=12, seed=args.seed)
+        if not result.sorted:
+            raise ValueError(f"no sorting sequence found (best {result.success})")
+        rng = np.random.default_rng(args.seed)
+        starts = [ws.random_starts(small, args.starts, rng), ws.random_starts(large, args.starts, rng)]
+        viz.plot_sorting([small, large], result.sequence, starts, out, ws)
     _emit(args, {"picture": out}, f"picture written to {out}")
     return 0
 
@@ -285,6 +297,31 @@ def cmd_animate(args):
     animate_run(strategy.part, strategy, [r.trajectories for r in runs], args.output, fields=fields,
                 frames=args.frames, extent=(ws.xmin, ws.ymin, ws.xmax, ws.ymax))
     _emit(args, {"animation": args.output}, f"animation written to {args.output}")
+    return 0
+
+
+def cmd_analyse(args):
+    from .core.analysis import analyse
+    from .core.devices import DEFAULT_DEVICE, load_device
+    dev = load_device(args.device or DEFAULT_DEVICE)
+    rep = analyse(parse_field(args.field), dev.workspace, args.radius)
+    _emit(args, rep.to_json(), "\n".join(f"{k}: {v}" for k, v in rep.to_json().items()))
+    return 0
+
+
+def cmd_robustness(args):
+    from .core.robustness import Uncertainty, monte_carlo
+    strategy = _load_strategy(args.strategy)
+    unc = Uncertainty(vertex_tol=args.vertex_tol, magnitude_error=args.magnitude_error,
+                      direction_error=args.direction_error, dead_fraction=args.dead_fraction,
+                      stuck_fraction=args.stuck_fraction, command_loss=args.command_loss)
+    bar = Progress("monte carlo", not args.json)
+    rep = monte_carlo(strategy, unc, runs=args.runs, groups=max(1, min(50, args.runs // 20)), seed=args.seed,
+                      progress=bar)
+    bar.done()
+    _emit(args, rep.to_json(), f"success {rep.success_probability:.3f} (95% CI {rep.ci_low:.3f}-{rep.ci_high:.3f}) "
+                               f"over {rep.runs} runs; worst error {rep.worst_position_error * 1e3:.4f} mm, "
+                               f"{math.degrees(rep.worst_angle_error):.2f} deg")
     return 0
 
 
@@ -365,9 +402,10 @@ def build_parser():
     s.add_argument("--json", action="store_true")
     s.set_defaults(func=cmd_compile)
 
-    s = sub.add_parser("plot", help="pictures: field, squeeze, potential, command, run, architecture")
-    s.add_argument("kind", choices=["field", "squeeze", "potential", "command", "run", "architecture"])
+    s = sub.add_parser("plot", help="pictures: field, squeeze, potential, command, run, sorting, architecture")
+    s.add_argument("kind", choices=["field", "squeeze", "potential", "command", "run", "sorting", "architecture"])
     s.add_argument("--part")
+    s.add_argument("--part2", help="the large part (plot sorting)")
     s.add_argument("--field", help="as for compile")
     s.add_argument("--pose", type=float, nargs=3, metavar=("X", "Y", "THETA"))
     s.add_argument("--device")
@@ -386,6 +424,26 @@ def build_parser():
     s.add_argument("--output", default="pff_run.gif")
     s.add_argument("--json", action="store_true")
     s.set_defaults(func=cmd_animate)
+
+    s = sub.add_parser("analyse", help="field analysis: potential, inward-directed criterion, Lemma 4")
+    s.add_argument("--field", required=True, help="as for compile")
+    s.add_argument("--device", help="its area is the region (default: the default device)")
+    s.add_argument("--radius", type=float, default=1e-3, help="part radius r (m)")
+    s.add_argument("--json", action="store_true")
+    s.set_defaults(func=cmd_analyse)
+
+    s = sub.add_parser("robustness", help="Monte Carlo success probability of a strategy under uncertainty")
+    s.add_argument("strategy")
+    s.add_argument("--runs", type=int, default=1000)
+    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--vertex-tol", type=float, default=0.0, help="m")
+    s.add_argument("--magnitude-error", type=float, default=0.0, help="relative std")
+    s.add_argument("--direction-error", type=float, default=0.0, help="rad std")
+    s.add_argument("--dead-fraction", type=float, default=0.0)
+    s.add_argument("--stuck-fraction", type=float, default=0.0)
+    s.add_argument("--command-loss", type=float, default=0.0, help="probability a command is lost")
+    s.add_argument("--json", action="store_true")
+    s.set_defaults(func=cmd_robustness)
 
     s = sub.add_parser("bench", help="run every benchmark and print one table (from a source checkout)")
     s.add_argument("--quick", action="store_true")

@@ -318,3 +318,31 @@ def plot_architecture(path):
     ax.text(0.4, 0.5, "all nodes -> /diagnostics (DiagnosticArray)", fontsize=8)
     fig.tight_layout()
     return _save(fig, path)
+
+
+def plot_sorting(parts, sequence, starts, path, workspace, colors=("#e66101", "#5e3c99"), dynamics=None):
+    """Fig. 1: the parts at random starts, then after each field of the sorting sequence."""
+    from .core.dynamics import Dynamics, SettleRule, simulate
+    dyn = dynamics or Dynamics()
+    stages = [("random starts", None)] + [(name, f) for name, f, _ in sequence]
+    states = [list(starts)]
+    for name, f, dur in sequence:
+        states.append([simulate(f, part, p, dur, dyn, SettleRule(rtol=3e-3, max_time_factor=1e4),
+                                stop_when_settled=f.has_potential).final for part, p in zip(parts, states[-1])])
+    ext = (workspace.xmin, workspace.ymin, workspace.xmax, workspace.ymax)
+    fig, axes = plt.subplots(1, len(stages), figsize=(4.2 * len(stages), 4.4), squeeze=False)
+    for k, (ax, (label, f), state) in enumerate(zip(axes[0], stages, states)):
+        if f is not None:
+            draw_field(ax, f, ext, n=21)
+        ax.axhline(workspace.centre[1] * MM, color="0.5", lw=0.8, ls="--")
+        for part, poses, col in zip(parts, state, colors):
+            for pose in poses:
+                ax.add_patch(part_patch(part, pose, facecolor=col, alpha=0.55, edgecolor="k", lw=0.4))
+        ax.set_xlim(ext[0] * MM, ext[2] * MM)
+        ax.set_ylim(ext[1] * MM, ext[3] * MM)
+        ax.set_aspect("equal")
+        ax.set_title(f"({chr(97 + k)}) {label}", fontsize=9)
+        ax.set_xlabel("x (mm)")
+    fig.suptitle("sensorless sorting by size (Fig. 1): " + ", ".join(p.name for p in parts), fontsize=10)
+    fig.tight_layout()
+    return _save(fig, path)

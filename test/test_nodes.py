@@ -234,3 +234,27 @@ def test_parameter_yaml_loads_through_rcl():
         for n in nodes:
             n.destroy_node()
         rclpy.shutdown(context=ctx)
+
+
+def test_array_reports_parts_in_contact():
+    poses = [0.0, 0.0, 0.0, 0.001, 0.0, 0.3]  # two 4 x 2 mm dies overlapping
+    with Bringup(parts=2, seed=1, start_poses=poses) as b:
+        w = Watcher(b)
+        assert w.wait_diag("pff_array", "parts in contact (not resolved by the simulation): [(0, 1)]", timeout=15.0)
+
+
+def test_execution_monitor_detects_a_fault_and_the_restart_succeeds_once_it_is_removed():
+    """A dead band of rows through the middle of the array keeps the die from its
+    predicted pose; the monitor flags it and restarts; with the fault removed, the
+    restarted strategy succeeds."""
+    dead = Parameter("dead_rows", Parameter.Type.INTEGER_ARRAY, [6, 7, 8, 9])
+    with Bringup(parts=1, seed=4, time_scale=40.0, extra_array=[dead]) as b:
+        w = Watcher(b)
+        assert all(r.successful for r in b.compiler.set_parameters([Parameter("monitor.enabled", value=True),
+                                                                    Parameter("monitor.max_restarts", value=5)]))
+        assert w.call(Trigger, "/pff_planner/plan").success
+        assert b.client.wait_for(lambda: b.client.status.get("state") == "ready", 10.0)
+        assert w.call(Trigger, "/pff_field_compiler/execute").success
+        assert w.wait_diag("pff_field_compiler", "outside the predicted equilibrium set", timeout=30.0)
+        assert b.array.set_parameters([Parameter("dead_rows", Parameter.Type.INTEGER_ARRAY, [])])[0].successful
+        assert w.wait_diag("pff_field_compiler", "monitor: every part at the predicted pose", timeout=60.0)

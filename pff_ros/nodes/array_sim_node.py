@@ -27,6 +27,7 @@ from ..core.compiler import realised_from_command
 from ..core.devices import DEFAULT_DEVICE, device_names, load_device
 from ..core.dynamics import Stepper
 from ..core.library import default_part_name, load_part
+from ..core.sorting import contacts
 from .common import (DEFAULT_FRAME, ERROR, OK, STREAM_QOS, WARN, Diagnostics, accept, command_from_msg, describe,
                      optional_parameter, poses_to_msg, refuse, run_node)
 
@@ -211,10 +212,16 @@ class ArraySimNode(Node):
 
     def _report(self):
         with self.lock:
-            cents = self.part.centroid_world(self.stepper.poses)
+            poses = self.stepper.poses
+            cents = self.part.centroid_world(poses)
             off = ~self.device.workspace.contains(cents)
+            touching = contacts([self.part.world_geometry(p) for p in poses]) if len(poses) > 1 else []
         if off.any():
             self.diag.report(ERROR, f"{int(off.sum())} part(s) left the array", off_array=int(off.sum()))
+        elif touching:
+            # part-part contact is detected, not resolved: the parts overlap in the simulation
+            self.diag.report(WARN, f"parts in contact (not resolved by the simulation): {touching}",
+                             contacts=len(touching))
         else:
             self.diag.values["rejected_commands"] = str(self.rejected)
             self.diag.publish()

@@ -13,7 +13,7 @@ from __future__ import annotations
 import json
 
 import numpy as np
-from geometry_msgs.msg import Point
+from geometry_msgs.msg import Point, PoseArray
 from rclpy.node import Node
 from std_msgs.msg import ColorRGBA, Float32MultiArray, String
 from std_srvs.srv import Trigger
@@ -21,9 +21,9 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from ..core.compiler import NotRealisableError, compile_field
 from ..core.devices import DEFAULT_DEVICE, device_names, load_device
-from ..core.strategy import Strategy
-from .common import (DEFAULT_FRAME, OK, STRATEGY_QOS, STREAM_QOS, WARN, Diagnostics, accept,
-                     command_to_msg, describe, refuse, run_node)
+from ..core.strategy import Strategy, pose_errors
+from .common import (DEFAULT_FRAME, ERROR, OK, STRATEGY_QOS, STREAM_QOS, WARN, Diagnostics, accept,
+                     command_to_msg, describe, poses_from_msg, refuse, run_node)
 
 
 class CompiledStrategy:
@@ -80,6 +80,11 @@ class FieldCompilerNode(Node):
         self.declare_parameter("frame_id", DEFAULT_FRAME, describe("frame of the field markers"))
         self.declare_parameter("marker_stride", 1, describe("draw every n-th pixel's arrow", minimum=1,
                                                             maximum=1000, integer=True))
+        self.declare_parameter("monitor.enabled", False, describe(
+            "watch parts/poses (a camera) at the end of the strategy; restart it when a part is outside the "
+            "predicted equilibrium set"))
+        self.declare_parameter("monitor.max_restarts", 3, describe("restarts before giving up", minimum=0,
+                                                                   maximum=1000, integer=True))
         self.device = load_device(self.get_parameter("device").value)
         self.diag = Diagnostics(self, "pff_field_compiler", self.device.name)
         self.loaded = None
@@ -93,6 +98,9 @@ class FieldCompilerNode(Node):
         self.status_pub = self.create_publisher(String, "strategy/status", STREAM_QOS)
         self.marker_pub = self.create_publisher(MarkerArray, "field/markers", STREAM_QOS)
         self.create_subscription(String, "strategy", self._on_strategy, STRATEGY_QOS)
+        self.observed = None
+        self.restarts = 0
+        self.create_subscription(PoseArray, "parts/poses", self._on_poses, STREAM_QOS)
         self.create_service(Trigger, "~/execute", self._on_execute)
         self.create_service(Trigger, "~/abort", self._on_abort)
         self.timer = self.create_timer(1.0 / self.get_parameter("heartbeat_hz").value, self._tick)
@@ -143,7 +151,37 @@ class FieldCompilerNode(Node):
         self.get_logger().info(self.message)
         self._publish_status()
 
+    def _on_poses(self, msg):
+        self.observed = poses_from_msg(msg)
+
+    def _monitor_check(self):
+        """At the end of a run: are the observed parts where the strategy predicted?
+        Sensorless strategies work from any start, so a restart is always safe."""
+        predicted = self.loaded.strategy.predicted
+        if self.observed is None or predicted is None or not len(self.observed):
+            self.diag.report(WARN, "monitor: no poses observed or no prediction; cannot check the result")
+            return False
+        dpos, dang = pose_errors(self.loaded.strategy.part, self.observed, predicted)
+        bad = np.flatnonzero((dpos > predicted.position_tol) | (dang > predicted.angle_tol))
+        if not bad.size:
+            self.diag.report(OK, f"monitor: every part at the predicted pose (restarts used: {self.restarts})",
+                             restarts=self.restarts)
+            self.restarts = 0
+            return False
+        limit = int(self.get_parameter("monitor.max_restarts").value)
+        if self.restarts >= limit:
+            self.diag.report(ERROR, f"monitor: part(s) {bad.tolist()} outside the predicted equilibrium set after "
+                                    f"{self.restarts} restarts; giving up", restarts=self.restarts)
+            self.restarts = 0
+            return False
+        self.restarts += 1
+        self.diag.report(WARN, f"monitor: part(s) {bad.tolist()} outside the predicted equilibrium set (worst "
+                               f"{dpos.max() * 1e3:.3f} mm, {np.degrees(dang.max()):.2f} deg); restarting the strategy "
+                               f"({self.restarts}/{limit})", restarts=self.restarts)
+        return True
+
     def _on_execute(self, request, response):
+        self.restarts = 0
         if self.loaded is None:
             response.success, response.message = False, "no strategy loaded (publish one on 'strategy' first)"
             self.diag.report(WARN, response.message)
@@ -198,7 +236,13 @@ class FieldCompilerNode(Node):
         i = self.loaded.step_at(t)
         if i >= len(self.loaded.steps):
             self._stop("done", "strategy complete; all actuators off")
-            self.diag.report(OK, "strategy complete")
+            if self.get_parameter("monitor.enabled").value and self._monitor_check():
+                self.t0 = self._now()
+                self.current_step = None
+                self.state, self.message = "running", f"restarted by the monitor ({self.restarts})"
+                return
+            if not self.get_parameter("monitor.enabled").value:
+                self.diag.report(OK, "strategy complete")
             return
         values, realised = self.loaded.command(i, t)
         shape, labels = self.device.unit_shape()
