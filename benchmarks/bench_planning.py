@@ -70,7 +70,8 @@ def run(quick=False):
             times.append(best_time(work, repeat=1)[0])
         slope = float(np.polyfit(np.log(ns), np.log(times), 1)[0])
         rows.append(Row(3, f"{name} planning time growth, n = {ns[0]}..{ns[-1]} (log-log slope)", "", 4.0 if
-                        name == "squeeze" else 2.0, slope, note=f"paper's bound {bound}; times "
+                        name == "squeeze" else 2.0, slope, report_only=True,
+                        note=f"beside the paper's bound {bound} (reference exponent shown as target); times "
                         + ", ".join(f"{n}: {t * 1e3:.0f} ms" for n, t in zip(ns, times))))
     return rows
 

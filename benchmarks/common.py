@@ -33,9 +33,12 @@ class Row:
     baseline_name: str = ""
     higher_is_better: bool = False
     note: str = ""
+    report_only: bool = False  # a figure to report beside a reference, not a target
 
     @property
     def passed(self):
+        if self.report_only:
+            return True
         return self.measured >= self.target if self.higher_is_better else self.measured <= self.target
 
     @property

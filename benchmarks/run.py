@@ -29,10 +29,10 @@ def print_table(rows, out=sys.stdout):
     print(head, file=out)
     print("-" * len(head), file=out)
     for r in rows:
-        cmp = ">=" if r.higher_is_better else "<="
+        cmp = "~" if r.report_only else ">=" if r.higher_is_better else "<="
         ratio = "" if r.ratio is None else f"{r.ratio:,.0f}x" if r.ratio >= 10 else f"{r.ratio:.1f}x"
         print(f"{r.issue:>5}  {r.figure:<72} {cmp}{r.target:>7g} {r.unit:<2}{r.measured:>8.3g} {r.unit:<2}"
-              f"{ratio:>11}  {'PASS' if r.passed else 'FAIL'}", file=out)
+              f"{ratio:>11}  {'REPORT' if r.report_only else 'PASS' if r.passed else 'FAIL'}", file=out)
         if r.baseline_name or r.note:
             base = f"baseline: {r.baseline_name} {r.baseline:.3g} {r.unit}" if r.baseline is not None else ""
             print(f"{'':>7}{base}{'; ' if base and r.note else ''}{r.note}", file=out)

@@ -365,7 +365,7 @@ def build_parser():
 
     s = sub.add_parser("plan", help="plan a sensorless strategy (prints strategy JSON with --json)")
     s.add_argument("part", nargs="?", help="default: the library default part")
-    s.add_argument("--family", default="auto", choices=["auto", "squeeze", "radial", "elliptic", "ufo"])
+    s.add_argument("--family", default="auto", choices=["auto", "squeeze", "radial", "elliptic", "ufo", "grammar"])
     s.add_argument("--device", default="ideal", help="device profile (see msg_docs/devices.md)")
     s.add_argument("--trials", type=int, default=200, help="verification starts")
     s.add_argument("--seed", type=int, default=0)

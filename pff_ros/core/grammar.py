@@ -83,9 +83,37 @@ def _run_operator(op, part, starts, dynamics, settle, margin, durations=None, ji
     return poses, needed
 
 
+_TABLES = {}
+
+
+def _table_key(part, operators, workspace, dynamics, samples, seed, position_tol, angle_tol, jitter_deg):
+    import json
+    ops = json.dumps([[op.name, [f.to_json() for f in op.fields],
+                       [type(f).__name__ + repr(getattr(f, "forces", np.zeros(0)).sum()) for f in op.sim_fields()]]
+                      for op in operators], sort_keys=True, default=float)
+    return (json.dumps(part.to_json(), sort_keys=True), ops, repr(workspace), repr(dynamics), samples, seed,
+            position_tol, angle_tol, jitter_deg)
+
+
 def build_table(part: Part, operators, workspace, dynamics=Dynamics(), settle=SettleRule(rtol=2e-3,
                 max_time_factor=10000.0), samples=48, seed=0, position_tol=None, angle_tol=0.02,
-                margin=0.25, progress=None, jitter_deg=2.0) -> TransitionTable:
+                margin=0.25, progress=None, jitter_deg=2.0, cache=True) -> TransitionTable:
+    """Cached per (part, vocabulary, workspace, dynamics, sampling); see :func:`_build_table`."""
+    key = _table_key(part, operators, workspace, dynamics, samples, seed, position_tol, angle_tol, jitter_deg)
+    if cache and key in _TABLES:
+        if progress:
+            progress(1.0)
+        return _TABLES[key]
+    table = _build_table(part, operators, workspace, dynamics, settle, samples, seed, position_tol, angle_tol,
+                         margin, progress, jitter_deg)
+    if cache:
+        _TABLES[key] = table
+    return table
+
+
+def _build_table(part: Part, operators, workspace, dynamics=Dynamics(), settle=SettleRule(rtol=2e-3,
+                 max_time_factor=10000.0), samples=48, seed=0, position_tol=None, angle_tol=0.02,
+                 margin=0.25, progress=None, jitter_deg=2.0) -> TransitionTable:
     """Equilibria of every operator from ``samples`` random starts, then where every
     equilibrium of every operator goes under every operator, by simulation.
 
