@@ -49,7 +49,7 @@ def run(quick=False):
                     note=f"{len(an1000.equilibria)} equilibria over 2 pi"))
     opts = PlanOptions(verify=False)
     plan(p100, family="radial", options=opts)  # warm caches and imports
-    t_plan, res = best_time(lambda: plan(p100, family="radial", options=opts), repeat=2)
+    t_plan, res = best_time(lambda: plan(p100, family="radial", options=opts), repeat=3)
     rows.append(Row(3, "radial + squeeze planning, 100-vertex part (no verification)", "s", 0.5, t_plan,
                     note=f"{len(res.strategy.steps)} steps"))
     t_ver, ver = best_time(lambda: verify(res.strategy, trials=200, seed=1), repeat=1)

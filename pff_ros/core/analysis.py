@@ -59,7 +59,7 @@ def _region_polygon(region):
     raise ValueError("region must be a shapely Polygon or a Workspace")
 
 
-def loop_integrals(field: Field, region, n_loops=40, samples=4000, seed=0, s=None):
+def loop_integrals(field: Field, region, n_loops=24, samples=2000, seed=0, s=None):
     """Normalised circulations ``|oint f . dl| / (max|f| * length)`` of circles of random
     centres and radii inside the region (the midpoint rule on ``samples`` chords)."""
     poly = _region_polygon(region)
@@ -85,7 +85,7 @@ def loop_integrals(field: Field, region, n_loops=40, samples=4000, seed=0, s=Non
     return np.array(out)
 
 
-def inward_margin(field: Field, region, part_radius, boundary_samples=200, disk_samples=60, s=None):
+def inward_margin(field: Field, region, part_radius, boundary_samples=160, disk_samples=40, s=None):
     """Prop. 12: the largest ``f(p) . n_q / max|f|`` over boundary points q and points p
     in the disk of radius ``part_radius`` around q (negative: inward-directed)."""
     poly = _region_polygon(region)

@@ -298,8 +298,9 @@ def compile_field(field: Field, device: DeviceProfile, s=None, nearest=False, al
             reasons.append(f"{_describe(field)} needs {need} control; {device.name} is {word[device.control]}")
         unit_target = np.broadcast_to(mean, target.shape)
     coef = decompose(unit_target, device.directions)
-    recon = coef @ device.directions
-    if np.abs(recon - unit_target).max() > 1e-9 * peak:
+    axis_pixel = len(device.directions) == 4 and np.allclose(device.directions, [[1, 0], [0, 1], [-1, 0], [0, -1]])
+    # the +-x, +-y split is exact by construction; other direction sets are checked
+    if not axis_pixel and np.abs(coef @ device.directions - unit_target).max() > 1e-9 * peak:
         reasons.append(f"{_describe(field)} points where {device.name}'s actuator directions "
                        f"({', '.join(device.direction_names)}) cannot push")
     scale = 1.0

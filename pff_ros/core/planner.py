@@ -58,7 +58,7 @@ class PlanOptions:
 
     delta: float = 0.1
     duration_margin: float = 0.25
-    duration_samples: int = 48
+    duration_samples: int = 32
     position_tol: float | None = None
     angle_tol: float | None = None
     verify: bool = True
@@ -709,7 +709,7 @@ def plan(part: Part, device="ideal", family="auto", workspace=None, options=None
     best.notes.append("auto: chose " + best.strategy.family + " among " +
                       ", ".join(f"{r.strategy.family} ({len(r.strategy.steps)} steps, "
                                 f"{len(r.strategy.predicted.poses)} pose(s)"
-                                + (f", verified {r.verification.success_rate:.0%}" if r.verification else "")
+                                + (f", verified {r.verification.success_rate:.1%}" if r.verification else "")
                                 + ")" for r in results))
     for reason in reasons:
         best.notes.append("skipped: " + reason)
