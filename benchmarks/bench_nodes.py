@@ -15,32 +15,18 @@ os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
 
 class Rig:
+    """Nodes from ``nodes_factory(context)`` on a Context of their own, one executor each."""
+
     def __init__(self, nodes_factory):
         import rclpy
-        from rclpy.executors import SingleThreadedExecutor
-        self.rclpy = rclpy
+        from pff_ros.nodes.harness import NodeGroup
         self.ctx = rclpy.Context()
         rclpy.init(context=self.ctx)
         self.nodes = nodes_factory(self.ctx)
-        self.executors = [SingleThreadedExecutor(context=self.ctx) for _ in self.nodes]
-        for ex, n in zip(self.executors, self.nodes):
-            ex.add_node(n)
-        self.threads = [threading.Thread(target=ex.spin, daemon=True) for ex in self.executors]
-        for t in self.threads:
-            t.start()
+        self.group = NodeGroup(self.ctx, self.nodes)
 
     def close(self):
-        for n in self.nodes:
-            for t in list(n.timers):
-                t.cancel()
-        time.sleep(0.2)
-        for ex in self.executors:
-            ex.shutdown(timeout_sec=5.0)
-        for t in self.threads:
-            t.join(timeout=5.0)
-        for n in self.nodes:
-            n.destroy_node()
-        self.rclpy.shutdown(context=self.ctx)
+        self.group.close()
 
 
 def array_figures(duration=3.0, trials=20):

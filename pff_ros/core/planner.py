@@ -247,15 +247,21 @@ def _discrete_report(part, fields, durations, predicted, ctx, opts):
 
 
 # ------------------------------------------------------------------ families
+def _orienting_plan(part, analysis, family):
+    """Goldberg's plan on an analysis' squeeze function, reduced by the part's symmetry:
+    ``(period, k, reduced function, plan)``."""
+    if analysis.neutral:
+        raise PlanningError(f"{family}: the part has no isolated orientation equilibria (neutral)")
+    period, k = symmetry_period(part)
+    func = analysis.function.reduced(period)
+    return period, k, func, plan_orienting(func)
+
+
 def squeeze_family(part: Part, ctx: DeviceContext, opts=PlanOptions()):
     """Goldberg's plan on the field squeeze function (2Phase), plus the orthogonal squeeze
     of §6.2 footnote 6 so that the position is unique too."""
     analysis = squeeze_analysis(part)
-    if analysis.neutral:
-        raise PlanningError("squeeze: the part has no isolated orientation equilibria in a squeeze (neutral)")
-    period, k = symmetry_period(part)
-    func = analysis.function.reduced(period)
-    plan_ = plan_orienting(func)
+    period, k, func, plan_ = _orienting_plan(part, analysis, "squeeze")
     c, m = tuple(ctx.centre), ctx.magnitude
     fields = [Squeeze(a, c, m) for a in plan_.angles]
     extra = near_unstable_starts(part, ctx.workspace, _unstable_orientations(func, plan_.angles[0], period))
@@ -396,11 +402,7 @@ def radial_family(part: Part, ctx: DeviceContext, opts=PlanOptions(), morph=Fals
     off the centroid), aimed across the pivot arm, then picks one, and a last R centres
     the pivot.  ``morph``: each step morphs continuously into the next (§6.1)."""
     analysis = radial_squeeze_analysis(part)
-    if analysis.neutral:
-        raise PlanningError("radial: the part is neutral in R + delta S (no isolated orientations)")
-    period, k = symmetry_period(part)
-    func = analysis.function.reduced(period)
-    plan_ = plan_orienting(func)
+    period, k, func, plan_ = _orienting_plan(part, analysis, "radial")
     c, m, d = tuple(ctx.centre), ctx.magnitude, opts.delta
     steps = [Radial(c, m) + d * Squeeze(a, c, m) for a in plan_.angles]
     extra = near_unstable_starts(part, ctx.workspace, _unstable_orientations(func, plan_.angles[0], period))

@@ -15,7 +15,6 @@ import time
 
 import numpy as np
 import rclpy
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from geometry_msgs.msg import PoseArray
@@ -29,6 +28,7 @@ from ..viz import deg
 from .array_sim_node import ArraySimNode
 from .common import STREAM_QOS, network_guard, poses_from_msg
 from .field_compiler_node import FieldCompilerNode
+from .harness import NodeGroup
 from .planner_node import PlannerNode
 
 
@@ -110,30 +110,10 @@ class Bringup:
         self.array = ArraySimNode(context=self.context, parameter_overrides=array_params + list(extra_array or []))
         self.client = Client(context=self.context)
         self.nodes = [self.planner, self.compiler, self.array, self.client]
-        # one SingleThreadedExecutor thread per node: rclpy 7.1's MultiThreadedExecutor
-        # busy-spins under /clock traffic (ros2/rclpy#1452, fixed upstream by #1547) and
-        # held the simulated array at a tenth of its rate; threads still run concurrently
-        self.executors = [SingleThreadedExecutor(context=self.context) for _ in self.nodes]
-        for ex, n in zip(self.executors, self.nodes):
-            ex.add_node(n)
-        self.threads = [threading.Thread(target=ex.spin, daemon=True) for ex in self.executors]
-        for t in self.threads:
-            t.start()
+        self.group = NodeGroup(self.context, self.nodes)
 
     def close(self):
-        # quiesce before shutdown: the multi-threaded executor otherwise races entities
-        # being destroyed under in-flight callbacks (ros2/rclpy#1142, #1355)
-        for n in self.nodes:
-            for t in list(n.timers):
-                t.cancel()
-        time.sleep(0.3)
-        for ex in self.executors:
-            ex.shutdown(timeout_sec=5.0)
-        for t in self.threads:
-            t.join(timeout=10.0)
-        for n in self.nodes:
-            n.destroy_node()
-        rclpy.shutdown(context=self.context)
+        self.group.close()
 
     def __enter__(self):
         return self

@@ -1,0 +1,43 @@
+"""Spin several nodes in one process: one SingleThreadedExecutor thread per node.
+
+rclpy 7.1's MultiThreadedExecutor busy-spins under /clock traffic (ros2/rclpy#1452, fixed
+upstream by #1547) and held a simulated array at a tenth of its rate; one single-threaded
+executor per node keeps every node at full rate and lets them run concurrently."""
+from __future__ import annotations
+
+import threading
+import time
+
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+
+
+class NodeGroup:
+    """Spins ``nodes`` (created on ``context``) until :meth:`close`."""
+
+    def __init__(self, context, nodes):
+        self.context = context
+        self.nodes = list(nodes)
+        self.executors = [SingleThreadedExecutor(context=context) for _ in self.nodes]
+        for ex, n in zip(self.executors, self.nodes):
+            ex.add_node(n)
+        self.threads = [threading.Thread(target=ex.spin, daemon=True) for ex in self.executors]
+        for t in self.threads:
+            t.start()
+
+    def close(self, shutdown_context=True):
+        """Quiesce (cancel timers, let in-flight callbacks drain) before shutting the
+        executors down: entities destroyed under running callbacks raise in rclpy
+        (ros2/rclpy#1142, #1355).  Nodes are destroyed before the context shuts down."""
+        for n in self.nodes:
+            for t in list(n.timers):
+                t.cancel()
+        time.sleep(0.3)
+        for ex in self.executors:
+            ex.shutdown(timeout_sec=5.0)
+        for t in self.threads:
+            t.join(timeout=10.0)
+        for n in self.nodes:
+            n.destroy_node()
+        if shutdown_context:
+            rclpy.shutdown(context=self.context)
