@@ -258,3 +258,21 @@ def test_execution_monitor_detects_a_fault_and_the_restart_succeeds_once_it_is_r
         assert w.wait_diag("pff_field_compiler", "outside the predicted equilibrium set", timeout=30.0)
         assert b.array.set_parameters([Parameter("dead_rows", Parameter.Type.INTEGER_ARRAY, [])])[0].successful
         assert w.wait_diag("pff_field_compiler", "monitor: every part at the predicted pose", timeout=60.0)
+
+
+def test_monitor_checks_every_step():
+    """A strategy whose first step's expected orientations are wrong is caught at the
+    first step boundary, not only at the end."""
+    with Bringup(parts=1, seed=4, time_scale=40.0) as b:
+        w = Watcher(b)
+        assert all(r.successful for r in b.compiler.set_parameters([Parameter("monitor.enabled", value=True),
+                                                                    Parameter("monitor.max_restarts", value=1)]))
+        res = w.call(Trigger, "/pff_planner/plan")
+        assert res.success
+        tampered = json.loads(res.message)
+        tampered["metadata"]["step_orientations"][0] = [1.0]  # no die ends at 57 deg after step 1
+        w.strategy_pub.publish(String(data=json.dumps(tampered)))
+        time.sleep(0.5)
+        assert w.call(Trigger, "/pff_field_compiler/execute").success
+        assert w.wait_diag("pff_field_compiler", "after step 1 part(s) [0] are outside the predicted equilibrium set",
+                           timeout=30.0)

@@ -188,6 +188,7 @@ def _finish(part, fields, family, ctx: DeviceContext, opts, notes, progress=None
     if first_extra is not None and len(first_extra):
         poses = np.vstack([poses, first_extra])
     durations = []
+    step_orientations = []
     k = part.symmetry_order()
     pos_tol, ang_tol = _tolerances(part, opts)
     for i, fld in enumerate(realised):
@@ -198,6 +199,7 @@ def _finish(part, fields, family, ctx: DeviceContext, opts, notes, progress=None
                                 f"within {opts.settle.max_time_factor:g} characteristic times")
         durations.append(float(np.nanmax(res.settle_times) * (1.0 + opts.duration_margin)))
         poses = res.final
+        step_orientations.append(_orientation_set(poses[:, 2], k, ang_tol))
         if i + 1 < len(realised):
             # the states a step leaves: its equilibria.  Where they collapse to a few, the
             # next step starts from each of them and from perturbed copies
@@ -211,11 +213,23 @@ def _finish(part, fields, family, ctx: DeviceContext, opts, notes, progress=None
             progress((i + 1) / len(realised))
     reps = _cluster(part, poses, k, pos_tol, ang_tol)
     predicted = Prediction(np.array([r[0] for r in reps]), k, pos_tol, ang_tol)
-    meta = {"notes": notes, "analysis": step_analysis(part, fields, ctx.workspace)}
+    meta = {"notes": notes, "analysis": step_analysis(part, fields, ctx.workspace),
+            "step_orientations": step_orientations}
     if ctx.device.kind == "array":
         meta["notes"] = notes + [_discrete_report(part, fields, durations, predicted, ctx, opts)]
     return Strategy(part, [Step(f, d) for f, d in zip(fields, durations)], ctx.name, family,
                     ctx.dynamics, predicted, meta)
+
+
+def _orientation_set(thetas, k, tol):
+    """Distinct orientations (rad, modulo 2 pi / k) among ``thetas``: what a monitor may
+    expect after a step (positions along a squeeze line are left free)."""
+    period = 2.0 * math.pi / k
+    reps = []
+    for th in np.mod(thetas, period):
+        if all(abs(math.remainder(th - r, period)) > tol for r in reps):
+            reps.append(float(th))
+    return sorted(reps)
 
 
 def step_analysis(part, fields, workspace):

@@ -88,7 +88,7 @@ class Bringup:
     """Owns a Context, the three nodes, a client and the executor thread."""
 
     def __init__(self, part=None, device=None, parts=1, seed=0, time_scale=20.0, rate_hz=100.0,
-                 start_poses=None, extra_array=None):
+                 start_poses=None, extra_array=None, verbose=True):
         network_guard()
         self.context = rclpy.Context()
         rclpy.init(context=self.context)
@@ -110,6 +110,10 @@ class Bringup:
         self.array = ArraySimNode(context=self.context, parameter_overrides=array_params + list(extra_array or []))
         self.client = Client(context=self.context)
         self.nodes = [self.planner, self.compiler, self.array, self.client]
+        if not verbose:
+            from rclpy.logging import LoggingSeverity
+            for n in self.nodes:
+                n.get_logger().set_level(LoggingSeverity.WARN)
         self.group = NodeGroup(self.context, self.nodes)
 
     def close(self):
@@ -202,6 +206,7 @@ def main(argv=None):
     ap.add_argument("--time-scale", type=float, default=20.0, help="simulated seconds per wall second")
     ap.add_argument("--output", default="pff_demo.png", help="PNG of the run ('' for none)")
     ap.add_argument("--json", action="store_true")
+    ap.add_argument("--verbose", action="store_true", help="show the nodes' INFO logs")
     args, ros_args = ap.parse_known_args(argv)
     network_guard()
     os.environ.setdefault("ROS_DOMAIN_ID", str(20 + os.getpid() % 80))
@@ -212,7 +217,7 @@ def main(argv=None):
         print(f"pff_bringup: error: {exc}", file=sys.stderr)
         return 2
     t0 = time.monotonic()
-    with Bringup(args.part, args.device, args.parts, args.seed, args.time_scale) as b:
+    with Bringup(args.part, args.device, args.parts, args.seed, args.time_scale, verbose=args.verbose) as b:
         try:
             strategy, starts, final, traj = b.run_once()
         except RuntimeError as exc:

@@ -180,6 +180,28 @@ class FieldCompilerNode(Node):
                                f"({self.restarts}/{limit})", restarts=self.restarts)
         return True
 
+    def _monitor_step(self, i):
+        """After step i: is every observed orientation one the plan expects after it?"""
+        expected = self.loaded.strategy.metadata.get("step_orientations")
+        pred = self.loaded.strategy.predicted
+        if not expected or i >= len(expected) or self.observed is None or pred is None:
+            return False
+        period = 2.0 * np.pi / pred.symmetry_order
+        bad = [j for j, th in enumerate(self.observed[:, 2])
+               if min(abs(np.remainder(th - e + period / 2, period) - period / 2) for e in expected[i])
+               > 2.0 * pred.angle_tol]
+        if not bad:
+            return False
+        limit = int(self.get_parameter("monitor.max_restarts").value)
+        if self.restarts >= limit:
+            self.diag.report(ERROR, f"monitor: after step {i + 1} part(s) {bad} are outside the predicted equilibrium "
+                                    f"set after {self.restarts} restarts; giving up")
+            return False
+        self.restarts += 1
+        self.diag.report(WARN, f"monitor: after step {i + 1} part(s) {bad} are outside the predicted equilibrium set; "
+                               f"restarting the strategy ({self.restarts}/{limit})", restarts=self.restarts)
+        return True
+
     def _on_execute(self, request, response):
         self.restarts = 0
         if self.loaded is None:
@@ -234,6 +256,14 @@ class FieldCompilerNode(Node):
             return
         t = self._now() - self.t0
         i = self.loaded.step_at(t)
+        monitoring = self.get_parameter("monitor.enabled").value
+        if monitoring and self.current_step is not None and i != self.current_step and i < len(self.loaded.steps) \
+                and self._monitor_step(self.current_step):
+            self.t0 = self._now()
+            self.current_step = None
+            self.message = f"restarted by the monitor ({self.restarts})"
+            i = 0
+            t = 0.0
         if i >= len(self.loaded.steps):
             self._stop("done", "strategy complete; all actuators off")
             if self.get_parameter("monitor.enabled").value and self._monitor_check():
