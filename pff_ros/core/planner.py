@@ -625,10 +625,15 @@ def realised_fields(strategy: Strategy, device=None):
 
 
 def verify(strategy: Strategy, trials=200, seed=0, workspace=None, fields=None,
-           settle=SettleRule(rtol=2e-3, max_time_factor=10000.0), progress=None, device=None) -> Verification:
+           settle=SettleRule(rtol=2e-3, max_time_factor=10000.0), progress=None, device=None,
+           stop_at_failure=False, chunk=50) -> Verification:
     """Batch-simulate ``trials`` random starts (positions over the device, all
     orientations) through the strategy, on the fields the device realises; success means
-    the final pose is within the predicted tolerances of a predicted pose, up to symmetry."""
+    the final pose is within the predicted tolerances of a predicted pose, up to symmetry.
+
+    With ``stop_at_failure`` the starts (drawn all at once) run ``chunk`` at a time and
+    the check stops after the first chunk with a failure; ``trials`` in the report is then
+    the number actually run."""
     if strategy.predicted is None:
         raise ValueError("verify: the strategy has no prediction to check against")
     if workspace is None:
@@ -640,10 +645,20 @@ def verify(strategy: Strategy, trials=200, seed=0, workspace=None, fields=None,
         fields = realised_fields(strategy, device)
     rng = np.random.default_rng(seed)
     starts = workspace.random_starts(strategy.part, trials, rng)
-    final, _ = execute(strategy, starts, fields=fields, settle=settle, progress=progress)
-    dpos, dang = pose_errors(strategy.part, final, strategy.predicted)
-    ok = (dpos <= strategy.predicted.position_tol) & (dang <= strategy.predicted.angle_tol)
-    return Verification(trials, int(ok.sum()), float(dpos.max()), float(dang.max()), seed)
+    size = chunk if stop_at_failure else trials
+    done, good, worst_pos, worst_ang = 0, 0, 0.0, 0.0
+    for lo in range(0, trials, size):
+        part_starts = starts[lo:lo + size]
+        cb = None if progress is None else (lambda f, lo=lo: progress((lo + f * len(part_starts)) / trials))
+        final, _ = execute(strategy, part_starts, fields=fields, settle=settle, progress=cb)
+        dpos, dang = pose_errors(strategy.part, final, strategy.predicted)
+        ok = (dpos <= strategy.predicted.position_tol) & (dang <= strategy.predicted.angle_tol)
+        done += len(part_starts)
+        good += int(ok.sum())
+        worst_pos, worst_ang = max(worst_pos, float(dpos.max())), max(worst_ang, float(dang.max()))
+        if stop_at_failure and not ok.all():
+            break
+    return Verification(done, good, worst_pos, worst_ang, seed)
 
 
 # ------------------------------------------------------------------ front door
@@ -688,7 +703,9 @@ def plan(part: Part, device="ideal", family="auto", workspace=None, options=None
         return result
 
     def check(result):
-        ver = verify(result.strategy, opts.trials, opts.seed, ctx.workspace, settle=opts.settle)
+        # a candidate auto would reject stops at its first failing chunk of starts
+        ver = verify(result.strategy, opts.trials, opts.seed, ctx.workspace, settle=opts.settle,
+                     stop_at_failure=family == "auto")
         result.verification = ver
         result.strategy.metadata["verification"] = ver.to_json()
         return ver.success_rate >= 1.0
