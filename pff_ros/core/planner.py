@@ -662,7 +662,16 @@ def verify(strategy: Strategy, trials=200, seed=0, workspace=None, fields=None,
 
 
 # ------------------------------------------------------------------ front door
-def plan(part: Part, device="ideal", family="auto", workspace=None, options=None) -> PlanResult:
+def _family_job(job):
+    """One family, for an executor: ``(family, strategy or None, reason or None)``."""
+    part, device, workspace, fam, opts = job
+    try:
+        return fam, _FAMILY_FUNCS[fam](part, DeviceContext(device, workspace), opts), None
+    except (PlanningError, ValueError) as exc:
+        return fam, None, str(exc)
+
+
+def plan(part: Part, device="ideal", family="auto", workspace=None, options=None, executor=None) -> PlanResult:
     """Plan a sensorless strategy that brings ``part`` from any start to one known pose.
 
     Parameters
@@ -676,6 +685,9 @@ def plan(part: Part, device="ideal", family="auto", workspace=None, options=None
     workspace : Workspace, optional
         Defaults to the device's active area.
     options : PlanOptions, optional
+    executor : concurrent.futures.Executor, optional
+        With "auto", the families are planned concurrently on it (they are independent);
+        ranking and verification are unchanged.
 
     Raises
     ------
@@ -721,12 +733,32 @@ def plan(part: Part, device="ideal", family="auto", workspace=None, options=None
         if opts.verify:
             check(result)
         return result
-    for fam in families:
-        attempt(fam)
+    if executor is not None and len(families) > 1:
+        jobs = [(part, ctx.device, ctx.workspace, fam, opts) for fam in families]
+        for fam, strat, reason in executor.map(_family_job, jobs):
+            if strat is None:
+                reasons.append(reason)
+            else:
+                results.append(PlanResult(strat, None, list(strat.metadata.get("notes", []))))
+    else:
+        for fam in families:
+            attempt(fam)
     # verify in order of preference and stop at the first that reaches 100 %
     best = None
-    for r in sorted(results, key=rank):
-        if not opts.verify or check(r):
+    ordered = sorted(results, key=rank)
+    if executor is not None and opts.verify and len(ordered) > 1:
+        # the two most preferred candidates are verified side by side
+        futures = [executor.submit(verify, r.strategy, opts.trials, opts.seed, ctx.workspace, None, opts.settle,
+                                   None, None, True) for r in ordered[:2]]
+        for r, fut in zip(ordered[:2], futures):
+            r.verification = fut.result()
+            r.strategy.metadata["verification"] = r.verification.to_json()
+    for r in ordered:
+        if r.verification is not None:
+            ok = r.verification.success_rate >= 1.0
+        else:
+            ok = not opts.verify or check(r)
+        if ok:
             best = r
             break
     if best is None:

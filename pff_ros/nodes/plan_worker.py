@@ -14,12 +14,31 @@ from ..core.part import Part
 from ..core.planner import PlanOptions, PlanningError, plan
 
 
+_POOL = None
+
+
+def pool():
+    """Two processes that plan families concurrently (this machine has two cores);
+    started once and warmed, since a spawned interpreter takes a second to import."""
+    global _POOL
+    if _POOL is None:
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+        _POOL = ProcessPoolExecutor(max_workers=2, mp_context=multiprocessing.get_context("spawn"))
+        list(_POOL.map(_warm, range(2)))
+    return _POOL
+
+
+def _warm(_):
+    return True
+
+
 def handle(request):
     try:
         part_json = request["part"]
         part = Part.from_json(part_json, name=part_json.get("name"))
         result = plan(part, device=request["device"], family=request["family"],
-                      options=PlanOptions(**request.get("options", {})))
+                      options=PlanOptions(**request.get("options", {})), executor=pool())
     except (PlanningError, ValueError, KeyError, TypeError) as exc:
         return {"ok": False, "payload": str(exc), "verification": None}
     ver = result.verification.to_json() if result.verification else None
@@ -27,6 +46,7 @@ def handle(request):
 
 
 def serve(stdin=sys.stdin, stdout=sys.stdout):
+    pool()
     for line in stdin:
         if not line.strip():
             continue
@@ -79,3 +99,5 @@ class PlanWorker:
 
 if __name__ == "__main__":
     serve()
+    if _POOL is not None:
+        _POOL.shutdown(wait=False, cancel_futures=True)
