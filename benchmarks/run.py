@@ -17,10 +17,14 @@ MODULES = ["benchmarks.bench_core", "benchmarks.bench_planning", "benchmarks.ben
 
 def collect(quick=False, only=None):
     rows = []
-    for name in MODULES:
-        if only and not any(o in name for o in only):
-            continue
+    chosen = [m for m in MODULES if not only or any(o in m for o in only)]
+    for k, name in enumerate(chosen):
+        if sys.stderr.isatty():
+            sys.stderr.write(f"\rbenchmarks [{k}/{len(chosen)}] {name} ...")
+            sys.stderr.flush()
         rows.extend(importlib.import_module(name).run(quick=quick))
+    if sys.stderr.isatty():
+        sys.stderr.write("\r" + " " * 60 + "\r")
     return rows
 
 

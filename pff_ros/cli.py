@@ -107,7 +107,9 @@ def cmd_plan(args):
     part = load_part(args.part or default_part_name())
     device = load_device(args.device)
     opts = PlanOptions(verify=not args.no_verify, trials=args.trials, seed=args.seed)
-    result = plan(part, device=device, family=args.family, options=opts)
+    bar = Progress("plan", not args.json)
+    result = plan(part, device=device, family=args.family, options=opts, progress=bar)
+    bar.done()
     s = result.strategy
     if args.output:
         with open(args.output, "w", encoding="utf-8") as fh:
@@ -473,6 +475,11 @@ def main(argv=None):
         msg = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         print(f"pff: error: {msg}", file=sys.stderr)
         return 2
+    except Exception as exc:  # noqa: BLE001 - a user sees one line, --debug shows the traceback
+        if args.debug:
+            raise
+        print(f"pff: internal error: {type(exc).__name__}: {exc} (run with --debug for details)", file=sys.stderr)
+        return 3
 
 
 if __name__ == "__main__":

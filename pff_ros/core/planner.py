@@ -671,7 +671,8 @@ def _family_job(job):
         return fam, None, str(exc)
 
 
-def plan(part: Part, device="ideal", family="auto", workspace=None, options=None, executor=None) -> PlanResult:
+def plan(part: Part, device="ideal", family="auto", workspace=None, options=None, executor=None,
+         progress=None) -> PlanResult:
     """Plan a sensorless strategy that brings ``part`` from any start to one known pose.
 
     Parameters
@@ -688,6 +689,8 @@ def plan(part: Part, device="ideal", family="auto", workspace=None, options=None
     executor : concurrent.futures.Executor, optional
         With "auto", the families are planned concurrently on it (they are independent);
         ranking and verification are unchanged.
+    progress : callable, optional
+        ``progress(fraction)`` during verification (and grammar tables).
 
     Raises
     ------
@@ -706,7 +709,8 @@ def plan(part: Part, device="ideal", family="auto", workspace=None, options=None
 
     def attempt(fam):
         try:
-            strat = _FAMILY_FUNCS[fam](part, ctx, opts)
+            strat = (grammar_family(part, ctx, opts, progress=progress) if fam == "grammar"
+                     else _FAMILY_FUNCS[fam](part, ctx, opts))
         except (PlanningError, ValueError) as exc:
             reasons.append(str(exc))
             return None
@@ -717,7 +721,7 @@ def plan(part: Part, device="ideal", family="auto", workspace=None, options=None
     def check(result):
         # a candidate auto would reject stops at its first failing chunk of starts
         ver = verify(result.strategy, opts.trials, opts.seed, ctx.workspace, settle=opts.settle,
-                     stop_at_failure=family == "auto")
+                     stop_at_failure=family == "auto", progress=progress)
         result.verification = ver
         result.strategy.metadata["verification"] = ver.to_json()
         return ver.success_rate >= 1.0

@@ -88,6 +88,7 @@ class FieldCompilerNode(Node):
         self.device = load_device(self.get_parameter("device").value)
         self.diag = Diagnostics(self, "pff_field_compiler", self.device.name)
         self.loaded = None
+        self.analysis = []
         self.state = "idle"
         self.t0 = None
         self.current_step = None
@@ -146,8 +147,15 @@ class FieldCompilerNode(Node):
         self.message = (f"loaded a {strategy.family} strategy: {len(strategy.steps)} steps, "
                         f"{compiled.total:.2f} s, for {self.device.name}")
         exact = all(c.exact for kind, c in compiled.steps if kind == "static")
+        # the field analysis of what the device realises, per step (potential, Lemma 4)
+        reports = [c.analyse(strategy.part.mass.radius) for kind, c in compiled.steps if kind == "static"]
+        self.analysis = [r.to_json() for r in reports]
+        without = [i + 1 for i, r in enumerate(reports) if not r.potential]
         self.diag.report(OK if exact else WARN, self.message, steps=len(strategy.steps),
-                         exact="yes" if exact else "approximated")
+                         exact="yes" if exact else "approximated",
+                         steps_without_potential=",".join(map(str, without)) or "none",
+                         steps_with_lemma4_guarantee=",".join(str(i + 1) for i, r in enumerate(reports) if r.lemma4)
+                         or "none")
         self.get_logger().info(self.message)
         self._publish_status()
 
