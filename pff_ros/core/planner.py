@@ -311,16 +311,18 @@ def _positioning(part, ctx, opts, analysis, alpha, theta_f):
 
     tried = []
     orth = alpha + 0.5 * math.pi
+    orth_field = Squeeze(orth, c, m)
     m0 = margin(theta_f - orth)
-    if m0 >= MIN_MARGIN:
-        try:
-            ctx.realise([Squeeze(orth, c, m)])
-            return [Squeeze(orth, c, m)], (f"orthogonal squeeze appended: position unique (footnote 6); "
-                                          f"arrives {math.degrees(m0):.1f} deg from instability")
-        except PlanningError as exc:
-            tried.append(f"orthogonal squeeze: {exc}")
-    else:
-        tried.append(f"orthogonal squeeze: the part arrives {math.degrees(m0):.2f} deg from its unstable orientation")
+    try:
+        ctx.realise([orth_field])
+        orth_error = None
+    except PlanningError as exc:
+        orth_error = str(exc)
+    if orth_error is None and m0 >= MIN_MARGIN:
+        return [orth_field], (f"orthogonal squeeze appended: position unique (footnote 6); "
+                              f"arrives {math.degrees(m0):.1f} deg from instability")
+    tried.append(f"orthogonal squeeze: {orth_error}" if orth_error else
+                 f"orthogonal squeeze: the part arrives {math.degrees(m0):.2f} deg from its unstable orientation")
     gammas = np.radians([45.0, 90.0, 135.0]) if ctx.device.kind != "ideal" else np.radians(np.arange(5.0, 180.0, 5.0))
     best = None
     for g in gammas:
@@ -351,13 +353,9 @@ def _positioning(part, ctx, opts, analysis, alpha, theta_f):
         if _same_outcome(part, ctx, opts, real, alpha, theta_f):
             return [fld], f"{name} appended: position unique ({'; '.join(tried)})"
         tried.append(f"{name}: its outcome depends on where along the line or how exactly the part arrives")
-    if m0 > 0.0:
-        try:
-            ctx.realise([Squeeze(orth, c, m)])
-            return [Squeeze(orth, c, m)], (f"orthogonal squeeze appended although FRAGILE: the part arrives only "
-                                          f"{math.degrees(m0):.2f} deg from its unstable orientation ({'; '.join(tried)})")
-        except PlanningError as exc:
-            tried.append(f"orthogonal squeeze: {exc}")
+    if orth_error is None and m0 > 0.0:
+        return [orth_field], (f"orthogonal squeeze appended although FRAGILE: the part arrives only "
+                              f"{math.degrees(m0):.2f} deg from its unstable orientation ({'; '.join(tried)})")
     raise PlanningError("squeeze: no realisable positioning step is robust from the oriented state ("
                         + "; ".join(tried) + ")")
 
