@@ -10,7 +10,8 @@ from pff_ros.core.dynamics import simulate
 from pff_ros.core.fields import Constant, Elliptic, Radial, Scaled, Skewed, Squeeze, Sum
 from pff_ros.core.library import library_part
 from pff_ros.core.planner import PlanOptions, plan
-from pff_ros.core.robustness import (RotatedField, Uncertainty, harden, monte_carlo, wilson_interval)
+from pff_ros.core.robustness import (RotatedField, Uncertainty, harden, monte_carlo, robustness_curve,
+                                     wilson_interval)
 
 
 def separating_field(width=1.5e-3):
@@ -63,8 +64,8 @@ def test_rotated_field_lifts_like_the_rotated_part(l_part):
 def test_success_falls_as_actuator_failures_rise():
     s = plan(library_part("chip_4x2mm"), device="microcilia", family="squeeze",
              options=PlanOptions(verify=False)).strategy
-    rates = [monte_carlo(s, Uncertainty(dead_fraction=f), runs=120, groups=12, seed=5).success_probability
-             for f in (0.0, 0.04, 0.3)]
+    rates = [rep.success_probability for _, rep in
+             robustness_curve(s, "dead_fraction", (0.0, 0.04, 0.3), runs=120, groups=12, seed=5)]
     assert rates[0] == 1.0 and rates[0] > rates[1] > rates[2]
 
 

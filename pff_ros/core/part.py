@@ -22,13 +22,6 @@ from shapely.validation import explain_validity
 DEFAULT_MAX_VERTICES = 10_000
 
 
-def rotation_matrices(theta):
-    """Rotation matrices for angles ``theta`` (rad), shape ``theta.shape + (2, 2)``."""
-    theta = np.asarray(theta, dtype=float)
-    c, s = np.cos(theta), np.sin(theta)
-    return np.stack([np.stack([c, -s], -1), np.stack([s, c], -1)], -2)
-
-
 def cross2(a, b):
     """z-component of the cross product of 2-vectors along the last axis."""
     return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]

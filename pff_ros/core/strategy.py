@@ -14,7 +14,7 @@ import numpy as np
 from .dynamics import Dynamics, SettleRule, SimulationResult, simulate
 from .fields import Field, field_from_json
 from .jsonpath import check_keys, number, require, vector
-from .part import Part, wrap_angle
+from .part import Part
 
 SCHEMA = "pff_ros/strategy/1"
 _TOP_KEYS = {"schema", "part", "device", "family", "dynamics", "steps", "predicted"}
@@ -201,10 +201,5 @@ def pose_errors(part: Part, final, predicted: Prediction):
     return dpos[rows, best], dang[rows, best]
 
 
-def canonical_angle(theta, symmetry_order):
-    """Angle reduced to ``[0, 2 pi / k)``."""
-    return np.mod(wrap_angle(theta), 2.0 * math.pi / symmetry_order)
-
-
-__all__ = ["SCHEMA", "Step", "Prediction", "Strategy", "execute", "pose_errors", "canonical_angle",
+__all__ = ["SCHEMA", "Step", "Prediction", "Strategy", "execute", "pose_errors",
            "SimulationResult"]

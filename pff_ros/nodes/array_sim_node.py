@@ -136,6 +136,9 @@ class ArraySimNode(Node):
                     arr = np.asarray(p.value, dtype=float)
                     if arr.size == 0 or arr.size % 3 or not np.all(np.isfinite(arr)):
                         raise ValueError("start_poses needs finite triples [x, y, theta, ...]")
+                elif p.name in ("dead_rows", "dead_actuators"):
+                    with self.lock:
+                        self.command = None  # the next command is realised with the new faults
                 elif p.name == "rate_hz":
                     self.timer.cancel()
                     self.timer = self.create_timer(1.0 / p.value, self._tick, clock=self.wall)

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import math
 import os
-import sys
 import traceback
 
 import numpy as np
@@ -167,6 +166,3 @@ def run_node(node_class, args=None):
         rclpy.try_shutdown()
     return 0
 
-
-def exit_with(code):
-    sys.exit(code)
