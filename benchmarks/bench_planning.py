@@ -14,7 +14,8 @@ from pff_ros.core.equilibria import radial_squeeze_analysis, squeeze_analysis, s
 from pff_ros.core.goldberg import plan_orienting
 from pff_ros.core.library import random_star
 from pff_ros.core.part import Part
-from pff_ros.core.planner import PlanOptions, plan, verify
+from pff_ros.core.planner import PlanOptions, plan
+from pff_ros.core.verification import verify
 
 
 def star(n, seed=7):

@@ -2,11 +2,9 @@
 20-vertex part, with a progress bar, against running the same runs one by one."""
 from __future__ import annotations
 
-import math
 import sys
 import time
 
-import numpy as np
 
 from benchmarks.common import Row
 from pff_ros.core.fields import Squeeze

@@ -135,7 +135,7 @@ def cmd_plan(args):
 
 
 def cmd_simulate(args):
-    from .core.strategy import execute
+    from .core.execution import execute
     strategy = _load_strategy(args.strategy)
     if not args.start:
         raise ValueError("give at least one --start x y theta")
@@ -154,7 +154,7 @@ def cmd_simulate(args):
 
 
 def cmd_verify(args):
-    from .core.planner import verify
+    from .core.verification import verify
     strategy = _load_strategy(args.strategy)
     bar = Progress("verify", not args.json)
     v = verify(strategy, trials=args.trials, seed=args.seed, progress=bar)
@@ -265,14 +265,9 @@ def cmd_plot(args):
 
 
 def _run_strategy(args):
-    from .core.planner import realised_fields
-    from .core.strategy import execute
-    from .core.devices import load_device
+    from .core.execution import execute, realised_fields, strategy_workspace
     strategy = _load_strategy(args.strategy)
-    try:
-        ws = load_device(strategy.device).workspace
-    except ValueError:
-        from .core.planner import IDEAL_WORKSPACE as ws
+    ws = strategy_workspace(strategy)
     starts = ws.random_starts(strategy.part, args.starts, np.random.default_rng(args.seed))
     fields = realised_fields(strategy)
     final, runs = execute(strategy, starts, fields=fields, record=True)
@@ -280,7 +275,8 @@ def _run_strategy(args):
 
 
 def _plot_run(args, out):
-    from .viz import field_label, plot_run
+    from .core.fields import field_label
+    from .viz import plot_run
     if not args.strategy:
         raise ValueError("pff plot run needs --strategy FILE")
     strategy, starts, final, runs, fields, ws = _run_strategy(args)

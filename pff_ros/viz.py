@@ -80,24 +80,6 @@ def plot_run(part: Part, steps, starts, finals, trajectories, path, title="", ex
     return _save(fig, path)
 
 
-def deg(rad):
-    """Degrees in [0, 360) for display (2 pi - 1e-12 shows as 0)."""
-    d = math.degrees(rad) % 360.0
-    return 0.0 if d > 360.0 - 5e-4 else d
-
-
-def field_label(field):
-    j = field.to_json()
-    t = j["type"]
-    if t == "squeeze":
-        return f"squeeze at {math.degrees(j['angle']) % 180:.0f} deg"
-    if t == "scaled":
-        return f"{j['factor']:.3g} x {field_label(field.field)}"
-    if t == "sum":
-        return " + ".join(field_label(f) for f in field.terms)
-    return t.replace("_", " ")
-
-
 # ------------------------------------------------------------------ figures of issue 5
 STABLE_COLOR = "#1a9850"
 UNSTABLE_COLOR = "#d73027"
@@ -251,7 +233,8 @@ def animate_run(part: Part, strategy, trajectories, path, fields=None, frames=60
     """Animated GIF of a run: parts from every start, the current step's field behind.
     ``trajectories`` is a list per step of per-start ``[t, x, y, theta]`` arrays."""
     from matplotlib.animation import FuncAnimation, PillowWriter
-    bounds = np.concatenate([[0.0], np.cumsum([s.duration for s in strategy.steps])])
+    from .core.execution import step_starts
+    bounds = step_starts([s.duration for s in strategy.steps])
     total = bounds[-1]
     fields = fields or [s.field for s in strategy.steps]
     if extent is None:
@@ -322,12 +305,12 @@ def plot_architecture(path):
 
 def plot_sorting(parts, sequence, starts, path, workspace, colors=("#e66101", "#5e3c99"), dynamics=None):
     """Fig. 1: the parts at random starts, then after each field of the sorting sequence."""
-    from .core.dynamics import Dynamics, SettleRule, simulate
+    from .core.dynamics import ANALYSIS_SETTLE, Dynamics, simulate
     dyn = dynamics or Dynamics()
     stages = [("random starts", None)] + [(name, f) for name, f, _ in sequence]
     states = [list(starts)]
     for name, f, dur in sequence:
-        states.append([simulate(f, part, p, dur, dyn, SettleRule(rtol=3e-3, max_time_factor=1e4),
+        states.append([simulate(f, part, p, dur, dyn, ANALYSIS_SETTLE,
                                 stop_when_settled=f.has_potential).final for part, p in zip(parts, states[-1])])
     ext = (workspace.xmin, workspace.ymin, workspace.xmax, workspace.ymax)
     fig, axes = plt.subplots(1, len(stages), figsize=(4.2 * len(stages), 4.4), squeeze=False)

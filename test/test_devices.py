@@ -8,9 +8,12 @@ from pff_ros.core.compiler import (NotRealisableError, command_layout, compile_f
                                    rect_fraction_positive, realised_from_command)
 from pff_ros.core.devices import device_names, load_device, parse_device
 from pff_ros.core.fields import CoarseRadial, Radial, Squeeze
-from pff_ros.core.grammar import Operator, TransitionTable, build_table, search
+from pff_ros.core.grammar import Operator, TransitionTable, search
 from pff_ros.core.library import library_part
-from pff_ros.core.planner import DeviceContext, PlanningError, grammar_family, plan, verify
+from pff_ros.core.families import grammar_family
+from pff_ros.core.plan_context import DeviceContext
+from pff_ros.core.planner import PlanningError, plan
+from pff_ros.core.verification import verify
 
 
 def test_shipped_profiles_load_with_their_geometry():

@@ -1,5 +1,4 @@
 """Every picture renders, and something true can be read back from its pixels."""
-import math
 
 import numpy as np
 import pytest
@@ -9,7 +8,7 @@ from scipy import ndimage
 from pff_ros import viz
 from pff_ros.core.compiler import compile_field
 from pff_ros.core.devices import load_device
-from pff_ros.core.fields import Radial, Squeeze
+from pff_ros.core.fields import Squeeze
 from pff_ros.core.library import library_part
 from pff_ros.core.part import Part
 
@@ -95,7 +94,7 @@ def test_command_map_shows_which_actuators_fire(tmp_path):
 
 def test_strategy_snapshots_and_animation(tmp_path):
     from pff_ros.core.planner import PlanOptions, plan
-    from pff_ros.core.strategy import execute
+    from pff_ros.core.execution import execute
     part = library_part("rect_3x1")
     s = plan(part, family="elliptic", options=PlanOptions(verify=False)).strategy
     starts = np.array([[3e-3, 2e-3, 0.5], [-4e-3, -1e-3, 2.0]])

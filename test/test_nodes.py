@@ -2,7 +2,6 @@
 Context, one executor thread per node, destroys the nodes before shutdown and joins
 its threads."""
 import json
-import math
 import time
 
 import numpy as np

@@ -6,11 +6,13 @@ import numpy as np
 import pytest
 
 from pff_ros.core.equilibria import pivot_point
-from pff_ros.core.fields import Squeeze
 from pff_ros.core.library import library_part
 from pff_ros.core.part import Part
-from pff_ros.core.planner import (IDEAL_WORKSPACE, PlanOptions, PlanningError, plan, ufo_equilibria, verify)
-from pff_ros.core.strategy import Step, Strategy, execute
+from pff_ros.core.execution import IDEAL_WORKSPACE, execute
+from pff_ros.core.families import ufo_equilibria
+from pff_ros.core.planner import PlanOptions, PlanningError, plan
+from pff_ros.core.strategy import Step, Strategy
+from pff_ros.core.verification import verify
 from shapes import comet, random_polygon
 
 
@@ -88,7 +90,8 @@ def test_universal_feeder_orienter_equilibria():
 
 def test_morph_variant_reaches_the_same_pose():
     part = library_part("l_shape")
-    from pff_ros.core.planner import DeviceContext, radial_family
+    from pff_ros.core.families import radial_family
+    from pff_ros.core.plan_context import DeviceContext
     from pff_ros.core.devices import load_device
     ctx = DeviceContext(load_device("ideal"))
     static = radial_family(part, ctx)

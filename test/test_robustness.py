@@ -2,7 +2,6 @@
 import math
 
 import numpy as np
-import pytest
 from shapely.geometry import Point
 
 from pff_ros.core.analysis import analyse, connector_angles

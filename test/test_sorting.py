@@ -1,5 +1,4 @@
 """Sensorless sorting (Fig. 1), the search over a field vocabulary, and part contacts."""
-import time
 
 import numpy as np
 from PIL import Image
@@ -24,12 +23,12 @@ def test_fig1_sorts_small_and_large_squares_from_random_starts():
     assert plan.sorted and [name for name, _, _ in plan.sequence][:2] == ["centre", "separate"]
     # an independent seeded run of 40 starts per part: every one ends in its own region
     check = plan_sorting([small, large], regions, plan.sequence, ws, max_length=1, starts=1, seed=99)
-    from pff_ros.core.dynamics import SettleRule, simulate
+    from pff_ros.core.dynamics import ANALYSIS_SETTLE, simulate
     rng = np.random.default_rng(7)
     for part, region in zip((small, large), regions):
         poses = ws.random_starts(part, 40, rng)
         for _, f, d in plan.sequence:
-            poses = simulate(f, part, poses, d, settle=SettleRule(rtol=3e-3, max_time_factor=1e4),
+            poses = simulate(f, part, poses, d, settle=ANALYSIS_SETTLE,
                              stop_when_settled=f.has_potential).final
         c = part.centroid_world(poses)
         import shapely

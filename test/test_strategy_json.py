@@ -8,7 +8,8 @@ import pytest
 
 from pff_ros.core.dynamics import Dynamics
 from pff_ros.core.fields import Radial, Squeeze
-from pff_ros.core.strategy import Prediction, Step, Strategy, execute, pose_errors
+from pff_ros.core.execution import execute
+from pff_ros.core.strategy import Prediction, Step, Strategy, pose_errors
 
 
 def sample_strategy(part):

@@ -386,6 +386,48 @@ def _compile_plate(field, device, s, nearest):
                           "approximations": [f"nearest vocabulary field {device.vocabulary[i].name}"]})
 
 
+def morph_refusal(device: DeviceProfile):
+    """Why ``device`` cannot stream a morph step (a field interpolated in time), or None.
+
+    A morph needs continuous magnitudes: the ideal device and arrays with continuous
+    actuators stream it; binary or N-level arrays and plates (a finite vocabulary) do
+    not.  The planner and the field compiler both ask this one question."""
+    if device.kind == "ideal" or (device.kind == "array" and device.magnitude_mode == "continuous"):
+        return None
+    what = "a plate realises only its vocabulary" if device.kind == "plate" else \
+        f"its actuators are {device.magnitude_mode}"
+    return f"{device.name} cannot stream a morph step exactly (a morph needs continuous magnitudes; {what})"
+
+
+def realise_exactly(device: DeviceProfile, fields):
+    """``(strategy_fields, realised_fields)``: the multiple of each field that ``device``
+    realises exactly, and what it produces.
+
+    Raises
+    ------
+    NotRealisableError
+        Naming the first field the device cannot realise (or a morph it cannot stream).
+    """
+    if device.kind == "ideal":
+        return list(fields), list(fields)
+    out, real = [], []
+    for f in fields:
+        if f.time_varying:
+            reason = morph_refusal(device)
+            if reason:
+                raise NotRealisableError(reason)
+            ends = (compile_field(f.start, device), compile_field(f.end, device))
+            if any(c.scale != 1.0 for c in ends):
+                raise NotRealisableError(f"{device.name} realises the ends of a morph step only scaled")
+            out.append(f)
+            real.append(type(f)(ends[0].realised, ends[1].realised))
+            continue
+        c = compile_field(f, device)
+        out.append(f if c.scale == 1.0 else c.scale * f)
+        real.append(c.realised)
+    return out, real
+
+
 # ------------------------------------------------------------------ command encoding
 def command_layout(shape, labels):
     """``[(label, size, stride), ...]`` per the MultiArrayLayout rules: the stride of a

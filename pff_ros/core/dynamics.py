@@ -70,8 +70,9 @@ class SettleRule:
     (a part creeping away from an unstable equilibrium speeds up).  For static fields the
     linearised distance to the equilibrium, the Newton step ``|J^+ f|`` (pseudo-inverse:
     a squeeze's along-line direction is neutral), must also be below ``distance_tol``
-    part radii (positions) and radians (angles): a slow mode then cannot pass for settled.  ``rtol`` is the integrator's local error
-    tolerance relative to r_P (positions) and 1 rad (angles).
+    part radii (positions) and radians (angles): a slow mode then cannot pass for settled.
+    ``rtol`` is the integrator's local error tolerance relative to r_P (positions) and
+    1 rad (angles).
     """
 
     speed_tol: float | None = None
@@ -79,6 +80,19 @@ class SettleRule:
     rtol: float = 1e-5
     max_time_factor: float = 400.0
     distance_tol: float = 1e-3
+
+
+#: Tight tolerances for unit-level checks of the dynamics.
+DEFAULT_SETTLE = SettleRule()
+#: What planners, verification and the grammar tables use: loose enough to be fast, and
+#: up to 10,000 characteristic times for parts that converge algebraically.
+PLANNING_SETTLE = SettleRule(rtol=2e-3, max_time_factor=10000.0)
+#: Monte Carlo, sorting searches and pictures: slightly looser still.
+ANALYSIS_SETTLE = SettleRule(rtol=3e-3, max_time_factor=10000.0)
+#: Local error tolerance of the array's streaming stepper (part radii / radians).
+STREAMING_RTOL = 2e-3
+#: Integrator iterations (accepted or rejected batch steps) before a run gives up.
+MAX_ITERATIONS = 1_000_000
 
 
 @dataclass
@@ -100,7 +114,10 @@ class SimulationResult:
     trajectories : list of ndarray (T_k, 4)
         ``[t, x, y, theta]`` rows per start (unwrapped theta), when recorded.
     steps : int
-        Accepted integrator steps of the slowest member.
+        Batch iterations in which at least one member accepted a step.
+    capped : bool
+        True when the run stopped at the iteration cap (``MAX_ITERATIONS``) before every
+        member reached its end time: the poses are then where the parts had got to.
     """
 
     final: np.ndarray
@@ -109,6 +126,7 @@ class SimulationResult:
     end_time: float
     trajectories: list = dc_field(default_factory=list)
     steps: int = 0
+    capped: bool = False
 
 
 def characteristic_time(field: Field, part: Part, dynamics: Dynamics) -> float:
@@ -128,8 +146,38 @@ def velocities(field: Field, part: Part, centroids, thetas, dynamics: Dynamics, 
     return v, om
 
 
+
+
+class FieldRHS:
+    """Right-hand side ``dy/dt`` of the first-order model for rows ``y = [cx, cy, theta]``
+    (centroid and orientation) on one field.
+
+    Parameters
+    ----------
+    field : Field
+    part : Part
+    dynamics : Dynamics
+    s : float, optional
+        Fixed step fraction of a time-varying field (a streamed morph).
+    duration : float, optional
+        With a time-varying field and no ``s``: the field sees ``s = t / duration``.
+    """
+
+    def __init__(self, field: Field, part: Part, dynamics: Dynamics, s=None, duration=None):
+        self.field, self.part, self.dynamics = field, part, dynamics
+        self.s, self.duration = s, duration
+
+    def __call__(self, y, t):
+        s = self.s
+        if s is None and self.field.time_varying and self.duration:
+            s = np.asarray(t / self.duration)
+        v, om = velocities(self.field, self.part, y[:, :2], y[:, 2], self.dynamics, s)
+        return np.column_stack([v, om])
+
+
 ROS2_GAMMA = 1.0 + 1.0 / math.sqrt(2.0)
 _EYE3 = np.eye(3)
+_STALE = 10**9
 
 
 def fd_jacobians(rhs, y, t, f0, scale):
@@ -142,19 +190,188 @@ def fd_jacobians(rhs, y, t, f0, scale):
     return np.transpose((fp - f0[None]) / eta[:, None, None], (1, 2, 0))
 
 
-def ros2_step(rhs, y, t, h, f0, jac):
-    """One ROS2 step (Verwer et al. 1999): linearly implicit, L-stable and of order 2
-    for any Jacobian approximation (a W-method).  Returns the new state and the local
-    error estimate (difference to the embedded first-order solution)."""
-    w = _EYE3[None] - (ROS2_GAMMA * h)[:, None, None] * jac
-    k1 = np.linalg.solve(w, f0[..., None])[..., 0]
-    f1 = rhs(y + h[:, None] * k1, t + h)
-    k2 = np.linalg.solve(w, (f1 - 2.0 * k1)[..., None])[..., 0]
-    return y + h[:, None] * (1.5 * k1 + 0.5 * k2), 0.5 * h[:, None] * (k1 + k2)
+class Rosenbrock2:
+    """ROS2 (Verwer et al. 1999): linearly implicit, L-stable and of order 2 for any
+    Jacobian approximation (a W-method).  A finite-difference 3x3 Jacobian per member is
+    reused for up to ``reuse`` accepted steps and refreshed after a rejection.  The stiff
+    translation of a part onto a squeeze line decays in one step, so the step size
+    follows the slow rotation instead of the fast translation.
+
+    Implements only a step; :func:`drive` controls the step size.
+    """
+
+    order = 2
+    stiff = True
+
+    def __init__(self, n, scale, reuse=10):
+        self.scale = scale
+        self.reuse = reuse
+        self.jacobians = np.zeros((n, 3, 3))
+        self.age = np.full(n, _STALE)
+
+    def invalidate(self):
+        """The field changed: every Jacobian is refreshed at the next step."""
+        self.age[:] = _STALE
+
+    def step(self, rhs, idx, y, t, h, f0):
+        """One step of members ``idx`` from ``(y, t)`` with sizes ``h``; returns the new
+        states, the local error estimate and ``None`` (no derivative at the new state)."""
+        stale = self.age[idx] >= self.reuse
+        if stale.any():
+            k = idx[stale]
+            self.jacobians[k] = fd_jacobians(rhs, y[stale], t[stale], f0[stale], self.scale)
+            self.age[k] = 0
+        jac = self.jacobians[idx]
+        w = _EYE3[None] - (ROS2_GAMMA * h)[:, None, None] * jac
+        k1 = np.linalg.solve(w, f0[..., None])[..., 0]
+        f1 = rhs(y + h[:, None] * k1, t + h)
+        k2 = np.linalg.solve(w, (f1 - 2.0 * k1)[..., None])[..., 0]
+        return y + h[:, None] * (1.5 * k1 + 0.5 * k2), 0.5 * h[:, None] * (k1 + k2), None
+
+    def record(self, accepted, rejected):
+        self.age[accepted] += 1
+        self.age[rejected] = _STALE  # a rejected step gets a fresh Jacobian
+
+    def newton_steps(self, idx, f):
+        """Linearised distance ``J^+ f`` to the equilibrium of members ``idx``."""
+        return np.einsum("pij,pj->pi", np.linalg.pinv(self.jacobians[idx], rcond=1e-9), f)
+
+
+class BogackiShampine:
+    """Bogacki-Shampine 3(2): explicit, first-same-as-last; for time-varying fields."""
+
+    order = 3
+    stiff = False
+
+    def invalidate(self):
+        pass
+
+    def step(self, rhs, idx, y, t, h, f0):
+        k2 = rhs(y + (0.5 * h)[:, None] * f0, t + 0.5 * h)
+        k3 = rhs(y + (0.75 * h)[:, None] * k2, t + 0.75 * h)
+        ynew = y + h[:, None] * (2.0 / 9.0 * f0 + 1.0 / 3.0 * k2 + 4.0 / 9.0 * k3)
+        k4 = rhs(ynew, t + h)
+        err = h[:, None] * (-5.0 / 72.0 * f0 + 1.0 / 12.0 * k2 + 1.0 / 9.0 * k3 - 1.0 / 8.0 * k4)
+        return ynew, err, k4
+
+    def record(self, accepted, rejected):
+        pass
+
+    def newton_steps(self, idx, f):
+        return None
+
+
+class SettleTracker:
+    """The settle rule of :class:`SettleRule`, member by member, fed with every accepted
+    step: slow for a dwell, slow over at least two steps, not speeding up, and (for a
+    stiff stepper) a small Newton distance to the equilibrium."""
+
+    def __init__(self, f0, radius, speed_tol, dwell, distance_tol, scale):
+        n = len(f0)
+        self.radius, self.speed_tol, self.dwell = radius, speed_tol, dwell
+        self.distance_tol, self.scale = distance_tol, scale
+        self.settled = np.zeros(n, dtype=bool)
+        self.settled_at = np.full(n, np.nan)
+        self.below_since = np.full(n, np.nan)
+        self.entry_speed = np.full(n, np.inf)
+        self.low_steps = np.zeros(n, dtype=int)
+        sp0 = self.speed(f0)
+        slow0 = sp0 < speed_tol
+        self.below_since[slow0] = 0.0
+        self.entry_speed[slow0] = sp0[slow0]
+
+    def speed(self, f):
+        return np.maximum(np.hypot(f[:, 0], f[:, 1]), np.abs(f[:, 2]) * self.radius)
+
+    def update(self, acc, t, f, stepper):
+        """Members ``acc`` accepted a step to times ``t`` with derivatives ``f``; returns
+        which of them meet the rule now."""
+        sp = self.speed(f)
+        slow = sp < self.speed_tol
+        bs = self.below_since[acc]
+        entering = slow & np.isnan(bs)
+        self.entry_speed[acc] = np.where(entering, sp, np.where(slow, self.entry_speed[acc], np.inf))
+        bs = np.where(slow, np.where(np.isnan(bs), t, bs), np.nan)
+        self.below_since[acc] = bs
+        self.low_steps[acc] = np.where(slow, self.low_steps[acc] + 1, 0)
+        # slow but speeding up means leaving an unstable equilibrium: not settled
+        done = slow & (t - bs >= self.dwell) & (self.low_steps[acc] >= 2) & (sp <= self.entry_speed[acc])
+        if stepper.stiff and done.any():
+            sel = np.flatnonzero(done)
+            newton = stepper.newton_steps(acc[sel], f[sel])
+            near = np.abs(newton / self.scale).max(axis=1) <= self.distance_tol
+            done[sel[~near]] = False
+        newly = done & ~self.settled[acc]
+        self.settled_at[acc[newly]] = t[newly]
+        self.settled[acc] |= done
+        return done
+
+    def finish(self, t):
+        """Settled flags and settle times at the end of the run; a part still slow for a
+        dwell when a fixed-duration run ends counts as settled then."""
+        late = ~self.settled & ~np.isnan(self.below_since) & (t - self.below_since >= self.dwell)
+        self.settled_at[late] = t[late]
+        settled = self.settled | late
+        return settled, np.where(settled, self.settled_at, np.nan)
+
+
+@dataclass
+class DriveStats:
+    """What one :func:`drive` call did: batch iterations, iterations with an accepted
+    step, and whether it stopped at the iteration cap."""
+
+    iterations: int = 0
+    steps: int = 0
+    capped: bool = False
+
+
+def drive(stepper, rhs, y, t, f, h, t_end, active, *, tol, scale, h_min, h_max,
+          on_accept=None, max_iterations=MAX_ITERATIONS) -> DriveStats:
+    """The one adaptive step-size loop: advance the ``active`` members of ``y`` (rows
+    ``[cx, cy, theta]``, updated in place with ``t``, ``f = rhs(y, t)`` and ``h``) until
+    each reaches ``t_end`` or ``on_accept(acc)`` returns True for it.
+
+    The error norm is the largest component of ``|err / scale|`` over ``tol``; a step is
+    accepted below 1 or at the minimum step; the new size is ``0.9 norm^(-1/(order+1))``
+    times the old, clipped to [0.2, 5] and to [h_min, h_max].
+    """
+    stats = DriveStats()
+    t_end = np.broadcast_to(np.asarray(t_end, dtype=float), t.shape)
+    exponent = -1.0 / (stepper.order + 1.0)
+    while active.any():
+        if stats.iterations >= max_iterations:
+            stats.capped = True
+            break
+        stats.iterations += 1
+        idx = np.flatnonzero(active)
+        ti = t[idx]
+        hi = np.minimum(h[idx], t_end[idx] - ti)
+        ynew, err, fnew = stepper.step(rhs, idx, y[idx], ti, hi, f[idx])
+        norm = np.abs(err / scale).max(axis=1) / tol
+        finite = np.all(np.isfinite(ynew), axis=1) & np.isfinite(norm)
+        norm = np.where(finite, norm, np.inf)
+        accept = (norm <= 1.0) | ((hi <= h_min) & finite)
+        factor = np.clip(0.9 * np.where(norm > 0, norm, 1e-10) ** exponent, 0.2, 5.0)
+        h[idx] = np.clip(hi * factor, h_min, h_max)
+        acc = idx[accept]
+        stepper.record(acc, idx[~accept])
+        if not acc.size:
+            continue
+        stats.steps += 1
+        y[acc] = ynew[accept]
+        t[acc] = ti[accept] + hi[accept]
+        f[acc] = fnew[accept] if fnew is not None else rhs(y[acc], t[acc])
+        te = t_end[acc]
+        stop = t[acc] >= te - 1e-12 * np.maximum(1.0, te)
+        if on_accept is not None:
+            stop = stop | on_accept(acc)
+        active[acc[stop]] = False
+    return stats
 
 
 def simulate(field: Field, part: Part, start_poses, duration=None, dynamics: Dynamics = Dynamics(),
-             settle: SettleRule = SettleRule(), record=False, stop_when_settled=None, progress=None):
+             settle: SettleRule = DEFAULT_SETTLE, record=False, stop_when_settled=None, progress=None,
+             max_iterations=MAX_ITERATIONS):
     """Batch-simulate parts from many start poses under one field.
 
     Parameters
@@ -174,6 +391,8 @@ def simulate(field: Field, part: Part, start_poses, duration=None, dynamics: Dyn
         Freeze a part once settled (default: True unless the field is time-varying).
     progress : callable, optional
         ``progress(fraction_done)`` after each accepted batch step.
+    max_iterations : int
+        Iteration cap; reaching it sets ``capped`` in the result.
 
     Returns
     -------
@@ -196,134 +415,48 @@ def simulate(field: Field, part: Part, start_poses, duration=None, dynamics: Dyn
     speed_tol = settle.speed_tol if settle.speed_tol is not None else 1e-4 * r / tau
     dwell = settle.dwell if settle.dwell is not None else 2.0 * tau
     t_end = duration if duration is not None else settle.max_time_factor * tau
-    s_of = (lambda t: t / duration) if (field.time_varying and duration) else (lambda t: None)
-
+    rhs = FieldRHS(field, part, dynamics, duration=duration if field.time_varying else None)
+    scale = np.array([r, r, 1.0])  # positions count in part radii, angles in radians
+    stepper = BogackiShampine() if field.time_varying else Rosenbrock2(n, scale)
     y = np.column_stack([part.centroid_world(starts), starts[:, 2]])
     t = np.zeros(n)
-    stiff = not field.time_varying
     h = np.full(n, min(0.01 * tau, t_end if t_end > 0 else 0.01 * tau))
-    h_max = max(50.0 * tau if stiff else 0.5 * dwell, 1e-12)
-    h_min = 1e-9 * tau
-    tol = settle.rtol
-    scale = np.array([r, r, 1.0])  # positions count in part radii, angles in radians
-
-    def rhs(yy, tt):
-        s = s_of(tt)
-        v, om = velocities(field, part, yy[:, :2], yy[:, 2], dynamics,
-                           None if s is None else np.asarray(s))
-        return np.column_stack([v, om])
-
-    def speed(k):
-        return np.maximum(np.hypot(k[:, 0], k[:, 1]), np.abs(k[:, 2]) * r)
-
-    def error_norm(e):
-        return np.abs(e / scale).max(axis=1) / tol
-
-    def step_bs23(yi, ti, hi, f0, idx):
-        """Bogacki-Shampine 3(2), explicit, first-same-as-last."""
-        k2 = rhs(yi + (0.5 * hi)[:, None] * f0, ti + 0.5 * hi)
-        k3 = rhs(yi + (0.75 * hi)[:, None] * k2, ti + 0.75 * hi)
-        ynew = yi + hi[:, None] * (2.0 / 9.0 * f0 + 1.0 / 3.0 * k2 + 4.0 / 9.0 * k3)
-        k4 = rhs(ynew, ti + hi)
-        err = hi[:, None] * (-5.0 / 72.0 * f0 + 1.0 / 12.0 * k2 + 1.0 / 9.0 * k3 - 1.0 / 8.0 * k4)
-        return ynew, error_norm(err), k4, 3.0
-
-
-    jacobians = np.zeros((n, 3, 3))
-    jac_age = np.full(n, 10**9)
-
-    def refresh_jacobians(idx, yi, ti, f0):
-        stale = jac_age[idx] >= 10
-        if stale.any():
-            k = idx[stale]
-            jacobians[k] = fd_jacobians(rhs, yi[stale], ti[stale], f0[stale], scale)
-            jac_age[k] = 0
-
-    def step_ros2(yi, ti, hi, f0, idx):
-        """ROS2 (Verwer et al. 1999): linearly implicit, L-stable, of order 2 for any
-        Jacobian approximation (a W-method), so a finite-difference 3x3 Jacobian per member
-        is reused for up to ten accepted steps and refreshed after a rejection.  The
-        stiff translation of a part onto a squeeze line decays in one step, so the step
-        size follows the slow rotation instead of the fast translation."""
-        refresh_jacobians(idx, yi, ti, f0)
-        ynew, err = ros2_step(rhs, yi, ti, hi, f0, jacobians[idx])
-        return ynew, error_norm(err), None, 2.0
-
-    step = step_ros2 if stiff else step_bs23
+    h_max = max(50.0 * tau if stepper.stiff else 0.5 * dwell, 1e-12)
+    f = rhs(y, t) if n else np.zeros((0, 3))
+    tracker = SettleTracker(f, r, speed_tol, dwell, settle.distance_tol, scale)
     active = np.ones(n, dtype=bool) if t_end > 0 else np.zeros(n, dtype=bool)
-    settled = np.zeros(n, dtype=bool)
-    below_since = np.full(n, np.nan)
-    settled_at = np.full(n, np.nan)
-    entry_speed = np.full(n, np.inf)
-    low_steps = np.zeros(n, dtype=int)
-    k1 = rhs(y, t) if n else np.zeros((0, 3))
-    sp0 = speed(k1)
-    below_since[sp0 < speed_tol] = 0.0
-    entry_speed[sp0 < speed_tol] = sp0[sp0 < speed_tol]
     trajectories = [[np.array([0.0, *starts[i]])] for i in range(n)] if record else []
-    steps = 0
-    while active.any():
-        idx = np.flatnonzero(active)
-        hi = np.minimum(h[idx], t_end - t[idx])
-        yi, ti, f0 = y[idx], t[idx], k1[idx]
-        ynew, err, fnew, order = step(yi, ti, hi, f0, idx)
-        finite = np.all(np.isfinite(ynew), axis=1) & np.isfinite(err)
-        err = np.where(finite, err, np.inf)
-        accept = (err <= 1.0) | ((hi <= h_min) & finite)
-        factor = np.clip(0.9 * np.where(err > 0, err, 1e-10) ** (-1.0 / (order + 1.0)), 0.2, 5.0)
-        h[idx] = np.clip(hi * factor, h_min, h_max)
-        acc = idx[accept]
-        jac_age[acc] += 1
-        jac_age[idx[~accept]] = 10**9  # a rejected step gets a fresh Jacobian
-        if acc.size:
-            steps += 1
-            y[acc] = ynew[accept]
-            t[acc] = ti[accept] + hi[accept]
-            k1[acc] = fnew[accept] if fnew is not None else rhs(y[acc], t[acc])
-            sp = speed(k1[acc])
-            slow = sp < speed_tol
-            bs = below_since[acc]
-            entering = slow & np.isnan(bs)
-            entry_speed[acc] = np.where(entering, sp, np.where(slow, entry_speed[acc], np.inf))
-            bs = np.where(slow, np.where(np.isnan(bs), t[acc], bs), np.nan)
-            below_since[acc] = bs
-            low_steps[acc] = np.where(slow, low_steps[acc] + 1, 0)
-            # slow but speeding up means leaving an unstable equilibrium: not settled
-            done_settle = slow & (t[acc] - bs >= dwell) & (low_steps[acc] >= 2) & (sp <= entry_speed[acc])
-            if stiff and done_settle.any():
-                cand = acc[done_settle]
-                newton = np.einsum("pij,pj->pi", np.linalg.pinv(jacobians[cand], rcond=1e-9), k1[cand])  # noqa
-                near = np.abs(newton / scale).max(axis=1) <= settle.distance_tol
-                done_settle[np.flatnonzero(done_settle)[~near]] = False
-            newly = done_settle & ~settled[acc]
-            settled_at[acc[newly]] = t[acc[newly]]
-            settled[acc] = settled[acc] | done_settle
-            finished = t[acc] >= t_end - 1e-12 * max(1.0, t_end)
-            stop = finished | (done_settle if stop_when_settled else np.zeros_like(finished))
-            active[acc[stop]] = False
-            if record:
-                poses_now = part.pose_from_centroid(y[acc, :2], y[acc, 2])
-                for j, i in enumerate(acc):
-                    trajectories[i].append(np.array([t[i], *poses_now[j]]))
-            if progress is not None:
-                progress(float(np.mean(np.where(active, t / t_end if t_end > 0 else 1.0, 1.0))))
+
+    def on_accept(acc):
+        done = tracker.update(acc, t[acc], f[acc], stepper)
+        if record:
+            poses_now = part.pose_from_centroid(y[acc, :2], y[acc, 2])
+            for j, i in enumerate(acc):
+                trajectories[i].append(np.array([t[i], *poses_now[j]]))
+        if progress is not None:
+            still = active.copy()
+            still[acc[done]] = not stop_when_settled
+            still[acc[t[acc] >= t_end - 1e-12 * max(1.0, t_end)]] = False
+            progress(float(np.mean(np.where(still, t / t_end if t_end > 0 else 1.0, 1.0))))
+        return done if stop_when_settled else np.zeros_like(done)
+
+    stats = drive(stepper, rhs, y, t, f, h, t_end, active, tol=settle.rtol, scale=scale,
+                  h_min=1e-9 * tau, h_max=h_max, on_accept=on_accept, max_iterations=max_iterations)
     final = part.pose_from_centroid(y[:, :2], y[:, 2]) if n else np.zeros((0, 3))
-    # a part still under tolerance at the end of a fixed-duration run counts as settled
-    late = ~settled & ~np.isnan(below_since) & (t - below_since >= dwell)
-    settled_at[late] = t[late]
-    settled |= late
-    settle_times = np.where(settled, settled_at, np.nan)
+    settled, settle_times = tracker.finish(t)
     final = final.copy()
     final[:, 2] = wrap_angle(final[:, 2])
     trajs = [np.vstack(tr) for tr in trajectories] if record else []
     return SimulationResult(final=final, settled=settled, settle_times=settle_times,
-                            end_time=float(t.max()) if n else 0.0, trajectories=trajs, steps=steps)
+                            end_time=float(t.max()) if n else 0.0, trajectories=trajs, steps=stats.steps,
+                            capped=stats.capped)
 
 
 class Stepper:
     """Advances many parts through whatever field is applied, tick by tick (the loop of
-    an array driver).  Keeps each part's step size and Jacobian between ticks, so a
-    tick costs about one ROS2 step; a new field invalidates the Jacobians.
+    an array driver), with the same stepper and step-size control as :func:`simulate`.
+    Keeps each part's step size and Jacobian between ticks, so a tick costs about one
+    ROS2 step; a new field invalidates the Jacobians.
 
     Parameters
     ----------
@@ -332,10 +465,14 @@ class Stepper:
     dynamics : Dynamics
     rtol : float
         Local error tolerance (part radii / radians).
+    max_iterations : int
+        Iteration cap of one tick; :meth:`advance` reports when it is reached.
     """
 
-    def __init__(self, part: Part, poses, dynamics: Dynamics = Dynamics(), rtol=2e-3):
+    def __init__(self, part: Part, poses, dynamics: Dynamics = Dynamics(), rtol=STREAMING_RTOL,
+                 max_iterations=10_000):
         self.part, self.dynamics, self.rtol = part, dynamics, rtol
+        self.max_iterations = max_iterations
         self.scale = np.array([part.mass.radius, part.mass.radius, 1.0])
         self.set_poses(poses)
 
@@ -343,7 +480,7 @@ class Stepper:
         poses = np.atleast_2d(np.asarray(poses, dtype=float))
         self.y = np.column_stack([self.part.centroid_world(poses), poses[:, 2]])
         self.h = np.full(len(poses), np.nan)
-        self.jac = None
+        self.stepper = Rosenbrock2(len(poses), self.scale)
         self._field = None
 
     @property
@@ -352,44 +489,24 @@ class Stepper:
         p[:, 2] = wrap_angle(p[:, 2])
         return p
 
-    def advance(self, field: Field | None, dt, s=None):
-        """Move every part ``dt`` seconds under ``field`` (None: nothing moves)."""
-        if field is None or dt <= 0 or not len(self.y):
-            return self.poses
-        part, dyn = self.part, self.dynamics
-
-        def rhs(yy, tt):
-            v, om = velocities(field, part, yy[:, :2], yy[:, 2], dyn, s)
-            return np.column_stack([v, om])
-
+    def advance(self, field: Field | None, dt, s=None) -> DriveStats:
+        """Move every part ``dt`` seconds under ``field`` (None: nothing moves); returns
+        the tick's :class:`DriveStats` (``capped`` when the iteration cap stopped it)."""
         n = len(self.y)
-        t = np.zeros(n)
-        f0 = rhs(self.y, t)
-        if field is not self._field or self.jac is None:
-            self.jac = fd_jacobians(rhs, self.y, t, f0, self.scale)
+        if field is None or dt <= 0 or not n:
+            return DriveStats()
+        rhs = FieldRHS(field, self.part, self.dynamics, s=s)
+        if field is not self._field:
+            self.stepper.invalidate()
             self._field = field
-        tau = characteristic_time(field, part, dyn)
-        h = np.where(np.isnan(self.h), min(dt, 0.01 * tau if math.isfinite(tau) else dt), self.h)
-        active = np.ones(n, dtype=bool)
-        for _ in range(10000):
-            idx = np.flatnonzero(active)
-            if not idx.size:
-                break
-            hi = np.minimum(h[idx], dt - t[idx])
-            ynew, err = ros2_step(rhs, self.y[idx], t[idx], hi, f0[idx], self.jac[idx])
-            norm = np.abs(err / self.scale).max(axis=1) / self.rtol
-            norm = np.where(np.all(np.isfinite(ynew), axis=1), norm, np.inf)
-            ok = (norm <= 1.0) | (hi <= 1e-9 * dt)
-            factor = np.clip(0.9 * np.where(norm > 0, norm, 1e-10) ** (-1.0 / 3.0), 0.2, 5.0)
-            h[idx] = np.maximum(hi * factor, 1e-12)
-            acc = idx[ok]
-            self.y[acc] = ynew[ok]
-            t[acc] += hi[ok]
-            if acc.size:
-                f0[acc] = rhs(self.y[acc], t[acc])
-            rej = idx[~ok]
-            if rej.size:
-                self.jac[rej] = fd_jacobians(rhs, self.y[rej], t[rej], f0[rej], self.scale)
-            active[acc[t[acc] >= dt - 1e-12 * dt]] = False
+        tau = characteristic_time(field, self.part, self.dynamics)
+        if not math.isfinite(tau):
+            return DriveStats()  # a zero field: nothing moves
+        t = np.zeros(n)
+        f = rhs(self.y, t)
+        h = np.where(np.isnan(self.h), min(dt, 0.01 * tau), self.h)
+        stats = drive(self.stepper, rhs, self.y, t, f, h, dt, np.ones(n, dtype=bool), tol=self.rtol,
+                      scale=self.scale, h_min=1e-9 * min(dt, tau), h_max=50.0 * tau,
+                      max_iterations=self.max_iterations)
         self.h = h
-        return self.poses
+        return stats

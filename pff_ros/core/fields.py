@@ -640,3 +640,16 @@ def field_from_json(obj, path="field") -> Field:
     if kind == "scaled":
         return Scaled(number(get["factor"], p("factor")), field_from_json(get["field"], p("field")))
     return Morph(field_from_json(get["from"], p("from")), field_from_json(get["to"], p("to")))
+
+
+def field_label(field):
+    """A short human label of a field (squeeze angles in degrees)."""
+    j = field.to_json()
+    t = j["type"]
+    if t == "squeeze":
+        return f"squeeze at {math.degrees(j['angle']) % 180:.0f} deg"
+    if t == "scaled":
+        return f"{j['factor']:.3g} x {field_label(field.field)}"
+    if t == "sum":
+        return " + ".join(field_label(f) for f in field.terms)
+    return t.replace("_", " ")

@@ -15,8 +15,7 @@ from dataclasses import dataclass, field as dc_field
 
 import numpy as np
 
-from .dynamics import Dynamics, SettleRule, simulate
-from .fields import Field
+from .dynamics import PLANNING_SETTLE, Dynamics, simulate
 from .part import Part
 
 
@@ -95,8 +94,7 @@ def _table_key(part, operators, workspace, dynamics, samples, seed, position_tol
             position_tol, angle_tol, jitter_deg)
 
 
-def build_table(part: Part, operators, workspace, dynamics=Dynamics(), settle=SettleRule(rtol=2e-3,
-                max_time_factor=10000.0), samples=48, seed=0, position_tol=None, angle_tol=0.02,
+def build_table(part: Part, operators, workspace, dynamics=Dynamics(), settle=PLANNING_SETTLE, samples=48, seed=0, position_tol=None, angle_tol=0.02,
                 margin=0.25, progress=None, jitter_deg=2.0, cache=True) -> TransitionTable:
     """Cached per (part, vocabulary, workspace, dynamics, sampling); see :func:`_build_table`."""
     key = _table_key(part, operators, workspace, dynamics, samples, seed, position_tol, angle_tol, jitter_deg)
@@ -111,8 +109,7 @@ def build_table(part: Part, operators, workspace, dynamics=Dynamics(), settle=Se
     return table
 
 
-def _build_table(part: Part, operators, workspace, dynamics=Dynamics(), settle=SettleRule(rtol=2e-3,
-                 max_time_factor=10000.0), samples=48, seed=0, position_tol=None, angle_tol=0.02,
+def _build_table(part: Part, operators, workspace, dynamics=Dynamics(), settle=PLANNING_SETTLE, samples=48, seed=0, position_tol=None, angle_tol=0.02,
                  margin=0.25, progress=None, jitter_deg=2.0) -> TransitionTable:
     """Equilibria of every operator from ``samples`` random starts, then where every
     equilibrium of every operator goes under every operator, by simulation.
@@ -204,13 +201,12 @@ def search(table: TransitionTable, max_length=12) -> GrammarPlan:
             parent[key] = None
             queue.append((key, 1))
     best = min(start, key=lambda st: len(st[1]))
-    best_len = 1
     explored = 0
     while queue:
         (j, s), depth = queue.popleft()
         explored += 1
         if len(s) < len(best[1]):
-            best, best_len = (j, s), depth
+            best = (j, s)
         if len(s) == 1:
             return GrammarPlan(_path(parent, (j, s)), True, s, explored)
         if depth >= max_length:

@@ -32,6 +32,12 @@ def wrap_angle(theta):
     return np.mod(theta, 2.0 * math.pi)
 
 
+def display_degrees(rad):
+    """An angle in degrees in [0, 360) for display (2 pi - 1e-12 shows as 0)."""
+    d = math.degrees(rad) % 360.0
+    return 0.0 if d > 360.0 - 5e-4 else d
+
+
 def _ring_array(ring, where):
     try:
         arr = np.asarray(ring, dtype=float)

@@ -13,7 +13,7 @@ from dataclasses import asdict, dataclass, field as dc_field
 
 import numpy as np
 
-from .dynamics import SettleRule, simulate
+from .dynamics import ANALYSIS_SETTLE, simulate
 from .fields import Field, Wrench
 from .part import Part
 
@@ -155,7 +155,7 @@ def _faulty_fields(strategy, fields, device, unc, rng):
 
 
 def monte_carlo(strategy, uncertainty: Uncertainty = Uncertainty(), runs=1000, groups=50, seed=0, device=None,
-                settle=SettleRule(rtol=3e-3, max_time_factor=10000.0), progress=None) -> RobustnessReport:
+                settle=ANALYSIS_SETTLE, progress=None) -> RobustnessReport:
     """Success probability of ``strategy`` under ``uncertainty`` over ``runs`` simulated
     executions (random starts over the device area), in ``groups`` perturbation draws."""
     from .devices import load_device

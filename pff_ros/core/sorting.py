@@ -8,7 +8,6 @@ report that none exists within the search bound.
 """
 from __future__ import annotations
 
-import itertools
 import math
 from dataclasses import dataclass
 
@@ -16,7 +15,7 @@ import numpy as np
 import shapely
 from shapely.geometry import box
 
-from .dynamics import Dynamics, SettleRule, simulate
+from .dynamics import ANALYSIS_SETTLE, Dynamics, simulate
 from .fields import CoarseRadial, Constant, Scaled, Skewed, Squeeze, Sum
 
 
@@ -60,7 +59,7 @@ def _ends_in(part, poses, region):
 
 
 def plan_sorting(parts, regions, vocabulary, workspace, max_length=3, starts=24, seed=0,
-                 dynamics=Dynamics(), settle=SettleRule(rtol=3e-3, max_time_factor=10000.0)):
+                 dynamics=Dynamics(), settle=ANALYSIS_SETTLE):
     """Shortest sequence of vocabulary entries ``(name, field, duration)`` after which every
     part ``parts[i]`` ends with its centroid in ``regions[i]`` from all sampled starts.
 

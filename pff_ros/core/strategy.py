@@ -1,4 +1,4 @@
-"""Strategies: sequences of (field, duration) steps, their JSON form and execution.
+"""Strategies: sequences of (field, duration) steps, their predictions and JSON form.
 
 The JSON schema ``pff_ros/strategy/1`` is a public contract (``msg_docs/strategy.md``):
 other nodes and external tools read and write it.
@@ -11,7 +11,7 @@ from dataclasses import dataclass, field as dc_field
 
 import numpy as np
 
-from .dynamics import Dynamics, SettleRule, SimulationResult, simulate
+from .dynamics import Dynamics
 from .fields import Field, field_from_json
 from .jsonpath import check_keys, number, require, vector
 from .part import Part
@@ -68,6 +68,33 @@ class Prediction:
         return cls(arr, k, number(require(tol, "position", f"{path}.tolerance"), f"{path}.tolerance.position",
                                   positive=True),
                    number(require(tol, "angle", f"{path}.tolerance"), f"{path}.tolerance.angle", positive=True))
+
+    def errors(self, part: Part, poses):
+        """Position (m) and angle (rad) error of each pose to the nearest predicted pose,
+        up to symmetry; see :func:`pose_errors`."""
+        return pose_errors(part, poses, self)
+
+    def within(self, part: Part, poses):
+        """Which poses count as the predicted result: within ``position_tol`` and
+        ``angle_tol`` of a predicted pose, up to symmetry; NaN poses never do.
+
+        Returns
+        -------
+        ndarray (P,) of bool
+        """
+        dpos, dang = pose_errors(part, poses, self)
+        return (dpos <= self.position_tol) & (dang <= self.angle_tol)
+
+    def describe(self):
+        """The outcome in words: one pose, or how many (and a half turn apart when so)."""
+        n = len(self.poses)
+        if n == 1:
+            return "one pose"
+        if n == 2:
+            d = abs(math.remainder(float(self.poses[1][2] - self.poses[0][2]), 2.0 * math.pi))
+            if abs(d - math.pi) <= max(self.angle_tol, 1e-6):
+                return "2 poses, a half turn apart"
+        return f"{n} poses"
 
 
 @dataclass
@@ -144,39 +171,6 @@ class Strategy:
         return cls.from_json(obj)
 
 
-def execute(strategy: Strategy, start_poses, fields=None, settle: SettleRule = SettleRule(),
-            record=False, progress=None):
-    """Simulate a strategy from many start poses, step after step.
-
-    Parameters
-    ----------
-    strategy : Strategy
-    start_poses : array_like (P, 3)
-    fields : list of Field, optional
-        Fields to apply instead of the ideal ones (e.g. a device's realised grids).
-    settle : SettleRule
-    record : bool
-    progress : callable, optional
-        ``progress(fraction)`` over the whole strategy.
-
-    Returns
-    -------
-    final : ndarray (P, 3)
-    results : list of SimulationResult, one per step
-    """
-    poses = np.atleast_2d(np.asarray(start_poses, dtype=float))
-    results = []
-    n_steps = len(strategy.steps)
-    for i, step in enumerate(strategy.steps):
-        fld = step.field if fields is None else fields[i]
-        cb = None if progress is None else (lambda f, i=i: progress((i + f) / n_steps))
-        res = simulate(fld, strategy.part, poses, step.duration, strategy.dynamics, settle,
-                       record=record, progress=cb)
-        results.append(res)
-        poses = res.final
-    return poses, results
-
-
 def pose_errors(part: Part, final, predicted: Prediction):
     """Distance of final poses to the nearest predicted pose, up to symmetry.
 
@@ -201,5 +195,4 @@ def pose_errors(part: Part, final, predicted: Prediction):
     return dpos[rows, best], dang[rows, best]
 
 
-__all__ = ["SCHEMA", "Step", "Prediction", "Strategy", "execute", "pose_errors",
-           "SimulationResult"]
+__all__ = ["SCHEMA", "Step", "Prediction", "Strategy", "pose_errors"]

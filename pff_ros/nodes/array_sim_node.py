@@ -32,6 +32,9 @@ from .common import (DEFAULT_FRAME, ERROR, OK, STREAM_QOS, WARN, Diagnostics, ac
                      optional_parameter, poses_to_msg, refuse, run_node)
 
 
+IDEAL_REFUSAL = "pff_array simulates an actuator array or a plate; the 'ideal' profile has no actuators"
+
+
 class ArraySimNode(Node):
     def __init__(self, **kwargs):
         super().__init__("pff_array", **kwargs)
@@ -57,9 +60,10 @@ class ArraySimNode(Node):
                                       maximum=10000.0))
         d("frame_id", DEFAULT_FRAME, describe("frame of the published poses"))
         self.lock = threading.Lock()
+        self._read_parameters()
         self.device = load_device(self.get_parameter("device").value)
         if self.device.kind == "ideal":
-            raise ValueError("pff_array simulates an actuator array or a plate; the 'ideal' profile has no actuators")
+            raise ValueError(IDEAL_REFUSAL)
         self.part = load_part(self.get_parameter("part.name").value)
         self.diag = Diagnostics(self, "pff_array", self.device.name)
         self.rng = np.random.default_rng(int(self.get_parameter("seed").value))
@@ -72,7 +76,9 @@ class ArraySimNode(Node):
         self.watchdog_tripped = False
         self.rejected = 0
         self.stepper = Stepper(self.part, self._place(), self.device.dynamics)
-        self.add_on_set_parameters_callback(self._on_parameters)
+        self._pending = {}
+        self.add_on_set_parameters_callback(self._check_parameters)
+        self.add_post_set_parameters_callback(self._apply_parameters)
         self.pose_pub = self.create_publisher(PoseArray, "parts/poses", STREAM_QOS)
         self.first_pub = self.create_publisher(PoseStamped, "part/pose", STREAM_QOS)
         self.clock_pub = self.create_publisher(ClockMsg, "/clock", STREAM_QOS)
@@ -80,7 +86,7 @@ class ArraySimNode(Node):
         self.create_service(Trigger, "~/reset", self._on_reset)
         self.create_service(SetBool, "~/set_enabled", self._on_set_enabled)
         self.wall = Clock(clock_type=ClockType.STEADY_TIME)
-        self.timer = self.create_timer(1.0 / self.get_parameter("rate_hz").value, self._tick, clock=self.wall)
+        self.timer = self.create_timer(1.0 / self.rate_hz, self._tick, clock=self.wall)
         self.create_timer(1.0, self._report, clock=self.wall)
         n = len(self.stepper.y)
         self.diag.report(OK, f"{n} x {self.part.name} on {self.device.name}", parts=n)
@@ -97,58 +103,84 @@ class ArraySimNode(Node):
         return self.device.workspace.random_starts(self.part, n, self.rng)
 
     def _stamp(self):
-        if self.get_parameter("publish_clock").value:
+        if self.publish_clock:
             return Time(nanoseconds=int(self.sim_time * 1e9)).to_msg()
         return self.get_clock().now().to_msg()
 
     def _now(self):
-        if self.get_parameter("publish_clock").value:
+        if self.publish_clock:
             return self.sim_time
         return self.get_clock().now().nanoseconds * 1e-9
 
     def _faulty(self, command):
         cmd = np.array(command, dtype=float)
-        rows = optional_parameter(self, "dead_rows") or []
+        rows = self.dead_rows
         if rows and cmd.ndim >= 2 and self.device.control in ("pixel", "row"):
             bad = [r for r in rows if 0 <= r < cmd.shape[0]]
             cmd[bad] = 0.0
-        dead = optional_parameter(self, "dead_actuators") or []
+        dead = self.dead_actuators
         if dead:
             flat = cmd.reshape(-1)
             flat[[i for i in dead if 0 <= i < flat.size]] = 0.0
         return cmd
 
     # ------------------------------------------------------------ parameters
-    def _on_parameters(self, params):
+    def _read_parameters(self):
+        """Applied values live in attributes: the 100 Hz tick reads no parameter."""
+        g = self.get_parameter
+        self.rate_hz = float(g("rate_hz").value)
+        self.watchdog_timeout = float(g("watchdog_timeout").value)
+        self.drop_probability = float(g("drop_probability").value)
+        self.pose_noise = float(g("pose_noise").value)
+        self.publish_clock = bool(g("publish_clock").value)
+        self.time_scale = float(g("time_scale").value)
+        self.frame_id = g("frame_id").value
+        self.dead_rows = list(optional_parameter(self, "dead_rows") or [])
+        self.dead_actuators = list(optional_parameter(self, "dead_actuators") or [])
+
+    def _check_parameters(self, params):
+        """Validate the whole request; nothing is applied here (see _apply_parameters)."""
+        self._pending = {}
         for p in params:
             try:
                 if p.name == "device":
                     dev = load_device(p.value)
-                    with self.lock:
-                        self.device, self.field, self.command = dev, None, None
-                        self.stepper = Stepper(self.part, self.stepper.poses, dev.dynamics)
+                    if dev.kind == "ideal":
+                        raise ValueError(IDEAL_REFUSAL)
+                    self._pending["device"] = dev
                 elif p.name == "part.name":
-                    part = load_part(p.value)
-                    with self.lock:
-                        self.part = part
-                        self.stepper = Stepper(part, self.stepper.poses, self.device.dynamics)
+                    self._pending["part"] = load_part(p.value)
                 elif p.name == "start_poses" and p.type_ != Parameter.Type.NOT_SET:
                     arr = np.asarray(p.value, dtype=float)
                     if arr.size == 0 or arr.size % 3 or not np.all(np.isfinite(arr)):
                         raise ValueError("start_poses needs finite triples [x, y, theta, ...]")
-                elif p.name in ("dead_rows", "dead_actuators"):
-                    with self.lock:
-                        self.command = None  # the next command is realised with the new faults
-                elif p.name == "rate_hz":
-                    self.timer.cancel()
-                    self.timer = self.create_timer(1.0 / p.value, self._tick, clock=self.wall)
             except ValueError as exc:
+                self._pending = {}
                 return refuse(self.diag.reject(f"parameter {p.name}", exc))
         return accept()
 
+    def _apply_parameters(self, params):
+        names = {p.name for p in params}
+        with self.lock:
+            if "device" in self._pending:
+                self.device, self.field, self.command = self._pending["device"], None, None
+                self.diag.hardware_id = self.device.name
+            if "part" in self._pending:
+                self.part = self._pending["part"]
+            if {"device", "part"} & set(self._pending):
+                self.stepper = Stepper(self.part, self.stepper.poses, self.device.dynamics)
+            self._pending = {}
+            old_rate = self.rate_hz
+            self._read_parameters()
+            if names & {"dead_rows", "dead_actuators"}:
+                self.command = None  # the next command is realised with the new faults
+        if "rate_hz" in names and self.rate_hz != old_rate:
+            self.destroy_timer(self.timer)
+            self.timer = self.create_timer(1.0 / self.rate_hz, self._tick, clock=self.wall)
+
     # ------------------------------------------------------------ inputs
     def _on_command(self, msg):
-        if self.fault_rng.random() < self.get_parameter("drop_probability").value:
+        if self.fault_rng.random() < self.drop_probability:
             return  # injected fault: the command is lost
         shape, labels = self.device.unit_shape()
         try:
@@ -187,26 +219,31 @@ class ArraySimNode(Node):
 
     # ------------------------------------------------------------ simulation
     def _tick(self):
-        dt = 1.0 / self.get_parameter("rate_hz").value
-        if self.get_parameter("publish_clock").value:
-            dt *= self.get_parameter("time_scale").value
+        dt = 1.0 / self.rate_hz
+        if self.publish_clock:
+            dt *= self.time_scale
             self.sim_time += dt
             self.clock_pub.publish(ClockMsg(clock=Time(nanoseconds=int(self.sim_time * 1e9)).to_msg()))
         with self.lock:
-            timeout = self.get_parameter("watchdog_timeout").value
+            timeout = self.watchdog_timeout
             now = self._now()
             if self.field is not None and self.last_command is not None and now - self.last_command > timeout:
                 self.field = None
                 self.watchdog_tripped = True
                 self.diag.report(WARN, f"watchdog: no command for {timeout:g} s, all actuators off")
+            stats = None
             if self.enabled and self.field is not None:
-                self.stepper.advance(self.field, dt)
+                stats = self.stepper.advance(self.field, dt)
             poses = self.stepper.poses
-        noise = self.get_parameter("pose_noise").value
+        if stats is not None and stats.capped:
+            self.get_logger().warn(f"tick of {dt:g} s stopped at the integrator's iteration cap "
+                                   f"({stats.iterations}); the parts are behind the clock",
+                                   throttle_duration_sec=5.0)
+        noise = self.pose_noise
         if noise > 0:
             poses = poses + self.fault_rng.normal(scale=[noise, noise, noise * 1e3], size=poses.shape)
         stamp = self._stamp()
-        frame = self.get_parameter("frame_id").value
+        frame = self.frame_id
         self.pose_pub.publish(poses_to_msg(poses, stamp, frame))
         first = PoseStamped()
         first.header = poses_to_msg(poses[:1], stamp, frame).header

@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
 import sys
 import threading
@@ -23,8 +22,8 @@ from std_srvs.srv import Trigger
 
 from ..core.devices import DEFAULT_DEVICE, load_device
 from ..core.library import default_part_name, load_part
-from ..core.strategy import Strategy, pose_errors
-from ..viz import deg
+from ..core.execution import run_report, step_starts
+from ..core.strategy import Strategy
 from .array_sim_node import ArraySimNode
 from .common import STREAM_QOS, network_guard, poses_from_msg
 from .field_compiler_node import FieldCompilerNode
@@ -155,32 +154,27 @@ class Bringup:
 
 
 def report(strategy, starts, final, name=None):
+    """The run report (text), per-part success flags and errors."""
     part = strategy.part
     part.name = name or part.name
-    dpos, dang = pose_errors(part, final, strategy.predicted)
-    ok = (dpos <= strategy.predicted.position_tol) & (dang <= strategy.predicted.angle_tol)
-    lines = [f"pff_bringup: {part.name} on {strategy.device}, {strategy.family} strategy of {len(strategy.steps)} "
-             f"steps ({strategy.total_duration:.2f} s simulated)"]
-    for pose in strategy.predicted.poses:
-        lines.append(f"  predicted final pose : x {pose[0] * 1e3:+.4f} mm  y {pose[1] * 1e3:+.4f} mm  "
-                     f"theta {deg(pose[2]):8.3f} deg (mod {360 / strategy.predicted.symmetry_order:g})")
-    for s, f, e, a, g in zip(starts, final, dpos, dang, ok):
-        lines.append(f"  simulated: start ({s[0] * 1e3:+.3f}, {s[1] * 1e3:+.3f}) mm {deg(s[2]):6.1f} deg"
-                     f" -> ({f[0] * 1e3:+.4f}, {f[1] * 1e3:+.4f}) mm {deg(f[2]):8.3f} deg, "
-                     f"error {e * 1e3:.4f} mm / {math.degrees(a):.3f} deg  {'OK' if g else 'MISSED'}")
-    return "\n".join(lines), ok, dpos, dang
+    dpos, dang = strategy.predicted.errors(part, final)
+    text, ok = run_report(strategy, starts, final,
+                          f"pff_bringup: {part.name} on {strategy.device}, {strategy.family} strategy of "
+                          f"{len(strategy.steps)} steps ({strategy.total_duration:.2f} s simulated)")
+    return text, ok, dpos, dang
 
 
 def draw(strategy, device_name, starts, final, trajectory, path):
     """Per-step snapshots from the recorded parts/poses stream."""
-    from ..core.planner import realised_fields
-    from ..viz import field_label, plot_run
+    from ..core.execution import realised_fields
+    from ..core.fields import field_label
+    from ..viz import plot_run
     if not trajectory:
         return None
     t = np.array([tt for tt, _ in trajectory])
     arr = np.array([p for _, p in trajectory])  # (T, P, 3)
     t = t - t[0]
-    bounds = np.concatenate([[0.0], np.cumsum([s.duration for s in strategy.steps])])
+    bounds = step_starts([s.duration for s in strategy.steps])
     fields = realised_fields(strategy) or [s.field for s in strategy.steps]
     per_step = []
     for i in range(len(strategy.steps)):

@@ -13,7 +13,8 @@ from geometry_msgs.msg import Point, Pose, PoseArray, Quaternion
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from std_msgs.msg import Float32MultiArray, MultiArrayDimension
+from std_msgs.msg import ColorRGBA, Float32MultiArray, MultiArrayDimension
+from visualization_msgs.msg import Marker, MarkerArray
 
 from ..core.compiler import command_layout, decode_command
 
@@ -25,6 +26,8 @@ STREAM_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
 
 OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
+#: The core's level words as diagnostic levels.
+LEVELS = {"ok": OK, "warn": WARN, "error": ERROR}
 DEFAULT_FRAME = "pff_array"
 
 
@@ -138,6 +141,40 @@ def poses_to_msg(poses, stamp, frame_id):
 
 def poses_from_msg(msg):
     return np.array([[p.position.x, p.position.y, quaternion_yaw(p.orientation)] for p in msg.poses])
+
+
+def field_markers(field, device, frame_id, stride, stamp):
+    """RViz arrows of a realised field: one per pixel (every ``stride``-th) on arrays, a
+    16 x 16 sample elsewhere; a DELETEALL marker first."""
+    ws = device.workspace
+    if device.is_array:
+        from ..core.grid import GridField
+        centres = GridField.cell_centres(field)[::stride, ::stride].reshape(-1, 2)
+        length = 0.4 * float(device.pitch.min()) * stride
+    else:
+        xs = np.linspace(ws.xmin, ws.xmax, 17)[:-1] + 0.5 * (ws.xmax - ws.xmin) / 16
+        ys = np.linspace(ws.ymin, ws.ymax, 17)[:-1] + 0.5 * (ws.ymax - ws.ymin) / 16
+        centres = np.stack(np.meshgrid(xs, ys), -1).reshape(-1, 2)
+        length = 0.4 * (ws.xmax - ws.xmin) / 16
+    f = field(centres)
+    norm = np.hypot(f[:, 0], f[:, 1])
+    peak = norm.max() if norm.size and norm.max() > 0 else 1.0
+    out = MarkerArray()
+    clear = Marker(action=Marker.DELETEALL)
+    clear.header.frame_id = frame_id
+    out.markers.append(clear)
+    for k, (c, v, n) in enumerate(zip(centres, f, norm)):
+        if n <= 0:
+            continue
+        m = Marker(ns="pff_field", id=k, type=Marker.ARROW, action=Marker.ADD)
+        m.header.frame_id, m.header.stamp = frame_id, stamp
+        tip = c + v / peak * length
+        m.points = [Point(x=float(c[0]), y=float(c[1]), z=0.0), Point(x=float(tip[0]), y=float(tip[1]), z=0.0)]
+        m.scale.x, m.scale.y, m.scale.z = 0.08 * length, 0.2 * length, 0.3 * length
+        m.color = ColorRGBA(r=0.1, g=0.4 + 0.6 * float(n / peak), b=0.9, a=0.9)
+        m.pose.orientation.w = 1.0
+        out.markers.append(m)
+    return out
 
 
 # ------------------------------------------------------------------ main()

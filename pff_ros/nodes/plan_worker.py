@@ -6,6 +6,7 @@ node's executor."""
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 import threading
@@ -17,15 +18,31 @@ from ..core.planner import PlanOptions, PlanningError, plan
 _POOL = None
 
 
+def pool_size():
+    """Processes of the planning pool: ``PFF_PLAN_WORKERS`` if set, else the cores this
+    process may use (at least 1)."""
+    env = os.environ.get("PFF_PLAN_WORKERS", "").strip()
+    if env:
+        n = int(env)
+        if n < 1:
+            raise ValueError(f"PFF_PLAN_WORKERS must be a whole number >= 1, got {env!r}")
+        return n
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # not on Linux
+        return max(1, os.cpu_count() or 1)
+
+
 def pool():
-    """Two processes that plan families concurrently (this machine has two cores);
+    """Processes that plan families concurrently, one per core (:func:`pool_size`);
     started once and warmed, since a spawned interpreter takes a second to import."""
     global _POOL
     if _POOL is None:
         import multiprocessing
         from concurrent.futures import ProcessPoolExecutor
-        _POOL = ProcessPoolExecutor(max_workers=2, mp_context=multiprocessing.get_context("spawn"))
-        list(_POOL.map(_warm, range(2)))
+        n = pool_size()
+        _POOL = ProcessPoolExecutor(max_workers=n, mp_context=multiprocessing.get_context("spawn"))
+        list(_POOL.map(_warm, range(n)))
     return _POOL
 
 

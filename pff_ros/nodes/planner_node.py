@@ -60,7 +60,9 @@ class PlannerNode(Node):
         verts = optional_parameter(self, "part.vertices")
         if verts:
             self.part = part_from_vertices(verts)
-        self.add_on_set_parameters_callback(self._on_parameters)
+        self._pending_part = None
+        self.add_on_set_parameters_callback(self._check_parameters)
+        self.add_post_set_parameters_callback(self._apply_parameters)
         # planning is CPU-bound: a worker process keeps this node (and any executor it
         # shares) responsive and uses the second core
         self.worker = PlanWorker()
@@ -74,8 +76,9 @@ class PlannerNode(Node):
                                f"device {self.get_parameter('device').value})")
 
     # -------------------------------------------------------------- inputs
-    def _on_parameters(self, params):
-        new_part = None
+    def _check_parameters(self, params):
+        """Validate the whole request; nothing is applied here (see _apply_parameters)."""
+        self._pending_part = None
         for p in params:
             try:
                 if p.name == "device":
@@ -83,16 +86,18 @@ class PlannerNode(Node):
                 elif p.name == "family" and p.value != "auto" and p.value not in FAMILIES:
                     raise ValueError(f"unknown family {p.value!r} (choose auto, {', '.join(FAMILIES)})")
                 elif p.name == "part.name":
-                    new_part = load_part(p.value)
+                    self._pending_part = load_part(p.value)
                 elif p.name == "part.vertices" and p.type_ != Parameter.Type.NOT_SET:
-                    new_part = part_from_vertices(p.value)
+                    self._pending_part = part_from_vertices(p.value)
             except ValueError as exc:
-                text = self.diag.reject(f"parameter {p.name}", exc)
-                return refuse(text)
-        if new_part is not None:
-            self.part = new_part
-            self.diag.report(OK, f"part set to {new_part.name}", part=new_part.name)
+                self._pending_part = None
+                return refuse(self.diag.reject(f"parameter {p.name}", exc))
         return accept()
+
+    def _apply_parameters(self, params):
+        if self._pending_part is not None:
+            self.part, self._pending_part = self._pending_part, None
+            self.diag.report(OK, f"part set to {self.part.name}", part=self.part.name)
 
     def _on_shape(self, msg: PolygonStamped):
         try:

@@ -1,0 +1,65 @@
+"""Verification of a strategy by batch simulation from random starts, on the fields
+its device realises."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .dynamics import PLANNING_SETTLE
+from .execution import execute, realised_fields, strategy_workspace
+from .strategy import Strategy
+
+
+@dataclass
+class Verification:
+    """Outcome of :func:`verify`: success rate over random starts and worst errors."""
+
+    trials: int
+    successes: int
+    worst_position_error: float
+    worst_angle_error: float
+    seed: int
+
+    @property
+    def success_rate(self):
+        return self.successes / self.trials if self.trials else 0.0
+
+    def to_json(self):
+        return {"trials": self.trials, "successes": self.successes, "success_rate": self.success_rate,
+                "worst_position_error": self.worst_position_error,
+                "worst_angle_error": self.worst_angle_error, "seed": self.seed}
+
+
+def verify(strategy: Strategy, trials=200, seed=0, workspace=None, fields=None,
+           settle=PLANNING_SETTLE, progress=None, device=None,
+           stop_at_failure=False, chunk=50) -> Verification:
+    """Batch-simulate ``trials`` random starts (positions over the device, all
+    orientations) through the strategy, on the fields the device realises; success means
+    the final pose is within the predicted tolerances of a predicted pose, up to symmetry.
+
+    With ``stop_at_failure`` the starts (drawn all at once) run ``chunk`` at a time and
+    the check stops after the first chunk with a failure; ``trials`` in the report is then
+    the number actually run."""
+    if strategy.predicted is None:
+        raise ValueError("verify: the strategy has no prediction to check against")
+    if workspace is None:
+        workspace = strategy_workspace(strategy, device)
+    if fields is None:
+        fields = realised_fields(strategy, device)
+    rng = np.random.default_rng(seed)
+    starts = workspace.random_starts(strategy.part, trials, rng)
+    size = chunk if stop_at_failure else trials
+    done, good, worst_pos, worst_ang = 0, 0, 0.0, 0.0
+    for lo in range(0, trials, size):
+        part_starts = starts[lo:lo + size]
+        cb = None if progress is None else (lambda f, lo=lo: progress((lo + f * len(part_starts)) / trials))
+        final, _ = execute(strategy, part_starts, fields=fields, settle=settle, progress=cb)
+        dpos, dang = strategy.predicted.errors(strategy.part, final)
+        ok = strategy.predicted.within(strategy.part, final)
+        done += len(part_starts)
+        good += int(ok.sum())
+        worst_pos, worst_ang = max(worst_pos, float(dpos.max())), max(worst_ang, float(dang.max()))
+        if stop_at_failure and not ok.all():
+            break
+    return Verification(done, good, worst_pos, worst_ang, seed)
