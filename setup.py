@@ -1,6 +1,7 @@
 """ament_python package pff_ros: programmable force fields for distributed manipulation."""
-from glob import glob
+
 import os
+from glob import glob
 
 from setuptools import find_packages, setup
 
@@ -12,7 +13,9 @@ def config_files():
     out = {}
     for path in glob("config/**/*", recursive=True):
         if os.path.isfile(path):
-            out.setdefault(os.path.join("share", package_name, os.path.dirname(path)), []).append(path)
+            out.setdefault(os.path.join("share", package_name, os.path.dirname(path)), []).append(
+                path
+            )
     return sorted(out.items())
 
 
@@ -29,7 +32,8 @@ setup(
     zip_safe=True,
     maintainer="pff_ros maintainers",
     maintainer_email="maintainers@pff-ros.invalid",
-    description="Programmable force fields: plan, compile and execute sensorless field strategies.",
+    description="Programmable force fields: plan, compile and execute sensorless field "
+    "strategies.",
     license="Apache-2.0",
     tests_require=["pytest"],
     entry_points={

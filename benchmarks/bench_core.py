@@ -1,5 +1,6 @@
 """Issue 2 targets: lifted forces in a squeeze for 10,000 poses of a 1,000-vertex part,
 and exact lifts on a 256 x 256 actuator grid; each against a shapely baseline."""
+
 from __future__ import annotations
 
 import math
@@ -56,8 +57,18 @@ def run(quick=False):
     n_base = 100 if quick else 300
     t_base, ref = best_time(lambda: naive_squeeze_lift(part, field, poses[:n_base]), repeat=1)
     err = max(np.abs(w.force[k] - ref[k][0]).max() for k in range(n_base)) / part.mass.area
-    rows.append(Row(2, "squeeze lift, 1,000-vertex part, 10,000 poses", "s", 1.0, t_fast,
-                    t_base * n / n_base, "shapely clip per pose", note=f"max rel. force diff {err:.1e}"))
+    rows.append(
+        Row(
+            2,
+            "squeeze lift, 1,000-vertex part, 10,000 poses",
+            "s",
+            1.0,
+            t_fast,
+            t_base * n / n_base,
+            "shapely clip per pose",
+            note=f"max rel. force diff {err:.1e}",
+        )
+    )
     # 2. 200-vertex part on a 256 x 256 grid
     part2 = Part(random_star(200, 0.5e-3, 1.5e-3, 3))
     grid = GridField((-1e-2, -1e-2), 2e-2 / 256, rng.normal(size=(256, 256, 2)))
@@ -68,16 +79,30 @@ def run(quick=False):
     xs = grid.origin[0] + np.arange(256) * grid.pitch[0]
     ys = grid.origin[1] + np.arange(256) * grid.pitch[1]
     gx, gy = np.meshgrid(xs, ys)
-    cells = shapely.box(gx.ravel(), gy.ravel(), gx.ravel() + grid.pitch[0], gy.ravel() + grid.pitch[1])
+    cells = shapely.box(
+        gx.ravel(), gy.ravel(), gx.ravel() + grid.pitch[0], gy.ravel() + grid.pitch[1]
+    )
     k_base = 3 if quick else 10
-    t_gbase, gref = best_time(lambda: [naive_grid_lift(part2, grid, p, cells) for p in poses2[:k_base]], repeat=1)
+    t_gbase, gref = best_time(
+        lambda: [naive_grid_lift(part2, grid, p, cells) for p in poses2[:k_base]], repeat=1
+    )
     gerr = max(np.abs(wg.force[k] - gref[k][0]).max() for k in range(k_base)) / part2.mass.area
-    rows.append(Row(2, "grid lift, 200-vertex part, 256x256 grid, per pose (batch of 200)", "ms", 5.0,
-                    1e3 * t_grid / m, 1e3 * t_gbase / k_base, "shapely cell intersections",
-                    note=f"single pose {1e3 * t_one:.2f} ms; max rel. force diff {gerr:.1e}"))
+    rows.append(
+        Row(
+            2,
+            "grid lift, 200-vertex part, 256x256 grid, per pose (batch of 200)",
+            "ms",
+            5.0,
+            1e3 * t_grid / m,
+            1e3 * t_gbase / k_base,
+            "shapely cell intersections",
+            note=f"single pose {1e3 * t_one:.2f} ms; max rel. force diff {gerr:.1e}",
+        )
+    )
     return rows
 
 
 if __name__ == "__main__":
     from benchmarks.run import print_table
+
     print_table(run())

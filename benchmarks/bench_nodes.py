@@ -1,6 +1,7 @@
 """Issue 4 targets over real rclpy + Fast DDS: pff_array's pose rate with 10 parts on
 microcilia and its command-to-pose latency, and the ~/plan round trip for a 50-vertex
 part with verification."""
+
 from __future__ import annotations
 
 import os
@@ -19,7 +20,9 @@ class Rig:
 
     def __init__(self, nodes_factory):
         import rclpy
+
         from pff_ros.nodes.harness import NodeGroup
+
         self.ctx = rclpy.Context()
         rclpy.init(context=self.ctx)
         self.nodes = nodes_factory(self.ctx)
@@ -48,9 +51,15 @@ def array_figures(duration=3.0, trials=20):
 
     def make(ctx):
         import rclpy
-        array = ArraySimNode(context=ctx, parameter_overrides=[Parameter("parts", value=10),
-                                                               Parameter("rate_hz", value=100.0),
-                                                               Parameter("watchdog_timeout", value=60.0)])
+
+        array = ArraySimNode(
+            context=ctx,
+            parameter_overrides=[
+                Parameter("parts", value=10),
+                Parameter("rate_hz", value=100.0),
+                Parameter("watchdog_timeout", value=60.0),
+            ],
+        )
         probe = rclpy.create_node("bench_probe", context=ctx)
 
         def on_poses(msg):
@@ -99,6 +108,7 @@ def tick_baseline(parts=10):
     from pff_ros.core.dynamics import SettleRule, Stepper, simulate
     from pff_ros.core.fields import CoarseRadial
     from pff_ros.core.library import load_part
+
     dev = load_device("microcilia")
     part = load_part("chip_4x2mm")
     grid = compile_field(CoarseRadial(), dev).realised
@@ -126,10 +136,16 @@ def plan_round_trip():
 
     def make(ctx):
         import rclpy
+
         # the ideal device: a random 50-vertex star's Goldberg angles are not multiples of
         # 45 deg, so binary microcilia has no strategy for it (the planner says so)
-        planner = PlannerNode(context=ctx, parameter_overrides=[Parameter("part.vertices", value=verts),
-                                                                Parameter("device", value="ideal")])
+        planner = PlannerNode(
+            context=ctx,
+            parameter_overrides=[
+                Parameter("part.vertices", value=verts),
+                Parameter("device", value="ideal"),
+            ],
+        )
         return [planner, rclpy.create_node("bench_client", context=ctx)]
 
     rig = Rig(make)
@@ -151,23 +167,49 @@ def plan_round_trip():
 
 def run(quick=False):
     import json
+
     rows = []
     rate, lat = array_figures(2.0 if quick else 3.0, 10 if quick else 20)
     naive, stepper = tick_baseline()
-    rows.append(Row(4, "pff_array pose rate at rate_hz=100, 10 parts (within 1% of 100 Hz)", "Hz", 99.0, rate,
-                    higher_is_better=True,
-                    note=f"simulation per tick {stepper * 1e3:.2f} ms (Stepper) vs {naive * 1e3:.2f} ms "
-                         f"(fresh simulate() per tick): {naive / stepper:.1f}x"))
+    rows.append(
+        Row(
+            4,
+            "pff_array pose rate at rate_hz=100, 10 parts (within 1% of 100 Hz)",
+            "Hz",
+            99.0,
+            rate,
+            higher_is_better=True,
+            note=f"simulation per tick {stepper * 1e3:.2f} ms (Stepper) vs {naive * 1e3:.2f} ms "
+            f"(fresh simulate() per tick): {naive / stepper:.1f}x",
+        )
+    )
     med = float(np.median(lat)) * 1e3 if lat else float("inf")
-    rows.append(Row(4, "median latency, command -> first pose reflecting it", "ms", 20.0, med,
-                    note=f"{len(lat)} trials, max {max(lat) * 1e3 if lat else float('nan'):.1f} ms"))
+    rows.append(
+        Row(
+            4,
+            "median latency, command -> first pose reflecting it",
+            "ms",
+            20.0,
+            med,
+            note=f"{len(lat)} trials, max {max(lat) * 1e3 if lat else float('nan'):.1f} ms",
+        )
+    )
     times, res = plan_round_trip()
     fam = json.loads(res.message).get("family") if res.success else "FAILED: " + res.message[:200]
-    rows.append(Row(4, "~/plan round trip, 50-vertex part (ideal device), with verification", "s", 2.0,
-                    min(times[1:]), note=f"first call {times[0]:.2f} s (worker warm-up); family {fam}"))
+    rows.append(
+        Row(
+            4,
+            "~/plan round trip, 50-vertex part (ideal device), with verification",
+            "s",
+            2.0,
+            min(times[1:]),
+            note=f"first call {times[0]:.2f} s (worker warm-up); family {fam}",
+        )
+    )
     return rows
 
 
 if __name__ == "__main__":
     from benchmarks.run import print_table
+
     print_table(run())

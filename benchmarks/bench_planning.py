@@ -1,6 +1,7 @@
 """Issue 3 targets: squeeze functions of 1,000- and 100-vertex parts against a shapely
 brute-force bisection (same equilibria), radial + squeeze planning and verification, and
 the empirical growth of planning time with n beside the paper's bounds."""
+
 from __future__ import annotations
 
 import math
@@ -35,31 +36,71 @@ def run(quick=False):
     rows = []
     p100 = star(100)
     t_fast, an = best_time(lambda: squeeze_analysis(p100), repeat=3)
-    t_base, ref = best_time(lambda: reference.squeeze_equilibria(p100, samples=360, iterations=36), repeat=1)
+    t_base, ref = best_time(
+        lambda: reference.squeeze_equilibria(p100, samples=360, iterations=36), repeat=1
+    )
     ours = [(e.psi, e.stable) for e in an.equilibria if e.psi < math.pi]
-    same = len(ours) == len(ref) and all(abs(a - b) < 1e-7 and sa == sb for (a, sa), (b, sb) in zip(ours, ref))
-    rows.append(Row(3, "squeeze function (all equilibria), 100-vertex nonconvex part", "ms", 50.0, 1e3 * t_fast,
-                    1e3 * t_base, "shapely brute-force bisection",
-                    note=f"{len(ours)} equilibria per pi, same as the baseline: {same}"))
+    same = len(ours) == len(ref) and all(
+        abs(a - b) < 1e-7 and sa == sb for (a, sa), (b, sb) in zip(ours, ref)
+    )
+    rows.append(
+        Row(
+            3,
+            "squeeze function (all equilibria), 100-vertex nonconvex part",
+            "ms",
+            50.0,
+            1e3 * t_fast,
+            1e3 * t_base,
+            "shapely brute-force bisection",
+            note=f"{len(ours)} equilibria per pi, same as the baseline: {same}",
+        )
+    )
     p1000 = star(1000)
     t1000, an1000 = best_time(lambda: squeeze_analysis(p1000), repeat=2)
     per = brute_force_cost_per_sample(p1000)
     est = per * (360 + 36 * len([e for e in an1000.equilibria if e.psi < math.pi]))
-    rows.append(Row(3, "squeeze function (all equilibria), 1,000-vertex nonconvex part", "s", 1.0, t1000, est,
-                    "shapely brute force (extrapolated from 6 samples)",
-                    note=f"{len(an1000.equilibria)} equilibria over 2 pi"))
+    rows.append(
+        Row(
+            3,
+            "squeeze function (all equilibria), 1,000-vertex nonconvex part",
+            "s",
+            1.0,
+            t1000,
+            est,
+            "shapely brute force (extrapolated from 6 samples)",
+            note=f"{len(an1000.equilibria)} equilibria over 2 pi",
+        )
+    )
     opts = PlanOptions(verify=False)
     plan(p100, family="radial", options=opts)  # warm caches and imports
     t_plan, res = best_time(lambda: plan(p100, family="radial", options=opts), repeat=3)
-    rows.append(Row(3, "radial + squeeze planning, 100-vertex part (no verification)", "s", 0.5, t_plan,
-                    note=f"{len(res.strategy.steps)} steps"))
+    rows.append(
+        Row(
+            3,
+            "radial + squeeze planning, 100-vertex part (no verification)",
+            "s",
+            0.5,
+            t_plan,
+            note=f"{len(res.strategy.steps)} steps",
+        )
+    )
     t_ver, ver = best_time(lambda: verify(res.strategy, trials=200, seed=1), repeat=1)
-    rows.append(Row(3, "verification of 200 random starts, 100-vertex radial strategy", "s", 5.0, t_ver,
-                    note=f"success rate {ver.success_rate:.3f}"))
+    rows.append(
+        Row(
+            3,
+            "verification of 200 random starts, 100-vertex radial strategy",
+            "s",
+            5.0,
+            t_ver,
+            note=f"success rate {ver.success_rate:.3f}",
+        )
+    )
     # growth with n: analysis + Goldberg (what the paper's bounds count)
     ns = [50, 100, 200, 400, 800] + ([] if quick else [1600, 3200])
-    for name, analyse, bound in (("squeeze", squeeze_analysis, "O(k^2 n^4)"),
-                                 ("radial", radial_squeeze_analysis, "O(k^2 n^2)")):
+    for name, analyse, bound in (
+        ("squeeze", squeeze_analysis, "O(k^2 n^4)"),
+        ("radial", radial_squeeze_analysis, "O(k^2 n^2)"),
+    ):
         times = []
         for n in ns:
             part = star(n, seed=3)
@@ -70,13 +111,22 @@ def run(quick=False):
 
             times.append(best_time(work, repeat=1)[0])
         slope = float(np.polyfit(np.log(ns), np.log(times), 1)[0])
-        rows.append(Row(3, f"{name} planning time growth, n = {ns[0]}..{ns[-1]} (log-log slope)", "", 4.0 if
-                        name == "squeeze" else 2.0, slope, report_only=True,
-                        note=f"beside the paper's bound {bound} (reference exponent shown as target); times "
-                        + ", ".join(f"{n}: {t * 1e3:.0f} ms" for n, t in zip(ns, times))))
+        rows.append(
+            Row(
+                3,
+                f"{name} planning time growth, n = {ns[0]}..{ns[-1]} (log-log slope)",
+                "",
+                4.0 if name == "squeeze" else 2.0,
+                slope,
+                report_only=True,
+                note=f"beside the paper's bound {bound} (reference exponent shown as target); "
+                "times " + ", ".join(f"{n}: {t * 1e3:.0f} ms" for n, t in zip(ns, times)),
+            )
+        )
     return rows
 
 
 if __name__ == "__main__":
     from benchmarks.run import print_table
+
     print_table(run())

@@ -1,10 +1,10 @@
 """Issue 6 target: Monte Carlo of 1,000 perturbed runs of a 5-step strategy for a
 20-vertex part, with a progress bar, against running the same runs one by one."""
+
 from __future__ import annotations
 
 import sys
 import time
-
 
 from benchmarks.common import Row
 from pff_ros.core.fields import Squeeze
@@ -29,8 +29,11 @@ def five_step_strategy():
 
 def run(quick=False):
     from pff_ros.cli import Progress
+
     s = five_step_strategy()
-    unc = Uncertainty(vertex_tol=2e-6, magnitude_error=0.1, direction_error=0.01, command_loss=0.2, heartbeat=0.5)
+    unc = Uncertainty(
+        vertex_tol=2e-6, magnitude_error=0.1, direction_error=0.01, command_loss=0.2, heartbeat=0.5
+    )
     bar = Progress("monte carlo", sys.stderr.isatty())
     t = time.perf_counter()
     rep = monte_carlo(s, unc, runs=1000, groups=50, seed=1, progress=bar)
@@ -40,12 +43,23 @@ def run(quick=False):
     t = time.perf_counter()
     monte_carlo(s, unc, runs=10, groups=10, seed=1)
     t_single = (time.perf_counter() - t) / 10 * 1000
-    return [Row(6, "Monte Carlo, 1,000 perturbed runs of a 5-step strategy, 20-vertex part", "s", 30.0, t_mc,
-                t_single, "one run at a time (extrapolated)",
-                note=f"success {rep.success_probability:.3f}, 95% CI [{rep.ci_low:.3f}, {rep.ci_high:.3f}], "
-                     f"{len(s.steps)} steps")]
+    return [
+        Row(
+            6,
+            "Monte Carlo, 1,000 perturbed runs of a 5-step strategy, 20-vertex part",
+            "s",
+            30.0,
+            t_mc,
+            t_single,
+            "one run at a time (extrapolated)",
+            note=f"success {rep.success_probability:.3f}, 95% CI [{rep.ci_low:.3f}, "
+            f"{rep.ci_high:.3f}], "
+            f"{len(s.steps)} steps",
+        )
+    ]
 
 
 if __name__ == "__main__":
     from benchmarks.run import print_table
+
     print_table(run())

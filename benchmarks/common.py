@@ -1,10 +1,11 @@
 """Shared benchmark plumbing: timing, rows of (figure, target, measured, baseline)."""
+
 from __future__ import annotations
 
 import os
 import platform
 import time
-from dataclasses import dataclass, asdict
+from dataclasses import asdict, dataclass
 
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 os.environ.setdefault("ROS_DOMAIN_ID", str(20 + os.getpid() % 80))
@@ -39,14 +40,20 @@ class Row:
     def passed(self):
         if self.report_only:
             return True
-        return self.measured >= self.target if self.higher_is_better else self.measured <= self.target
+        return (
+            self.measured >= self.target if self.higher_is_better else self.measured <= self.target
+        )
 
     @property
     def ratio(self):
         """How many times better than the baseline (baseline / measured)."""
         if self.baseline is None or self.measured == 0:
             return None
-        return self.measured / self.baseline if self.higher_is_better else self.baseline / self.measured
+        return (
+            self.measured / self.baseline
+            if self.higher_is_better
+            else self.baseline / self.measured
+        )
 
     def to_json(self):
         d = asdict(self)
@@ -58,11 +65,20 @@ def machine():
     import numpy
     import scipy
     import shapely
-    info = {"python": platform.python_version(), "machine": platform.machine(), "cpus": os.cpu_count(),
-            "numpy": numpy.__version__, "shapely": shapely.__version__, "scipy": scipy.__version__}
+
+    info = {
+        "python": platform.python_version(),
+        "machine": platform.machine(),
+        "cpus": os.cpu_count(),
+        "numpy": numpy.__version__,
+        "shapely": shapely.__version__,
+        "scipy": scipy.__version__,
+    }
     try:
-        import rclpy  # noqa: F401
         from importlib.metadata import version
+
+        import rclpy  # noqa: F401
+
         info["rclpy"] = version("ros-jazzy-rclpy")
     except Exception:  # noqa: BLE001 - rclpy is optional for the core benchmarks
         pass

@@ -1,7 +1,8 @@
 """Run every benchmark and print one table: figure, target, measured, baseline ratio, pass/fail.
 
-    python -m benchmarks.run [--quick] [--json]
+python -m benchmarks.run [--quick] [--json]
 """
+
 from __future__ import annotations
 
 import argparse
@@ -11,8 +12,13 @@ import sys
 
 from benchmarks.common import machine
 
-MODULES = ["benchmarks.bench_core", "benchmarks.bench_planning", "benchmarks.bench_devices",
-           "benchmarks.bench_nodes", "benchmarks.bench_robustness"]
+MODULES = [
+    "benchmarks.bench_core",
+    "benchmarks.bench_planning",
+    "benchmarks.bench_devices",
+    "benchmarks.bench_nodes",
+    "benchmarks.bench_robustness",
+]
 
 
 def collect(quick=False, only=None):
@@ -29,16 +35,28 @@ def collect(quick=False, only=None):
 
 
 def print_table(rows, out=sys.stdout):
-    head = f"{'issue':>5}  {'figure':<72} {'target':>10} {'measured':>10} {'vs baseline':>12}  result"
+    head = (
+        f"{'issue':>5}  {'figure':<72} {'target':>10} {'measured':>10} {'vs baseline':>12}  result"
+    )
     print(head, file=out)
     print("-" * len(head), file=out)
     for r in rows:
         cmp = "~" if r.report_only else ">=" if r.higher_is_better else "<="
-        ratio = "" if r.ratio is None else f"{r.ratio:,.0f}x" if r.ratio >= 10 else f"{r.ratio:.1f}x"
-        print(f"{r.issue:>5}  {r.figure:<72} {cmp}{r.target:>7g} {r.unit:<2}{r.measured:>8.3g} {r.unit:<2}"
-              f"{ratio:>11}  {'REPORT' if r.report_only else 'PASS' if r.passed else 'FAIL'}", file=out)
+        ratio = (
+            "" if r.ratio is None else f"{r.ratio:,.0f}x" if r.ratio >= 10 else f"{r.ratio:.1f}x"
+        )
+        print(
+            f"{r.issue:>5}  {r.figure:<72} {cmp}{r.target:>7g} {r.unit:<2}{r.measured:>8.3g} "
+            f"{r.unit:<2}"
+            f"{ratio:>11}  {'REPORT' if r.report_only else 'PASS' if r.passed else 'FAIL'}",
+            file=out,
+        )
         if r.baseline_name or r.note:
-            base = f"baseline: {r.baseline_name} {r.baseline:.3g} {r.unit}" if r.baseline is not None else ""
+            base = (
+                f"baseline: {r.baseline_name} {r.baseline:.3g} {r.unit}"
+                if r.baseline is not None
+                else ""
+            )
             print(f"{'':>7}{base}{'; ' if base and r.note else ''}{r.note}", file=out)
 
 

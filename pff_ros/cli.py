@@ -3,6 +3,7 @@
 JSON outputs are contracts (``msg_docs/cli.md``).  Errors are one line on stderr and
 exit code 2 (``--debug`` shows the traceback).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -50,6 +51,7 @@ def _emit(args, obj, text):
 
 def _load_strategy(path):
     from .core.strategy import Strategy
+
     try:
         with open(path, encoding="utf-8") as fh:
             return Strategy.loads(fh.read())
@@ -63,25 +65,39 @@ def cmd_parts(args):
     rows = []
     for name, desc in names.items():
         p = load_part(name)
-        rows.append({"name": name, "description": desc, "vertices": p.n_vertices, "area_m2": p.mass.area,
-                     "radius_m": p.mass.radius, "symmetry_order": p.symmetry_order(),
-                     "default": name == default})
-    text = "\n".join(f"{'*' if r['default'] else ' '} {r['name']:<12} {r['vertices']:>5} vertices  "
-                     f"r_P {r['radius_m'] * 1e3:6.3f} mm  k={r['symmetry_order']:<3} {r['description']}"
-                     for r in rows)
+        rows.append(
+            {
+                "name": name,
+                "description": desc,
+                "vertices": p.n_vertices,
+                "area_m2": p.mass.area,
+                "radius_m": p.mass.radius,
+                "symmetry_order": p.symmetry_order(),
+                "default": name == default,
+            }
+        )
+    text = "\n".join(
+        f"{'*' if r['default'] else ' '} {r['name']:<12} {r['vertices']:>5} vertices  "
+        f"r_P {r['radius_m'] * 1e3:6.3f} mm  k={r['symmetry_order']:<3} {r['description']}"
+        for r in rows
+    )
     _emit(args, {"parts": rows}, text + "\n(* default)")
     return 0
 
 
 def cmd_equilibria(args):
     from .core.equilibria import elliptic_equilibria, radial_squeeze_equilibria, squeeze_analysis
+
     part = load_part(args.part)
     a = args.angle
     if args.field == "squeeze":
         an = squeeze_analysis(part)
         if an.neutral:
             raise ValueError(f"part {part.name} is neutral in a squeeze: no isolated equilibria")
-        eqs = [(math.fmod(a + e.psi, 2 * math.pi) % (2 * math.pi), e.offset, e.stable) for e in an.equilibria]
+        eqs = [
+            (math.fmod(a + e.psi, 2 * math.pi) % (2 * math.pi), e.offset, e.stable)
+            for e in an.equilibria
+        ]
     elif args.field == "radial-squeeze":
         if args.delta is None or not args.delta > 0:
             raise ValueError("--field radial-squeeze needs --delta D > 0")
@@ -91,19 +107,29 @@ def cmd_equilibria(args):
             raise ValueError("--field elliptic needs --gains a b")
         found, neutral = elliptic_equilibria(part, args.gains, a)
         if neutral:
-            raise ValueError(f"part {part.name} is neutral in this elliptic field (isotropic second moments)")
+            raise ValueError(
+                f"part {part.name} is neutral in this elliptic field (isotropic second moments)"
+            )
         eqs = [(e.psi, 0.0, e.stable) for e in found]
     eqs.sort(key=lambda e: e[0])
-    out = {"equilibria": [{"theta": float(t), "offset": float(o), "stable": bool(s)} for t, o, s in eqs]}
-    text = "\n".join(f"theta {math.degrees(t):9.4f} deg  offset {o * 1e3:+.6f} mm  "
-                     f"{'stable' if s else 'unstable'}" for t, o, s in eqs)
+    out = {
+        "equilibria": [
+            {"theta": float(t), "offset": float(o), "stable": bool(s)} for t, o, s in eqs
+        ]
+    }
+    text = "\n".join(
+        f"theta {math.degrees(t):9.4f} deg  offset {o * 1e3:+.6f} mm  "
+        f"{'stable' if s else 'unstable'}"
+        for t, o, s in eqs
+    )
     _emit(args, out, f"{part.name} in {args.field} at {math.degrees(a):.2f} deg:\n{text}")
     return 0
 
 
 def cmd_plan(args):
-    from .core.planner import PlanOptions, plan
     from .core.devices import load_device
+    from .core.planner import PlanOptions, plan
+
     part = load_part(args.part or default_part_name())
     device = load_device(args.device)
     opts = PlanOptions(verify=not args.no_verify, trials=args.trials, seed=args.seed)
@@ -117,16 +143,23 @@ def cmd_plan(args):
     if args.json:
         print(s.dumps())
         return 0
-    print(f"{part.name} on {s.device}: family {s.family}, {len(s.steps)} steps, {s.total_duration:.2f} s")
+    print(
+        f"{part.name} on {s.device}: family {s.family}, {len(s.steps)} steps, "
+        f"{s.total_duration:.2f} s"
+    )
     for i, st in enumerate(s.steps):
         print(f"  {i + 1}. {st.duration:8.2f} s  {json.dumps(st.field.to_json())}")
     for pose in s.predicted.poses:
-        print(f"  predicted pose x {pose[0] * 1e3:+.4f} mm  y {pose[1] * 1e3:+.4f} mm  "
-              f"theta {math.degrees(pose[2]):.3f} deg (mod {360 / s.predicted.symmetry_order:g})")
+        print(
+            f"  predicted pose x {pose[0] * 1e3:+.4f} mm  y {pose[1] * 1e3:+.4f} mm  "
+            f"theta {math.degrees(pose[2]):.3f} deg (mod {360 / s.predicted.symmetry_order:g})"
+        )
     if result.verification:
         v = result.verification
-        print(f"  verified: {v.successes}/{v.trials} random starts, worst error "
-              f"{v.worst_position_error * 1e3:.4f} mm / {math.degrees(v.worst_angle_error):.3f} deg")
+        print(
+            f"  verified: {v.successes}/{v.trials} random starts, worst error "
+            f"{v.worst_position_error * 1e3:.4f} mm / {math.degrees(v.worst_angle_error):.3f} deg"
+        )
     for note in result.notes:
         print(f"  note: {note}")
     if args.output:
@@ -136,6 +169,7 @@ def cmd_plan(args):
 
 def cmd_simulate(args):
     from .core.execution import execute
+
     strategy = _load_strategy(args.strategy)
     if not args.start:
         raise ValueError("give at least one --start x y theta")
@@ -145,29 +179,46 @@ def cmd_simulate(args):
     final, results = execute(strategy, starts)
     before = sum(s.duration for s in strategy.steps[:-1])
     last = results[-1]
-    settle = [None if not ok else float(before + t) for ok, t in zip(last.settled, last.settle_times)]
+    settle = [
+        None if not ok else float(before + t) for ok, t in zip(last.settled, last.settle_times)
+    ]
     out = {"final": final.tolist(), "settle_times": settle}
-    text = "\n".join(f"start {s.tolist()} -> final x {f[0] * 1e3:+.4f} mm y {f[1] * 1e3:+.4f} mm "
-                     f"theta {math.degrees(f[2]):.3f} deg" for s, f in zip(starts, final))
+    text = "\n".join(
+        f"start {s.tolist()} -> final x {f[0] * 1e3:+.4f} mm y {f[1] * 1e3:+.4f} mm "
+        f"theta {math.degrees(f[2]):.3f} deg"
+        for s, f in zip(starts, final)
+    )
     _emit(args, out, text)
     return 0
 
 
 def cmd_verify(args):
     from .core.verification import verify
+
     strategy = _load_strategy(args.strategy)
     bar = Progress("verify", not args.json)
     v = verify(strategy, trials=args.trials, seed=args.seed, progress=bar)
     bar.done()
-    _emit(args, v.to_json(), f"{v.successes}/{v.trials} random starts reached the predicted pose; worst error "
-                             f"{v.worst_position_error * 1e3:.4f} mm, {math.degrees(v.worst_angle_error):.3f} deg")
+    _emit(
+        args,
+        v.to_json(),
+        f"{v.successes}/{v.trials} random starts reached the predicted pose; worst error "
+        f"{v.worst_position_error * 1e3:.4f} mm, {math.degrees(v.worst_angle_error):.3f} deg",
+    )
     return 0 if v.success_rate == 1.0 else 1
 
 
 def cmd_demo(args):
     from .main_job import run_main_job
-    out = run_main_job(part_name=args.part, device_name=args.device, starts=args.starts, seed=args.seed,
-                       picture=args.output or None, progress=Progress("demo", not args.json))
+
+    out = run_main_job(
+        part_name=args.part,
+        device_name=args.device,
+        starts=args.starts,
+        seed=args.seed,
+        picture=args.output or None,
+        progress=Progress("demo", not args.json),
+    )
     if args.json:
         print(json.dumps(out))
     else:
@@ -178,7 +229,16 @@ def cmd_demo(args):
 def parse_field(spec):
     """A field from JSON text, a JSON file, or a shorthand: squeeze[:DEG], skewed[:DEG],
     radial, coarse_radial, linear_radial, elliptic (centred at the origin, unit strength)."""
-    from .core.fields import (CoarseRadial, Elliptic, LinearRadial, Radial, Skewed, Squeeze, field_from_json)
+    from .core.fields import (
+        CoarseRadial,
+        Elliptic,
+        LinearRadial,
+        Radial,
+        Skewed,
+        Squeeze,
+        field_from_json,
+    )
+
     text = spec.strip()
     if text.startswith("{"):
         try:
@@ -187,23 +247,34 @@ def parse_field(spec):
             raise ValueError(f"--field: invalid JSON: {exc.msg}") from None
     name, _, arg = text.partition(":")
     angle = math.radians(float(arg)) if arg else 0.0
-    short = {"squeeze": lambda: Squeeze(angle), "skewed": lambda: Skewed(angle, (0, 0), -2 / 3),
-             "radial": Radial, "coarse_radial": CoarseRadial, "linear_radial": lambda: LinearRadial((0, 0), 500.0),
-             "elliptic": lambda: Elliptic((0, 0), (500.0, 1000.0), angle)}
+    short = {
+        "squeeze": lambda: Squeeze(angle),
+        "skewed": lambda: Skewed(angle, (0, 0), -2 / 3),
+        "radial": Radial,
+        "coarse_radial": CoarseRadial,
+        "linear_radial": lambda: LinearRadial((0, 0), 500.0),
+        "elliptic": lambda: Elliptic((0, 0), (500.0, 1000.0), angle),
+    }
     if name in short:
         return short[name]()
     try:
         with open(text, encoding="utf-8") as fh:
             return field_from_json(json.load(fh))
     except OSError:
-        raise ValueError(f"--field: {spec!r} is neither JSON, a file, nor one of {', '.join(short)}") from None
+        raise ValueError(
+            f"--field: {spec!r} is neither JSON, a file, nor one of {', '.join(short)}"
+        ) from None
 
 
 def cmd_devices(args):
     from .core.devices import DEFAULT_DEVICE, device_names, load_device
+
     rows = [dict(load_device(n).summary(), default=n == DEFAULT_DEVICE) for n in device_names()]
-    text = "\n".join(f"{'*' if r['default'] else ' '} {r['name']:<16} {r['kind']:<6} {r['control']:<6} "
-                     f"{r['magnitude']:<10} {r['description']}" for r in rows)
+    text = "\n".join(
+        f"{'*' if r['default'] else ' '} {r['name']:<16} {r['kind']:<6} {r['control']:<6} "
+        f"{r['magnitude']:<10} {r['description']}"
+        for r in rows
+    )
     _emit(args, {"devices": rows}, text + "\n(* default)")
     return 0
 
@@ -211,23 +282,29 @@ def cmd_devices(args):
 def cmd_compile(args):
     from .core.compiler import compile_field
     from .core.devices import load_device
+
     device = load_device(args.device)
     field = parse_field(args.field)
     compiled = compile_field(field, device, s=args.s, nearest=args.nearest)
     out = compiled.summary()
     if args.plot:
         from .viz import plot_command_map
+
         plot_command_map(compiled, args.plot)
         out["picture"] = args.plot
-    text = (f"{field.type_name} field on {device.name}: {'exact' if compiled.exact else 'approximated'}, "
-            f"scale {compiled.scale:.4g}, command {list(compiled.command.shape)} {list(compiled.labels)}\n"
-            + "\n".join(f"  {k}: {v}" for k, v in compiled.errors.items()))
+    text = (
+        f"{field.type_name} field on {device.name}: "
+        f"{'exact' if compiled.exact else 'approximated'}, "
+        f"scale {compiled.scale:.4g}, command {list(compiled.command.shape)} "
+        f"{list(compiled.labels)}\n" + "\n".join(f"  {k}: {v}" for k, v in compiled.errors.items())
+    )
     _emit(args, out, text)
     return 0
 
 
 def cmd_plot(args):
     from . import viz
+
     kind = args.kind
     out = args.output or f"pff_{kind}.png"
     if kind == "architecture":
@@ -244,13 +321,17 @@ def cmd_plot(args):
     elif kind == "command":
         from .core.compiler import compile_field
         from .core.devices import DEFAULT_DEVICE, load_device
+
         dev = load_device(args.device or DEFAULT_DEVICE)
-        viz.plot_command_map(compile_field(parse_field(args.field or "squeeze"), dev, nearest=True), out)
+        viz.plot_command_map(
+            compile_field(parse_field(args.field or "squeeze"), dev, nearest=True), out
+        )
     elif kind == "run":
         return _plot_run(args, out)
     elif kind == "sorting":
         from .core.devices import load_device
         from .core.sorting import fig1_sorter, plan_sorting
+
         ws = load_device("ideal").workspace
         small, large = load_part(args.part or "chip_1x1mm"), load_part(args.part2 or "die_3x3mm")
         vocabulary, regions = fig1_sorter(small, large, ws)
@@ -258,7 +339,10 @@ def cmd_plot(args):
         if not result.sorted:
             raise ValueError(f"no sorting sequence found (best {result.success})")
         rng = np.random.default_rng(args.seed)
-        starts = [ws.random_starts(small, args.starts, rng), ws.random_starts(large, args.starts, rng)]
+        starts = [
+            ws.random_starts(small, args.starts, rng),
+            ws.random_starts(large, args.starts, rng),
+        ]
         viz.plot_sorting([small, large], result.sequence, starts, out, ws)
     _emit(args, {"picture": out}, f"picture written to {out}")
     return 0
@@ -266,6 +350,7 @@ def cmd_plot(args):
 
 def _run_strategy(args):
     from .core.execution import execute, realised_fields, strategy_workspace
+
     strategy = _load_strategy(args.strategy)
     ws = strategy_workspace(strategy)
     starts = ws.random_starts(strategy.part, args.starts, np.random.default_rng(args.seed))
@@ -277,23 +362,42 @@ def _run_strategy(args):
 def _plot_run(args, out):
     from .core.fields import field_label
     from .viz import plot_run
+
     if not args.strategy:
         raise ValueError("pff plot run needs --strategy FILE")
     strategy, starts, final, runs, fields, ws = _run_strategy(args)
-    labels = [(field_label(s.field), f if f is not None else s.field)
-              for s, f in zip(strategy.steps, fields or [None] * len(strategy.steps))]
-    plot_run(strategy.part, labels, starts, final, [r.trajectories for r in runs], out,
-             extent=(ws.xmin, ws.ymin, ws.xmax, ws.ymax), predicted=strategy.predicted.poses if strategy.predicted
-             else None, title=f"{strategy.family} strategy on {strategy.device}")
+    labels = [
+        (field_label(s.field), f if f is not None else s.field)
+        for s, f in zip(strategy.steps, fields or [None] * len(strategy.steps))
+    ]
+    plot_run(
+        strategy.part,
+        labels,
+        starts,
+        final,
+        [r.trajectories for r in runs],
+        out,
+        extent=(ws.xmin, ws.ymin, ws.xmax, ws.ymax),
+        predicted=strategy.predicted.poses if strategy.predicted else None,
+        title=f"{strategy.family} strategy on {strategy.device}",
+    )
     _emit(args, {"picture": out}, f"picture written to {out}")
     return 0
 
 
 def cmd_animate(args):
     from .viz import animate_run
+
     strategy, starts, final, runs, fields, ws = _run_strategy(args)
-    animate_run(strategy.part, strategy, [r.trajectories for r in runs], args.output, fields=fields,
-                frames=args.frames, extent=(ws.xmin, ws.ymin, ws.xmax, ws.ymax))
+    animate_run(
+        strategy.part,
+        strategy,
+        [r.trajectories for r in runs],
+        args.output,
+        fields=fields,
+        frames=args.frames,
+        extent=(ws.xmin, ws.ymin, ws.xmax, ws.ymax),
+    )
     _emit(args, {"animation": args.output}, f"animation written to {args.output}")
     return 0
 
@@ -301,6 +405,7 @@ def cmd_animate(args):
 def cmd_analyse(args):
     from .core.analysis import analyse
     from .core.devices import DEFAULT_DEVICE, load_device
+
     dev = load_device(args.device or DEFAULT_DEVICE)
     rep = analyse(parse_field(args.field), dev.workspace, args.radius)
     _emit(args, rep.to_json(), "\n".join(f"{k}: {v}" for k, v in rep.to_json().items()))
@@ -309,17 +414,33 @@ def cmd_analyse(args):
 
 def cmd_robustness(args):
     from .core.robustness import Uncertainty, monte_carlo
+
     strategy = _load_strategy(args.strategy)
-    unc = Uncertainty(vertex_tol=args.vertex_tol, magnitude_error=args.magnitude_error,
-                      direction_error=args.direction_error, dead_fraction=args.dead_fraction,
-                      stuck_fraction=args.stuck_fraction, command_loss=args.command_loss)
+    unc = Uncertainty(
+        vertex_tol=args.vertex_tol,
+        magnitude_error=args.magnitude_error,
+        direction_error=args.direction_error,
+        dead_fraction=args.dead_fraction,
+        stuck_fraction=args.stuck_fraction,
+        command_loss=args.command_loss,
+    )
     bar = Progress("monte carlo", not args.json)
-    rep = monte_carlo(strategy, unc, runs=args.runs, groups=max(1, min(50, args.runs // 20)), seed=args.seed,
-                      progress=bar)
+    rep = monte_carlo(
+        strategy,
+        unc,
+        runs=args.runs,
+        groups=max(1, min(50, args.runs // 20)),
+        seed=args.seed,
+        progress=bar,
+    )
     bar.done()
-    _emit(args, rep.to_json(), f"success {rep.success_probability:.3f} (95% CI {rep.ci_low:.3f}-{rep.ci_high:.3f}) "
-                               f"over {rep.runs} runs; worst error {rep.worst_position_error * 1e3:.4f} mm, "
-                               f"{math.degrees(rep.worst_angle_error):.2f} deg")
+    _emit(
+        args,
+        rep.to_json(),
+        f"success {rep.success_probability:.3f} (95% CI {rep.ci_low:.3f}-{rep.ci_high:.3f}) "
+        f"over {rep.runs} runs; worst error {rep.worst_position_error * 1e3:.4f} mm, "
+        f"{math.degrees(rep.worst_angle_error):.2f} deg",
+    )
     return 0
 
 
@@ -327,21 +448,32 @@ def cmd_bench(args):
     try:
         from benchmarks import run as bench
     except ImportError:
-        raise ValueError("pff bench runs the benchmarks of a source checkout (benchmarks/); "
-                         "run it from the repository root") from None
-    argv = (["--quick"] if args.quick else []) + (["--json"] if args.json else []) + \
-        (["--only", *args.only] if args.only else [])
+        raise ValueError(
+            "pff bench runs the benchmarks of a source checkout (benchmarks/); "
+            "run it from the repository root"
+        ) from None
+    argv = (
+        (["--quick"] if args.quick else [])
+        + (["--json"] if args.json else [])
+        + (["--only", *args.only] if args.only else [])
+    )
     return bench.main(argv)
 
 
 # ------------------------------------------------------------------ parser
 def build_parser():
     p = argparse.ArgumentParser(
-        prog="pff", description=(
-            "Programmable force fields for distributed manipulation (Böhringer, Donald, MacDonald 1999). "
-            "A part on an actuator array moves under a force field; sequences of fields bring it from any "
-            "start pose to one known pose with no sensing.  Units: metres, seconds, radians."),
-        epilog="PART is a library name (see `pff parts`) or a JSON/YAML file {\"polygons\": [[[x, y], ...]]}.")
+        prog="pff",
+        description=(
+            "Programmable force fields for distributed manipulation (Böhringer, Donald, "
+            "MacDonald 1999). "
+            "A part on an actuator array moves under a force field; sequences of fields bring "
+            "it from any "
+            "start pose to one known pose with no sensing.  Units: metres, seconds, radians."
+        ),
+        epilog="PART is a library name (see `pff parts`) or a JSON/YAML file "
+        '{"polygons": [[[x, y], ...]]}.',
+    )
     p.add_argument("--debug", action="store_true", help="show tracebacks on errors")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
@@ -349,21 +481,34 @@ def build_parser():
     s.add_argument("--json", action="store_true")
     s.set_defaults(func=cmd_parts)
 
-    s = sub.add_parser("equilibria", help="orientation equilibria of a part in a field",
-                       description="Every orientation equilibrium theta in [0, 2 pi) of the part (rotation of "
-                                   "its body frame) in a field through the origin; offset is the centroid's "
-                                   "signed distance from the squeeze line, positive on its left.")
+    s = sub.add_parser(
+        "equilibria",
+        help="orientation equilibria of a part in a field",
+        description="Every orientation equilibrium theta in [0, 2 pi) of the part (rotation of "
+        "its body frame) in a field through the origin; offset is the centroid's "
+        "signed distance from the squeeze line, positive on its left.",
+    )
     s.add_argument("part")
     s.add_argument("--field", choices=["squeeze", "radial-squeeze", "elliptic"], default="squeeze")
-    s.add_argument("--angle", type=float, default=0.0, help="squeeze line (or elliptic axis) angle, rad")
+    s.add_argument(
+        "--angle", type=float, default=0.0, help="squeeze line (or elliptic axis) angle, rad"
+    )
     s.add_argument("--delta", type=float, help="squeeze weight of R + delta S (radial-squeeze)")
-    s.add_argument("--gains", type=float, nargs=2, metavar=("A", "B"), help="elliptic gains (N/m^3)")
+    s.add_argument(
+        "--gains", type=float, nargs=2, metavar=("A", "B"), help="elliptic gains (N/m^3)"
+    )
     s.add_argument("--json", action="store_true")
     s.set_defaults(func=cmd_equilibria)
 
-    s = sub.add_parser("plan", help="plan a sensorless strategy (prints strategy JSON with --json)")
+    s = sub.add_parser(
+        "plan", help="plan a sensorless strategy (prints strategy JSON with --json)"
+    )
     s.add_argument("part", nargs="?", help="default: the library default part")
-    s.add_argument("--family", default="auto", choices=["auto", "squeeze", "radial", "elliptic", "ufo", "grammar"])
+    s.add_argument(
+        "--family",
+        default="auto",
+        choices=["auto", "squeeze", "radial", "elliptic", "ufo", "grammar"],
+    )
     s.add_argument("--device", default="ideal", help="device profile (see msg_docs/devices.md)")
     s.add_argument("--trials", type=int, default=200, help="verification starts")
     s.add_argument("--seed", type=int, default=0)
@@ -389,19 +534,29 @@ def build_parser():
     s.add_argument("--json", action="store_true")
     s.set_defaults(func=cmd_devices)
 
-    s = sub.add_parser("compile", help="compile a field for a device: command tensor and error figures",
-                       description="FIELD is JSON, a JSON file, or squeeze[:DEG], skewed[:DEG], radial, "
-                                   "coarse_radial, linear_radial, elliptic[:DEG].")
+    s = sub.add_parser(
+        "compile",
+        help="compile a field for a device: command tensor and error figures",
+        description="FIELD is JSON, a JSON file, or squeeze[:DEG], skewed[:DEG], radial, "
+        "coarse_radial, linear_radial, elliptic[:DEG].",
+    )
     s.add_argument("device")
     s.add_argument("--field", required=True)
     s.add_argument("--s", type=float, help="step fraction for a morph field")
-    s.add_argument("--nearest", action="store_true", help="approximate a field the device cannot realise")
+    s.add_argument(
+        "--nearest", action="store_true", help="approximate a field the device cannot realise"
+    )
     s.add_argument("--plot", help="also draw the command map and the realised field to this PNG")
     s.add_argument("--json", action="store_true")
     s.set_defaults(func=cmd_compile)
 
-    s = sub.add_parser("plot", help="pictures: field, squeeze, potential, command, run, sorting, architecture")
-    s.add_argument("kind", choices=["field", "squeeze", "potential", "command", "run", "sorting", "architecture"])
+    s = sub.add_parser(
+        "plot", help="pictures: field, squeeze, potential, command, run, sorting, architecture"
+    )
+    s.add_argument(
+        "kind",
+        choices=["field", "squeeze", "potential", "command", "run", "sorting", "architecture"],
+    )
     s.add_argument("--part")
     s.add_argument("--part2", help="the large part (plot sorting)")
     s.add_argument("--field", help="as for compile")
@@ -423,14 +578,18 @@ def build_parser():
     s.add_argument("--json", action="store_true")
     s.set_defaults(func=cmd_animate)
 
-    s = sub.add_parser("analyse", help="field analysis: potential, inward-directed criterion, Lemma 4")
+    s = sub.add_parser(
+        "analyse", help="field analysis: potential, inward-directed criterion, Lemma 4"
+    )
     s.add_argument("--field", required=True, help="as for compile")
     s.add_argument("--device", help="its area is the region (default: the default device)")
     s.add_argument("--radius", type=float, default=1e-3, help="part radius r (m)")
     s.add_argument("--json", action="store_true")
     s.set_defaults(func=cmd_analyse)
 
-    s = sub.add_parser("robustness", help="Monte Carlo success probability of a strategy under uncertainty")
+    s = sub.add_parser(
+        "robustness", help="Monte Carlo success probability of a strategy under uncertainty"
+    )
     s.add_argument("strategy")
     s.add_argument("--runs", type=int, default=1000)
     s.add_argument("--seed", type=int, default=0)
@@ -443,13 +602,17 @@ def build_parser():
     s.add_argument("--json", action="store_true")
     s.set_defaults(func=cmd_robustness)
 
-    s = sub.add_parser("bench", help="run every benchmark and print one table (from a source checkout)")
+    s = sub.add_parser(
+        "bench", help="run every benchmark and print one table (from a source checkout)"
+    )
     s.add_argument("--quick", action="store_true")
     s.add_argument("--only", nargs="*")
     s.add_argument("--json", action="store_true")
     s.set_defaults(func=cmd_bench)
 
-    s = sub.add_parser("demo", help="the main job: plan + execute for the default part on the default device")
+    s = sub.add_parser(
+        "demo", help="the main job: plan + execute for the default part on the default device"
+    )
     s.add_argument("--part", help="library part or part file (default: library default)")
     s.add_argument("--device", help="device profile (default: the default device)")
     s.add_argument("--starts", type=int, default=5, help="random start poses to execute from")
@@ -474,7 +637,10 @@ def main(argv=None):
     except Exception as exc:  # noqa: BLE001 - a user sees one line, --debug shows the traceback
         if args.debug:
             raise
-        print(f"pff: internal error: {type(exc).__name__}: {exc} (run with --debug for details)", file=sys.stderr)
+        print(
+            f"pff: internal error: {type(exc).__name__}: {exc} (run with --debug for details)",
+            file=sys.stderr,
+        )
         return 3
 
 

@@ -3,6 +3,7 @@
 They share no code with :mod:`pff_ros.core` beyond the part's geometry, so tests use
 them as a second method and benchmarks as the simple baseline to beat.
 """
+
 from __future__ import annotations
 
 import math
@@ -13,7 +14,9 @@ from shapely.geometry import box
 
 
 def _upper_half(line_angle, size):
-    return affinity.rotate(box(-size, 0.0, size, size), line_angle, origin=(0, 0), use_radians=True)
+    return affinity.rotate(
+        box(-size, 0.0, size, size), line_angle, origin=(0, 0), use_radians=True
+    )
 
 
 def placed(part, psi, offset):

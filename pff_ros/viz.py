@@ -1,4 +1,5 @@
 """Pictures of fields, parts and runs (matplotlib, headless)."""
+
 from __future__ import annotations
 
 import math
@@ -38,13 +39,23 @@ def draw_field(ax, field: Field, extent, n=21, s=None, **kw):
     f = field(np.stack([gx, gy], -1), s)
     norm = np.hypot(f[..., 0], f[..., 1])
     scale = norm.max() if norm.max() > 0 else 1.0
-    ax.quiver(gx * MM, gy * MM, f[..., 0] / scale, f[..., 1] / scale, color=kw.get("color", "0.6"),
-              angles="xy", scale_units="xy", scale=kw.get("arrow_scale", 1.2 / ((xs[1] - xs[0]) * MM)),
-              width=0.003, zorder=1)
+    ax.quiver(
+        gx * MM,
+        gy * MM,
+        f[..., 0] / scale,
+        f[..., 1] / scale,
+        color=kw.get("color", "0.6"),
+        angles="xy",
+        scale_units="xy",
+        scale=kw.get("arrow_scale", 1.2 / ((xs[1] - xs[0]) * MM)),
+        width=0.003,
+        zorder=1,
+    )
 
 
-def plot_run(part: Part, steps, starts, finals, trajectories, path, title="", extent=None,
-             predicted=None):
+def plot_run(
+    part: Part, steps, starts, finals, trajectories, path, title="", extent=None, predicted=None
+):
     """Snapshots of a strategy run: one panel per step with the step's field,
     the part at the step's start poses (light) and end poses (dark), and the
     centroid paths.  ``steps`` is a list of ``(label, field)``; ``trajectories``
@@ -55,13 +66,24 @@ def plot_run(part: Part, steps, starts, finals, trajectories, path, title="", ex
     if extent is None:
         pts = np.vstack([t[:, 1:3] for tr in trajectories for t in tr])
         pad = 1.5 * part.mass.radius
-        extent = (pts[:, 0].min() - pad, pts[:, 1].min() - pad, pts[:, 0].max() + pad, pts[:, 1].max() + pad)
+        extent = (
+            pts[:, 0].min() - pad,
+            pts[:, 1].min() - pad,
+            pts[:, 0].max() + pad,
+            pts[:, 1].max() + pad,
+        )
     for k, (ax, (label, fld)) in enumerate(zip(axes[0], steps)):
         draw_field(ax, fld, extent, s=0.5 if fld.time_varying else None)
         for i in range(len(starts)):
             tr = trajectories[k][i]
-            ax.add_patch(part_patch(part, tr[0, 1:], facecolor=colors[i], alpha=0.2, edgecolor=colors[i]))
-            ax.add_patch(part_patch(part, tr[-1, 1:], facecolor=colors[i], alpha=0.75, edgecolor="k", lw=0.6))
+            ax.add_patch(
+                part_patch(part, tr[0, 1:], facecolor=colors[i], alpha=0.2, edgecolor=colors[i])
+            )
+            ax.add_patch(
+                part_patch(
+                    part, tr[-1, 1:], facecolor=colors[i], alpha=0.75, edgecolor="k", lw=0.6
+                )
+            )
             c = part.centroid_world(tr[:, 1:])
             ax.plot(c[:, 0] * MM, c[:, 1] * MM, "-", color=colors[i], lw=1.0)
         if predicted is not None and k == n - 1:
@@ -96,7 +118,9 @@ def _save(fig, path):
     fig.set_dpi(DPI)
     fig.savefig(path, dpi=DPI)
     fig.canvas.draw()
-    LAYOUT[str(path)] = [(ax.get_window_extent().bounds, ax.get_xlim(), ax.get_ylim()) for ax in fig.axes]
+    LAYOUT[str(path)] = [
+        (ax.get_window_extent().bounds, ax.get_xlim(), ax.get_ylim()) for ax in fig.axes
+    ]
     plt.close(fig)
     return path
 
@@ -105,6 +129,7 @@ def plot_field(part: Part, field: Field, pose, path, extent=None, title=None):
     """A part on a field: quiver of the field, the part outline (filled), its centroid
     (black x) and its pivot in a unit radial field (white o)."""
     from .core.equilibria import pivot_point
+
     pose = np.asarray(pose, dtype=float)
     r = part.mass.radius
     c = part.centroid_world([pose])[0]
@@ -112,11 +137,22 @@ def plot_field(part: Part, field: Field, pose, path, extent=None, title=None):
         extent = (c[0] - 1.6 * r, c[1] - 1.6 * r, c[0] + 1.6 * r, c[1] + 1.6 * r)
     fig, ax = plt.subplots(figsize=(5, 5))
     draw_field(ax, field, extent, n=25)
-    ax.add_patch(part_patch(part, pose, facecolor=PART_COLOR, alpha=0.85, edgecolor="k", lw=1.0, zorder=2))
+    ax.add_patch(
+        part_patch(part, pose, facecolor=PART_COLOR, alpha=0.85, edgecolor="k", lw=1.0, zorder=2)
+    )
     ax.plot(c[0] * MM, c[1] * MM, "x", color="k", ms=10, mew=2, zorder=4, label="centroid")
     v, _ = pivot_point(part)
     pv = part.world_points(v[None], [pose])[0, 0]
-    ax.plot(pv[0] * MM, pv[1] * MM, "o", mfc="white", mec="k", ms=8, zorder=3, label="pivot (radial field)")
+    ax.plot(
+        pv[0] * MM,
+        pv[1] * MM,
+        "o",
+        mfc="white",
+        mec="k",
+        ms=8,
+        zorder=3,
+        label="pivot (radial field)",
+    )
     ax.set_xlim(extent[0] * MM, extent[2] * MM)
     ax.set_ylim(extent[1] * MM, extent[3] * MM)
     ax.set_aspect("equal")
@@ -143,6 +179,7 @@ def plot_squeeze_functions(part: Part, path):
     bisector) with stable (green) and unstable (red) equilibria, its squeeze function, and
     the parallel-jaw gripper's squeeze function beside it."""
     from .core.equilibria import gripper_squeeze_function, squeeze_analysis, squeeze_moment
+
     an = squeeze_analysis(part)
     psi = np.linspace(0, 2 * math.pi, 1441)
     m, _ = squeeze_moment(part, psi)
@@ -152,7 +189,14 @@ def plot_squeeze_functions(part: Part, path):
     ax.plot(np.degrees(psi), m / scale, color="0.2", lw=1.2)
     ax.axhline(0, color="0.6", lw=0.8)
     for e in an.equilibria:
-        ax.plot(math.degrees(e.psi), 0, "o", color=STABLE_COLOR if e.stable else UNSTABLE_COLOR, ms=7, zorder=3)
+        ax.plot(
+            math.degrees(e.psi),
+            0,
+            "o",
+            color=STABLE_COLOR if e.stable else UNSTABLE_COLOR,
+            ms=7,
+            zorder=3,
+        )
     ax.set_title("turn function: moment at the bisector / (A r_P)", fontsize=9)
     ax.set_xlabel("orientation (deg)")
     if an.function is not None:
@@ -176,6 +220,7 @@ def plot_potential_moment(parts, path, colors=("#1b9e77", "#d95f02", "#7570b3"))
     """Fig. 20: lifted potential U and moment M over theta for parts with their reference
     point (centroid) held at the origin of a unit squeeze along the y axis."""
     from .core.fields import Squeeze
+
     field = Squeeze(math.pi / 2)
     theta = np.linspace(-math.pi, math.pi, 721)
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.8))
@@ -215,32 +260,53 @@ def plot_command_map(compiled, path):
     ext = (ws.xmin * MM, ws.xmax * MM, ws.ymin * MM, ws.ymax * MM)
     fig, axes = plt.subplots(1, nd + 1, figsize=(3.2 * (nd + 1), 3.6))
     for d in range(nd):
-        axes[d].imshow(cmd[..., d], origin="lower", cmap="Greys", vmin=0, vmax=1, extent=ext,
-                       interpolation="nearest")
+        axes[d].imshow(
+            cmd[..., d],
+            origin="lower",
+            cmap="Greys",
+            vmin=0,
+            vmax=1,
+            extent=ext,
+            interpolation="nearest",
+        )
         axes[d].set_title(f"actuators {dev.direction_names[d]}", fontsize=9)
-    draw_field(axes[-1], compiled.realised, (ws.xmin, ws.ymin, ws.xmax, ws.ymax), n=min(dev.cols, 24))
+    draw_field(
+        axes[-1], compiled.realised, (ws.xmin, ws.ymin, ws.xmax, ws.ymax), n=min(dev.cols, 24)
+    )
     axes[-1].set_title("realised field", fontsize=9)
     for ax in axes:
         ax.set_aspect("equal")
         ax.set_xlabel("x (mm)")
-    fig.suptitle(f"{dev.name}: {compiled.field.type_name} field, scale {compiled.scale:.3g}, "
-                 f"{'exact' if compiled.exact else 'approximated'}", fontsize=10)
+    fig.suptitle(
+        f"{dev.name}: {compiled.field.type_name} field, scale {compiled.scale:.3g}, "
+        f"{'exact' if compiled.exact else 'approximated'}",
+        fontsize=10,
+    )
     fig.tight_layout()
     return _save(fig, path)
 
 
-def animate_run(part: Part, strategy, trajectories, path, fields=None, frames=60, extent=None, fps=12):
+def animate_run(
+    part: Part, strategy, trajectories, path, fields=None, frames=60, extent=None, fps=12
+):
     """Animated GIF of a run: parts from every start, the current step's field behind.
     ``trajectories`` is a list per step of per-start ``[t, x, y, theta]`` arrays."""
     from matplotlib.animation import FuncAnimation, PillowWriter
+
     from .core.execution import step_starts
+
     bounds = step_starts([s.duration for s in strategy.steps])
     total = bounds[-1]
     fields = fields or [s.field for s in strategy.steps]
     if extent is None:
         pts = np.vstack([t[:, 1:3] for tr in trajectories for t in tr])
         pad = 1.5 * part.mass.radius
-        extent = (pts[:, 0].min() - pad, pts[:, 1].min() - pad, pts[:, 0].max() + pad, pts[:, 1].max() + pad)
+        extent = (
+            pts[:, 0].min() - pad,
+            pts[:, 1].min() - pad,
+            pts[:, 0].max() + pad,
+            pts[:, 1].max() + pad,
+        )
     n_starts = len(trajectories[0])
     colors = plt.cm.viridis(np.linspace(0, 0.9, n_starts))
     fig, ax = plt.subplots(figsize=(5, 5))
@@ -260,7 +326,9 @@ def animate_run(part: Part, strategy, trajectories, path, fields=None, frames=60
         i, poses = pose_at(t)
         draw_field(ax, fields[i], extent, n=17)
         for k, p in enumerate(poses):
-            ax.add_patch(part_patch(part, p, facecolor=colors[k], alpha=0.8, edgecolor="k", lw=0.6))
+            ax.add_patch(
+                part_patch(part, p, facecolor=colors[k], alpha=0.8, edgecolor="k", lw=0.6)
+            )
         ax.set_xlim(extent[0] * MM, extent[2] * MM)
         ax.set_ylim(extent[1] * MM, extent[3] * MM)
         ax.set_aspect("equal")
@@ -278,40 +346,70 @@ def plot_architecture(path):
     ax.set_xlim(0, 11)
     ax.set_ylim(0, 4.2)
     ax.axis("off")
-    boxes = {"pff_planner\n(planner_node)": (0.4, 2.2), "pff_field_compiler\n(field_compiler_node)": (4.2, 2.2),
-             "pff_array\n(array_sim_node)": (8.0, 2.2)}
+    boxes = {
+        "pff_planner\n(planner_node)": (0.4, 2.2),
+        "pff_field_compiler\n(field_compiler_node)": (4.2, 2.2),
+        "pff_array\n(array_sim_node)": (8.0, 2.2),
+    }
     for text, (x, y) in boxes.items():
-        ax.add_patch(plt.Rectangle((x, y), 2.6, 1.1, facecolor="#deebf7", edgecolor="#08519c", lw=1.5))
+        ax.add_patch(
+            plt.Rectangle((x, y), 2.6, 1.1, facecolor="#deebf7", edgecolor="#08519c", lw=1.5)
+        )
         ax.text(x + 1.3, y + 0.55, text, ha="center", va="center", fontsize=9)
 
     def arrow(x0, y0, x1, y1, label, dy=0.12):
-        ax.annotate("", xy=(x1, y1), xytext=(x0, y0), arrowprops=dict(arrowstyle="->", lw=1.3, color="#333333"))
+        ax.annotate(
+            "",
+            xy=(x1, y1),
+            xytext=(x0, y0),
+            arrowprops=dict(arrowstyle="->", lw=1.3, color="#333333"),
+        )
         ax.text(0.5 * (x0 + x1), 0.5 * (y0 + y1) + dy, label, ha="center", va="bottom", fontsize=8)
 
     arrow(3.0, 2.9, 4.2, 2.9, "strategy\n(String JSON, latched)")
     arrow(6.8, 2.9, 8.0, 2.9, "array/command\n(Float32MultiArray)")
     arrow(9.3, 2.2, 9.3, 1.2, "", 0)
-    ax.text(9.4, 0.85, "parts/poses (PoseArray)\npart/pose (PoseStamped)\n/clock (optional)", fontsize=8, va="center")
+    ax.text(
+        9.4,
+        0.85,
+        "parts/poses (PoseArray)\npart/pose (PoseStamped)\n/clock (optional)",
+        fontsize=8,
+        va="center",
+    )
     arrow(1.7, 4.05, 1.7, 3.3, "", 0)
     ax.text(1.8, 3.75, "part/shape (PolygonStamped)\n~/plan (Trigger)", fontsize=8, va="center")
     arrow(5.5, 2.2, 5.5, 1.2, "", 0)
-    ax.text(5.6, 0.85, "strategy/status (String JSON)\nfield/markers (MarkerArray)\n~/execute, ~/abort (Trigger)",
-            fontsize=8, va="center")
+    ax.text(
+        5.6,
+        0.85,
+        "strategy/status (String JSON)\nfield/markers (MarkerArray)\n~/execute, ~/abort (Trigger)",
+        fontsize=8,
+        va="center",
+    )
     ax.text(9.4, 3.75, "~/reset (Trigger)\n~/set_enabled (SetBool)", fontsize=8, va="center")
     ax.text(0.4, 0.5, "all nodes -> /diagnostics (DiagnosticArray)", fontsize=8)
     fig.tight_layout()
     return _save(fig, path)
 
 
-def plot_sorting(parts, sequence, starts, path, workspace, colors=("#e66101", "#5e3c99"), dynamics=None):
+def plot_sorting(
+    parts, sequence, starts, path, workspace, colors=("#e66101", "#5e3c99"), dynamics=None
+):
     """Fig. 1: the parts at random starts, then after each field of the sorting sequence."""
     from .core.dynamics import ANALYSIS_SETTLE, Dynamics, simulate
+
     dyn = dynamics or Dynamics()
     stages = [("random starts", None)] + [(name, f) for name, f, _ in sequence]
     states = [list(starts)]
     for name, f, dur in sequence:
-        states.append([simulate(f, part, p, dur, dyn, ANALYSIS_SETTLE,
-                                stop_when_settled=f.has_potential).final for part, p in zip(parts, states[-1])])
+        states.append(
+            [
+                simulate(
+                    f, part, p, dur, dyn, ANALYSIS_SETTLE, stop_when_settled=f.has_potential
+                ).final
+                for part, p in zip(parts, states[-1])
+            ]
+        )
     ext = (workspace.xmin, workspace.ymin, workspace.xmax, workspace.ymax)
     fig, axes = plt.subplots(1, len(stages), figsize=(4.2 * len(stages), 4.4), squeeze=False)
     for k, (ax, (label, f), state) in enumerate(zip(axes[0], stages, states)):
@@ -320,12 +418,16 @@ def plot_sorting(parts, sequence, starts, path, workspace, colors=("#e66101", "#
         ax.axhline(workspace.centre[1] * MM, color="0.5", lw=0.8, ls="--")
         for part, poses, col in zip(parts, state, colors):
             for pose in poses:
-                ax.add_patch(part_patch(part, pose, facecolor=col, alpha=0.55, edgecolor="k", lw=0.4))
+                ax.add_patch(
+                    part_patch(part, pose, facecolor=col, alpha=0.55, edgecolor="k", lw=0.4)
+                )
         ax.set_xlim(ext[0] * MM, ext[2] * MM)
         ax.set_ylim(ext[1] * MM, ext[3] * MM)
         ax.set_aspect("equal")
         ax.set_title(f"({chr(97 + k)}) {label}", fontsize=9)
         ax.set_xlabel("x (mm)")
-    fig.suptitle("sensorless sorting by size (Fig. 1): " + ", ".join(p.name for p in parts), fontsize=10)
+    fig.suptitle(
+        "sensorless sorting by size (Fig. 1): " + ", ".join(p.name for p in parts), fontsize=10
+    )
     fig.tight_layout()
     return _save(fig, path)

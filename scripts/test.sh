@@ -1,9 +1,15 @@
 #!/usr/bin/env bash
-# The whole test suite (pytest).  "No tests collected" (exit 5) is a failure.
+# The whole test suite (pytest, in parallel on every core with pytest-xdist; each worker
+# gets a ROS domain of its own in test/conftest.py).  Arguments go to pytest instead of
+# the defaults, e.g.  bash scripts/test.sh test/test_dynamics.py -k squeeze
+# "No tests collected" (exit 5) is a failure.
 set -o pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/env.sh" || exit 1
 cd "$PFF_ROOT"
-python -m pytest -ra "$@" test
+if [ "$#" -eq 0 ]; then
+  set -- -n "${PFF_TEST_WORKERS:-auto}" --dist loadfile test
+fi
+python -m pytest -ra "$@"
 rc=$?
 if [ "$rc" -eq 5 ]; then
   echo "pff_ros: pytest collected no tests - failing" >&2

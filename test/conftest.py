@@ -1,20 +1,23 @@
 """Test configuration.  DDS discovery must stay on loopback with a domain of our own:
 set both before anything can call rclpy.init()."""
+
 import os
 
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-os.environ.setdefault("ROS_DOMAIN_ID", str(40 + os.getpid() % 50))
+# one domain per pytest-xdist worker (gw0, gw1, ...), offset from the one the caller chose,
+# so that nodes of parallel tests never see each other (domain ids 0-101 are safe)
+_base = int(os.environ.get("ROS_DOMAIN_ID", str(40 + os.getpid() % 40)))
+_worker = os.environ.get("PYTEST_XDIST_WORKER", "gw0")
+os.environ["ROS_DOMAIN_ID"] = str((_base + int(_worker[2:] or 0)) % 100)
 os.environ.setdefault("MPLBACKEND", "Agg")
 
 import math  # noqa: E402
 
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
+from shapes import regular_polygon  # noqa: E402
 
 from pff_ros.core.part import Part  # noqa: E402
-
-
-from shapes import regular_polygon  # noqa: E402
 
 
 @pytest.fixture
@@ -29,4 +32,6 @@ def square():
 
 @pytest.fixture
 def l_part():
-    return Part([[[0, 0], [3e-3, 0], [3e-3, 1e-3], [1e-3, 1e-3], [1e-3, 2e-3], [0, 2e-3]]], name="L")
+    return Part(
+        [[[0, 0], [3e-3, 0], [3e-3, 1e-3], [1e-3, 1e-3], [1e-3, 2e-3], [0, 2e-3]]], name="L"
+    )

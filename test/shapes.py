@@ -1,4 +1,5 @@
 """Test shapes shared by the test modules."""
+
 import math
 
 import numpy as np
@@ -22,6 +23,11 @@ def comet(seed, n=20):
     rng = np.random.default_rng(seed)
     a = np.sort(rng.uniform(0.35, 2 * math.pi - 0.35, n - 3))
     r = 1e-3 * rng.uniform(0.8, 1.2, n - 3)
-    tail = np.array([[1e-3 * math.cos(-0.25), 1e-3 * math.sin(-0.25)], [3.5e-3, rng.uniform(-2e-4, 2e-4)],
-                     [1e-3 * math.cos(0.25), 1e-3 * math.sin(0.25)]])
+    tail = np.array(
+        [
+            [1e-3 * math.cos(-0.25), 1e-3 * math.sin(-0.25)],
+            [3.5e-3, rng.uniform(-2e-4, 2e-4)],
+            [1e-3 * math.cos(0.25), 1e-3 * math.sin(0.25)],
+        ]
+    )
     return np.vstack([tail, np.column_stack([r * np.cos(a), r * np.sin(a)])])

@@ -1,4 +1,5 @@
 """The `pff` command-line contracts (keep exactly): JSON shapes, exit codes, errors."""
+
 import json
 import math
 import subprocess
@@ -13,22 +14,30 @@ from pff_ros.core.strategy import Strategy
 
 
 def pff(*args, check=True):
-    proc = subprocess.run([sys.executable, "-m", "pff_ros.cli", *args], capture_output=True, text=True, timeout=900)
+    proc = subprocess.run(
+        [sys.executable, "-m", "pff_ros.cli", *args], capture_output=True, text=True, timeout=900
+    )
     if check:
         assert proc.returncode == 0, proc.stderr
     return proc
 
 
 def test_equilibria_squeeze_contract():
-    out = json.loads(pff("equilibria", "l_shape", "--field", "squeeze", "--angle", "0.3", "--json").stdout)
+    out = json.loads(
+        pff("equilibria", "l_shape", "--field", "squeeze", "--angle", "0.3", "--json").stdout
+    )
     assert list(out) == ["equilibria"]
     eqs = out["equilibria"]
     assert all(set(e) == {"theta", "offset", "stable"} for e in eqs)
     assert all(0 <= e["theta"] < 2 * math.pi for e in eqs)
     assert [e["theta"] for e in eqs] == sorted(e["theta"] for e in eqs)
     ref = squeeze_analysis(library_part("l_shape")).equilibria
-    np.testing.assert_allclose(sorted(e["theta"] for e in eqs), sorted((0.3 + r.psi) % (2 * math.pi) for r in ref))
-    np.testing.assert_allclose(sorted(e["offset"] for e in eqs), sorted(r.offset for r in ref), atol=1e-15)
+    np.testing.assert_allclose(
+        sorted(e["theta"] for e in eqs), sorted((0.3 + r.psi) % (2 * math.pi) for r in ref)
+    )
+    np.testing.assert_allclose(
+        sorted(e["offset"] for e in eqs), sorted(r.offset for r in ref), atol=1e-15
+    )
 
 
 def test_equilibria_from_a_part_file_and_other_fields(tmp_path):
@@ -36,39 +45,94 @@ def test_equilibria_from_a_part_file_and_other_fields(tmp_path):
     f.write_text(json.dumps({"vertices": [[0, 0], [0.003, 0], [0.003, 0.001], [0, 0.001]]}))
     eqs = json.loads(pff("equilibria", str(f), "--json").stdout)["equilibria"]
     assert [(round(e["theta"], 9), e["stable"]) for e in eqs] == [
-        (0.0, True), (round(math.pi / 2, 9), False), (round(math.pi, 9), True), (round(3 * math.pi / 2, 9), False)]
-    rs = json.loads(pff("equilibria", "l_shape", "--field", "radial-squeeze", "--delta", "0.1", "--json").stdout)
+        (0.0, True),
+        (round(math.pi / 2, 9), False),
+        (round(math.pi, 9), True),
+        (round(3 * math.pi / 2, 9), False),
+    ]
+    rs = json.loads(
+        pff(
+            "equilibria", "l_shape", "--field", "radial-squeeze", "--delta", "0.1", "--json"
+        ).stdout
+    )
     assert sum(e["stable"] for e in rs["equilibria"]) == 2
-    el = json.loads(pff("equilibria", "chip_4x2mm", "--field", "elliptic", "--gains", "1", "2", "--json").stdout)
+    el = json.loads(
+        pff(
+            "equilibria", "chip_4x2mm", "--field", "elliptic", "--gains", "1", "2", "--json"
+        ).stdout
+    )
     assert [e["offset"] for e in el["equilibria"]] == [0.0] * 4
     assert [e["stable"] for e in el["equilibria"]].count(True) == 2
 
 
 def test_plan_simulate_verify_contracts(tmp_path):
-    text = pff("plan", "chip_4x2mm", "--family", "elliptic", "--device", "ideal", "--trials", "60", "--json").stdout
+    text = pff(
+        "plan",
+        "chip_4x2mm",
+        "--family",
+        "elliptic",
+        "--device",
+        "ideal",
+        "--trials",
+        "60",
+        "--json",
+    ).stdout
     strategy = Strategy.loads(text)
     obj = json.loads(text)
-    assert obj["schema"] == "pff_ros/strategy/1" and obj["family"] == "elliptic" and obj["device"] == "ideal"
+    assert (
+        obj["schema"] == "pff_ros/strategy/1"
+        and obj["family"] == "elliptic"
+        and obj["device"] == "ideal"
+    )
     path = tmp_path / "s.json"
     path.write_text(text)
-    sim = json.loads(pff("simulate", str(path), "--start", "0.003", "-0.002", "1.0",
-                         "--start", "-0.004", "0.001", "2.5", "--json").stdout)
-    assert set(sim) == {"final", "settle_times"} and len(sim["final"]) == 2 and len(sim["settle_times"]) == 2
+    sim = json.loads(
+        pff(
+            "simulate",
+            str(path),
+            "--start",
+            "0.003",
+            "-0.002",
+            "1.0",
+            "--start",
+            "-0.004",
+            "0.001",
+            "2.5",
+            "--json",
+        ).stdout
+    )
+    assert (
+        set(sim) == {"final", "settle_times"}
+        and len(sim["final"]) == 2
+        and len(sim["settle_times"]) == 2
+    )
     pred = strategy.predicted.poses[0]
     for f in sim["final"]:
         assert np.hypot(f[0] - pred[0], f[1] - pred[1]) < strategy.predicted.position_tol
         assert abs(math.remainder(f[2] - pred[2], math.pi)) < strategy.predicted.angle_tol
     ver = json.loads(pff("verify", str(path), "--trials", "50", "--json").stdout)
-    assert set(ver) >= {"trials", "successes", "success_rate", "worst_position_error", "worst_angle_error"}
+    assert set(ver) >= {
+        "trials",
+        "successes",
+        "success_rate",
+        "worst_position_error",
+        "worst_angle_error",
+    }
     assert ver["trials"] == 50 and ver["success_rate"] == 1.0
 
 
-@pytest.mark.parametrize("args, message", [
-    (("equilibria", "no_such_part", "--json"), "unknown part 'no_such_part'"),
-    (("plan", "square", "--device", "nanobot", "--json"), "unknown device 'nanobot'"),
-    (("simulate", "missing.json", "--start", "0", "0", "0"), "cannot read strategy missing.json"),
-    (("equilibria", "square", "--field", "radial-squeeze"), "needs --delta"),
-])
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (("equilibria", "no_such_part", "--json"), "unknown part 'no_such_part'"),
+        (("plan", "square", "--device", "nanobot", "--json"), "unknown device 'nanobot'"),
+        (
+            ("simulate", "missing.json", "--start", "0", "0", "0"),
+            "cannot read strategy missing.json",
+        ),
+        (("equilibria", "square", "--field", "radial-squeeze"), "needs --delta"),
+    ],
+)
 def test_errors_are_one_line_without_traceback(args, message):
     proc = pff(*args, check=False)
     assert proc.returncode == 2
@@ -78,11 +142,29 @@ def test_errors_are_one_line_without_traceback(args, message):
 
 def test_bad_strategy_file_names_the_json_path(tmp_path):
     bad = tmp_path / "bad.json"
-    bad.write_text(json.dumps({"schema": "pff_ros/strategy/1", "part": {"vertices": [[0, 0], [1, 0], [0, 1]]},
-                               "device": "ideal", "family": "custom",
-                               "dynamics": {"translational_mobility": 0.01, "rotational_mobility": 0.01},
-                               "steps": [{"field": {"type": "squeeze", "angle": "x", "through": [0, 0],
-                                                    "magnitude": 1}, "duration": 1}], "predicted": None}))
+    bad.write_text(
+        json.dumps(
+            {
+                "schema": "pff_ros/strategy/1",
+                "part": {"vertices": [[0, 0], [1, 0], [0, 1]]},
+                "device": "ideal",
+                "family": "custom",
+                "dynamics": {"translational_mobility": 0.01, "rotational_mobility": 0.01},
+                "steps": [
+                    {
+                        "field": {
+                            "type": "squeeze",
+                            "angle": "x",
+                            "through": [0, 0],
+                            "magnitude": 1,
+                        },
+                        "duration": 1,
+                    }
+                ],
+                "predicted": None,
+            }
+        )
+    )
     proc = pff("verify", str(bad), check=False)
     assert proc.returncode == 2 and "steps[0].field.angle: expected a number" in proc.stderr
 
@@ -90,5 +172,13 @@ def test_bad_strategy_file_names_the_json_path(tmp_path):
 def test_parts_lists_the_library():
     rows = json.loads(pff("parts", "--json").stdout)["parts"]
     names = {r["name"] for r in rows}
-    assert {"square", "rect_3x1", "l_shape", "dumbbell", "s_part_10", "chip_4x2mm", "star_1000"} <= names
+    assert {
+        "square",
+        "rect_3x1",
+        "l_shape",
+        "dumbbell",
+        "s_part_10",
+        "chip_4x2mm",
+        "star_1000",
+    } <= names
     assert sum(r["default"] for r in rows) == 1

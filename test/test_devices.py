@@ -1,44 +1,62 @@
 """Device profiles, the field compiler, command encoding and manipulation grammars."""
+
 import math
 
 import numpy as np
 import pytest
 
-from pff_ros.core.compiler import (NotRealisableError, command_layout, compile_field, decode_command,
-                                   rect_fraction_positive, realised_from_command)
+from pff_ros.core.compiler import (
+    NotRealisableError,
+    command_layout,
+    compile_field,
+    decode_command,
+    realised_from_command,
+    rect_fraction_positive,
+)
 from pff_ros.core.devices import device_names, load_device, parse_device
+from pff_ros.core.families import grammar_family
 from pff_ros.core.fields import CoarseRadial, Radial, Squeeze
 from pff_ros.core.grammar import Operator, TransitionTable, search
 from pff_ros.core.library import library_part
-from pff_ros.core.families import grammar_family
 from pff_ros.core.plan_context import DeviceContext
 from pff_ros.core.planner import PlanningError, plan
 from pff_ros.core.verification import verify
 
 
 def test_shipped_profiles_load_with_their_geometry():
-    assert set(device_names()) >= {"microcilia", "m_chip_gen1", "m_chip_pixel", "vibratory_plate", "ideal"}
+    assert set(device_names()) >= {
+        "microcilia",
+        "m_chip_gen1",
+        "m_chip_pixel",
+        "vibratory_plate",
+        "ideal",
+    }
     mc = load_device("microcilia")
     assert (mc.rows, mc.cols, mc.control) == (16, 16, "pixel")
     assert mc.size == pytest.approx([0.02, 0.02])
     mg = load_device("m_chip_gen1")
     assert mg.control == "row" and mg.n_actuators > 15_000
-    assert mg.size[0] * mg.size[1] == pytest.approx(0.0254 ** 2, rel=0.02)  # about 1 in^2
+    assert mg.size[0] * mg.size[1] == pytest.approx(0.0254**2, rel=0.02)  # about 1 in^2
     assert mg.pitch.tolist() == [0.00024, 0.00018]
     assert load_device("m_chip_pixel").control == "pixel"
     assert len(load_device("vibratory_plate").vocabulary) >= 2
 
 
-@pytest.mark.parametrize("edit, message", [
-    (lambda d: d.pop("control"), "missing key 'control'"),
-    (lambda d: d.update(control="hexel"), "control: 'hexel' is not one of"),
-    (lambda d: d["geometry"].update(pitch=[0.001, -1]), "geometry.pitch[1]: must be > 0"),
-    (lambda d: d.update(directions=[[1, 0], [0, 2]]), "unit vector"),
-    (lambda d: d["magnitude"].update(mode="analog"), "magnitude.mode"),
-])
+@pytest.mark.parametrize(
+    "edit, message",
+    [
+        (lambda d: d.pop("control"), "missing key 'control'"),
+        (lambda d: d.update(control="hexel"), "control: 'hexel' is not one of"),
+        (lambda d: d["geometry"].update(pitch=[0.001, -1]), "geometry.pitch[1]: must be > 0"),
+        (lambda d: d.update(directions=[[1, 0], [0, 2]]), "unit vector"),
+        (lambda d: d["magnitude"].update(mode="analog"), "magnitude.mode"),
+    ],
+)
 def test_bad_profiles_name_the_key(edit, message):
     import yaml
+
     from pff_ros.core.devices import devices_dir
+
     data = yaml.safe_load((devices_dir() / "microcilia.yaml").read_text())
     edit(data)
     with pytest.raises(ValueError) as err:
@@ -51,8 +69,15 @@ def test_unknown_device_lists_the_known_ones():
         load_device("nanobot")
 
 
-@pytest.mark.parametrize("field, scale", [(Squeeze(0.0), 1.0), (Squeeze(math.pi / 2), 1.0),
-                                          (Squeeze(math.pi / 4), math.sqrt(2)), (CoarseRadial(), 1.0)])
+@pytest.mark.parametrize(
+    "field, scale",
+    [
+        (Squeeze(0.0), 1.0),
+        (Squeeze(math.pi / 2), 1.0),
+        (Squeeze(math.pi / 4), math.sqrt(2)),
+        (CoarseRadial(), 1.0),
+    ],
+)
 def test_microcilia_realises_axis_and_diagonal_squeezes_and_coarse_radial_exactly(field, scale):
     c = compile_field(field, load_device("microcilia"))
     assert c.exact and c.scale == pytest.approx(scale)
@@ -63,8 +88,10 @@ def test_microcilia_realises_axis_and_diagonal_squeezes_and_coarse_radial_exactl
 def test_arbitrary_squeeze_on_a_binary_array_is_refused_or_approximated():
     mc = load_device("microcilia")
     field = Squeeze(math.radians(30.0))
-    with pytest.raises(NotRealisableError, match="squeeze field at 30.0 deg needs finer magnitude control; "
-                                                 "microcilia is binary"):
+    with pytest.raises(
+        NotRealisableError,
+        match="squeeze field at 30.0 deg needs finer magnitude control; microcilia is binary",
+    ):
         compile_field(field, mc)
     c = compile_field(field, mc, nearest=True)
     assert not c.exact and c.nearest
@@ -75,7 +102,9 @@ def test_row_controlled_m_chip():
     mg = load_device("m_chip_gen1")
     with pytest.raises(NotRealisableError) as err:
         compile_field(Radial(), mg)
-    assert str(err.value).startswith("radial field needs per-pixel control; m_chip_gen1 is row-controlled")
+    assert str(err.value).startswith(
+        "radial field needs per-pixel control; m_chip_gen1 is row-controlled"
+    )
     centre = mg.grid_node_near((0.0, 0.0))
     c = compile_field(Squeeze(0.0, centre, mg.force_per_area), mg)
     assert c.exact and c.command.shape == (141, 4) and c.labels == ("row", "direction")
@@ -98,7 +127,10 @@ def test_rect_fraction_matches_sampling(rng):
         a, b = rng.normal(size=2)
         c = rng.normal() * 0.3
         got = rect_fraction_positive(-0.2, 0.5, -0.1, 0.4, a, b, c)
-        xs, ys = np.meshgrid(np.linspace(-0.2, 0.5, 801)[:-1] + 0.7 / 1600, np.linspace(-0.1, 0.4, 801)[:-1] + 0.5 / 1600)
+        xs, ys = np.meshgrid(
+            np.linspace(-0.2, 0.5, 801)[:-1] + 0.7 / 1600,
+            np.linspace(-0.1, 0.4, 801)[:-1] + 0.5 / 1600,
+        )
         assert got == pytest.approx(np.mean(a * xs + b * ys + c > 0), abs=3e-3)
 
 
@@ -107,7 +139,11 @@ def test_command_layout_round_trip_and_checks():
     c = compile_field(CoarseRadial(), mc)
     shape, labels = mc.unit_shape()
     layout = command_layout(shape, labels)
-    assert layout == [("row", 16, 1024), ("col", 16, 64), ("direction", 4, 4)]  # stride = size of the rest
+    assert layout == [
+        ("row", 16, 1024),
+        ("col", 16, 64),
+        ("direction", 4, 4),
+    ]  # stride = size of the rest
     flat = c.command.ravel().tolist()
     back = decode_command(layout, flat, labels, shape)
     np.testing.assert_array_equal(back, c.command)
@@ -130,10 +166,14 @@ def test_grammar_search_finds_the_known_optimum_on_a_hand_built_table():
     part = library_part("square")
     eq = [np.zeros((3, 3)), np.zeros((3, 3)), np.zeros((2, 3))]
     t = lambda *xs: [tuple(x) if isinstance(x, tuple) else (x,) for x in xs]  # noqa: E731
-    table = [[t(0, 0, 0), t(1, 0, 1), t(2, 1, 1)],          # A's equilibria under A, B, C
-             [t(0, 0, 0), t(1, 1, 0), t(2, 2, (0, 1))],     # B's
-             [t(0, 0, 0), t(1, 1, 1)]]                      # C's
-    tt = TransitionTable(part, [Operator("A", []), Operator("B", []), Operator("C", [])], eq, table, [[], [], []])
+    table = [
+        [t(0, 0, 0), t(1, 0, 1), t(2, 1, 1)],  # A's equilibria under A, B, C
+        [t(0, 0, 0), t(1, 1, 0), t(2, 2, (0, 1))],  # B's
+        [t(0, 0, 0), t(1, 1, 1)],
+    ]  # C's
+    tt = TransitionTable(
+        part, [Operator("A", []), Operator("B", []), Operator("C", [])], eq, table, [[], [], []]
+    )
     res = search(tt)
     assert res.unique and [tt.operators[i].name for i in res.sequence] == ["A", "B", "C"]
 

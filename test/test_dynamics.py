@@ -1,4 +1,5 @@
 """First-order dynamics: closed-form trajectories, batch consistency, settling."""
+
 import math
 
 import numpy as np
@@ -15,13 +16,15 @@ def test_rectangle_approach_to_squeeze_line_matches_closed_form():
     L, H, m, mt = 3e-3, 1e-3, 2.0, 0.01
     rect = Part([[[-L / 2, -H / 2], [L / 2, -H / 2], [L / 2, H / 2], [-L / 2, H / 2]]])
     x0 = 2e-3
-    res = simulate(Squeeze(0.0, magnitude=m), rect, [[0.0, x0, 0.0]], dynamics=Dynamics(mt, mt),
-                   record=True)
+    res = simulate(
+        Squeeze(0.0, magnitude=m), rect, [[0.0, x0, 0.0]], dynamics=Dynamics(mt, mt), record=True
+    )
     traj = res.trajectories[0]
     t, y = traj[:, 0], traj[:, 2]
     t_cross = (x0 - H / 2) / (mt * m)
-    expect = np.where(t < t_cross, x0 - mt * m * t,
-                      H / 2 * np.exp(-2 * mt * m / H * (t - t_cross)))
+    expect = np.where(
+        t < t_cross, x0 - mt * m * t, H / 2 * np.exp(-2 * mt * m / H * (t - t_cross))
+    )
     assert np.abs(y - expect).max() < 1e-4 * H
     assert res.settled[0]
     assert res.steps < 1000  # no step-size collapse at the discontinuity (h_min would need ~1e9)
@@ -30,7 +33,9 @@ def test_rectangle_approach_to_squeeze_line_matches_closed_form():
 def test_morph_of_constants_moves_by_the_mean_force():
     part = Part([[[0, 0], [1e-3, 0], [1e-3, 1e-3], [0, 1e-3]]])
     f0, f1, T, mt = np.array([1.0, 0.0]), np.array([0.0, 2.0]), 0.5, 0.01
-    res = simulate(Morph(Constant(f0), Constant(f1)), part, [[0, 0, 0]], duration=T, dynamics=Dynamics(mt, mt))
+    res = simulate(
+        Morph(Constant(f0), Constant(f1)), part, [[0, 0, 0]], duration=T, dynamics=Dynamics(mt, mt)
+    )
     np.testing.assert_allclose(res.final[0, :2], mt * T * (f0 + f1) / 2, rtol=1e-6)
     assert res.final[0, 2] == pytest.approx(0.0, abs=1e-12)
 
@@ -49,7 +54,9 @@ def test_settle_rule_and_fixed_duration(l_part):
     res = simulate(Squeeze(0.0), l_part, [[0, 3e-3, 0.5]], duration=0.05)
     assert not res.settled[0] and math.isnan(res.settle_times[0])
     assert res.end_time == pytest.approx(0.05)
-    res = simulate(Squeeze(0.0), l_part, [[0, 3e-3, 0.5]], settle=SettleRule(speed_tol=1e-7, dwell=0.5))
+    res = simulate(
+        Squeeze(0.0), l_part, [[0, 3e-3, 0.5]], settle=SettleRule(speed_tol=1e-7, dwell=0.5)
+    )
     assert res.settled[0] and res.settle_times[0] > 0
 
 

@@ -1,24 +1,34 @@
 """Squeeze analysis and Goldberg's planner against closed forms, the paper's claims
 and an independent shapely brute force."""
+
 import math
 
 import numpy as np
 import pytest
+from shapes import random_polygon, regular_polygon
 
 from pff_ros import reference
-from pff_ros.core.equilibria import (bisector_offsets, elliptic_equilibria, gripper_squeeze_function,
-                                     pivot_point, radial_squeeze_analysis, squeeze_analysis,
-                                     squeeze_moment, symmetry_period)
 from pff_ros.core.dynamics import simulate
+from pff_ros.core.equilibria import (
+    bisector_offsets,
+    elliptic_equilibria,
+    gripper_squeeze_function,
+    pivot_point,
+    radial_squeeze_analysis,
+    squeeze_analysis,
+    squeeze_moment,
+    symmetry_period,
+)
 from pff_ros.core.fields import Elliptic, Squeeze
 from pff_ros.core.goldberg import apply_plan, plan_orienting
 from pff_ros.core.library import library_part
 from pff_ros.core.part import Part
-from shapes import random_polygon, regular_polygon
 
 
 def stable_per_pi(part):
-    return sorted(e.psi for e in squeeze_analysis(part).equilibria if e.stable and e.psi < math.pi - 1e-9)
+    return sorted(
+        e.psi for e in squeeze_analysis(part).equilibria if e.stable and e.psi < math.pi - 1e-9
+    )
 
 
 @pytest.mark.parametrize("n, expected", [(3, 3), (5, 5), (6, 3), (8, 4), (4, 2)])
@@ -34,7 +44,11 @@ def test_square_and_rectangle_equilibria(square):
     rect = Part([[[0, 0], [3e-3, 0], [3e-3, 1e-3], [0, 1e-3]]])
     an = squeeze_analysis(rect)
     assert [(round(math.degrees(e.psi), 6), e.stable) for e in an.equilibria] == [
-        (0.0, True), (90.0, False), (180.0, True), (270.0, False)]
+        (0.0, True),
+        (90.0, False),
+        (180.0, True),
+        (270.0, False),
+    ]
 
 
 def test_bisector_offsets_split_the_area(rng, l_part):
@@ -124,6 +138,7 @@ def test_nearly_regular_part_keeps_its_symmetry_in_planning(rng):
 def test_pivot_minimises_the_distance_integral(l_part):
     v, stiffness = pivot_point(l_part)
     from pff_ros.core.fields import Radial
+
     base = Radial(v).lifted_potential(l_part, np.zeros((1, 3)))[0]
     for d in ([1e-5, 0], [0, 1e-5], [-7e-6, 7e-6]):
         assert Radial(v + np.array(d)).lifted_potential(l_part, np.zeros((1, 3)))[0] > base

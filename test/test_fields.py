@@ -1,17 +1,29 @@
 """Fields and lifted forces: closed forms, brute-force integration, potentials,
 symmetries, and the paper's claims (§3, §5)."""
+
 import math
 
 import numpy as np
 import pytest
 from shapely import affinity
 from shapely.geometry import box
+from shapes import random_polygon, regular_polygon
 
 from pff_ros.core.dynamics import simulate
-from pff_ros.core.fields import (CoarseRadial, Constant, Elliptic, LinearRadial, Morph, NoPotentialError,
-                                 Nodal, Radial, Skewed, Squeeze, field_from_json)
+from pff_ros.core.fields import (
+    CoarseRadial,
+    Constant,
+    Elliptic,
+    LinearRadial,
+    Morph,
+    Nodal,
+    NoPotentialError,
+    Radial,
+    Skewed,
+    Squeeze,
+    field_from_json,
+)
 from pff_ros.core.part import Part
-from shapes import random_polygon, regular_polygon
 
 
 def sample_integrals(field, part, pose, n=1500, s=None):
@@ -23,9 +35,10 @@ def sample_integrals(field, part, pose, n=1500, s=None):
     gx, gy = np.meshgrid(xs, ys)
     pts = np.column_stack([gx.ravel(), gy.ravel()])
     import shapely
+
     inside = shapely.contains_xy(geom, pts[:, 0], pts[:, 1])
     pts = pts[inside]
-    da = (x1 - x0) * (y1 - y0) / n ** 2
+    da = (x1 - x0) * (y1 - y0) / n**2
     f = field(pts, s)
     pc = part.centroid_world([pose])[0]
     r = pts - pc
@@ -42,7 +55,9 @@ def bisecting_pose(part, theta, line_angle=0.0):
         pose = part.pose_from_centroid([mid * normal], [theta])[0]
         g = part.world_geometry(pose)
         big = 10 * part.mass.radius
-        upper = affinity.rotate(box(-big, 0, big, big), line_angle, origin=(0, 0), use_radians=True)
+        upper = affinity.rotate(
+            box(-big, 0, big, big), line_angle, origin=(0, 0), use_radians=True
+        )
         if g.intersection(upper).area > 0.5 * part.mass.area:
             hi = mid
         else:
@@ -66,15 +81,23 @@ def test_squeeze_lift_matches_shapely_half_plane_clipping(rng):
         pc = np.array(g.centroid.coords[0])
         rp = np.array(pos.centroid.coords[0]) - pc
         rn = np.array(neg.centroid.coords[0]) - pc
-        moment = -2.0 * (pos.area * (rp[0] * n[1] - rp[1] * n[0]) - neg.area * (rn[0] * n[1] - rn[1] * n[0]))
+        moment = -2.0 * (
+            pos.area * (rp[0] * n[1] - rp[1] * n[0]) - neg.area * (rn[0] * n[1] - rn[1] * n[0])
+        )
         np.testing.assert_allclose(w.force[k], force, rtol=1e-9, atol=1e-18)
         assert w.moment[k] == pytest.approx(moment, rel=1e-8, abs=1e-20)
 
 
-@pytest.mark.parametrize("field", [
-    Radial((0.3e-3, 0.1e-3)), Nodal([[-3e-3, 0.4e-3], [0, -0.2e-3], [3e-3, 0.6e-3]]),
-    Skewed(1.0, (0, 0), -2 / 3), Elliptic((0.1e-3, 0), (2.0, 0.5), 0.4), CoarseRadial((0.2e-3, -0.1e-3)),
-])
+@pytest.mark.parametrize(
+    "field",
+    [
+        Radial((0.3e-3, 0.1e-3)),
+        Nodal([[-3e-3, 0.4e-3], [0, -0.2e-3], [3e-3, 0.6e-3]]),
+        Skewed(1.0, (0, 0), -2 / 3),
+        Elliptic((0.1e-3, 0), (2.0, 0.5), 0.4),
+        CoarseRadial((0.2e-3, -0.1e-3)),
+    ],
+)
 def test_lifts_match_brute_force_sampling(field, l_part):
     pose = l_part.pose_from_centroid([[0.1e-3, 0.2e-3]], [0.6])[0]
     w = field.lift(l_part, [pose])
@@ -87,6 +110,7 @@ def test_lifts_match_brute_force_sampling(field, l_part):
 def finite_difference_wrench(field, part, centroid, theta, h=1e-7):
     def U(c, t):
         return field.lifted_potential(part, part.pose_from_centroid([c], [t]))[0]
+
     c = np.asarray(centroid, dtype=float)
     gx = (U(c + [h, 0], theta) - U(c - [h, 0], theta)) / (2 * h)
     gy = (U(c + [0, h], theta) - U(c - [0, h], theta)) / (2 * h)
@@ -94,10 +118,17 @@ def finite_difference_wrench(field, part, centroid, theta, h=1e-7):
     return -np.array([gx, gy]), -gt
 
 
-@pytest.mark.parametrize("field", [
-    Squeeze(0.4, (0.1e-3, 0.0)), Radial((0.2e-3, -0.1e-3)), Elliptic((0.0, 0.1e-3), (3.0, 1.0), 0.9),
-    LinearRadial((0.2e-3, 0.3e-3), 2.0), CoarseRadial((0.1e-3, 0.05e-3)), Constant((1.0, -2.0)),
-])
+@pytest.mark.parametrize(
+    "field",
+    [
+        Squeeze(0.4, (0.1e-3, 0.0)),
+        Radial((0.2e-3, -0.1e-3)),
+        Elliptic((0.0, 0.1e-3), (3.0, 1.0), 0.9),
+        LinearRadial((0.2e-3, 0.3e-3), 2.0),
+        CoarseRadial((0.1e-3, 0.05e-3)),
+        Constant((1.0, -2.0)),
+    ],
+)
 def test_negative_gradient_of_lifted_potential_is_the_wrench(field, rng):
     """Cor. 2, 3: (F, M) = -grad U_P; checked on a nonconvex part with a hole."""
     outer = random_polygon(rng, 25, 0.8e-3, 1.5e-3)
@@ -141,10 +172,15 @@ def test_square_in_squeeze_stable_diagonal_unstable_edge_and_gripper_reverse(squ
         diagonal = k % 2 == 1
         assert (left > 0 > right) == diagonal and (left < 0 < right) == (not diagonal)
     hull = square.geometry.convex_hull
-    widths = [np.ptp([math.cos(t) * x + math.sin(t) * y for x, y in hull.exterior.coords])
-              for t in thetas]
-    minima = [math.degrees(t) for t, wl, w, wr in zip(thetas, np.roll(widths, 1), widths, np.roll(widths, -1))
-              if w < wl and w < wr]
+    widths = [
+        np.ptp([math.cos(t) * x + math.sin(t) * y for x, y in hull.exterior.coords])
+        for t in thetas
+    ]
+    minima = [
+        math.degrees(t)
+        for t, wl, w, wr in zip(thetas, np.roll(widths, 1), widths, np.roll(widths, -1))
+        if w < wl and w < wr
+    ]
     # the gripper's stable orientations (width minima) are edge-on, the field's diagonal
     assert sorted(m % 90 for m in minima) == [0.0] * 4
 
@@ -164,8 +200,9 @@ def test_skewed_disk_keeps_rotating_prop3():
     w = field.lift(disk, at_centre)
     assert np.linalg.norm(w.force) < 1e-9 * disk.mass.area
     assert w.moment[0] > 0.1 * disk.mass.area * disk.mass.radius  # positive moment (Fig. 14)
-    res = simulate(field, disk, disk.pose_from_centroid([[0.5e-3, 0.3e-3]], [0.0]), duration=5.0,
-                   record=True)
+    res = simulate(
+        field, disk, disk.pose_from_centroid([[0.5e-3, 0.3e-3]], [0.0]), duration=5.0, record=True
+    )
     assert not res.settled[0]
     turned = res.trajectories[0][-1, 3] - res.trajectories[0][0, 3]
     assert turned > 4 * math.pi  # keeps turning counter-clockwise, never settles
@@ -175,22 +212,36 @@ def test_linear_radial_pivot_is_centroid_cor5(l_part, rng):
     field = LinearRadial((1e-3, -0.5e-3), 50.0)
     starts = np.column_stack([rng.uniform(-3e-3, 3e-3, (8, 2)), rng.uniform(0, 6.3, 8)])
     res = simulate(field, l_part, starts)
-    np.testing.assert_allclose(l_part.centroid_world(res.final), np.tile([1e-3, -0.5e-3], (8, 1)), atol=1e-7)
+    np.testing.assert_allclose(
+        l_part.centroid_world(res.final), np.tile([1e-3, -0.5e-3], (8, 1)), atol=1e-7
+    )
     np.testing.assert_allclose(field.lift(l_part, starts).moment, 0.0, atol=1e-20)
 
 
 def test_unit_radial_dumbbell_pivot_inside_big_square_fig9():
-    big = [[-1e-3, -1e-3], [1e-3, -1e-3], [1e-3, -25e-6], [7.5e-3, -25e-6], [7.5e-3, -0.5e-3],
-           [8.5e-3, -0.5e-3], [8.5e-3, 0.5e-3], [7.5e-3, 0.5e-3], [7.5e-3, 25e-6], [1e-3, 25e-6],
-           [1e-3, 1e-3], [-1e-3, 1e-3]]
+    big = [
+        [-1e-3, -1e-3],
+        [1e-3, -1e-3],
+        [1e-3, -25e-6],
+        [7.5e-3, -25e-6],
+        [7.5e-3, -0.5e-3],
+        [8.5e-3, -0.5e-3],
+        [8.5e-3, 0.5e-3],
+        [7.5e-3, 0.5e-3],
+        [7.5e-3, 25e-6],
+        [1e-3, 25e-6],
+        [1e-3, 1e-3],
+        [-1e-3, 1e-3],
+    ]
     bell = Part([big])
     assert bell.mass.centroid[0] > 1e-3  # centroid outside the big square
     res = simulate(Radial((0.0, 0.0)), bell, [[3e-3, 2e-3, 0.4], [-2e-3, -1e-3, 2.5]])
     assert res.settled.all()
     for pose in res.final:
         square = box(-1e-3, -1e-3, 1e-3, 1e-3)
-        placed = affinity.translate(affinity.rotate(square, pose[2], origin=(0, 0), use_radians=True),
-                                    pose[0], pose[1])
+        placed = affinity.translate(
+            affinity.rotate(square, pose[2], origin=(0, 0), use_radians=True), pose[0], pose[1]
+        )
         assert placed.contains(affinity.translate(box(-1e-9, -1e-9, 1e-9, 1e-9), 0, 0))
         assert np.linalg.norm(bell.centroid_world([pose])[0]) > 1e-3
 
@@ -200,10 +251,12 @@ def test_rigid_motion_of_part_and_field_leaves_wrench_invariant(l_part):
     rot = np.array([[math.cos(beta), -math.sin(beta)], [math.sin(beta), math.cos(beta)]])
     pose = np.array([0.3e-3, 0.2e-3, 0.5])
     moved = np.concatenate([rot @ pose[:2] + shift, [pose[2] + beta]])
-    pairs = [(Squeeze(0.3, (0.1e-3, 0)), Squeeze(0.3 + beta, rot @ [0.1e-3, 0] + shift)),
-             (Radial((0.2e-3, 0.1e-3)), Radial(rot @ [0.2e-3, 0.1e-3] + shift)),
-             (Elliptic((0, 0), (2, 1), 0.2), Elliptic(shift, (2, 1), 0.2 + beta)),
-             (Skewed(0.3, (0, 0), 0.5), Skewed(0.3 + beta, shift, 0.5))]
+    pairs = [
+        (Squeeze(0.3, (0.1e-3, 0)), Squeeze(0.3 + beta, rot @ [0.1e-3, 0] + shift)),
+        (Radial((0.2e-3, 0.1e-3)), Radial(rot @ [0.2e-3, 0.1e-3] + shift)),
+        (Elliptic((0, 0), (2, 1), 0.2), Elliptic(shift, (2, 1), 0.2 + beta)),
+        (Skewed(0.3, (0, 0), 0.5), Skewed(0.3 + beta, shift, 0.5)),
+    ]
     for f, g in pairs:
         a, b = f.lift(l_part, [pose]), g.lift(l_part, [moved])
         np.testing.assert_allclose(rot @ a.force[0], b.force[0], atol=1e-12 * l_part.mass.area)
@@ -221,19 +274,30 @@ def test_morph_is_the_interpolated_field(l_part):
 
 def test_field_values_on_discontinuities():
     sq = Squeeze(0.0)
-    np.testing.assert_array_equal(sq(np.array([[1.0, 0.0], [0.0, 2.0], [0.0, -1.0]])),
-                                  [[0, 0], [0, -1], [0, 1]])
+    np.testing.assert_array_equal(
+        sq(np.array([[1.0, 0.0], [0.0, 2.0], [0.0, -1.0]])), [[0, 0], [0, -1], [0, 1]]
+    )
     rad = Radial((1.0, 1.0))
     np.testing.assert_allclose(rad(np.array([[1.0, 1.0], [3.0, 1.0]])), [[0, 0], [-1, 0]])
     np.testing.assert_allclose(CoarseRadial()(np.array([[2.0, -3.0]])), [[-1, 1]])
-    np.testing.assert_allclose(Skewed(math.pi / 2, epsilon=-2 / 3)(np.array([[1.0, 0.0]])), [[-1, 2 / 3]])
+    np.testing.assert_allclose(
+        Skewed(math.pi / 2, epsilon=-2 / 3)(np.array([[1.0, 0.0]])), [[-1, 2 / 3]]
+    )
 
 
 def test_json_round_trip_of_every_field_type():
-    fields = [Constant((1, 2)), Squeeze(0.3, (1, 2), 2.0), Radial((0, 1), 0.5), LinearRadial((1, 1), 3),
-              Elliptic((0, 0), (2, 1), 0.4), Skewed(0.1, (0, 0), 0.5, 1.5), CoarseRadial((1, 0), 2),
-              Nodal([[0, 0], [1, 0.1], [2, 0]], 1.0), Radial() + 0.1 * Squeeze(0.2),
-              Morph(Squeeze(0.0), Squeeze(1.0))]
+    fields = [
+        Constant((1, 2)),
+        Squeeze(0.3, (1, 2), 2.0),
+        Radial((0, 1), 0.5),
+        LinearRadial((1, 1), 3),
+        Elliptic((0, 0), (2, 1), 0.4),
+        Skewed(0.1, (0, 0), 0.5, 1.5),
+        CoarseRadial((1, 0), 2),
+        Nodal([[0, 0], [1, 0.1], [2, 0]], 1.0),
+        Radial() + 0.1 * Squeeze(0.2),
+        Morph(Squeeze(0.0), Squeeze(1.0)),
+    ]
     pts = np.array([[0.3, -0.2], [1.5, 2.5], [-1.0, 0.7]])
     for f in fields:
         g = field_from_json(f.to_json())

@@ -18,7 +18,7 @@ def pixels(path):
 
 
 def color_mask(img, hex_color, tol=40):
-    rgb = np.array([int(hex_color[i:i + 2], 16) for i in (1, 3, 5)])
+    rgb = np.array([int(hex_color[i : i + 2], 16) for i in (1, 3, 5)])
     return np.abs(img - rgb).sum(-1) < tol
 
 
@@ -32,11 +32,13 @@ def data_to_pixel(path, axes_index, x, y, height):
 def panel(img, path, axes_index):
     (x0, y0, w, h), _, _ = viz.LAYOUT[str(path)][axes_index]
     H = img.shape[0]
-    return img[int(H - y0 - h) + 2:int(H - y0) - 2, int(x0) + 2:int(x0 + w) - 2]
+    return img[int(H - y0 - h) + 2 : int(H - y0) - 2, int(x0) + 2 : int(x0 + w) - 2]
 
 
 def test_part_on_field_area_scales_with_the_part(tmp_path):
-    small = Part([[[-1e-3, -0.5e-3], [1e-3, -0.5e-3], [1e-3, 0.5e-3], [-1e-3, 0.5e-3]]], name="small")
+    small = Part(
+        [[[-1e-3, -0.5e-3], [1e-3, -0.5e-3], [1e-3, 0.5e-3], [-1e-3, 0.5e-3]]], name="small"
+    )
     big = Part([[[-2e-3, -1e-3], [2e-3, -1e-3], [2e-3, 1e-3], [-2e-3, 1e-3]]], name="big")
     ext = (-5e-3, -5e-3, 5e-3, 5e-3)
     counts = []
@@ -47,7 +49,7 @@ def test_part_on_field_area_scales_with_the_part(tmp_path):
         counts.append(color_mask(panel(img, path, 0), "#5580bb", tol=90).sum())
         # the centroid marker sits where the part's centroid is
         cx, cy = data_to_pixel(path, 0, 0.0, 0.0, img.shape[0])
-        patch = img[int(cy) - 3:int(cy) + 4, int(cx) - 3:int(cx) + 4]
+        patch = img[int(cy) - 3 : int(cy) + 4, int(cx) - 3 : int(cx) + 4]
         assert (patch.sum(-1) < 150).any()  # black 'x'
     assert counts[1] / counts[0] == pytest.approx(4.0, rel=0.2)
 
@@ -89,19 +91,29 @@ def test_command_map_shows_which_actuators_fire(tmp_path):
     assert plus_x.mean() > 240  # nothing pushes +x: white
     dark = 255 - plus_y.mean(axis=(1, 2))
     half = len(dark) // 2
-    assert dark[half + 5:].mean() > 200 and dark[:half - 5].mean() < 20  # below the line pushes +y
+    assert (
+        dark[half + 5 :].mean() > 200 and dark[: half - 5].mean() < 20
+    )  # below the line pushes +y
 
 
 def test_strategy_snapshots_and_animation(tmp_path):
-    from pff_ros.core.planner import PlanOptions, plan
     from pff_ros.core.execution import execute
+    from pff_ros.core.planner import PlanOptions, plan
+
     part = library_part("rect_3x1")
     s = plan(part, family="elliptic", options=PlanOptions(verify=False)).strategy
     starts = np.array([[3e-3, 2e-3, 0.5], [-4e-3, -1e-3, 2.0]])
     final, runs = execute(s, starts, record=True)
     png = tmp_path / "run.png"
-    viz.plot_run(part, [("e", st.field) for st in s.steps], starts, final, [r.trajectories for r in runs], png,
-                 predicted=s.predicted.poses)
+    viz.plot_run(
+        part,
+        [("e", st.field) for st in s.steps],
+        starts,
+        final,
+        [r.trajectories for r in runs],
+        png,
+        predicted=s.predicted.poses,
+    )
     red = color_mask(panel(pixels(png), png, 0), "#ff0000", tol=80)
     assert red.sum() > 50  # the predicted outline is drawn
     gif = tmp_path / "run.gif"

@@ -1,15 +1,16 @@
 """Actuator-grid fields: exact cell integrals against shapely, convergence to the
 continuous field, and nothing outside the array."""
+
 import math
 
 import numpy as np
 import pytest
 from shapely.geometry import box
+from shapes import random_polygon, regular_polygon
 
 from pff_ros.core.fields import Radial, Squeeze
 from pff_ros.core.grid import GridField
 from pff_ros.core.part import Part
-from shapes import random_polygon, regular_polygon
 
 
 def shapely_cells(grid, part, pose):
@@ -19,7 +20,9 @@ def shapely_cells(grid, part, pose):
     (x0, y0), (px, py) = grid.origin, grid.pitch
     for i in range(grid.rows):
         for j in range(grid.cols):
-            piece = geom.intersection(box(x0 + j * px, y0 + i * py, x0 + (j + 1) * px, y0 + (i + 1) * py))
+            piece = geom.intersection(
+                box(x0 + j * px, y0 + i * py, x0 + (j + 1) * px, y0 + (i + 1) * py)
+            )
             if piece.area > 0:
                 area[i, j] = piece.area
                 mx[i, j], my[i, j] = piece.centroid.x * piece.area, piece.centroid.y * piece.area
@@ -28,7 +31,9 @@ def shapely_cells(grid, part, pose):
 
 def test_cell_pieces_are_exact(rng):
     outer = random_polygon(rng, 40, 0.6e-3, 1.6e-3)
-    part = Part([[outer, regular_polygon(5, 0.2e-3)], regular_polygon(4, 0.3e-3, center=(2.6e-3, 0))])
+    part = Part(
+        [[outer, regular_polygon(5, 0.2e-3)], regular_polygon(4, 0.3e-3, center=(2.6e-3, 0))]
+    )
     grid = GridField((-2e-3, -2.1e-3), (0.23e-3, 0.31e-3), rng.normal(size=(14, 22, 2)))
     pose = np.array([0.4e-3, 0.1e-3, 0.7])
     got = grid.cell_pieces(part, pose)
@@ -38,7 +43,10 @@ def test_cell_pieces_are_exact(rng):
     w = grid.lift(part, [pose])
     f = (ref[0][..., None] * grid.forces).sum((0, 1))
     pc = part.centroid_world([pose])[0]
-    m = ((ref[1] - pc[0] * ref[0]) * grid.forces[..., 1] - (ref[2] - pc[1] * ref[0]) * grid.forces[..., 0]).sum()
+    m = (
+        (ref[1] - pc[0] * ref[0]) * grid.forces[..., 1]
+        - (ref[2] - pc[1] * ref[0]) * grid.forces[..., 0]
+    ).sum()
     np.testing.assert_allclose(w.force[0], f, rtol=1e-10)
     assert w.moment[0] == pytest.approx(m, rel=1e-9)
 
@@ -48,7 +56,9 @@ def test_part_off_the_array_feels_only_the_cells_under_it(l_part):
     pose = np.array([-1e-3, 1e-3, 0.3])  # hangs over the left edge
     covered = l_part.world_geometry(pose).intersection(box(*grid.extent)).area
     assert 0 < covered < l_part.mass.area
-    np.testing.assert_allclose(grid.lift(l_part, [pose]).force[0], covered * np.array([1.0, 0.5]), rtol=1e-10)
+    np.testing.assert_allclose(
+        grid.lift(l_part, [pose]).force[0], covered * np.array([1.0, 0.5]), rtol=1e-10
+    )
     far = np.array([1.0, 1.0, 0.0])
     np.testing.assert_array_equal(grid.lift(l_part, [far]).force[0], [0.0, 0.0])
 

@@ -1,11 +1,19 @@
 """The one integrator: the streaming Stepper (the array's tick loop) against one
 simulate() call over the same time, both against scipy's Radau, and the iteration cap."""
+
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from pff_ros.core.dynamics import (STREAMING_RTOL, Dynamics, FieldRHS, SettleRule, Stepper, characteristic_time,
-                                   simulate)
+from pff_ros.core.dynamics import (
+    STREAMING_RTOL,
+    Dynamics,
+    FieldRHS,
+    SettleRule,
+    Stepper,
+    characteristic_time,
+    simulate,
+)
 from pff_ros.core.fields import Radial, Squeeze
 from pff_ros.core.library import load_part
 
@@ -19,8 +27,14 @@ def radau(field, part, starts, duration, dynamics):
     out = []
     for pose in starts:
         y0 = np.concatenate([part.centroid_world(pose[None])[0], [pose[2]]])
-        sol = solve_ivp(lambda t, y: rhs(y[None], np.array([t]))[0], (0.0, duration), y0, method="Radau",
-                        rtol=1e-9, atol=1e-12 * part.mass.radius)
+        sol = solve_ivp(
+            lambda t, y: rhs(y[None], np.array([t]))[0],
+            (0.0, duration),
+            y0,
+            method="Radau",
+            rtol=1e-9,
+            atol=1e-12 * part.mass.radius,
+        )
         assert sol.success, sol.message
         y = sol.y[:, -1]
         out.append(part.pose_from_centroid(y[None, :2], y[None, 2])[0])
@@ -40,7 +54,15 @@ def test_stream_of_ticks_matches_one_simulate_call_and_radau(name, field):
     dyn = Dynamics()
     duration = 3.0 * characteristic_time(field, part, dyn)  # mid-approach: still moving
     ref = radau(field, part, STARTS, duration, dyn)
-    one = simulate(field, part, STARTS, duration, dyn, SettleRule(rtol=STREAMING_RTOL), stop_when_settled=False)
+    one = simulate(
+        field,
+        part,
+        STARTS,
+        duration,
+        dyn,
+        SettleRule(rtol=STREAMING_RTOL),
+        stop_when_settled=False,
+    )
     stepper = Stepper(part, STARTS, dyn)
     for _ in range(100):
         stats = stepper.advance(field, duration / 100)
@@ -64,7 +86,9 @@ def test_tight_simulate_converges_to_radau():
     field = CASES[0][1]
     duration = 3.0 * characteristic_time(field, part, Dynamics())
     ref = radau(field, part, STARTS, duration, Dynamics())
-    res = simulate(field, part, STARTS, duration, Dynamics(), SettleRule(rtol=1e-7), stop_when_settled=False)
+    res = simulate(
+        field, part, STARTS, duration, Dynamics(), SettleRule(rtol=1e-7), stop_when_settled=False
+    )
     dpos = np.linalg.norm(part.centroid_world(res.final) - part.centroid_world(ref), axis=1)
     assert dpos.max() < 1e-4 * part.mass.radius
     assert angle_gap(res.final[:, 2], ref[:, 2]).max() < 1e-4
@@ -101,12 +125,16 @@ def test_settled_part_under_stepper_stays_at_the_simulated_equilibrium():
     """Ticks from a settled state do not drift: the streamed equilibrium is simulate's."""
     part = load_part("rect_3x1")
     field = Squeeze(0.0)
-    res = simulate(field, part, STARTS, None, Dynamics(), SettleRule(rtol=STREAMING_RTOL, max_time_factor=1e4))
+    res = simulate(
+        field, part, STARTS, None, Dynamics(), SettleRule(rtol=STREAMING_RTOL, max_time_factor=1e4)
+    )
     assert res.settled.all()
     stepper = Stepper(part, res.final)
     for _ in range(50):
         stepper.advance(field, 0.05)
     cy = part.centroid_world(stepper.poses)[:, 1]
     assert np.abs(cy).max() < 1e-3 * part.mass.radius
-    half_turn_gap = np.abs(np.remainder(stepper.poses[:, 2] - res.final[:, 2] + np.pi / 2, np.pi) - np.pi / 2)
+    half_turn_gap = np.abs(
+        np.remainder(stepper.poses[:, 2] - res.final[:, 2] + np.pi / 2, np.pi) - np.pi / 2
+    )
     assert half_turn_gap.max() < 1e-3

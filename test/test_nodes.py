@@ -1,8 +1,8 @@
 """The ROS 2 node suite over real rclpy and Fast DDS (launch-free): each fixture owns its
 Context, one executor thread per node, destroys the nodes before shutdown and joins
 its threads."""
+
 import json
-import time
 
 import numpy as np
 import pytest
@@ -35,24 +35,20 @@ class Watcher:
             self.node.cv.notify_all()
 
     def wait_diag(self, name, text, timeout=10.0):
-        return self.node.wait_for(lambda: any(n == name and text in m for n, _, m in self.diags), timeout)
+        return self.node.wait_for(
+            lambda: any(n == name and text in m for n, _, m in self.diags), timeout
+        )
 
     def call(self, srv_type, name, request=None, timeout=60.0):
         client = self.node.create_client(srv_type, name)
-        assert client.wait_for_service(timeout_sec=10.0), name
-        fut = client.call_async(request or srv_type.Request())
-        end = time.monotonic() + timeout
-        while not fut.done() and time.monotonic() < end:
-            time.sleep(0.01)
-        assert fut.done(), f"{name} timed out"
-        return fut.result()
+        return self.node.call(client, timeout, request)
 
 
 @pytest.fixture
 def rig():
     b = Bringup(parts=5, seed=3, time_scale=40.0)
     w = Watcher(b)
-    time.sleep(0.5)
+    assert b.client.wait_poses(3, timeout=20.0)  # discovered, and the array is publishing
     yield b, w
     b.close()
 
@@ -65,7 +61,9 @@ def test_plan_execute_end_to_end_over_dds(part, seed):
         strategy, starts, final, trajectory = b.run_once()
     assert len(starts) == 5 and len({tuple(np.round(s, 6)) for s in starts}) == 5
     dpos, dang = pose_errors(strategy.part, final, strategy.predicted)
-    assert np.all(dpos <= strategy.predicted.position_tol), dpos
+    assert np.all(dpos <= strategy.predicted.position_tol), (
+        dpos
+    )  # checked by hand, not by Prediction.within
     assert np.all(dang <= strategy.predicted.angle_tol), dang
     assert strategy.device == "microcilia" and len(trajectory) > 10
 
@@ -73,15 +71,22 @@ def test_plan_execute_end_to_end_over_dds(part, seed):
 def test_client_node_uses_every_service_and_topic(rig):
     b, w = rig
     status = []
-    w.node.create_subscription(String, "strategy/status", lambda m: status.append(json.loads(m.data)), STREAM_QOS)
+    w.node.create_subscription(
+        String, "strategy/status", lambda m: status.append(json.loads(m.data)), STREAM_QOS
+    )
     markers = []
     from visualization_msgs.msg import MarkerArray
+
     w.node.create_subscription(MarkerArray, "field/markers", markers.append, STREAM_QOS)
     strategies = []
-    w.node.create_subscription(String, "strategy", lambda m: strategies.append(m.data), STRATEGY_QOS)
+    w.node.create_subscription(
+        String, "strategy", lambda m: strategies.append(m.data), STRATEGY_QOS
+    )
     res = w.call(Trigger, "/pff_planner/plan")
     assert res.success and Strategy.loads(res.message).family
-    assert w.node.wait_for(lambda: strategies and strategies[-1] == res.message, 10.0)  # transient-local latch
+    assert w.node.wait_for(
+        lambda: strategies and strategies[-1] == res.message, 10.0
+    )  # transient-local latch
     assert w.node.wait_for(lambda: status and status[-1]["state"] == "ready", 10.0)
     assert w.call(Trigger, "/pff_field_compiler/execute").success
     assert w.node.wait_for(lambda: status and status[-1]["state"] == "running", 10.0)
@@ -98,16 +103,18 @@ def test_client_node_uses_every_service_and_topic(rig):
     assert reset.success and reset.message.count("(") == 5
     off = w.call(SetBool, "/pff_array/set_enabled", SetBool.Request(data=False))
     assert off.success and "disabled" in off.message
-    time.sleep(0.2)
+    assert b.client.wait_poses(2)  # poses published after the switch
     before = b.client.last_poses.copy()
     assert w.call(Trigger, "/pff_field_compiler/execute").success
-    time.sleep(0.1)
+    # the strategy's commands arrive ...
+    assert b.client.wait_for(lambda: b.array.command is not None and np.any(b.array.command), 10.0)
+    assert b.client.wait_poses(10)  # ... for ten ticks of the array
     np.testing.assert_allclose(b.client.last_poses, before)  # disabled: nothing moves
     assert w.call(Trigger, "/pff_field_compiler/abort").success
     assert w.call(SetBool, "/pff_array/set_enabled", SetBool.Request(data=True)).success
     assert w.call(Trigger, "/pff_field_compiler/execute").success
-    time.sleep(0.1)
-    assert np.abs(b.client.last_poses - before).max() > 1e-5  # enabled: the field moves them
+    # enabled: the field moves them
+    assert b.client.wait_for(lambda: np.abs(b.client.last_poses - before).max() > 1e-5, 20.0)
 
 
 def test_bad_strategies_are_rejected_and_the_compiler_keeps_serving(rig):
@@ -125,8 +132,9 @@ def test_bad_strategies_are_rejected_and_the_compiler_keeps_serving(rig):
     unrealisable = json.loads(good.message)
     unrealisable["steps"][0]["field"] = {"type": "radial", "center": [0, 0], "magnitude": 1.0}
     w.strategy_pub.publish(String(data=json.dumps(unrealisable)))
-    assert w.wait_diag("pff_field_compiler", "radial field needs finer magnitude control; microcilia is binary")
-    time.sleep(0.5)
+    assert w.wait_diag(
+        "pff_field_compiler", "radial field needs finer magnitude control; microcilia is binary"
+    )
     assert b.client.status["family"] == family  # the previous good strategy stays in force
     assert w.call(Trigger, "/pff_field_compiler/execute").success
 
@@ -137,8 +145,10 @@ def _command(labels, sizes, data):
     for s in reversed(sizes):
         acc *= s
         strides.append(acc)
-    msg.layout.dim = [MultiArrayDimension(label=lab, size=s, stride=st)
-                      for lab, s, st in zip(labels, sizes, reversed(strides))]
+    msg.layout.dim = [
+        MultiArrayDimension(label=lab, size=s, stride=st)
+        for lab, s, st in zip(labels, sizes, reversed(strides))
+    ]
     msg.data = data
     return msg
 
@@ -146,7 +156,10 @@ def _command(labels, sizes, data):
 def test_bad_commands_are_rejected_and_the_array_keeps_serving(rig):
     b, w = rig
     w.cmd_pub.publish(_command(["row", "direction"], [16, 4], [0.0] * 64))
-    assert w.wait_diag("pff_array", "labels ['row', 'direction'] do not match the device's ['row', 'col', 'direction']")
+    assert w.wait_diag(
+        "pff_array",
+        "labels ['row', 'direction'] do not match the device's ['row', 'col', 'direction']",
+    )
     w.cmd_pub.publish(_command(["row", "col", "direction"], [16, 15, 4], [0.0] * 960))
     assert w.wait_diag("pff_array", "sizes [16, 15, 4] do not match")
     w.cmd_pub.publish(_command(["row", "col", "direction"], [16, 16, 4], [float("nan")] * 1024))
@@ -163,8 +176,12 @@ def test_bad_part_inputs_and_parameters(rig):
     w.shape_pub.publish(msg)
     assert w.wait_diag("pff_planner", "rejected part/shape: polygon 0 has zero area")
     bowtie = PolygonStamped()
-    bowtie.polygon.points = [Point32(x=0.0, y=0.0), Point32(x=0.001, y=0.001), Point32(x=0.001, y=0.0),
-                             Point32(x=0.0, y=0.001)]
+    bowtie.polygon.points = [
+        Point32(x=0.0, y=0.0),
+        Point32(x=0.001, y=0.001),
+        Point32(x=0.001, y=0.0),
+        Point32(x=0.0, y=0.001),
+    ]
     w.shape_pub.publish(bowtie)
     assert w.wait_diag("pff_planner", "Self-intersection")
     r = b.planner.set_parameters([Parameter("part.name", value="unicorn")])[0]
@@ -181,7 +198,9 @@ def test_bad_part_inputs_and_parameters(rig):
     assert not r.successful and "even number" in r.reason
     # good changes take effect; the previous part stayed in force meanwhile
     assert b.planner.part.name == "chip_4x2mm"
-    r = b.planner.set_parameters([Parameter("family", value="squeeze"), Parameter("part.name", value="rect_3x1")])
+    r = b.planner.set_parameters(
+        [Parameter("family", value="squeeze"), Parameter("part.name", value="rect_3x1")]
+    )
     assert all(x.successful for x in r)
     res = w.call(Trigger, "/pff_planner/plan")
     assert res.success and json.loads(res.message)["family"] == "squeeze"
@@ -192,31 +211,40 @@ def test_bad_part_inputs_and_parameters(rig):
 def test_planning_failure_is_a_clear_answer():
     with Bringup(part="square", parts=1, seed=1) as b:
         w = Watcher(b)
-        assert all(r.successful for r in b.planner.set_parameters([Parameter("family", value="ufo")]))
+        assert all(
+            r.successful for r in b.planner.set_parameters([Parameter("family", value="ufo")])
+        )
         res = w.call(Trigger, "/pff_planner/plan")
         assert not res.success and "ufo" in res.message
         assert w.wait_diag("pff_planner", "rejected plan request for square")
-        assert all(r.successful for r in b.planner.set_parameters([Parameter("family", value="squeeze")]))
+        assert all(
+            r.successful for r in b.planner.set_parameters([Parameter("family", value="squeeze")])
+        )
         assert w.call(Trigger, "/pff_planner/plan").success
 
 
 def test_watchdog_turns_the_array_off_when_commands_stop():
-    with Bringup(parts=2, seed=2, time_scale=10.0,
-                 extra_array=[Parameter("watchdog_timeout", value=2.0)]) as b:
+    with Bringup(
+        parts=2, seed=2, time_scale=10.0, extra_array=[Parameter("watchdog_timeout", value=2.0)]
+    ) as b:
         w = Watcher(b)
         assert b.client.wait_for(lambda: b.array.last_command is not None, 10.0)
         b.compiler.timer.cancel()  # the compiler goes silent
-        assert w.wait_diag("pff_array", "watchdog: no command for 2 s, all actuators off", timeout=10.0)
+        assert w.wait_diag(
+            "pff_array", "watchdog: no command for 2 s, all actuators off", timeout=10.0
+        )
         assert b.array.field is None
 
 
 def test_parameter_yaml_loads_through_rcl():
     """config/pff_ros.yaml is a valid --params-file for all three nodes."""
     import rclpy
+
     from pff_ros.core.library import config_dir
     from pff_ros.nodes.array_sim_node import ArraySimNode
     from pff_ros.nodes.field_compiler_node import FieldCompilerNode
     from pff_ros.nodes.planner_node import PlannerNode
+
     path = str(config_dir() / "pff_ros.yaml")
     ctx = rclpy.Context()
     rclpy.init(context=ctx, args=["--ros-args", "--params-file", path])
@@ -239,7 +267,11 @@ def test_array_reports_parts_in_contact():
     poses = [0.0, 0.0, 0.0, 0.001, 0.0, 0.3]  # two 4 x 2 mm dies overlapping
     with Bringup(parts=2, seed=1, start_poses=poses) as b:
         w = Watcher(b)
-        assert w.wait_diag("pff_array", "parts in contact (not resolved by the simulation): [(0, 1)]", timeout=15.0)
+        assert w.wait_diag(
+            "pff_array",
+            "parts in contact (not resolved by the simulation): [(0, 1)]",
+            timeout=15.0,
+        )
 
 
 def test_execution_monitor_detects_a_fault_and_the_restart_succeeds_once_it_is_removed():
@@ -249,14 +281,27 @@ def test_execution_monitor_detects_a_fault_and_the_restart_succeeds_once_it_is_r
     dead = Parameter("dead_rows", Parameter.Type.INTEGER_ARRAY, [6, 7, 8, 9])
     with Bringup(parts=1, seed=4, time_scale=40.0, extra_array=[dead]) as b:
         w = Watcher(b)
-        assert all(r.successful for r in b.compiler.set_parameters([Parameter("monitor.enabled", value=True),
-                                                                    Parameter("monitor.max_restarts", value=5)]))
+        assert all(
+            r.successful
+            for r in b.compiler.set_parameters(
+                [
+                    Parameter("monitor.enabled", value=True),
+                    Parameter("monitor.max_restarts", value=5),
+                ]
+            )
+        )
         assert w.call(Trigger, "/pff_planner/plan").success
         assert b.client.wait_for(lambda: b.client.status.get("state") == "ready", 10.0)
         assert w.call(Trigger, "/pff_field_compiler/execute").success
-        assert w.wait_diag("pff_field_compiler", "outside the predicted equilibrium set", timeout=30.0)
-        assert b.array.set_parameters([Parameter("dead_rows", Parameter.Type.INTEGER_ARRAY, [])])[0].successful
-        assert w.wait_diag("pff_field_compiler", "monitor: every part at the predicted pose", timeout=60.0)
+        assert w.wait_diag(
+            "pff_field_compiler", "outside the predicted equilibrium set", timeout=30.0
+        )
+        assert b.array.set_parameters([Parameter("dead_rows", Parameter.Type.INTEGER_ARRAY, [])])[
+            0
+        ].successful
+        assert w.wait_diag(
+            "pff_field_compiler", "monitor: every part at the predicted pose", timeout=60.0
+        )
 
 
 def test_monitor_checks_every_step():
@@ -264,14 +309,30 @@ def test_monitor_checks_every_step():
     first step boundary, not only at the end."""
     with Bringup(parts=1, seed=4, time_scale=40.0) as b:
         w = Watcher(b)
-        assert all(r.successful for r in b.compiler.set_parameters([Parameter("monitor.enabled", value=True),
-                                                                    Parameter("monitor.max_restarts", value=1)]))
+        assert all(
+            r.successful
+            for r in b.compiler.set_parameters(
+                [
+                    Parameter("monitor.enabled", value=True),
+                    Parameter("monitor.max_restarts", value=1),
+                ]
+            )
+        )
         res = w.call(Trigger, "/pff_planner/plan")
         assert res.success
         tampered = json.loads(res.message)
         tampered["metadata"]["step_orientations"][0] = [1.0]  # no die ends at 57 deg after step 1
         w.strategy_pub.publish(String(data=json.dumps(tampered)))
-        time.sleep(0.5)
+        assert b.client.wait_for(
+            lambda: (
+                b.compiler.loaded is not None
+                and b.compiler.loaded.strategy.metadata["step_orientations"][0] == [1.0]
+            ),
+            10.0,
+        )
         assert w.call(Trigger, "/pff_field_compiler/execute").success
-        assert w.wait_diag("pff_field_compiler", "after step 1 part(s) [0] are outside the predicted equilibrium set",
-                           timeout=30.0)
+        assert w.wait_diag(
+            "pff_field_compiler",
+            "after step 1 part(s) [0] are outside the predicted equilibrium set",
+            timeout=30.0,
+        )

@@ -1,5 +1,6 @@
 """Install path (b): a real colcon build puts the executables where `ros2 run` looks
 and registers the package in the ament index."""
+
 import os
 import shutil
 import subprocess
@@ -17,10 +18,27 @@ def colcon_install(tmp_path_factory):
     colcon = shutil.which("colcon") or str(Path(sys.executable).with_name("colcon"))
     work = tmp_path_factory.mktemp("colcon")
     src = work / "src" / "pff_ros"
-    shutil.copytree(ROOT, src, ignore=shutil.ignore_patterns(".venv", ".git", "build", "install", "log",
-                                                             "__pycache__", "*.egg-info", ".pytest_cache"))
-    proc = subprocess.run([colcon, "build", "--base-paths", str(work / "src")], cwd=work,
-                          capture_output=True, text=True, timeout=600)
+    shutil.copytree(
+        ROOT,
+        src,
+        ignore=shutil.ignore_patterns(
+            ".venv",
+            ".git",
+            "build",
+            "install",
+            "log",
+            "__pycache__",
+            "*.egg-info",
+            ".pytest_cache",
+        ),
+    )
+    proc = subprocess.run(
+        [colcon, "build", "--base-paths", str(work / "src")],
+        cwd=work,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert proc.returncode == 0, proc.stdout + proc.stderr
     return work / "install"
 
@@ -37,12 +55,15 @@ def installed_env(install):
 
 def test_ament_index_and_executables(colcon_install):
     env, site = installed_env(colcon_install)
-    code = ("from ament_index_python.packages import get_package_prefix, get_package_share_directory;"
-            "import pff_ros, pff_ros.core.library as lib;"
-            "print(get_package_prefix('pff_ros'));print(get_package_share_directory('pff_ros'));"
-            "print(pff_ros.__file__);print(lib.config_dir())")
-    out = subprocess.run([sys.executable, "-c", code], env=env, cwd="/", capture_output=True, text=True,
-                         check=True).stdout.split()
+    code = (
+        "from ament_index_python.packages import get_package_prefix, get_package_share_directory;"
+        "import pff_ros, pff_ros.core.library as lib;"
+        "print(get_package_prefix('pff_ros'));print(get_package_share_directory('pff_ros'));"
+        "print(pff_ros.__file__);print(lib.config_dir())"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], env=env, cwd="/", capture_output=True, text=True, check=True
+    ).stdout.split()
     prefix = colcon_install / "pff_ros"
     assert out[0] == str(prefix)
     assert out[1] == str(prefix / "share" / "pff_ros")
@@ -58,8 +79,14 @@ def test_ament_index_and_executables(colcon_install):
 def test_installed_cli_runs_from_the_install_tree(colcon_install, tmp_path):
     env, _ = installed_env(colcon_install)
     exe = colcon_install / "pff_ros" / "lib" / "pff_ros" / "pff"
-    proc = subprocess.run([str(exe), "demo", "--starts", "2", "--json", "--output", str(tmp_path / "d.png")],
-                          env=env, cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    proc = subprocess.run(
+        [str(exe), "demo", "--starts", "2", "--json", "--output", str(tmp_path / "d.png")],
+        env=env,
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert proc.returncode == 0, proc.stderr
     assert (tmp_path / "d.png").stat().st_size > 10_000
 
@@ -75,7 +102,9 @@ def test_installed_node_starts_and_answers_a_service(colcon_install):
 
     env, _ = installed_env(colcon_install)
     exe = colcon_install / "pff_ros" / "lib" / "pff_ros" / "array_sim_node"
-    proc = subprocess.Popen([str(exe)], env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    proc = subprocess.Popen(
+        [str(exe)], env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
+    )
     ctx = rclpy.Context()
     rclpy.init(context=ctx)
     node = rclpy.create_node("package_test_client", context=ctx)
@@ -83,7 +112,9 @@ def test_installed_node_starts_and_answers_a_service(colcon_install):
     executor.add_node(node)
     try:
         client = node.create_client(Trigger, "/pff_array/reset")
-        assert client.wait_for_service(timeout_sec=30.0), "installed array_sim_node never offered ~/reset"
+        assert client.wait_for_service(timeout_sec=30.0), (
+            "installed array_sim_node never offered ~/reset"
+        )
         fut = client.call_async(Trigger.Request())
         executor.spin_until_future_complete(fut, timeout_sec=30.0)
         assert fut.done() and fut.result().success and "parts placed at" in fut.result().message

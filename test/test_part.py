@@ -1,25 +1,29 @@
 """Parts: mass properties against closed forms, symmetry, validation messages."""
+
 import math
 
 import numpy as np
 import pytest
 from shapely.geometry import Polygon
+from shapes import random_polygon, regular_polygon
 
 from pff_ros.core.part import Part
-from shapes import random_polygon, regular_polygon
 
 
 def test_rectangle_mass_properties_match_closed_form():
     w, h = 3e-3, 1e-3
     theta = 0.3
     c, s = math.cos(theta), math.sin(theta)
-    corners = np.array([[0, 0], [w, 0], [w, h], [0, h]]) @ np.array([[c, s], [-s, c]]) + [1e-3, 2e-3]
+    corners = np.array([[0, 0], [w, 0], [w, h], [0, h]]) @ np.array([[c, s], [-s, c]]) + [
+        1e-3,
+        2e-3,
+    ]
     m = Part([corners]).mass
     assert m.area == pytest.approx(w * h, rel=1e-12)
     centre = np.array([w / 2, h / 2]) @ np.array([[c, s], [-s, c]]) + [1e-3, 2e-3]
     np.testing.assert_allclose(m.centroid, centre, rtol=1e-12)
     assert m.polar_moment == pytest.approx(w * h * (w * w + h * h) / 12, rel=1e-10)
-    np.testing.assert_allclose(m.principal_moments, [h * w ** 3 / 12, w * h ** 3 / 12], rtol=1e-10)
+    np.testing.assert_allclose(m.principal_moments, [h * w**3 / 12, w * h**3 / 12], rtol=1e-10)
     assert m.principal_angle == pytest.approx(theta, abs=1e-10)
     assert m.radius == pytest.approx(math.hypot(w, h) / 2, rel=1e-12)
 
@@ -47,8 +51,10 @@ def test_symmetry_of_irregular_and_nearly_regular_parts(rng, l_part):
     rect = np.array([[-2, -1], [2, -1], [2, 1], [-2, 1]]) * 1e-3
     assert Part([rect]).symmetry_order() == 2
     # four pads placed with 4-fold symmetry around a centre away from the origin
-    pads = [regular_polygon(4, 0.3e-3, center=(1e-3 + 2e-3 * math.cos(a), 2e-3 * math.sin(a)))
-            for a in np.arange(4) * math.pi / 2]
+    pads = [
+        regular_polygon(4, 0.3e-3, center=(1e-3 + 2e-3 * math.cos(a), 2e-3 * math.sin(a)))
+        for a in np.arange(4) * math.pi / 2
+    ]
     assert Part(pads).symmetry_order() == 4
 
 
@@ -60,15 +66,21 @@ def test_world_pose_convention():
     np.testing.assert_allclose(pose[0], [0.5, -0.2, 1.1], atol=1e-12)
 
 
-@pytest.mark.parametrize("polygons, message", [
-    ([[[0, 0], [1, 0], [float("nan"), 1]]], "vertex 2 is not finite"),
-    ([[[0, 0], [1, 0]]], "at least 3 vertices"),
-    ([[[0, 0], [1, 0], [2, 0]]], "zero area"),
-    ([[[0, 0], [1, 1], [1, 0], [0, 1]]], "Self-intersection[0.5 0.5]"),
-    ([[[0, 0], [2, 0], [2, 2], [0, 2]], [[1, 1], [3, 1], [3, 3], [1, 3]]], "polygons 0 and 1 overlap"),
-    ([[[0, 0], [1, 0], ["a", 1]]], "must be numbers"),
-    ([], "non-empty list"),
-])
+@pytest.mark.parametrize(
+    "polygons, message",
+    [
+        ([[[0, 0], [1, 0], [float("nan"), 1]]], "vertex 2 is not finite"),
+        ([[[0, 0], [1, 0]]], "at least 3 vertices"),
+        ([[[0, 0], [1, 0], [2, 0]]], "zero area"),
+        ([[[0, 0], [1, 1], [1, 0], [0, 1]]], "Self-intersection[0.5 0.5]"),
+        (
+            [[[0, 0], [2, 0], [2, 2], [0, 2]], [[1, 1], [3, 1], [3, 3], [1, 3]]],
+            "polygons 0 and 1 overlap",
+        ),
+        ([[[0, 0], [1, 0], ["a", 1]]], "must be numbers"),
+        ([], "non-empty list"),
+    ],
+)
 def test_bad_geometry_is_named(polygons, message):
     with pytest.raises(ValueError) as err:
         Part(polygons)

@@ -1,19 +1,20 @@
 """Complete planners: every family orients and positions parts from any start, verified
 by batch simulation from random starts (seeded), against the paper's claims."""
+
 import math
 
 import numpy as np
 import pytest
+from shapes import comet, random_polygon
 
 from pff_ros.core.equilibria import pivot_point
-from pff_ros.core.library import library_part
-from pff_ros.core.part import Part
 from pff_ros.core.execution import IDEAL_WORKSPACE, execute
 from pff_ros.core.families import ufo_equilibria
-from pff_ros.core.planner import PlanOptions, PlanningError, plan
+from pff_ros.core.library import library_part
+from pff_ros.core.part import Part
+from pff_ros.core.planner import PlanningError, PlanOptions, plan
 from pff_ros.core.strategy import Step, Strategy
 from pff_ros.core.verification import verify
-from shapes import comet, random_polygon
 
 
 def check_unique(result, trials=200, seed=11):
@@ -24,19 +25,28 @@ def check_unique(result, trials=200, seed=11):
     return v
 
 
-@pytest.mark.parametrize("make", [lambda: library_part("l_shape"), lambda: Part([comet(1)])],
-                         ids=["L-shape", "random-20-vertex"])
+@pytest.mark.parametrize(
+    "make",
+    [lambda: library_part("l_shape"), lambda: Part([comet(1)])],
+    ids=["L-shape", "random-20-vertex"],
+)
 def test_radial_squeeze_poses_asymmetric_parts_uniquely(make):
     part = make()
     assert part.symmetry_order() == 1
     result = plan(part, family="radial")
     check_unique(result)
     # the pivot of R + delta S stays within the stated bound of the centre
-    final, _ = execute(result.strategy, IDEAL_WORKSPACE.random_starts(part, 6, np.random.default_rng(2)))
+    final, _ = execute(
+        result.strategy, IDEAL_WORKSPACE.random_starts(part, 6, np.random.default_rng(2))
+    )
     pivot, stiffness = pivot_point(part)
-    rot = np.array([[np.cos(final[:, 2]), -np.sin(final[:, 2])], [np.sin(final[:, 2]), np.cos(final[:, 2])]])
+    rot = np.array(
+        [[np.cos(final[:, 2]), -np.sin(final[:, 2])], [np.sin(final[:, 2]), np.cos(final[:, 2])]]
+    )
     world_pivot = np.einsum("ijp,j->pi", rot, pivot) + final[:, :2]
-    assert np.linalg.norm(world_pivot, axis=1).max() < 1e-3 * part.mass.radius  # last step is plain R
+    assert (
+        np.linalg.norm(world_pivot, axis=1).max() < 1e-3 * part.mass.radius
+    )  # last step is plain R
 
 
 def test_squeeze_family_leaves_position_open_without_positioning_step():
@@ -90,9 +100,10 @@ def test_universal_feeder_orienter_equilibria():
 
 def test_morph_variant_reaches_the_same_pose():
     part = library_part("l_shape")
+    from pff_ros.core.devices import load_device
     from pff_ros.core.families import radial_family
     from pff_ros.core.plan_context import DeviceContext
-    from pff_ros.core.devices import load_device
+
     ctx = DeviceContext(load_device("ideal"))
     static = radial_family(part, ctx)
     morphed = radial_family(part, ctx, morph=True)
@@ -100,7 +111,9 @@ def test_morph_variant_reaches_the_same_pose():
     assert any(s.field.type_name == "morph" for s in morphed.steps)
     v = verify(morphed, trials=200, seed=4)
     assert v.success_rate == 1.0
-    d = part.centroid_world(morphed.predicted.poses[:1]) - part.centroid_world(static.predicted.poses[:1])
+    d = part.centroid_world(morphed.predicted.poses[:1]) - part.centroid_world(
+        static.predicted.poses[:1]
+    )
     assert np.linalg.norm(d) < static.predicted.position_tol
 
 
@@ -115,8 +128,12 @@ def test_durations_cover_an_independent_sample_and_shorter_ones_fail():
     part = library_part("triangle")
     s = plan(part, family="squeeze", options=PlanOptions(verify=False)).strategy
     assert verify(s, trials=200, seed=99).success_rate == 1.0
-    short = Strategy(part, [Step(st.field, 0.1 * st.duration) for st in s.steps], predicted=s.predicted,
-                     dynamics=s.dynamics)
+    short = Strategy(
+        part,
+        [Step(st.field, 0.1 * st.duration) for st in s.steps],
+        predicted=s.predicted,
+        dynamics=s.dynamics,
+    )
     assert verify(short, trials=60, seed=99).success_rate < 1.0
 
 

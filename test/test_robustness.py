@@ -1,4 +1,5 @@
 """Field analysis, lower bounds, and robustness under uncertainty (§4, §5, §7)."""
+
 import math
 
 import numpy as np
@@ -9,20 +10,31 @@ from pff_ros.core.dynamics import simulate
 from pff_ros.core.fields import Constant, Elliptic, Radial, Scaled, Skewed, Squeeze, Sum
 from pff_ros.core.library import library_part
 from pff_ros.core.planner import PlanOptions, plan
-from pff_ros.core.robustness import (RotatedField, Uncertainty, harden, monte_carlo, robustness_curve,
-                                     wilson_interval)
+from pff_ros.core.robustness import (
+    RotatedField,
+    Uncertainty,
+    harden,
+    monte_carlo,
+    robustness_curve,
+    wilson_interval,
+)
 
 
 def separating_field(width=1.5e-3):
     """Fig. 1c: push +y inside the band |x| < width, -y outside (no potential): built from
     skewed minus squeeze terms, whose x components cancel."""
+
     def side(x0):  # y force (2/3) sign(x - x0), x components cancel
-        return Sum([Skewed(math.pi / 2, (x0, 0.0), -2 / 3), Scaled(-1.0, Squeeze(math.pi / 2, (x0, 0.0)))])
+        return Sum(
+            [Skewed(math.pi / 2, (x0, 0.0), -2 / 3), Scaled(-1.0, Squeeze(math.pi / 2, (x0, 0.0)))]
+        )
+
     return Sum([Constant((0.0, -1.0)), Scaled(1.5, side(-width)), Scaled(-1.5, side(width))])
 
 
 def test_potential_test_and_inward_criterion():
     from pff_ros.core.devices import load_device
+
     ws = load_device("ideal").workspace
     for f in (Squeeze(0.4), Radial((1e-3, 0)), Elliptic((0, 0), (1.0, 2.0), 0.3)):
         assert analyse(f, ws, 1e-3).potential
@@ -44,8 +56,13 @@ def test_prop4_diagonally_skewed_square_has_no_equilibrium():
         to_force, to_line = connector_angles(square, eps, theta)
         assert np.degrees(to_line.min()) > 83.0  # the paper's figure
         assert np.degrees(to_force.min()) > 30.0  # so never parallel to the force
-    res = simulate(Skewed(math.pi / 2, (0, 0), 1.0), square, square.pose_from_centroid([[0.4e-3, 0.0]], [0.2]),
-                   duration=30.0, record=True)
+    res = simulate(
+        Skewed(math.pi / 2, (0, 0), 1.0),
+        square,
+        square.pose_from_centroid([[0.4e-3, 0.0]], [0.2]),
+        duration=30.0,
+        record=True,
+    )
     assert not res.settled[0]
     assert abs(res.trajectories[0][-1, 3] - res.trajectories[0][0, 3]) > 2 * math.pi
 
@@ -61,10 +78,18 @@ def test_rotated_field_lifts_like_the_rotated_part(l_part):
 
 
 def test_success_falls_as_actuator_failures_rise():
-    s = plan(library_part("chip_4x2mm"), device="microcilia", family="squeeze",
-             options=PlanOptions(verify=False)).strategy
-    rates = [rep.success_probability for _, rep in
-             robustness_curve(s, "dead_fraction", (0.0, 0.04, 0.3), runs=120, groups=12, seed=5)]
+    s = plan(
+        library_part("chip_4x2mm"),
+        device="microcilia",
+        family="squeeze",
+        options=PlanOptions(verify=False),
+    ).strategy
+    rates = [
+        rep.success_probability
+        for _, rep in robustness_curve(
+            s, "dead_fraction", (0.0, 0.04, 0.3), runs=120, groups=12, seed=5
+        )
+    ]
     assert rates[0] == 1.0 and rates[0] > rates[1] > rates[2]
 
 
@@ -75,7 +100,9 @@ def test_wilson_interval():
 
 
 def test_hardened_strategy_beats_the_default_on_a_fixed_seed():
-    s = plan(library_part("rect_3x1"), family="squeeze", options=PlanOptions(verify=False)).strategy
+    s = plan(
+        library_part("rect_3x1"), family="squeeze", options=PlanOptions(verify=False)
+    ).strategy
     unc = Uncertainty(magnitude_error=0.5, command_loss=0.6, heartbeat=2.0)
     base = monte_carlo(s, unc, runs=150, groups=15, seed=2)
     hardened, rep = harden(s, unc, target=0.99, runs=150, groups=15, seed=2)
@@ -85,8 +112,12 @@ def test_hardened_strategy_beats_the_default_on_a_fixed_seed():
 
 
 def test_robust_planning_option_records_its_report():
-    opts = PlanOptions(robustness=Uncertainty(magnitude_error=0.3, command_loss=0.5, heartbeat=2.0),
-                       target_success=0.99, robustness_runs=100, trials=60)
+    opts = PlanOptions(
+        robustness=Uncertainty(magnitude_error=0.3, command_loss=0.5, heartbeat=2.0),
+        target_success=0.99,
+        robustness_runs=100,
+        trials=60,
+    )
     result = plan(library_part("rect_3x1"), options=opts)
     rep = result.strategy.metadata["robustness"]
     assert rep["runs"] == 100 and 0 <= rep["success_probability"] <= 1

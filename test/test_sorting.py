@@ -10,8 +10,14 @@ from pff_ros.core.sorting import contacts, fig1_sorter, plan_sorting
 
 
 def squares():
-    s = Part([[[-0.5e-3, -0.5e-3], [0.5e-3, -0.5e-3], [0.5e-3, 0.5e-3], [-0.5e-3, 0.5e-3]]], name="small")
-    big = Part([[[-1.5e-3, -1.5e-3], [1.5e-3, -1.5e-3], [1.5e-3, 1.5e-3], [-1.5e-3, 1.5e-3]]], name="large")
+    s = Part(
+        [[[-0.5e-3, -0.5e-3], [0.5e-3, -0.5e-3], [0.5e-3, 0.5e-3], [-0.5e-3, 0.5e-3]]],
+        name="small",
+    )
+    big = Part(
+        [[[-1.5e-3, -1.5e-3], [1.5e-3, -1.5e-3], [1.5e-3, 1.5e-3], [-1.5e-3, 1.5e-3]]],
+        name="large",
+    )
     return s, big
 
 
@@ -22,16 +28,21 @@ def test_fig1_sorts_small_and_large_squares_from_random_starts():
     plan = plan_sorting([small, large], regions, vocabulary, ws, max_length=3, starts=16, seed=1)
     assert plan.sorted and [name for name, _, _ in plan.sequence][:2] == ["centre", "separate"]
     # an independent seeded run of 40 starts per part: every one ends in its own region
-    check = plan_sorting([small, large], regions, plan.sequence, ws, max_length=1, starts=1, seed=99)
+    check = plan_sorting(
+        [small, large], regions, plan.sequence, ws, max_length=1, starts=1, seed=99
+    )
     from pff_ros.core.dynamics import ANALYSIS_SETTLE, simulate
+
     rng = np.random.default_rng(7)
     for part, region in zip((small, large), regions):
         poses = ws.random_starts(part, 40, rng)
         for _, f, d in plan.sequence:
-            poses = simulate(f, part, poses, d, settle=ANALYSIS_SETTLE,
-                             stop_when_settled=f.has_potential).final
+            poses = simulate(
+                f, part, poses, d, settle=ANALYSIS_SETTLE, stop_when_settled=f.has_potential
+            ).final
         c = part.centroid_world(poses)
         import shapely
+
         assert shapely.contains_xy(region, c[:, 0], c[:, 1]).all()
     assert check is not None
 
@@ -40,8 +51,14 @@ def test_no_sorting_without_the_separating_field():
     ws = load_device("ideal").workspace
     small, large = squares()
     vocabulary, regions = fig1_sorter(small, large, ws)
-    plan = plan_sorting([small, large], regions, [v for v in vocabulary if v[0] != "separate"], ws,
-                        max_length=2, starts=8)
+    plan = plan_sorting(
+        [small, large],
+        regions,
+        [v for v in vocabulary if v[0] != "separate"],
+        ws,
+        max_length=2,
+        starts=8,
+    )
     assert not plan.sorted and min(plan.success.values()) < 1.0
 
 
@@ -56,7 +73,7 @@ def test_sorting_picture_puts_the_parts_on_their_sides(tmp_path):
     img = np.asarray(Image.open(path).convert("RGB")).astype(int)
     (x0, y0, w, h), _, _ = viz.LAYOUT[str(path)][-1]
     H = img.shape[0]
-    last = img[int(H - y0 - h):int(H - y0), int(x0):int(x0 + w)]
+    last = img[int(H - y0 - h) : int(H - y0), int(x0) : int(x0 + w)]
     half = last.shape[0] // 2
 
     def orange(sub):  # the small part's hue (however many copies overlap)

@@ -1,4 +1,5 @@
 """The pff_ros/strategy/1 JSON contract: round trips and errors with JSON paths."""
+
 import copy
 import json
 import math
@@ -7,15 +8,21 @@ import numpy as np
 import pytest
 
 from pff_ros.core.dynamics import Dynamics
-from pff_ros.core.fields import Radial, Squeeze
 from pff_ros.core.execution import execute
+from pff_ros.core.fields import Radial, Squeeze
 from pff_ros.core.strategy import Prediction, Step, Strategy, pose_errors
 
 
 def sample_strategy(part):
     steps = [Step(Squeeze(0.0), 2.0), Step(Radial() + 0.1 * Squeeze(math.pi / 4), 3.0)]
-    return Strategy(part, steps, device="ideal", family="custom", dynamics=Dynamics(0.01, 0.02),
-                    predicted=Prediction(np.array([[0.0, 0.0, 0.5]]), 1, 1e-4, 0.05))
+    return Strategy(
+        part,
+        steps,
+        device="ideal",
+        family="custom",
+        dynamics=Dynamics(0.01, 0.02),
+        predicted=Prediction(np.array([[0.0, 0.0, 0.5]]), 1, 1e-4, 0.05),
+    )
 
 
 def test_round_trip_is_exact(l_part):
@@ -24,24 +31,46 @@ def test_round_trip_is_exact(l_part):
     back = Strategy.loads(text)
     assert back.to_json() == json.loads(text)
     assert json.loads(text)["schema"] == "pff_ros/strategy/1"
-    assert set(json.loads(text)) == {"schema", "part", "device", "family", "dynamics", "steps", "predicted"}
+    assert set(json.loads(text)) == {
+        "schema",
+        "part",
+        "device",
+        "family",
+        "dynamics",
+        "steps",
+        "predicted",
+    }
 
 
-@pytest.mark.parametrize("edit, message", [
-    (lambda d: d["steps"][1]["field"]["terms"][1]["field"].update(angle="x"),
-     "steps[1].field.terms[1].field.angle: expected a number"),
-    (lambda d: d["steps"][0]["field"].update(type="vortex"), "steps[0].field.type: unknown field type 'vortex'"),
-    (lambda d: d["steps"][0]["field"].pop("through"), "steps[0].field.through: missing"),
-    (lambda d: d["steps"][0]["field"].update(through=[1, 2, 3]), "steps[0].field.through: expected a list of 2"),
-    (lambda d: d["steps"][0].update(duration=float("nan")), "steps[0].duration: not finite"),
-    (lambda d: d["steps"][0].update(duration=-1), "steps[0].duration: must be > 0"),
-    (lambda d: d.update(schema="pff_ros/strategy/0"), "schema: expected 'pff_ros/strategy/1'"),
-    (lambda d: d.pop("dynamics"), "strategy.dynamics: missing"),
-    (lambda d: d["predicted"].update(symmetry_order=0), "predicted.symmetry_order"),
-    (lambda d: d.update(steps=[]), "steps: expected a non-empty list"),
-    (lambda d: d["part"].update(polygons=[[[0, 0], [1, 1]]]), "part.polygons: polygon 0"),
-    (lambda d: d["steps"][0]["field"].update(magnitud=1), "steps[0].field.magnitud: unknown key"),
-])
+@pytest.mark.parametrize(
+    "edit, message",
+    [
+        (
+            lambda d: d["steps"][1]["field"]["terms"][1]["field"].update(angle="x"),
+            "steps[1].field.terms[1].field.angle: expected a number",
+        ),
+        (
+            lambda d: d["steps"][0]["field"].update(type="vortex"),
+            "steps[0].field.type: unknown field type 'vortex'",
+        ),
+        (lambda d: d["steps"][0]["field"].pop("through"), "steps[0].field.through: missing"),
+        (
+            lambda d: d["steps"][0]["field"].update(through=[1, 2, 3]),
+            "steps[0].field.through: expected a list of 2",
+        ),
+        (lambda d: d["steps"][0].update(duration=float("nan")), "steps[0].duration: not finite"),
+        (lambda d: d["steps"][0].update(duration=-1), "steps[0].duration: must be > 0"),
+        (lambda d: d.update(schema="pff_ros/strategy/0"), "schema: expected 'pff_ros/strategy/1'"),
+        (lambda d: d.pop("dynamics"), "strategy.dynamics: missing"),
+        (lambda d: d["predicted"].update(symmetry_order=0), "predicted.symmetry_order"),
+        (lambda d: d.update(steps=[]), "steps: expected a non-empty list"),
+        (lambda d: d["part"].update(polygons=[[[0, 0], [1, 1]]]), "part.polygons: polygon 0"),
+        (
+            lambda d: d["steps"][0]["field"].update(magnitud=1),
+            "steps[0].field.magnitud: unknown key",
+        ),
+    ],
+)
 def test_errors_name_the_json_path(l_part, edit, message):
     d = copy.deepcopy(sample_strategy(l_part).to_json())
     edit(d)
@@ -58,8 +87,11 @@ def test_invalid_json_text_is_reported():
 def test_execute_and_pose_errors_up_to_symmetry(square):
     """Two orthogonal squeezes centre the square at the origin with a diagonal on
     the lines: every start ends at the same pose modulo 90 degrees."""
-    s = Strategy(square, [Step(Squeeze(0.0), 3.0), Step(Squeeze(math.pi / 2), 3.0), Step(Squeeze(0.0), 3.0)],
-                 predicted=Prediction(square.pose_from_centroid([[0, 0]], [math.pi / 4]), 4, 1e-5, 1e-3))
+    s = Strategy(
+        square,
+        [Step(Squeeze(0.0), 3.0), Step(Squeeze(math.pi / 2), 3.0), Step(Squeeze(0.0), 3.0)],
+        predicted=Prediction(square.pose_from_centroid([[0, 0]], [math.pi / 4]), 4, 1e-5, 1e-3),
+    )
     rng = np.random.default_rng(3)
     starts = np.column_stack([rng.uniform(-3e-3, 3e-3, (10, 2)), rng.uniform(0, 2 * math.pi, 10)])
     final, results = execute(s, starts)

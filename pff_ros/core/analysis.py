@@ -5,10 +5,12 @@
 on the boundary of the region for every part of radius r (Prop. 12)?  Then Lemma 4
 guarantees a stable equilibrium for every such part placed in the region.
 """
+
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field as dc_field
+from dataclasses import dataclass
+from dataclasses import field as dc_field
 
 import numpy as np
 from shapely.geometry import Point, Polygon, box
@@ -46,9 +48,15 @@ class FieldReport:
     notes: list = dc_field(default_factory=list)
 
     def to_json(self):
-        return {"potential": self.potential, "loop_integral": self.loop_integral, "inward": self.inward,
-                "inward_margin": self.inward_margin, "lemma4": self.lemma4, "loop_tolerance": self.loop_tolerance,
-                "notes": self.notes}
+        return {
+            "potential": self.potential,
+            "loop_integral": self.loop_integral,
+            "inward": self.inward,
+            "inward_margin": self.inward_margin,
+            "lemma4": self.lemma4,
+            "loop_tolerance": self.loop_tolerance,
+            "notes": self.notes,
+        }
 
 
 def _region_polygon(region):
@@ -85,7 +93,9 @@ def loop_integrals(field: Field, region, n_loops=24, samples=2000, seed=0, s=Non
     return np.array(out)
 
 
-def inward_margin(field: Field, region, part_radius, boundary_samples=160, disk_samples=40, s=None):
+def inward_margin(
+    field: Field, region, part_radius, boundary_samples=160, disk_samples=40, s=None
+):
     """Prop. 12: the largest ``f(p) . n_q / max|f|`` over boundary points q and points p
     in the disk of radius ``part_radius`` around q (negative: inward-directed)."""
     poly = _region_polygon(region)
@@ -119,11 +129,23 @@ def analyse(field: Field, region, part_radius, loop_tolerance=1e-2, s=None) -> F
     inward = margin < 0.0
     notes = []
     if field.has_potential != potential:
-        notes.append(f"declared has_potential={field.has_potential} but the loop test says {potential}")
+        notes.append(
+            f"declared has_potential={field.has_potential} but the loop test says {potential}"
+        )
     if not potential:
-        notes.append("no potential: allowed only when the preceding step keeps the part out of its bad limit set")
-    return FieldReport(potential, float(loops.max()), bool(inward), float(margin), bool(potential and inward),
-                       loop_tolerance, notes)
+        notes.append(
+            "no potential: allowed only when the preceding step keeps the part out of its bad "
+            "limit set"
+        )
+    return FieldReport(
+        potential,
+        float(loops.max()),
+        bool(inward),
+        float(margin),
+        bool(potential and inward),
+        loop_tolerance,
+        notes,
+    )
 
 
 def connector_angles(part, epsilon, thetas):
@@ -134,6 +156,7 @@ def connector_angles(part, epsilon, thetas):
     (b) never drops below 83 deg (the paper's figure), so (a) stays >= 45 - 7 deg."""
     from .equilibria import bisector_offsets
     from .integrals import halfplane_moments
+
     psi = np.asarray(thetas, dtype=float) - math.pi / 2  # relative to a line along +y
     off, _ = bisector_offsets(part, psi)
     a, b = part.centered_edges
@@ -144,6 +167,8 @@ def connector_angles(part, epsilon, thetas):
     # force direction n - eps d written in line axes (d, n) for the paper's convention
     push = np.array([-epsilon, 1.0])  # n - eps d in (d, n) axes; angle pi/2 gives -sign(x)(1, eps)
     norm = np.linalg.norm(connector, axis=1)
-    to_force = np.arccos(np.clip(np.abs(connector @ push) / (norm * np.linalg.norm(push)), 0.0, 1.0))
+    to_force = np.arccos(
+        np.clip(np.abs(connector @ push) / (norm * np.linalg.norm(push)), 0.0, 1.0)
+    )
     to_line = np.arccos(np.clip(np.abs(connector[:, 0]) / norm, 0.0, 1.0))
     return to_force, to_line

@@ -1,23 +1,26 @@
 """Field compiler: an ideal field and a device -> actuator commands, the realised field,
 and honest error figures (§7 "Abstraction barriers").
 
-Arrays: each pixel's target is the cell average of the ideal field (exact for
-piecewise-constant terms, a 2 x 2 Gauss rule otherwise) divided by the device's force per area; the control granularity averages it
-over rows, columns or the whole array (the least-squares best field that depends on
-the unit alone); the vector is split into a non-negative combination of the pixel's
-actuator directions (the two directions whose cone holds it); magnitudes are clipped to
-[0, 1] and quantised to the device's levels, with error diffusion along rows where that
-lowers the lifted-force error on a reference part.  A field the device cannot realise
-is refused with a reason naming field and device, unless ``nearest=True``.
+Arrays: each pixel's target is the cell average of the ideal field (exact for piecewise-
+constant terms, a 2 x 2 Gauss rule otherwise) divided by the device's force per area;
+the control granularity averages it over rows, columns or the whole array (the least-
+squares best field that depends on the unit alone); the vector is split into a non-
+negative combination of the pixel's actuator directions (the two directions whose cone
+holds it); magnitudes are clipped to [0, 1] and quantised to the device's levels, with
+error diffusion along rows where that lowers the lifted-force error on a reference part.
+A field the device cannot realise is refused with a reason naming field and device,
+unless ``nearest=True``.
 
 The compiler may realise a positive multiple ``scale * field`` exactly (for example a
 45 degree squeeze on a binary array, whose unit squeeze components are 0.707): the same
 equilibria, with speeds multiplied by ``scale``.  ``allow_scale=False`` forbids it.
 """
+
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field as dc_field
+from dataclasses import dataclass
+from dataclasses import field as dc_field
 
 import numpy as np
 
@@ -71,12 +74,20 @@ class CompiledField:
         """The field analysis (potential, inward criterion, Lemma 4) of the realised field
         over the device area, for parts of ``part_radius``."""
         from .analysis import analyse
+
         return analyse(self.realised, self.device.workspace, part_radius, s=s)
 
     def summary(self):
-        return {"device": self.device.name, "field": self.field.to_json(), "labels": list(self.labels),
-                "shape": list(self.command.shape), "scale": self.scale, "exact": self.exact,
-                "nearest": self.nearest, "errors": self.errors}
+        return {
+            "device": self.device.name,
+            "field": self.field.to_json(),
+            "labels": list(self.labels),
+            "shape": list(self.command.shape),
+            "scale": self.scale,
+            "exact": self.exact,
+            "nearest": self.nearest,
+            "errors": self.errors,
+        }
 
 
 def _describe(field: Field):
@@ -96,7 +107,9 @@ def rect_fraction_positive(x0, x1, y0, y1, a, b, c):
     """
     x0, x1, y0, y1 = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (x0, x1, y0, y1)))
     area = (x1 - x0) * (y1 - y0)
-    corners = np.stack([a * x0 + b * y0 + c, a * x1 + b * y0 + c, a * x0 + b * y1 + c, a * x1 + b * y1 + c])
+    corners = np.stack(
+        [a * x0 + b * y0 + c, a * x1 + b * y0 + c, a * x0 + b * y1 + c, a * x1 + b * y1 + c]
+    )
     frac = np.where(corners.min(0) >= 0, 1.0, 0.0)
     crossing = (corners.max(0) > 0) & (corners.min(0) < 0)
     scale = max(abs(a), abs(b))
@@ -105,11 +118,19 @@ def rect_fraction_positive(x0, x1, y0, y1, a, b, c):
         val = (r[3] - r[2] - r[1] + r[0]) / (2.0 * a * b) / np.where(area > 0, area, 1.0)
     elif abs(b) > 0:  # the line is horizontal: y = -(c + a x) / b
         ystar = -(c + a * 0.5 * (x0 + x1)) / b
-        inside = np.clip((y1 - ystar) / (y1 - y0), 0, 1) if b > 0 else np.clip((ystar - y0) / (y1 - y0), 0, 1)
+        inside = (
+            np.clip((y1 - ystar) / (y1 - y0), 0, 1)
+            if b > 0
+            else np.clip((ystar - y0) / (y1 - y0), 0, 1)
+        )
         val = inside
     else:
         xstar = -c / a
-        val = np.clip((x1 - xstar) / (x1 - x0), 0, 1) if a > 0 else np.clip((xstar - x0) / (x1 - x0), 0, 1)
+        val = (
+            np.clip((x1 - xstar) / (x1 - x0), 0, 1)
+            if a > 0
+            else np.clip((xstar - x0) / (x1 - x0), 0, 1)
+        )
     return np.where(crossing, np.clip(val, 0.0, 1.0), frac)
 
 
@@ -131,8 +152,12 @@ def cell_targets(field: Field, device: DeviceProfile, s=None):
 def _gauss_points(device):
     g = 0.5 / math.sqrt(3.0)
     q = np.array([0.5 - g, 0.5 + g])
-    xs = device.origin[0] + (np.arange(device.cols)[:, None] + q[None, :]).ravel() * device.pitch[0]
-    ys = device.origin[1] + (np.arange(device.rows)[:, None] + q[None, :]).ravel() * device.pitch[1]
+    xs = (
+        device.origin[0] + (np.arange(device.cols)[:, None] + q[None, :]).ravel() * device.pitch[0]
+    )
+    ys = (
+        device.origin[1] + (np.arange(device.rows)[:, None] + q[None, :]).ravel() * device.pitch[1]
+    )
     gx, gy = np.meshgrid(xs, ys)
     return np.stack([gx, gy], -1)
 
@@ -145,16 +170,25 @@ def _cell_targets(field, device, s=None):
 
     def combine(parts, weights):
         avg = sum(w * p[0] for w, p in zip(weights, parts))
-        samples = None if any(p[1] is None for p in parts) else sum(w * p[1] for w, p in zip(weights, parts))
+        samples = (
+            None
+            if any(p[1] is None for p in parts)
+            else sum(w * p[1] for w, p in zip(weights, parts))
+        )
         return avg, samples
 
     if isinstance(field, Sum):
-        return combine([_cell_targets(t, device, s) for t in field.terms], [1.0] * len(field.terms))
+        return combine(
+            [_cell_targets(t, device, s) for t in field.terms], [1.0] * len(field.terms)
+        )
     if isinstance(field, Scaled):
         return combine([_cell_targets(field.field, device, s)], [field.factor])
     if isinstance(field, Morph):
         w = float(np.clip(0.0 if s is None else s, 0.0, 1.0))
-        return combine([_cell_targets(field.start, device, s), _cell_targets(field.end, device, s)], [1 - w, w])
+        return combine(
+            [_cell_targets(field.start, device, s), _cell_targets(field.end, device, s)],
+            [1 - w, w],
+        )
     if isinstance(field, Constant):
         return np.broadcast_to(field.force, (device.rows, device.cols, 2)).copy(), None
     if isinstance(field, CoarseRadial):
@@ -249,7 +283,10 @@ def _lifted_errors(ideal, realised, part, poses):
     wi, wr = ideal.lift(part, poses), realised.lift(part, poses)
     fscale = max(np.abs(wi.force).max(), 1e-300)
     mscale = max(np.abs(wi.moment).max(), fscale * part.mass.radius * 1e-3)
-    return (float(np.abs(wr.force - wi.force).max() / fscale), float(np.abs(wr.moment - wi.moment).max() / mscale))
+    return (
+        float(np.abs(wr.force - wi.force).max() / fscale),
+        float(np.abs(wr.moment - wi.moment).max() / mscale),
+    )
 
 
 def default_reference_part(device: DeviceProfile) -> Part:
@@ -259,11 +296,20 @@ def default_reference_part(device: DeviceProfile) -> Part:
         half = 2.0 * float(device.pitch.max())
     else:
         half = 0.025 * float(min(device.size))
-    return Part([[[-half, -half], [half, -half], [half, half], [-half, half]]], name="reference square")
+    return Part(
+        [[[-half, -half], [half, -half], [half, half], [-half, half]]], name="reference square"
+    )
 
 
-def compile_field(field: Field, device: DeviceProfile, s=None, nearest=False, allow_scale=True,
-                  reference_part: Part | None = None, tol=1e-9) -> CompiledField:
+def compile_field(
+    field: Field,
+    device: DeviceProfile,
+    s=None,
+    nearest=False,
+    allow_scale=True,
+    reference_part: Part | None = None,
+    tol=1e-9,
+) -> CompiledField:
     """Compile ``field`` (at step fraction ``s`` for morphs) for ``device``.
 
     Raises
@@ -272,9 +318,23 @@ def compile_field(field: Field, device: DeviceProfile, s=None, nearest=False, al
         When the device cannot realise the field and ``nearest`` is False.
     """
     if device.kind == "ideal":
-        return CompiledField(device, field, np.zeros((0,)), ("field",), field, 1.0, True, False,
-                             {"rms_vector_error": 0.0, "max_vector_error": 0.0, "relative_rms": 0.0,
-                              "realisation_rms": 0.0, "realisation_max": 0.0})
+        return CompiledField(
+            device,
+            field,
+            np.zeros((0,)),
+            ("field",),
+            field,
+            1.0,
+            True,
+            False,
+            {
+                "rms_vector_error": 0.0,
+                "max_vector_error": 0.0,
+                "relative_rms": 0.0,
+                "realisation_rms": 0.0,
+                "realisation_max": 0.0,
+            },
+        )
     if device.kind == "plate":
         return _compile_plate(field, device, s, nearest)
     ref = reference_part or default_reference_part(device)
@@ -294,19 +354,32 @@ def compile_field(field: Field, device: DeviceProfile, s=None, nearest=False, al
             row_ok = np.abs(target - target.mean(axis=1, keepdims=True)).max() <= tol * peak
             col_ok = np.abs(target - target.mean(axis=0, keepdims=True)).max() <= tol * peak
             need = "per-row" if row_ok else "per-column" if col_ok else "per-pixel"
-            word = {"row": "row-controlled", "column": "column-controlled", "global": "globally controlled"}
-            reasons.append(f"{_describe(field)} needs {need} control; {device.name} is {word[device.control]}")
+            word = {
+                "row": "row-controlled",
+                "column": "column-controlled",
+                "global": "globally controlled",
+            }
+            reasons.append(
+                f"{_describe(field)} needs {need} control; {device.name} is {word[device.control]}"
+            )
         unit_target = np.broadcast_to(mean, target.shape)
     coef = decompose(unit_target, device.directions)
-    axis_pixel = len(device.directions) == 4 and np.allclose(device.directions, [[1, 0], [0, 1], [-1, 0], [0, -1]])
+    axis_pixel = len(device.directions) == 4 and np.allclose(
+        device.directions, [[1, 0], [0, 1], [-1, 0], [0, -1]]
+    )
     # the +-x, +-y split is exact by construction; other direction sets are checked
     if not axis_pixel and np.abs(coef @ device.directions - unit_target).max() > 1e-9 * peak:
-        reasons.append(f"{_describe(field)} points where {device.name}'s actuator directions "
-                       f"({', '.join(device.direction_names)}) cannot push")
+        reasons.append(
+            f"{_describe(field)} points where {device.name}'s actuator directions "
+            f"({', '.join(device.direction_names)}) cannot push"
+        )
     scale = 1.0
     top = float(coef.max()) if coef.size else 0.0
-    levels = None if device.magnitude_mode == "continuous" else (
-        1 if device.magnitude_mode == "binary" else device.levels - 1)
+    levels = (
+        None
+        if device.magnitude_mode == "continuous"
+        else (1 if device.magnitude_mode == "binary" else device.levels - 1)
+    )
 
     def on_levels(c):
         return levels is None or np.abs(np.round(c * levels) / levels - c).max() <= 1e-9
@@ -319,9 +392,14 @@ def compile_field(field: Field, device: DeviceProfile, s=None, nearest=False, al
     scaled = coef * scale
     if not on_levels(scaled):
         mode = "binary" if device.magnitude_mode == "binary" else f"{device.levels}-level"
-        reasons.append(f"{_describe(field)} needs finer magnitude control; {device.name} is {mode}")
-    variants = [False] + ([True] if levels is not None and device.control == "pixel" and not on_levels(scaled)
-                          else [])
+        reasons.append(
+            f"{_describe(field)} needs finer magnitude control; {device.name} is {mode}"
+        )
+    variants = [False] + (
+        [True]
+        if levels is not None and device.control == "pixel" and not on_levels(scaled)
+        else []
+    )
     best = None
     ideal_scaled = scale * field if scale != 1.0 else field
     for diffuse in variants:
@@ -335,7 +413,9 @@ def compile_field(field: Field, device: DeviceProfile, s=None, nearest=False, al
     diff = np.hypot(*np.moveaxis(real_cells - scale * unit_target * fpa, -1, 0))
     exact = not reasons and float(diff.max()) <= 1e-9 * fpa * max(peak, 1e-300)
     if reasons and not nearest:
-        raise NotRealisableError(reasons[0] + " (ask for the nearest realisable field to approximate it)")
+        raise NotRealisableError(
+            reasons[0] + " (ask for the nearest realisable field to approximate it)"
+        )
     # vector error of the realised grid against the ideal field over the array: at the
     # Gauss points where those were evaluated, else at the pixel centres
     if samples is None:
@@ -344,13 +424,22 @@ def compile_field(field: Field, device: DeviceProfile, s=None, nearest=False, al
         vdiff = grid.forces[:, None, :, None, :] - scale * samples
     vec2 = np.einsum("...i,...i->...", vdiff, vdiff)
     # one command per control unit (units with a shared command are identical in q)
-    command = {"pixel": q, "row": q[:, 0, :], "column": q[0, :, :], "global": q[:1, 0, :]}[device.control]
+    command = {"pixel": q, "row": q[:, 0, :], "column": q[0, :, :], "global": q[:1, 0, :]}[
+        device.control
+    ]
     shape, labels = device.unit_shape()
     command = np.asarray(command, dtype=float).reshape(shape)
-    errors = {"realisation_rms": float(np.sqrt((diff ** 2).mean())), "realisation_max": float(diff.max()),
-              "rms_vector_error": float(np.sqrt(vec2.mean())), "max_vector_error": float(np.sqrt(vec2.max())),
-              "relative_rms": float(np.sqrt(vec2.mean()) / fpa), "lifted_force_error": ferr,
-              "lifted_moment_error": merr, "error_diffusion": bool(diffuse), "reference_part": ref.name}
+    errors = {
+        "realisation_rms": float(np.sqrt((diff**2).mean())),
+        "realisation_max": float(diff.max()),
+        "rms_vector_error": float(np.sqrt(vec2.mean())),
+        "max_vector_error": float(np.sqrt(vec2.max())),
+        "relative_rms": float(np.sqrt(vec2.mean()) / fpa),
+        "lifted_force_error": ferr,
+        "lifted_moment_error": merr,
+        "error_diffusion": bool(diffuse),
+        "reference_part": ref.name,
+    }
     if reasons:
         errors["approximations"] = reasons
     return CompiledField(device, field, command, labels, grid, scale, exact, bool(reasons), errors)
@@ -362,28 +451,60 @@ def _compile_plate(field, device, s, nearest):
         if entry.field.to_json() == mine:
             cmd = np.zeros(len(device.vocabulary))
             cmd[i] = 1.0
-            return CompiledField(device, field, cmd, ("mode",), entry.field, 1.0, True, False,
-                                 {"rms_vector_error": 0.0, "max_vector_error": 0.0, "relative_rms": 0.0,
-                                  "realisation_rms": 0.0, "realisation_max": 0.0, "mode": entry.name})
+            return CompiledField(
+                device,
+                field,
+                cmd,
+                ("mode",),
+                entry.field,
+                1.0,
+                True,
+                False,
+                {
+                    "rms_vector_error": 0.0,
+                    "max_vector_error": 0.0,
+                    "relative_rms": 0.0,
+                    "realisation_rms": 0.0,
+                    "realisation_max": 0.0,
+                    "mode": entry.name,
+                },
+            )
     names = ", ".join(v.name for v in device.vocabulary)
     ws = device.workspace
     xs = np.linspace(ws.xmin, ws.xmax, 41)
     ys = np.linspace(ws.ymin, ws.ymax, 33)
     pts = np.stack(np.meshgrid(xs, ys), -1)
     target = field(pts, s)
-    errs = [float(np.sqrt((np.hypot(*np.moveaxis(v.field(pts) - target, -1, 0)) ** 2).mean()))
-            for v in device.vocabulary]
+    errs = [
+        float(np.sqrt((np.hypot(*np.moveaxis(v.field(pts) - target, -1, 0)) ** 2).mean()))
+        for v in device.vocabulary
+    ]
     if not nearest:
-        raise NotRealisableError(f"{_describe(field)} is not in {device.name}'s vocabulary ({names}); "
-                                 "a plate realises only its vocabulary")
+        raise NotRealisableError(
+            f"{_describe(field)} is not in {device.name}'s vocabulary ({names}); "
+            "a plate realises only its vocabulary"
+        )
     i = int(np.argmin(errs))
     cmd = np.zeros(len(device.vocabulary))
     cmd[i] = 1.0
     vec = np.hypot(*np.moveaxis(device.vocabulary[i].field(pts) - target, -1, 0))
-    return CompiledField(device, field, cmd, ("mode",), device.vocabulary[i].field, 1.0, False, True,
-                         {"rms_vector_error": errs[i], "max_vector_error": float(vec.max()),
-                          "relative_rms": errs[i] / device.force_per_area, "mode": device.vocabulary[i].name,
-                          "approximations": [f"nearest vocabulary field {device.vocabulary[i].name}"]})
+    return CompiledField(
+        device,
+        field,
+        cmd,
+        ("mode",),
+        device.vocabulary[i].field,
+        1.0,
+        False,
+        True,
+        {
+            "rms_vector_error": errs[i],
+            "max_vector_error": float(vec.max()),
+            "relative_rms": errs[i] / device.force_per_area,
+            "mode": device.vocabulary[i].name,
+            "approximations": [f"nearest vocabulary field {device.vocabulary[i].name}"],
+        },
+    )
 
 
 def morph_refusal(device: DeviceProfile):
@@ -392,11 +513,19 @@ def morph_refusal(device: DeviceProfile):
     A morph needs continuous magnitudes: the ideal device and arrays with continuous
     actuators stream it; binary or N-level arrays and plates (a finite vocabulary) do
     not.  The planner and the field compiler both ask this one question."""
-    if device.kind == "ideal" or (device.kind == "array" and device.magnitude_mode == "continuous"):
+    if device.kind == "ideal" or (
+        device.kind == "array" and device.magnitude_mode == "continuous"
+    ):
         return None
-    what = "a plate realises only its vocabulary" if device.kind == "plate" else \
-        f"its actuators are {device.magnitude_mode}"
-    return f"{device.name} cannot stream a morph step exactly (a morph needs continuous magnitudes; {what})"
+    what = (
+        "a plate realises only its vocabulary"
+        if device.kind == "plate"
+        else f"its actuators are {device.magnitude_mode}"
+    )
+    return (
+        f"{device.name} cannot stream a morph step exactly "
+        f"(a morph needs continuous magnitudes; {what})"
+    )
 
 
 def realise_exactly(device: DeviceProfile, fields):
@@ -418,7 +547,9 @@ def realise_exactly(device: DeviceProfile, fields):
                 raise NotRealisableError(reason)
             ends = (compile_field(f.start, device), compile_field(f.end, device))
             if any(c.scale != 1.0 for c in ends):
-                raise NotRealisableError(f"{device.name} realises the ends of a morph step only scaled")
+                raise NotRealisableError(
+                    f"{device.name} realises the ends of a morph step only scaled"
+                )
             out.append(f)
             real.append(type(f)(ends[0].realised, ends[1].realised))
             continue
@@ -450,10 +581,15 @@ def decode_command(layout, data, expected_labels, expected_shape):
     """
     labels = tuple(d[0] for d in layout)
     if labels != tuple(expected_labels):
-        raise ValueError(f"command layout labels {list(labels)} do not match the device's {list(expected_labels)}")
+        raise ValueError(
+            f"command layout labels {list(labels)} do not match the device's "
+            f"{list(expected_labels)}"
+        )
     sizes = tuple(int(d[1]) for d in layout)
     if sizes != tuple(int(x) for x in expected_shape):
-        raise ValueError(f"command sizes {list(sizes)} do not match the device's {list(expected_shape)}")
+        raise ValueError(
+            f"command sizes {list(sizes)} do not match the device's {list(expected_shape)}"
+        )
     want = command_layout(expected_shape, expected_labels)
     for (lab, _, stride), (_, _, good) in zip(layout, want):
         if int(stride) != good:
@@ -465,7 +601,9 @@ def decode_command(layout, data, expected_labels, expected_shape):
     if not np.all(np.isfinite(arr)):
         raise ValueError("command contains NaN or infinite values")
     if arr.size and (arr.min() < 0.0 or arr.max() > 1.0):
-        raise ValueError(f"command values must lie in [0, 1], got [{arr.min():.3g}, {arr.max():.3g}]")
+        raise ValueError(
+            f"command values must lie in [0, 1], got [{arr.min():.3g}, {arr.max():.3g}]"
+        )
     return arr.reshape(expected_shape)
 
 
@@ -478,9 +616,15 @@ def realised_from_command(device: DeviceProfile, command):
     if device.control == "pixel":
         pixels = command
     elif device.control == "row":
-        pixels = np.broadcast_to(command[:, None, :], (device.rows, device.cols, command.shape[-1]))
+        pixels = np.broadcast_to(
+            command[:, None, :], (device.rows, device.cols, command.shape[-1])
+        )
     elif device.control == "column":
-        pixels = np.broadcast_to(command[None, :, :], (device.rows, device.cols, command.shape[-1]))
+        pixels = np.broadcast_to(
+            command[None, :, :], (device.rows, device.cols, command.shape[-1])
+        )
     else:
-        pixels = np.broadcast_to(command.reshape(1, 1, -1), (device.rows, device.cols, command.shape[-1]))
+        pixels = np.broadcast_to(
+            command.reshape(1, 1, -1), (device.rows, device.cols, command.shape[-1])
+        )
     return _realised_grid(device, np.asarray(pixels))

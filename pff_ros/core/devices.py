@@ -7,10 +7,12 @@ levels, ``continuous``), the force per area of one fully-on actuator direction, 
 command update rate, the mobilities of its parts, and, for plates, a finite vocabulary
 of realisable fields.  See ``msg_docs/devices.md``.
 """
+
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field as dc_field
+from dataclasses import dataclass
+from dataclasses import field as dc_field
 from functools import lru_cache
 from pathlib import Path
 
@@ -47,14 +49,21 @@ class Workspace:
         lo = np.array([self.xmin + r, self.ymin + r])
         hi = np.array([self.xmax - r, self.ymax - r])
         if np.any(hi <= lo):
-            raise ValueError(f"part {part.name!r} (radius {r * 1e3:.2f} mm) does not fit on the device")
+            raise ValueError(
+                f"part {part.name!r} (radius {r * 1e3:.2f} mm) does not fit on the device"
+            )
         c = lo + (hi - lo) * rng.random((n, 2))
         th = rng.uniform(0.0, 2.0 * math.pi, n)
         return part.pose_from_centroid(c, th)
 
     def contains(self, points):
         p = np.atleast_2d(points)
-        return (p[:, 0] >= self.xmin) & (p[:, 0] <= self.xmax) & (p[:, 1] >= self.ymin) & (p[:, 1] <= self.ymax)
+        return (
+            (p[:, 0] >= self.xmin)
+            & (p[:, 0] <= self.xmax)
+            & (p[:, 1] >= self.ymin)
+            & (p[:, 1] <= self.ymax)
+        )
 
 
 @dataclass(frozen=True)
@@ -101,7 +110,8 @@ class DeviceProfile:
         return self.rows * self.cols * (len(self.directions) if self.directions is not None else 0)
 
     def grid_node_near(self, point):
-        """The pixel corner nearest to ``point`` (squeeze lines through it run along cell edges)."""
+        """The pixel corner nearest to ``point`` (squeeze lines through it run along cell "
+        "edges)."""
         if not self.is_array:
             return np.asarray(point, dtype=float)
         k = np.round((np.asarray(point) - self.origin) / self.pitch)
@@ -124,13 +134,34 @@ class DeviceProfile:
         return (0,), ("field",)
 
     def summary(self):
-        out = {"name": self.name, "description": self.description, "kind": self.kind,
-               "control": self.control, "magnitude": self.magnitude_mode, "force_per_area": self.force_per_area,
-               "update_rate_hz": self.update_rate_hz, "workspace": list(map(float, (
-                   self.workspace.xmin, self.workspace.ymin, self.workspace.xmax, self.workspace.ymax)))}
+        out = {
+            "name": self.name,
+            "description": self.description,
+            "kind": self.kind,
+            "control": self.control,
+            "magnitude": self.magnitude_mode,
+            "force_per_area": self.force_per_area,
+            "update_rate_hz": self.update_rate_hz,
+            "workspace": list(
+                map(
+                    float,
+                    (
+                        self.workspace.xmin,
+                        self.workspace.ymin,
+                        self.workspace.xmax,
+                        self.workspace.ymax,
+                    ),
+                )
+            ),
+        }
         if self.is_array:
-            out.update(rows=self.rows, cols=self.cols, pitch=self.pitch.tolist(),
-                       directions=list(self.direction_names), actuators=self.n_actuators)
+            out.update(
+                rows=self.rows,
+                cols=self.cols,
+                pitch=self.pitch.tolist(),
+                directions=list(self.direction_names),
+                actuators=self.n_actuators,
+            )
             if self.magnitude_mode == "levels":
                 out["levels"] = self.levels
         if self.kind == "plate":
@@ -156,14 +187,20 @@ def parse_device(data, where="device") -> DeviceProfile:
     if control not in CONTROLS:
         raise ValueError(f"{where}.control: {control!r} is not one of {', '.join(CONTROLS)}")
     geo = _req(data, "geometry", where)
-    origin = np.array([number(v, f"{where}.geometry.origin[{i}]") for i, v in
-                       enumerate(_req(geo, "origin", f"{where}.geometry"))])
+    origin = np.array(
+        [
+            number(v, f"{where}.geometry.origin[{i}]")
+            for i, v in enumerate(_req(geo, "origin", f"{where}.geometry"))
+        ]
+    )
     if origin.shape != (2,):
         raise ValueError(f"{where}.geometry.origin: expected [x, y]")
     mag = _req(data, "magnitude", where)
     mode = _req(mag, "mode", f"{where}.magnitude")
     if mode not in MAGNITUDE_MODES:
-        raise ValueError(f"{where}.magnitude.mode: {mode!r} is not one of {', '.join(MAGNITUDE_MODES)}")
+        raise ValueError(
+            f"{where}.magnitude.mode: {mode!r} is not one of {', '.join(MAGNITUDE_MODES)}"
+        )
     levels = 2
     if mode == "levels":
         levels = int(_req(mag, "levels", f"{where}.magnitude"))
@@ -172,13 +209,29 @@ def parse_device(data, where="device") -> DeviceProfile:
     fpa = number(_req(data, "force_per_area", where), f"{where}.force_per_area", positive=True)
     rate = number(_req(data, "update_rate_hz", where), f"{where}.update_rate_hz", positive=True)
     dyn = Dynamics.from_json(_req(data, "dynamics", where), f"{where}.dynamics")
-    common = dict(name=str(name), description=str(data.get("description", "")), kind=kind, origin=origin,
-                  control=control, magnitude_mode=mode, force_per_area=fpa, update_rate_hz=rate, dynamics=dyn,
-                  levels=levels)
+    common = dict(
+        name=str(name),
+        description=str(data.get("description", "")),
+        kind=kind,
+        origin=origin,
+        control=control,
+        magnitude_mode=mode,
+        force_per_area=fpa,
+        update_rate_hz=rate,
+        dynamics=dyn,
+        levels=levels,
+    )
     if kind == "array":
-        pitch = np.array([number(v, f"{where}.geometry.pitch[{i}]", positive=True)
-                          for i, v in enumerate(_req(geo, "pitch", f"{where}.geometry"))])
-        rows, cols = int(_req(geo, "rows", f"{where}.geometry")), int(_req(geo, "cols", f"{where}.geometry"))
+        pitch = np.array(
+            [
+                number(v, f"{where}.geometry.pitch[{i}]", positive=True)
+                for i, v in enumerate(_req(geo, "pitch", f"{where}.geometry"))
+            ]
+        )
+        rows, cols = (
+            int(_req(geo, "rows", f"{where}.geometry")),
+            int(_req(geo, "cols", f"{where}.geometry")),
+        )
         if pitch.shape != (2,) or rows < 1 or cols < 1:
             raise ValueError(f"{where}.geometry: need pitch [px, py] and rows, cols >= 1")
         dirs = np.asarray(_req(data, "directions", where), dtype=float)
@@ -189,22 +242,43 @@ def parse_device(data, where="device") -> DeviceProfile:
             raise ValueError(f"{where}.directions: every direction must be a unit vector")
         names = tuple(data.get("direction_names", [f"d{i}" for i in range(len(dirs))]))
         if len(names) != len(dirs):
-            raise ValueError(f"{where}.direction_names: {len(names)} names for {len(dirs)} directions")
+            raise ValueError(
+                f"{where}.direction_names: {len(names)} names for {len(dirs)} directions"
+            )
         if control == "field":
-            raise ValueError(f"{where}.control: an array is controlled by pixel, row, column or global")
-        return DeviceProfile(size=pitch * [cols, rows], pitch=pitch, rows=rows, cols=cols, directions=dirs,
-                             direction_names=names, **common)
-    size = np.array([number(v, f"{where}.geometry.size[{i}]", positive=True)
-                     for i, v in enumerate(_req(geo, "size", f"{where}.geometry"))])
+            raise ValueError(
+                f"{where}.control: an array is controlled by pixel, row, column or global"
+            )
+        return DeviceProfile(
+            size=pitch * [cols, rows],
+            pitch=pitch,
+            rows=rows,
+            cols=cols,
+            directions=dirs,
+            direction_names=names,
+            **common,
+        )
+    size = np.array(
+        [
+            number(v, f"{where}.geometry.size[{i}]", positive=True)
+            for i, v in enumerate(_req(geo, "size", f"{where}.geometry"))
+        ]
+    )
     vocab = ()
     if kind == "plate":
         entries = _req(data, "vocabulary", where)
         if not isinstance(entries, list) or not entries:
             raise ValueError(f"{where}.vocabulary: a plate needs a non-empty list of fields")
-        vocab = tuple(VocabularyEntry(str(_req(e, "name", f"{where}.vocabulary[{i}]")), str(e.get("description", "")),
-                                      field_from_json(_req(e, "field", f"{where}.vocabulary[{i}]"),
-                                                      f"{where}.vocabulary[{i}].field"))
-                      for i, e in enumerate(entries))
+        vocab = tuple(
+            VocabularyEntry(
+                str(_req(e, "name", f"{where}.vocabulary[{i}]")),
+                str(e.get("description", "")),
+                field_from_json(
+                    _req(e, "field", f"{where}.vocabulary[{i}]"), f"{where}.vocabulary[{i}].field"
+                ),
+            )
+            for i, e in enumerate(entries)
+        )
     return DeviceProfile(size=size, vocabulary=vocab, **common)
 
 

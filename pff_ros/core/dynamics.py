@@ -10,10 +10,12 @@ stiff approach to a squeeze line or a radial centre is damped in one step instea
 chattering at an explicit method's stability limit.  Time-varying (morph) fields use the
 explicit Bogacki-Shampine 3(2) pair.
 """
+
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field as dc_field
+from dataclasses import dataclass
+from dataclasses import field as dc_field
 
 import numpy as np
 
@@ -48,15 +50,21 @@ class Dynamics:
                 raise ValueError(f"dynamics.{name}: must be a positive finite number, got {v!r}")
 
     def to_json(self):
-        return {"translational_mobility": self.translational_mobility,
-                "rotational_mobility": self.rotational_mobility}
+        return {
+            "translational_mobility": self.translational_mobility,
+            "rotational_mobility": self.rotational_mobility,
+        }
 
     @classmethod
     def from_json(cls, obj, path="dynamics"):
         keys = {"translational_mobility", "rotational_mobility"}
         check_keys(obj, keys, path)
-        return cls(*(number(require(obj, k, path), f"{path}.{k}", positive=True)
-                     for k in ("translational_mobility", "rotational_mobility")))
+        return cls(
+            *(
+                number(require(obj, k, path), f"{path}.{k}", positive=True)
+                for k in ("translational_mobility", "rotational_mobility")
+            )
+        )
 
 
 @dataclass(frozen=True)
@@ -144,8 +152,6 @@ def velocities(field: Field, part: Part, centroids, thetas, dynamics: Dynamics, 
     v = dynamics.translational_mobility * w.force / part.mass.area
     om = dynamics.rotational_mobility * w.moment / part.mass.polar_moment
     return v, om
-
-
 
 
 class FieldRHS:
@@ -290,12 +296,19 @@ class SettleTracker:
         slow = sp < self.speed_tol
         bs = self.below_since[acc]
         entering = slow & np.isnan(bs)
-        self.entry_speed[acc] = np.where(entering, sp, np.where(slow, self.entry_speed[acc], np.inf))
+        self.entry_speed[acc] = np.where(
+            entering, sp, np.where(slow, self.entry_speed[acc], np.inf)
+        )
         bs = np.where(slow, np.where(np.isnan(bs), t, bs), np.nan)
         self.below_since[acc] = bs
         self.low_steps[acc] = np.where(slow, self.low_steps[acc] + 1, 0)
         # slow but speeding up means leaving an unstable equilibrium: not settled
-        done = slow & (t - bs >= self.dwell) & (self.low_steps[acc] >= 2) & (sp <= self.entry_speed[acc])
+        done = (
+            slow
+            & (t - bs >= self.dwell)
+            & (self.low_steps[acc] >= 2)
+            & (sp <= self.entry_speed[acc])
+        )
         if stepper.stiff and done.any():
             sel = np.flatnonzero(done)
             newton = stepper.newton_steps(acc[sel], f[sel])
@@ -325,8 +338,23 @@ class DriveStats:
     capped: bool = False
 
 
-def drive(stepper, rhs, y, t, f, h, t_end, active, *, tol, scale, h_min, h_max,
-          on_accept=None, max_iterations=MAX_ITERATIONS) -> DriveStats:
+def drive(
+    stepper,
+    rhs,
+    y,
+    t,
+    f,
+    h,
+    t_end,
+    active,
+    *,
+    tol,
+    scale,
+    h_min,
+    h_max,
+    on_accept=None,
+    max_iterations=MAX_ITERATIONS,
+) -> DriveStats:
     """The one adaptive step-size loop: advance the ``active`` members of ``y`` (rows
     ``[cx, cy, theta]``, updated in place with ``t``, ``f = rhs(y, t)`` and ``h``) until
     each reaches ``t_end`` or ``on_accept(acc)`` returns True for it.
@@ -369,9 +397,18 @@ def drive(stepper, rhs, y, t, f, h, t_end, active, *, tol, scale, h_min, h_max,
     return stats
 
 
-def simulate(field: Field, part: Part, start_poses, duration=None, dynamics: Dynamics = Dynamics(),
-             settle: SettleRule = DEFAULT_SETTLE, record=False, stop_when_settled=None, progress=None,
-             max_iterations=MAX_ITERATIONS):
+def simulate(
+    field: Field,
+    part: Part,
+    start_poses,
+    duration=None,
+    dynamics: Dynamics = Dynamics(),
+    settle: SettleRule = DEFAULT_SETTLE,
+    record=False,
+    stop_when_settled=None,
+    progress=None,
+    max_iterations=MAX_ITERATIONS,
+):
     """Batch-simulate parts from many start poses under one field.
 
     Parameters
@@ -440,16 +477,36 @@ def simulate(field: Field, part: Part, start_poses, duration=None, dynamics: Dyn
             progress(float(np.mean(np.where(still, t / t_end if t_end > 0 else 1.0, 1.0))))
         return done if stop_when_settled else np.zeros_like(done)
 
-    stats = drive(stepper, rhs, y, t, f, h, t_end, active, tol=settle.rtol, scale=scale,
-                  h_min=1e-9 * tau, h_max=h_max, on_accept=on_accept, max_iterations=max_iterations)
+    stats = drive(
+        stepper,
+        rhs,
+        y,
+        t,
+        f,
+        h,
+        t_end,
+        active,
+        tol=settle.rtol,
+        scale=scale,
+        h_min=1e-9 * tau,
+        h_max=h_max,
+        on_accept=on_accept,
+        max_iterations=max_iterations,
+    )
     final = part.pose_from_centroid(y[:, :2], y[:, 2]) if n else np.zeros((0, 3))
     settled, settle_times = tracker.finish(t)
     final = final.copy()
     final[:, 2] = wrap_angle(final[:, 2])
     trajs = [np.vstack(tr) for tr in trajectories] if record else []
-    return SimulationResult(final=final, settled=settled, settle_times=settle_times,
-                            end_time=float(t.max()) if n else 0.0, trajectories=trajs, steps=stats.steps,
-                            capped=stats.capped)
+    return SimulationResult(
+        final=final,
+        settled=settled,
+        settle_times=settle_times,
+        end_time=float(t.max()) if n else 0.0,
+        trajectories=trajs,
+        steps=stats.steps,
+        capped=stats.capped,
+    )
 
 
 class Stepper:
@@ -469,8 +526,14 @@ class Stepper:
         Iteration cap of one tick; :meth:`advance` reports when it is reached.
     """
 
-    def __init__(self, part: Part, poses, dynamics: Dynamics = Dynamics(), rtol=STREAMING_RTOL,
-                 max_iterations=10_000):
+    def __init__(
+        self,
+        part: Part,
+        poses,
+        dynamics: Dynamics = Dynamics(),
+        rtol=STREAMING_RTOL,
+        max_iterations=10_000,
+    ):
         self.part, self.dynamics, self.rtol = part, dynamics, rtol
         self.max_iterations = max_iterations
         self.scale = np.array([part.mass.radius, part.mass.radius, 1.0])
@@ -505,8 +568,20 @@ class Stepper:
         t = np.zeros(n)
         f = rhs(self.y, t)
         h = np.where(np.isnan(self.h), min(dt, 0.01 * tau), self.h)
-        stats = drive(self.stepper, rhs, self.y, t, f, h, dt, np.ones(n, dtype=bool), tol=self.rtol,
-                      scale=self.scale, h_min=1e-9 * min(dt, tau), h_max=50.0 * tau,
-                      max_iterations=self.max_iterations)
+        stats = drive(
+            self.stepper,
+            rhs,
+            self.y,
+            t,
+            f,
+            h,
+            dt,
+            np.ones(n, dtype=bool),
+            tol=self.rtol,
+            scale=self.scale,
+            h_min=1e-9 * min(dt, tau),
+            h_max=50.0 * tau,
+            max_iterations=self.max_iterations,
+        )
         self.h = h
         return stats

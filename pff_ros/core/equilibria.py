@@ -6,6 +6,7 @@ function here works in ``psi`` (the line through the origin along +x), so an
 absolute equilibrium is ``theta = alpha + psi``.  The moment, turn and squeeze
 functions of a squeeze field have period pi in ``psi``.
 """
+
 from __future__ import annotations
 
 import math
@@ -56,7 +57,9 @@ def bisector_offsets(part: Part, psi, guess=None, rtol=1e-13, max_iter=80):
         lo[active] = np.where(~pos, s[active], lo[active])
         newton = s[active] - g / np.where(length > 0, length, np.inf)
         inside = (length > 0) & (newton > lo[active]) & (newton < hi[active])
-        s[active] = np.where(done, s[active], np.where(inside, newton, 0.5 * (lo[active] + hi[active])))
+        s[active] = np.where(
+            done, s[active], np.where(inside, newton, 0.5 * (lo[active] + hi[active]))
+        )
         narrow = (hi[active] - lo[active]) <= 1e-15 * part.mass.radius
         active = active[~(done | narrow)]
     return s, chord
@@ -125,7 +128,7 @@ def periodic_roots(fn, period, samples, breaks=None, levels=4, xtol=1e-10, scale
     xw = np.append(x, period)
     yw = np.append(y, y[0])
     zero = yw[:-1] == 0.0
-    change = (yw[:-1] * yw[1:] < 0)
+    change = yw[:-1] * yw[1:] < 0
     roots = list(x[zero])
     slopes = list(np.sign(yw[1:][zero] - np.roll(yw, 1)[:-1][zero]))
     ia = np.flatnonzero(change)
@@ -179,7 +182,9 @@ class SqueezeFunction:
         self.stable = np.asarray(self.stable, dtype=float)
         self.unstable = np.asarray(self.unstable, dtype=float)
         if len(self.stable) != len(self.unstable) or len(self.stable) == 0:
-            raise ValueError("a squeeze function needs as many stable as unstable orientations (>= 1)")
+            raise ValueError(
+                "a squeeze function needs as many stable as unstable orientations (>= 1)"
+            )
 
     @classmethod
     def from_roots(cls, roots: np.ndarray, slopes: np.ndarray, period: float, stable_slope=-1.0):
@@ -289,9 +294,14 @@ def _vertex_break_detector(part, offsets_of):
     def breaks(xw):
         off = offsets_of(xw)
         phi = -xw
-        v = np.cos(phi)[:, None] * a[None, :, 1] - np.sin(phi)[:, None] * a[None, :, 0] + off[:, None]
+        v = (
+            np.cos(phi)[:, None] * a[None, :, 1]
+            - np.sin(phi)[:, None] * a[None, :, 0]
+            + off[:, None]
+        )
         side = v >= 0
         return np.any(side[:-1] != side[1:], axis=1)
+
     return breaks
 
 
@@ -333,8 +343,13 @@ def squeeze_analysis(part: Part, magnitude=1.0, samples=None) -> SqueezeAnalysis
             return np.append(last["off"], -last["off"][0])
         return bisector_offsets(part, xw, guess(xw))[0]
 
-    roots = periodic_roots(fn, math.pi, n_samples, breaks=_vertex_break_detector(part, offsets_of),
-                           scale=abs(magnitude) * part.mass.area * part.mass.radius)
+    roots = periodic_roots(
+        fn,
+        math.pi,
+        n_samples,
+        breaks=_vertex_break_detector(part, offsets_of),
+        scale=abs(magnitude) * part.mass.area * part.mass.radius,
+    )
     if roots.neutral:
         return SqueezeAnalysis(part, [], None, True, magnitude)
     offsets = bisector_offsets(part, roots.x, guess(roots.x))[0]
@@ -421,8 +436,13 @@ def pivot_point(part: Part):
         field = Radial(v)
         return field.lifted_potential(part, identity)[0], field.lift(part, identity).force[0]
 
-    res = minimize(value_grad, part.mass.centroid.copy(), jac=True, method="BFGS",
-                   options={"gtol": 1e-14 * part.mass.area})
+    res = minimize(
+        value_grad,
+        part.mass.centroid.copy(),
+        jac=True,
+        method="BFGS",
+        options={"gtol": 1e-14 * part.mass.area},
+    )
     v = res.x
     h = 1e-6 * part.mass.radius
     hess = np.empty((2, 2))
@@ -437,7 +457,9 @@ def poses_with_pivot_at(part: Part, pivot_body, centre, theta):
     """Body-origin poses that put the body point ``pivot_body`` at ``centre``."""
     theta = np.atleast_1d(np.asarray(theta, dtype=float))
     c, s = np.cos(theta), np.sin(theta)
-    rv = np.column_stack([c * pivot_body[0] - s * pivot_body[1], s * pivot_body[0] + c * pivot_body[1]])
+    rv = np.column_stack(
+        [c * pivot_body[0] - s * pivot_body[1], s * pivot_body[0] + c * pivot_body[1]]
+    )
     return np.column_stack([np.asarray(centre) - rv, theta])
 
 
@@ -485,8 +507,14 @@ def radial_squeeze_analysis(part: Part, samples=None) -> RadialSqueezeAnalysis:
         for x, sl, off in zip(roots.x, roots.slope, offs):
             eqs.append(Equilibrium(float(x + shift), float(off), bool(sl < 0)))
     eqs.sort(key=lambda e: e.psi)
-    return RadialSqueezeAnalysis(part, pivot, stiffness, eqs,
-                                 SqueezeFunction.from_roots(roots.x, roots.slope, math.pi), False)
+    return RadialSqueezeAnalysis(
+        part,
+        pivot,
+        stiffness,
+        eqs,
+        SqueezeFunction.from_roots(roots.x, roots.slope, math.pi),
+        False,
+    )
 
 
 # ----------------------------------------------------------- elliptic (§7)
@@ -501,7 +529,10 @@ def elliptic_equilibria(part: Part, gains, angle=0.0, tol=1e-9):
         return [], True
     weak_axis = angle if a < b else angle + 0.5 * math.pi
     base = weak_axis - part.mass.principal_angle
-    eqs = [Equilibrium(float(np.mod(base + k * 0.5 * math.pi, TWO_PI)), 0.0, k % 2 == 0) for k in range(4)]
+    eqs = [
+        Equilibrium(float(np.mod(base + k * 0.5 * math.pi, TWO_PI)), 0.0, k % 2 == 0)
+        for k in range(4)
+    ]
     eqs.sort(key=lambda e: e.psi)
     return eqs, False
 
@@ -533,8 +564,12 @@ def total_equilibria(field, part: Part, guesses, dynamics=None):
     def rhs(z):
         pose = part.pose_from_centroid([z[:2]], [z[2]])
         w = field.lift(part, pose)
-        return np.array([*(dyn.translational_mobility * w.force[0] / area),
-                         dyn.rotational_mobility * w.moment[0] / part.mass.polar_moment * r])
+        return np.array(
+            [
+                *(dyn.translational_mobility * w.force[0] / area),
+                dyn.rotational_mobility * w.moment[0] / part.mass.polar_moment * r,
+            ]
+        )
 
     out = []
     for g in np.atleast_2d(guesses):
@@ -542,8 +577,12 @@ def total_equilibria(field, part: Part, guesses, dynamics=None):
         sol = root(rhs, z0, method="hybr", options={"xtol": 1e-13})
         z = sol.x
         h = np.array([1e-7 * r, 1e-7 * r, 1e-7])
-        jac = np.column_stack([(rhs(z + h[j] * np.eye(3)[j]) - rhs(z - h[j] * np.eye(3)[j])) / (2 * h[j])
-                               for j in range(3)])
+        jac = np.column_stack(
+            [
+                (rhs(z + h[j] * np.eye(3)[j]) - rhs(z - h[j] * np.eye(3)[j])) / (2 * h[j])
+                for j in range(3)
+            ]
+        )
         stable = bool(np.all(np.linalg.eigvals(jac).real < 0))
         pose = part.pose_from_centroid([z[:2]], [z[2]])[0]
         pose[2] = np.mod(pose[2], TWO_PI)
@@ -560,7 +599,9 @@ def radial_squeeze_equilibria(part: Part, delta, angle=0.0):
     if an.neutral:
         return []
     field = Radial((0.0, 0.0)) + delta * Squeeze(angle)
-    guesses = poses_with_pivot_at(part, an.pivot, (0.0, 0.0), [e.psi + angle for e in an.equilibria])
+    guesses = poses_with_pivot_at(
+        part, an.pivot, (0.0, 0.0), [e.psi + angle for e in an.equilibria]
+    )
     normal = np.array([-math.sin(angle), math.cos(angle)])
     eqs = []
     for pose, stable, _ in total_equilibria(field, part, guesses):

@@ -1,6 +1,7 @@
 """Running a strategy: simulation step after step, the compiled and timed form a field
 compiler streams, the execution monitor's decisions with its restart policy, and the
 run report.  Nothing here needs the planner or ROS."""
+
 from __future__ import annotations
 
 import math
@@ -45,7 +46,9 @@ def realised_fields(strategy: Strategy, device=None):
         When the device cannot realise a step.
     """
     try:
-        dev = device if isinstance(device, DeviceProfile) else load_device(device or strategy.device)
+        dev = (
+            device if isinstance(device, DeviceProfile) else load_device(device or strategy.device)
+        )
     except ValueError:
         return None
     if dev.kind == "ideal":
@@ -53,8 +56,14 @@ def realised_fields(strategy: Strategy, device=None):
     return realise_exactly(dev, [s.field for s in strategy.steps])[1]
 
 
-def execute(strategy: Strategy, start_poses, fields=None, settle: SettleRule = DEFAULT_SETTLE,
-            record=False, progress=None):
+def execute(
+    strategy: Strategy,
+    start_poses,
+    fields=None,
+    settle: SettleRule = DEFAULT_SETTLE,
+    record=False,
+    progress=None,
+):
     """Simulate a strategy from many start poses, step after step.
 
     Parameters
@@ -79,8 +88,16 @@ def execute(strategy: Strategy, start_poses, fields=None, settle: SettleRule = D
     for i, step in enumerate(strategy.steps):
         fld = step.field if fields is None else fields[i]
         cb = None if progress is None else (lambda f, i=i: progress((i + f) / n_steps))
-        res = simulate(fld, strategy.part, poses, step.duration, strategy.dynamics, settle,
-                       record=record, progress=cb)
+        res = simulate(
+            fld,
+            strategy.part,
+            poses,
+            step.duration,
+            strategy.dynamics,
+            settle,
+            record=record,
+            progress=cb,
+        )
         results.append(res)
         poses = res.final
     return poses, results
@@ -107,11 +124,15 @@ class CompiledStrategy:
                     reason = morph_refusal(device)
                     if reason and not nearest:
                         raise NotRealisableError(reason)
-                    ends = (compile_field(step.field.start, device, nearest=nearest),
-                            compile_field(step.field.end, device, nearest=nearest))
+                    ends = (
+                        compile_field(step.field.start, device, nearest=nearest),
+                        compile_field(step.field.end, device, nearest=nearest),
+                    )
                     self.steps.append(("morph", ends))
                 else:
-                    self.steps.append(("static", compile_field(step.field, device, nearest=nearest)))
+                    self.steps.append(
+                        ("static", compile_field(step.field, device, nearest=nearest))
+                    )
             except NotRealisableError as exc:
                 raise NotRealisableError(f"step {i + 1}: {exc}") from None
         self.starts = step_starts([s.duration for s in strategy.steps])
@@ -140,7 +161,9 @@ class CompiledStrategy:
         if kind == "static":
             return c.command, c.realised
         s = (t - self.starts[i]) / self.strategy.steps[i].duration
-        compiled = compile_field(self.strategy.steps[i].field, self.device, s=float(np.clip(s, 0, 1)), nearest=True)
+        compiled = compile_field(
+            self.strategy.steps[i].field, self.device, s=float(np.clip(s, 0, 1)), nearest=True
+        )
         return compiled.command, compiled.realised
 
     def analyses(self):
@@ -198,11 +221,21 @@ class ExecutionMonitor:
     def _restart_or_give_up(self, where, bad, detail=""):
         used_before = self.policy.used
         if self.policy.take():
-            return MonitorDecision("restart", "warn", f"monitor: {where}part(s) {bad} are outside the predicted "
-                                   f"equilibrium set{detail}; restarting the strategy "
-                                   f"({self.policy.used}/{self.policy.limit})", tuple(bad))
-        return MonitorDecision("give_up", "error", f"monitor: {where}part(s) {bad} are outside the predicted "
-                               f"equilibrium set after {used_before} restarts; giving up", tuple(bad))
+            return MonitorDecision(
+                "restart",
+                "warn",
+                f"monitor: {where}part(s) {bad} are outside the predicted "
+                f"equilibrium set{detail}; restarting the strategy "
+                f"({self.policy.used}/{self.policy.limit})",
+                tuple(bad),
+            )
+        return MonitorDecision(
+            "give_up",
+            "error",
+            f"monitor: {where}part(s) {bad} are outside the predicted "
+            f"equilibrium set after {used_before} restarts; giving up",
+            tuple(bad),
+        )
 
     def after_step(self, i, observed):
         """Decision at the end of step ``i`` (0-based) from the observed poses (P, 3)."""
@@ -214,7 +247,11 @@ class ExecutionMonitor:
         theta = np.asarray(observed, dtype=float)[:, 2]
         exp = np.asarray(expected[i], dtype=float)
         gap = np.abs(np.remainder(theta[:, None] - exp[None, :] + period / 2, period) - period / 2)
-        ok = np.isfinite(theta) & (gap.min(axis=1) <= 2.0 * pred.angle_tol) if exp.size else np.zeros(len(theta), bool)
+        ok = (
+            np.isfinite(theta) & (gap.min(axis=1) <= 2.0 * pred.angle_tol)
+            if exp.size
+            else np.zeros(len(theta), bool)
+        )
         bad = np.flatnonzero(~ok).tolist()
         if not bad:
             return MonitorDecision("continue", "ok", "")
@@ -224,18 +261,27 @@ class ExecutionMonitor:
         """Decision at the end of the strategy from the observed poses (P, 3)."""
         pred = self.strategy.predicted
         if pred is None or not self._usable(observed):
-            return MonitorDecision("unknown", "warn",
-                                   "monitor: no poses observed or no prediction; cannot check the result")
+            return MonitorDecision(
+                "unknown",
+                "warn",
+                "monitor: no poses observed or no prediction; cannot check the result",
+            )
         obs = np.asarray(observed, dtype=float)
         ok = pred.within(self.strategy.part, obs) & np.all(np.isfinite(obs), axis=1)
         if ok.all():
             used = self.policy.used
             self.policy.reset()
-            return MonitorDecision("success", "ok",
-                                   f"monitor: every part at the predicted pose (restarts used: {used})")
+            return MonitorDecision(
+                "success",
+                "ok",
+                f"monitor: every part at the predicted pose (restarts used: {used})",
+            )
         dpos, dang = pred.errors(self.strategy.part, obs)
-        detail = (f" (worst {np.nanmax(dpos) * 1e3:.3f} mm, {math.degrees(np.nanmax(dang)):.2f} deg)"
-                  if np.isfinite(dpos).any() else " (poses not finite)")
+        detail = (
+            f" (worst {np.nanmax(dpos) * 1e3:.3f} mm, {math.degrees(np.nanmax(dang)):.2f} deg)"
+            if np.isfinite(dpos).any()
+            else " (poses not finite)"
+        )
         return self._restart_or_give_up("", np.flatnonzero(~ok).tolist(), detail)
 
 
@@ -325,22 +371,32 @@ def run_report(strategy: Strategy, starts, final, title):
         outcome = pred.describe()
         lines.append(f"predicted final: {outcome}")
         for pose in pred.poses:
-            lines.append(f"  predicted pose: x {pose[0] * 1e3:+.4f} mm  y {pose[1] * 1e3:+.4f} mm  "
-                         f"theta {display_degrees(pose[2]):8.3f} deg (mod {360 / pred.symmetry_order:g})")
+            lines.append(
+                f"  predicted pose: x {pose[0] * 1e3:+.4f} mm  y {pose[1] * 1e3:+.4f} mm  "
+                f"theta {display_degrees(pose[2]):8.3f} deg (mod {360 / pred.symmetry_order:g})"
+            )
     else:
         dpos = dang = np.full(len(final), np.nan)
         ok = np.ones(len(final), dtype=bool)
         outcome = None
     for s, f, e, a, good in zip(starts, final, dpos, dang, ok):
-        line = (f"  start ({s[0] * 1e3:+7.3f}, {s[1] * 1e3:+7.3f}) mm {display_degrees(s[2]):7.1f} deg -> "
-                f"({f[0] * 1e3:+.4f}, {f[1] * 1e3:+.4f}) mm {display_degrees(f[2]):8.3f} deg")
+        line = (
+            f"  start ({s[0] * 1e3:+7.3f}, {s[1] * 1e3:+7.3f}) mm "
+            f"{display_degrees(s[2]):7.1f} deg -> "
+            f"({f[0] * 1e3:+.4f}, {f[1] * 1e3:+.4f}) mm {display_degrees(f[2]):8.3f} deg"
+        )
         if pred is not None:
-            line += (f"   error {e * 1e3:.4f} mm / {math.degrees(a):.3f} deg  "
-                     f"{'reached' if good else 'MISSED'}")
+            line += (
+                f"   error {e * 1e3:.4f} mm / {math.degrees(a):.3f} deg  "
+                f"{'reached' if good else 'MISSED'}"
+            )
         lines.append(line)
     if pred is not None:
         n_ok = int(ok.sum())
-        verdict = (f"{n_ok}/{len(ok)} parts reached the prediction ({outcome})" if outcome != "one pose"
-                   else f"{n_ok}/{len(ok)} parts reached the predicted pose")
+        verdict = (
+            f"{n_ok}/{len(ok)} parts reached the prediction ({outcome})"
+            if outcome != "one pose"
+            else f"{n_ok}/{len(ok)} parts reached the predicted pose"
+        )
         lines.append("result: " + verdict)
     return "\n".join(lines), ok

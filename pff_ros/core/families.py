@@ -2,6 +2,7 @@
 universal feeder-orienter R + delta G (§7) and the manipulation grammar (§6.2).  Each
 takes a part, a :class:`~pff_ros.core.plan_context.DeviceContext` and options and
 returns a sized :class:`~pff_ros.core.strategy.Strategy`, or raises PlanningError."""
+
 from __future__ import annotations
 
 import math
@@ -9,14 +10,24 @@ import math
 import numpy as np
 
 from .devices import Workspace
-from .durations import (cluster_poses, near_unstable_starts, predict_poses, size_strategy,
-                        unstable_orientations)
+from .durations import (
+    cluster_poses,
+    near_unstable_starts,
+    predict_poses,
+    size_strategy,
+    unstable_orientations,
+)
 from .dynamics import PLANNING_SETTLE, Dynamics, simulate
-from .equilibria import elliptic_equilibria, radial_squeeze_analysis, squeeze_analysis, symmetry_period
+from .equilibria import (
+    elliptic_equilibria,
+    radial_squeeze_analysis,
+    squeeze_analysis,
+    symmetry_period,
+)
 from .fields import CoarseRadial, Constant, Elliptic, Morph, Radial, Squeeze
 from .goldberg import plan_orienting
 from .part import Part
-from .plan_context import DeviceContext, PlanOptions, PlanningError, plan_tolerances
+from .plan_context import DeviceContext, PlanningError, PlanOptions, plan_tolerances
 from .strategy import Prediction, Step, Strategy
 
 
@@ -37,12 +48,18 @@ def squeeze_family(part: Part, ctx: DeviceContext, opts=PlanOptions()):
     period, k, func, plan_ = orienting_plan(part, analysis, "squeeze")
     c, m = tuple(ctx.centre), ctx.magnitude
     fields = [Squeeze(a, c, m) for a in plan_.angles]
-    extra = near_unstable_starts(part, ctx.workspace, unstable_orientations(func, plan_.angles[0], period))
+    extra = near_unstable_starts(
+        part, ctx.workspace, unstable_orientations(func, plan_.angles[0], period)
+    )
     alpha = plan_.angles[-1]
     extra_fields, how = _positioning(part, ctx, opts, analysis, alpha, alpha + plan_.final_psi)
     fields.extend(extra_fields)
-    notes = [f"Goldberg plan of {len(plan_.angles)} squeeze(s) on a squeeze function with {analysis.function.n} "
-             f"stable orientations per pi; orientation known modulo {math.degrees(period):.1f} deg", how]
+    notes = [
+        f"Goldberg plan of {len(plan_.angles)} squeeze(s) on a squeeze function with "
+        f"{analysis.function.n} "
+        f"stable orientations per pi; orientation known modulo {math.degrees(period):.1f} deg",
+        how,
+    ]
     return size_strategy(part, fields, "squeeze", ctx, opts, notes, first_extra=extra)
 
 
@@ -78,11 +95,21 @@ def _positioning(part, ctx, opts, analysis, alpha, theta_f):
     except PlanningError as exc:
         orth_error = str(exc)
     if orth_error is None and m0 >= MIN_MARGIN:
-        return [orth_field], (f"orthogonal squeeze appended: position unique (footnote 6); "
-                              f"arrives {math.degrees(m0):.1f} deg from instability")
-    tried.append(f"orthogonal squeeze: {orth_error}" if orth_error else
-                 f"orthogonal squeeze: the part arrives {math.degrees(m0):.2f} deg from its unstable orientation")
-    gammas = np.radians([45.0, 90.0, 135.0]) if ctx.device.kind != "ideal" else np.radians(np.arange(5.0, 180.0, 5.0))
+        return [orth_field], (
+            f"orthogonal squeeze appended: position unique (footnote 6); "
+            f"arrives {math.degrees(m0):.1f} deg from instability"
+        )
+    tried.append(
+        f"orthogonal squeeze: {orth_error}"
+        if orth_error
+        else f"orthogonal squeeze: the part arrives {math.degrees(m0):.2f} deg "
+        "from its unstable orientation"
+    )
+    gammas = (
+        np.radians([45.0, 90.0, 135.0])
+        if ctx.device.kind != "ideal"
+        else np.radians(np.arange(5.0, 180.0, 5.0))
+    )
     best = None
     for g in gammas:
         rel1 = theta_f - (alpha + g)
@@ -97,13 +124,21 @@ def _positioning(part, ctx, opts, analysis, alpha, theta_f):
         pair = [Squeeze(alpha + g, c, m), Squeeze(alpha + g + 0.5 * math.pi, c, m)]
         try:
             ctx.realise(pair)
-            return pair, (f"squeeze at +{math.degrees(g):.0f} deg and its orthogonal squeeze appended: position "
-                          f"unique, both arrivals {math.degrees(best[0]):.1f} deg or more from instability "
-                          f"({tried[-1]})")
+            return pair, (
+                f"squeeze at +{math.degrees(g):.0f} deg and its orthogonal squeeze appended: "
+                "position "
+                f"unique, both arrivals {math.degrees(best[0]):.1f} deg or more from instability "
+                f"({tried[-1]})"
+            )
         except PlanningError as exc:
             tried.append(f"rotated pair: {exc}")
-    for name, fld in (("unit radial", Radial(c, m)),
-                      ("coarse radial on the last squeeze's axes (Claim 1)", Squeeze(alpha, c, m) + Squeeze(orth, c, m))):
+    for name, fld in (
+        ("unit radial", Radial(c, m)),
+        (
+            "coarse radial on the last squeeze's axes (Claim 1)",
+            Squeeze(alpha, c, m) + Squeeze(orth, c, m),
+        ),
+    ):
         try:
             _, (real,) = ctx.realise([fld])
         except PlanningError as exc:
@@ -111,12 +146,19 @@ def _positioning(part, ctx, opts, analysis, alpha, theta_f):
             continue
         if _same_outcome(part, ctx, opts, real, alpha, theta_f):
             return [fld], f"{name} appended: position unique ({'; '.join(tried)})"
-        tried.append(f"{name}: its outcome depends on where along the line or how exactly the part arrives")
+        tried.append(
+            f"{name}: its outcome depends on where along the line or how exactly the part arrives"
+        )
     if orth_error is None and m0 > 0.0:
-        return [orth_field], (f"orthogonal squeeze appended although FRAGILE: the part arrives only "
-                              f"{math.degrees(m0):.2f} deg from its unstable orientation ({'; '.join(tried)})")
-    raise PlanningError("squeeze: no realisable positioning step is robust from the oriented state ("
-                        + "; ".join(tried) + ")")
+        return [orth_field], (
+            f"orthogonal squeeze appended although FRAGILE: the part arrives only "
+            f"{math.degrees(m0):.2f} deg from its unstable orientation ({'; '.join(tried)})"
+        )
+    raise PlanningError(
+        "squeeze: no realisable positioning step is robust from the oriented state ("
+        + "; ".join(tried)
+        + ")"
+    )
 
 
 def _same_outcome(part, ctx, opts, field, alpha, theta_f, jitter_deg=2.0):
@@ -131,17 +173,23 @@ def _same_outcome(part, ctx, opts, field, alpha, theta_f, jitter_deg=2.0):
     for th in (theta_f, theta_f + math.pi):
         cents = np.array([ctx.centre + t * reach * d for t in (-1.0, 0.0, 1.0) for _ in (0, 1, 2)])
         angs = np.array([th + dj for _ in (-1.0, 0.0, 1.0) for dj in (-j, 0.0, j)])
-        res = simulate(field, part, part.pose_from_centroid(cents, angs), None, ctx.dynamics, opts.settle)
+        res = simulate(
+            field, part, part.pose_from_centroid(cents, angs), None, ctx.dynamics, opts.settle
+        )
         if not res.settled.all() or len(cluster_poses(part, res.final, k, pos_tol, ang_tol)) != 1:
             return False
     return True
 
 
 def pendulum_field(centre, delta, magnitude=1.0, direction=(1.0, 0.0)):
-    return Radial(tuple(centre), magnitude) + Constant(tuple(magnitude * delta * np.asarray(direction, dtype=float)))
+    return Radial(tuple(centre), magnitude) + Constant(
+        tuple(magnitude * delta * np.asarray(direction, dtype=float))
+    )
 
 
-def pendulum_weight(part: Part, pivot, stiffness, delta, dynamics=Dynamics(), max_time_factor=3000.0):
+def pendulum_weight(
+    part: Part, pivot, stiffness, delta, dynamics=Dynamics(), max_time_factor=3000.0
+):
     """Weight of G in the gravity-like step R + delta_G G, or ``(None, reason)``.
 
     R + delta_G G is in equilibrium where the line from the centroid to the field centre
@@ -161,9 +209,14 @@ def pendulum_weight(part: Part, pivot, stiffness, delta, dynamics=Dynamics(), ma
     t_rot = part.mass.polar_moment / (dynamics.rotational_mobility * weight * area * rho)
     tau = r / dynamics.translational_mobility
     if t_rot > max_time_factor * tau / 10.0:
-        return None, (f"the pivot is only {rho * 1e3:.4f} mm off the centroid: a unique pendulum needs "
-                      f"delta_G <= {weight:.2g} and would take about {t_rot:.0f} time units per e-fold")
-    return weight, f"delta_G = {weight:.3g}, pendulum time constant about {t_rot:.1f} s at unit field"
+        return None, (
+            f"the pivot is only {rho * 1e3:.4f} mm off the centroid: a unique pendulum needs "
+            f"delta_G <= {weight:.2g} and would take about {t_rot:.0f} time units per e-fold"
+        )
+    return (
+        weight,
+        f"delta_G = {weight:.3g}, pendulum time constant about {t_rot:.1f} s at unit field",
+    )
 
 
 def radial_family(part: Part, ctx: DeviceContext, opts=PlanOptions(), morph=False):
@@ -176,32 +229,51 @@ def radial_family(part: Part, ctx: DeviceContext, opts=PlanOptions(), morph=Fals
     period, k, func, plan_ = orienting_plan(part, analysis, "radial")
     c, m, d = tuple(ctx.centre), ctx.magnitude, opts.delta
     steps = [Radial(c, m) + d * Squeeze(a, c, m) for a in plan_.angles]
-    extra = near_unstable_starts(part, ctx.workspace, unstable_orientations(func, plan_.angles[0], period))
+    extra = near_unstable_starts(
+        part, ctx.workspace, unstable_orientations(func, plan_.angles[0], period)
+    )
     eps = analysis.pivot_bound(d)
-    notes = [f"Goldberg plan of {len(plan_.angles)} R + {d:g} S step(s); pivot at body point "
-             f"{np.round(analysis.pivot * 1e3, 4).tolist()} mm, kept within {eps * 1e3:.4f} mm of the centre "
-             f"(delta * A / stiffness)"]
+    notes = [
+        f"Goldberg plan of {len(plan_.angles)} R + {d:g} S step(s); pivot at body point "
+        f"{np.round(analysis.pivot * 1e3, 4).tolist()} mm, kept within {eps * 1e3:.4f} mm of "
+        "the centre "
+        f"(delta * A / stiffness)"
+    ]
     offset = np.linalg.norm(analysis.pivot - part.mass.centroid)
     if k % 2 == 1:
         dg, why = pendulum_weight(part, analysis.pivot, analysis.stiffness, d, ctx.dynamics)
         if dg is None:
-            notes.append(f"no 2-fold symmetry, but {why}: the half-turn ambiguity remains (two predicted poses)")
+            notes.append(
+                f"no 2-fold symmetry, but {why}: the half-turn ambiguity remains (two "
+                "predicted poses)"
+            )
         else:
             # aim G across the pivot->centroid arm of the predicted orientation, so that
             # both half-turn candidates start a quarter turn from the stable pendulum pose
             th = plan_.final_theta
             arm = analysis.pivot - part.mass.centroid
-            world_arm = np.array([math.cos(th) * arm[0] - math.sin(th) * arm[1],
-                                  math.sin(th) * arm[0] + math.cos(th) * arm[1]])
+            world_arm = np.array(
+                [
+                    math.cos(th) * arm[0] - math.sin(th) * arm[1],
+                    math.sin(th) * arm[0] + math.cos(th) * arm[1],
+                ]
+            )
             direction = np.array([-world_arm[1], world_arm[0]]) / np.linalg.norm(world_arm)
             steps.append(pendulum_field(c, dg, m, direction))
-            notes.append(f"R + delta_G G appended: the pivot is {offset * 1e3:.3f} mm off the centroid, so the "
-                         f"gravity-like step has one stable orientation and removes the half-turn ambiguity ({why})")
+            notes.append(
+                f"R + delta_G G appended: the pivot is {offset * 1e3:.3f} mm off the "
+                "centroid, so the "
+                "gravity-like step has one stable orientation and removes the half-turn "
+                f"ambiguity ({why})"
+            )
     steps.append(Radial(c, m))
     strategy = size_strategy(part, steps, "radial", ctx, opts, notes, first_extra=extra)
     if not morph:
         return strategy
-    morphed = [Step(Morph(a.field, b.field), a.duration) for a, b in zip(strategy.steps, strategy.steps[1:])]
+    morphed = [
+        Step(Morph(a.field, b.field), a.duration)
+        for a, b in zip(strategy.steps, strategy.steps[1:])
+    ]
     morphed.append(strategy.steps[-1])
     strategy.steps = morphed
     strategy.family = "radial_morph"
@@ -220,18 +292,23 @@ def elliptic_family(part: Part, ctx: DeviceContext, opts=PlanOptions()):
     gains = (m / r, 2.0 * m / r)
     eqs, neutral = elliptic_equilibria(part, gains)
     if neutral:
-        raise PlanningError("elliptic: the part's second moments are isotropic, an elliptic field cannot "
-                            "orient it")
+        raise PlanningError(
+            "elliptic: the part's second moments are isotropic, an elliptic field cannot orient it"
+        )
     period, k = symmetry_period(part)
     c = tuple(ctx.centre)
     fields = [Elliptic(c, gains, 0.0)]
     notes = ["elliptic field aligns the principal axes with the field axes"]
     if k % 2 == 1:
         from .equilibria import pivot_point
+
         pivot, stiffness = pivot_point(part)
         dg, why = pendulum_weight(part, pivot, stiffness, opts.delta, ctx.dynamics)
         if dg is None:
-            raise PlanningError(f"elliptic: no 2-fold symmetry, and a gravity-like step cannot fix the half turn: {why}")
+            raise PlanningError(
+                "elliptic: no 2-fold symmetry, and a gravity-like step cannot fix the half "
+                f"turn: {why}"
+            )
         fields.insert(0, pendulum_field(c, dg, m))
         notes.append(f"no 2-fold symmetry: R + delta_G G first fixes the half turn ({why})")
     else:
@@ -239,9 +316,19 @@ def elliptic_family(part: Part, ctx: DeviceContext, opts=PlanOptions()):
     return size_strategy(part, fields, "elliptic", ctx, opts, notes)
 
 
-def ufo_equilibria(part: Part, delta=0.1, direction=(1.0, 0.0), samples=96, seed=0,
-                   dynamics=Dynamics(), settle=PLANNING_SETTLE, centre=(0.0, 0.0),
-                   position_tol=None, angle_tol=0.02, magnitude=1.0):
+def ufo_equilibria(
+    part: Part,
+    delta=0.1,
+    direction=(1.0, 0.0),
+    samples=96,
+    seed=0,
+    dynamics=Dynamics(),
+    settle=PLANNING_SETTLE,
+    centre=(0.0, 0.0),
+    position_tol=None,
+    angle_tol=0.02,
+    magnitude=1.0,
+):
     """Distinct stable equilibria of the universal feeder-orienter R + delta G, found by
     batch simulation from a dense set of starts (§7; the paper conjectures one); final
     poses within ``position_tol`` (default 2% of r_P) and ``angle_tol`` count as one.
@@ -260,15 +347,31 @@ def ufo_equilibria(part: Part, delta=0.1, direction=(1.0, 0.0), samples=96, seed
 def ufo_family(part: Part, ctx: DeviceContext, opts=PlanOptions()):
     """One field, R + delta G: unique pose where its equilibrium is unique."""
     pos_tol, ang_tol = plan_tolerances(part, opts)
-    eqs, unsettled = ufo_equilibria(part, opts.delta, dynamics=ctx.dynamics, settle=opts.settle, seed=opts.seed,
-                                    centre=tuple(ctx.centre), position_tol=pos_tol, angle_tol=ang_tol,
-                                    magnitude=ctx.magnitude)
-    notes = [f"R + {opts.delta:g} G has {len(eqs)} distinct stable equilibri{'um' if len(eqs) == 1 else 'a'} "
-             f"(batch simulation from 96 starts, {unsettled} did not settle)"]
+    eqs, unsettled = ufo_equilibria(
+        part,
+        opts.delta,
+        dynamics=ctx.dynamics,
+        settle=opts.settle,
+        seed=opts.seed,
+        centre=tuple(ctx.centre),
+        position_tol=pos_tol,
+        angle_tol=ang_tol,
+        magnitude=ctx.magnitude,
+    )
+    notes = [
+        f"R + {opts.delta:g} G has {len(eqs)} distinct stable "
+        f"equilibri{'um' if len(eqs) == 1 else 'a'} "
+        f"(batch simulation from 96 starts, {unsettled} did not settle)"
+    ]
     if len(eqs) != 1 or unsettled:
-        raise PlanningError(f"ufo: R + delta G has {len(eqs)} distinct equilibria for this part"
-                            + (f" and {unsettled} starts did not settle" if unsettled else "") + ", not one")
-    return size_strategy(part, [pendulum_field(ctx.centre, opts.delta, ctx.magnitude)], "ufo", ctx, opts, notes)
+        raise PlanningError(
+            f"ufo: R + delta G has {len(eqs)} distinct equilibria for this part"
+            + (f" and {unsettled} starts did not settle" if unsettled else "")
+            + ", not one"
+        )
+    return size_strategy(
+        part, [pendulum_field(ctx.centre, opts.delta, ctx.magnitude)], "ufo", ctx, opts, notes
+    )
 
 
 def device_vocabulary(ctx: DeviceContext):
@@ -276,6 +379,7 @@ def device_vocabulary(ctx: DeviceContext):
     multiples of 45 deg and coarse radial fields (Claim 1) on arrays; ordered pairs of
     vocabulary fields on plates."""
     from .grammar import Operator
+
     c, m = tuple(ctx.centre), ctx.magnitude
     cands = []
     if ctx.device.kind == "plate":
@@ -287,9 +391,15 @@ def device_vocabulary(ctx: DeviceContext):
     else:
         for deg in (0, 45, 90, 135):
             a = math.radians(deg)
-            cands.append(Operator(f"S{deg}*S{deg + 90}", [Squeeze(a, c, m), Squeeze(a + 0.5 * math.pi, c, m)]))
+            cands.append(
+                Operator(
+                    f"S{deg}*S{deg + 90}", [Squeeze(a, c, m), Squeeze(a + 0.5 * math.pi, c, m)]
+                )
+            )
         cands.append(Operator("C0", [CoarseRadial(c, m)]))
-        cands.append(Operator("C45", [Squeeze(math.pi / 4, c, m) + Squeeze(3 * math.pi / 4, c, m)]))
+        cands.append(
+            Operator("C45", [Squeeze(math.pi / 4, c, m) + Squeeze(3 * math.pi / 4, c, m)])
+        )
     ops, refused = [], []
     for op in cands:
         try:
@@ -301,37 +411,73 @@ def device_vocabulary(ctx: DeviceContext):
     return ops, refused
 
 
-def grammar_family(part: Part, ctx: DeviceContext, opts=PlanOptions(), operators=None, progress=None):
+def grammar_family(
+    part: Part, ctx: DeviceContext, opts=PlanOptions(), operators=None, progress=None
+):
     """Shortest sequence of the device's finite field operators that leaves one
     equilibrium (Prop. 14); PlanningError with the smallest reachable set otherwise."""
     from .grammar import build_table, search
+
     refused = []
     if operators is None:
         operators, refused = device_vocabulary(ctx)
     if not operators:
-        raise PlanningError(f"grammar: {ctx.name} realises no finite field operator ({'; '.join(refused)})")
+        raise PlanningError(
+            f"grammar: {ctx.name} realises no finite field operator ({'; '.join(refused)})"
+        )
     pos_tol, ang_tol = plan_tolerances(part, opts)
-    table = build_table(part, operators, ctx.workspace, ctx.dynamics, opts.settle, opts.duration_samples,
-                        opts.seed, pos_tol, ang_tol, opts.duration_margin, progress)
+    table = build_table(
+        part,
+        operators,
+        ctx.workspace,
+        ctx.dynamics,
+        opts.settle,
+        opts.duration_samples,
+        opts.seed,
+        pos_tol,
+        ang_tol,
+        opts.duration_margin,
+        progress,
+    )
     result = search(table)
     names = [table.operators[i].name for i in result.sequence]
     sizes = ", ".join(f"{op.name}: {n}" for op, n in zip(table.operators, table.sizes))
-    notes = [f"grammar over {len(operators)} operators (equilibria {sizes}); shortest sequence "
-             f"{' * '.join(names)}"] + [f"not realisable: {r}" for r in refused] + table.notes
+    notes = (
+        [
+            f"grammar over {len(operators)} operators (equilibria {sizes}); shortest sequence "
+            f"{' * '.join(names)}"
+        ]
+        + [f"not realisable: {r}" for r in refused]
+        + table.notes
+    )
     last = result.sequence[-1]
     final_poses = table.equilibria[last][list(result.final_set)]
     if not result.unique:
-        raise PlanningError(f"grammar: no operator sequence leaves one equilibrium; the smallest reachable set "
-                            f"has {len(result.final_set)} ({' * '.join(names)})")
+        raise PlanningError(
+            f"grammar: no operator sequence leaves one equilibrium; the smallest reachable set "
+            f"has {len(result.final_set)} ({' * '.join(names)})"
+        )
     steps = []
     for i in result.sequence:
         op = table.operators[i]
         steps.extend(Step(f, d) for f, d in zip(op.fields, table.durations[i]))
     k = part.symmetry_order()
-    strategy = Strategy(part, steps, ctx.name, "grammar", ctx.dynamics,
-                        Prediction(final_poses, k, pos_tol, ang_tol), {"notes": notes})
+    strategy = Strategy(
+        part,
+        steps,
+        ctx.name,
+        "grammar",
+        ctx.dynamics,
+        Prediction(final_poses, k, pos_tol, ang_tol),
+        {"notes": notes},
+    )
     return strategy
 
 
-FAMILY_FUNCTIONS = {"squeeze": squeeze_family, "radial": radial_family, "elliptic": elliptic_family,
-                 "ufo": ufo_family, "grammar": grammar_family}
+FAMILY_FUNCTIONS = {
+    "squeeze": squeeze_family,
+    "radial": radial_family,
+    "elliptic": elliptic_family,
+    "ufo": ufo_family,
+    "grammar": grammar_family,
+}

@@ -13,6 +13,7 @@ theorem), linear radial, elliptic (closed-form polygon moments) and unit radial
 (closed-form boundary integrals of ``|p - c|``) are exact to rounding.  The nodal
 attractor uses adaptive quadrature and reports its error bound.
 """
+
 from __future__ import annotations
 
 import math
@@ -21,7 +22,8 @@ from typing import NamedTuple
 import numpy as np
 
 from . import integrals
-from .jsonpath import check_keys, number, points as json_points, require, vector
+from .jsonpath import check_keys, number, require, vector
+from .jsonpath import points as json_points
 from .part import Part, cross2
 
 
@@ -90,8 +92,9 @@ class Field:
             return self
         if not isinstance(other, Field):
             return NotImplemented
-        terms = (self.terms if isinstance(self, Sum) else [self]) + \
-                (other.terms if isinstance(other, Sum) else [other])
+        terms = (self.terms if isinstance(self, Sum) else [self]) + (
+            other.terms if isinstance(other, Sum) else [other]
+        )
         return Sum(terms)
 
     __radd__ = __add__
@@ -191,8 +194,12 @@ class Squeeze(_LineField):
         return abs(self.magnitude)
 
     def to_json(self):
-        return {"type": "squeeze", "angle": self.angle, "through": self.through.tolist(),
-                "magnitude": self.magnitude}
+        return {
+            "type": "squeeze",
+            "angle": self.angle,
+            "through": self.through.tolist(),
+            "magnitude": self.magnitude,
+        }
 
 
 class Skewed(_LineField):
@@ -229,8 +236,13 @@ class Skewed(_LineField):
         return abs(self.magnitude) * math.hypot(1.0, self.epsilon)
 
     def to_json(self):
-        return {"type": "skewed", "angle": self.angle, "through": self.through.tolist(),
-                "epsilon": self.epsilon, "magnitude": self.magnitude}
+        return {
+            "type": "skewed",
+            "angle": self.angle,
+            "through": self.through.tolist(),
+            "epsilon": self.epsilon,
+            "magnitude": self.magnitude,
+        }
 
 
 class Radial(Field):
@@ -312,7 +324,9 @@ class _QuadraticField(Field):
         poses = _poses(poses)
         d = part.centroid_world(poses) - self.center
         force = -part.mass.area * d @ self.K.T
-        wxx, wyy, wxy = integrals.world_central_second_moments(part.mass.second_moments, poses[:, 2])
+        wxx, wyy, wxy = integrals.world_central_second_moments(
+            part.mass.second_moments, poses[:, 2]
+        )
         k11, k12, k22 = self.K[0, 0], self.K[0, 1], self.K[1, 1]
         moment = -(k12 * (wxx - wyy) + (k22 - k11) * wxy)
         return Wrench(force, moment, np.zeros(len(poses)))
@@ -320,7 +334,9 @@ class _QuadraticField(Field):
     def lifted_potential(self, part, poses, s=None):
         poses = _poses(poses)
         d = part.centroid_world(poses) - self.center
-        wxx, wyy, wxy = integrals.world_central_second_moments(part.mass.second_moments, poses[:, 2])
+        wxx, wyy, wxy = integrals.world_central_second_moments(
+            part.mass.second_moments, poses[:, 2]
+        )
         k11, k12, k22 = self.K[0, 0], self.K[0, 1], self.K[1, 1]
         trace = k11 * wxx + k22 * wyy + 2.0 * k12 * wxy
         return 0.5 * (trace + part.mass.area * np.einsum("pi,ij,pj->p", d, self.K, d))
@@ -356,8 +372,12 @@ class Elliptic(_QuadraticField):
         super().__init__(center, rot @ np.diag(self.gains) @ rot.T)
 
     def to_json(self):
-        return {"type": "elliptic", "center": self.center.tolist(), "gains": list(self.gains),
-                "angle": self.angle}
+        return {
+            "type": "elliptic",
+            "center": self.center.tolist(),
+            "gains": list(self.gains),
+            "angle": self.angle,
+        }
 
 
 class CoarseRadial(Field):
@@ -369,8 +389,10 @@ class CoarseRadial(Field):
     def __init__(self, center=(0.0, 0.0), magnitude=1.0):
         self.center = np.asarray(center, dtype=float).reshape(2)
         self.magnitude = float(magnitude)
-        self._parts = (Squeeze(0.0, self.center, self.magnitude),
-                       Squeeze(0.5 * math.pi, self.center, self.magnitude))
+        self._parts = (
+            Squeeze(0.0, self.center, self.magnitude),
+            Squeeze(0.5 * math.pi, self.center, self.magnitude),
+        )
 
     def __call__(self, points, s=None):
         return self._parts[0](points) + self._parts[1](points)
@@ -389,7 +411,11 @@ class CoarseRadial(Field):
         return abs(self.magnitude) * math.sqrt(2.0)
 
     def to_json(self):
-        return {"type": "coarse_radial", "center": self.center.tolist(), "magnitude": self.magnitude}
+        return {
+            "type": "coarse_radial",
+            "center": self.center.tolist(),
+            "magnitude": self.magnitude,
+        }
 
 
 class Nodal(Field):
@@ -451,7 +477,10 @@ class Nodal(Field):
         tol = self.rtol * abs(self.magnitude) * part.mass.area * part.mass.radius
         value, _ = integrals.area_quadrature(
             lambda w: self.magnitude * integrals.polyline_distance(w, self.curve)[0],
-            tris[key][1], lambda pts: part.world_points(pts, poses), tol)
+            tris[key][1],
+            lambda pts: part.world_points(pts, poses),
+            tol,
+        )
         return value
 
     def magnitude_scale(self, part):
@@ -481,7 +510,9 @@ class Sum(Field):
 
     def lift(self, part, poses, s=None):
         ws = [t.lift(part, poses, s) for t in self.terms]
-        return Wrench(sum(w.force for w in ws), sum(w.moment for w in ws), sum(w.error for w in ws))
+        return Wrench(
+            sum(w.force for w in ws), sum(w.moment for w in ws), sum(w.error for w in ws)
+        )
 
     def lifted_potential(self, part, poses, s=None):
         return sum(t.lifted_potential(part, poses, s) for t in self.terms)
@@ -553,13 +584,17 @@ class Morph(Field):
     def lift(self, part, poses, s=None):
         w = np.broadcast_to(self._weight(s), (len(_poses(poses)),))
         a, b = self.start.lift(part, poses, s), self.end.lift(part, poses, s)
-        return Wrench((1 - w)[:, None] * a.force + w[:, None] * b.force,
-                      (1 - w) * a.moment + w * b.moment, (1 - w) * a.error + w * b.error)
+        return Wrench(
+            (1 - w)[:, None] * a.force + w[:, None] * b.force,
+            (1 - w) * a.moment + w * b.moment,
+            (1 - w) * a.error + w * b.error,
+        )
 
     def lifted_potential(self, part, poses, s=None):
         w = self._weight(s)
-        return (1 - w) * self.start.lifted_potential(part, poses, s) + \
-            w * self.end.lifted_potential(part, poses, s)
+        return (1 - w) * self.start.lifted_potential(
+            part, poses, s
+        ) + w * self.end.lifted_potential(part, poses, s)
 
     def magnitude_scale(self, part):
         return max(self.start.magnitude_scale(part), self.end.magnitude_scale(part))
@@ -602,7 +637,9 @@ def field_from_json(obj, path="field") -> Field:
     """
     kind = require(obj, "type", path)
     if kind not in _SCHEMA:
-        raise ValueError(f"{path}.type: unknown field type {kind!r} (known: {', '.join(FIELD_TYPES)})")
+        raise ValueError(
+            f"{path}.type: unknown field type {kind!r} (known: {', '.join(FIELD_TYPES)})"
+        )
     keys = _SCHEMA[kind]
     check_keys(obj, keys | {"type"}, path)
     get = {k: require(obj, k, path) for k in keys}
@@ -613,32 +650,48 @@ def field_from_json(obj, path="field") -> Field:
     if kind == "constant":
         return Constant(vector(get["force"], p("force")))
     if kind == "squeeze":
-        return Squeeze(number(get["angle"], p("angle")), vector(get["through"], p("through")),
-                       number(get["magnitude"], p("magnitude")))
+        return Squeeze(
+            number(get["angle"], p("angle")),
+            vector(get["through"], p("through")),
+            number(get["magnitude"], p("magnitude")),
+        )
     if kind == "skewed":
         eps = number(get["epsilon"], p("epsilon"))
         if eps == 0.0:
             raise ValueError(f"{p('epsilon')}: must be nonzero")
-        return Skewed(number(get["angle"], p("angle")), vector(get["through"], p("through")),
-                      eps, number(get["magnitude"], p("magnitude")))
+        return Skewed(
+            number(get["angle"], p("angle")),
+            vector(get["through"], p("through")),
+            eps,
+            number(get["magnitude"], p("magnitude")),
+        )
     if kind == "radial":
         return Radial(vector(get["center"], p("center")), number(get["magnitude"], p("magnitude")))
     if kind == "coarse_radial":
-        return CoarseRadial(vector(get["center"], p("center")), number(get["magnitude"], p("magnitude")))
+        return CoarseRadial(
+            vector(get["center"], p("center")), number(get["magnitude"], p("magnitude"))
+        )
     if kind == "linear_radial":
         return LinearRadial(vector(get["center"], p("center")), number(get["gain"], p("gain")))
     if kind == "elliptic":
-        return Elliptic(vector(get["center"], p("center")), vector(get["gains"], p("gains")),
-                        number(get["angle"], p("angle")))
+        return Elliptic(
+            vector(get["center"], p("center")),
+            vector(get["gains"], p("gains")),
+            number(get["angle"], p("angle")),
+        )
     if kind == "nodal":
-        return Nodal(json_points(get["curve"], p("curve")), number(get["magnitude"], p("magnitude")))
+        return Nodal(
+            json_points(get["curve"], p("curve")), number(get["magnitude"], p("magnitude"))
+        )
     if kind == "sum":
         terms = get["terms"]
         if not isinstance(terms, list) or not terms:
             raise ValueError(f"{p('terms')}: expected a non-empty list of fields")
         return Sum([field_from_json(t, f"{path}.terms[{i}]") for i, t in enumerate(terms)])
     if kind == "scaled":
-        return Scaled(number(get["factor"], p("factor")), field_from_json(get["field"], p("field")))
+        return Scaled(
+            number(get["factor"], p("factor")), field_from_json(get["field"], p("field"))
+        )
     return Morph(field_from_json(get["from"], p("from")), field_from_json(get["to"], p("to")))
 
 

@@ -6,6 +6,7 @@ spreads over strictly less than ``|Theta_i|``; the plan ends when an interval co
 whole period.  Each step's angle is then chosen so that the previous image lands in the
 middle of the next interval (the largest margin against orientation error).
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -75,7 +76,9 @@ def plan_orienting(func: SqueezeFunction, min_margin=1e-6, max_steps=None) -> Or
         else:
             ok = spread < width - 2 * min_margin
         if not ok.any():
-            raise ValueError("Goldberg planner: no interval can make progress (degenerate squeeze function)")
+            raise ValueError(
+                "Goldberg planner: no interval can make progress (degenerate squeeze function)"
+            )
         cand = np.flatnonzero(ok)
         best = cand[np.argmax(domain[cand])]
         new_width = domain[best]

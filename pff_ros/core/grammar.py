@@ -7,11 +7,13 @@ search over sets of possible equilibria then finds the shortest operator sequenc
 leaves one equilibrium (up to the part's symmetry), or reports that none exists and the
 smallest set reachable.  Cost O(m^2 E (s(n) + 2^E)).
 """
+
 from __future__ import annotations
 
 import math
 from collections import deque
-from dataclasses import dataclass, field as dc_field
+from dataclasses import dataclass
+from dataclasses import field as dc_field
 
 import numpy as np
 
@@ -39,9 +41,9 @@ class TransitionTable:
 
     part: Part
     operators: list
-    equilibria: list            # per operator: (E_i, 3) poses
-    table: list                 # table[i][e][j] -> tuple of equilibrium indices under operator j
-    durations: list             # per operator: one duration per field
+    equilibria: list  # per operator: (E_i, 3) poses
+    table: list  # table[i][e][j] -> tuple of equilibrium indices under operator j
+    durations: list  # per operator: one duration per field
     symmetry_order: int = 1
     notes: list = dc_field(default_factory=list)
 
@@ -57,7 +59,9 @@ def _match(part, poses, reps, k, pos_tol, ang_tol):
     cp, cr = part.centroid_world(poses), part.centroid_world(reps)
     period = 2.0 * math.pi / k
     dpos = np.linalg.norm(cp[:, None] - cr[None], axis=-1)
-    dang = np.abs(np.mod(poses[:, None, 2] - reps[None, :, 2] + 0.5 * period, period) - 0.5 * period)
+    dang = np.abs(
+        np.mod(poses[:, None, 2] - reps[None, :, 2] + 0.5 * period, period) - 0.5 * period
+    )
     score = np.maximum(dpos / pos_tol, dang / ang_tol)
     best = np.argmin(score, axis=1)
     return np.where(score[np.arange(len(poses)), best] <= 1.0, best, -1)
@@ -73,11 +77,17 @@ def _run_operator(op, part, starts, dynamics, settle, margin, durations=None, ji
     for i, fld in enumerate(op.sim_fields()):
         if jitter is not None:
             poses = poses + jitter
-        res = simulate(fld, part, poses, None if durations is None else durations[i], dynamics, settle)
+        res = simulate(
+            fld, part, poses, None if durations is None else durations[i], dynamics, settle
+        )
         if durations is None and not res.settled.all():
-            raise ValueError(f"operator {op.name}: field {i + 1} does not settle from "
-                             f"{int((~res.settled).sum())} of {len(poses)} states")
-        needed.append(float(np.nanmax(res.settle_times) * (1.0 + margin)) if res.settled.any() else 0.0)
+            raise ValueError(
+                f"operator {op.name}: field {i + 1} does not settle from "
+                f"{int((~res.settled).sum())} of {len(poses)} states"
+            )
+        needed.append(
+            float(np.nanmax(res.settle_times) * (1.0 + margin)) if res.settled.any() else 0.0
+        )
         poses = res.final
     return poses, needed
 
@@ -85,32 +95,95 @@ def _run_operator(op, part, starts, dynamics, settle, margin, durations=None, ji
 _TABLES = {}
 
 
-def _table_key(part, operators, workspace, dynamics, samples, seed, position_tol, angle_tol, jitter_deg):
+def _table_key(
+    part, operators, workspace, dynamics, samples, seed, position_tol, angle_tol, jitter_deg
+):
     import json
-    ops = json.dumps([[op.name, [f.to_json() for f in op.fields],
-                       [type(f).__name__ + repr(getattr(f, "forces", np.zeros(0)).sum()) for f in op.sim_fields()]]
-                      for op in operators], sort_keys=True, default=float)
-    return (json.dumps(part.to_json(), sort_keys=True), ops, repr(workspace), repr(dynamics), samples, seed,
-            position_tol, angle_tol, jitter_deg)
+
+    ops = json.dumps(
+        [
+            [
+                op.name,
+                [f.to_json() for f in op.fields],
+                [
+                    type(f).__name__ + repr(getattr(f, "forces", np.zeros(0)).sum())
+                    for f in op.sim_fields()
+                ],
+            ]
+            for op in operators
+        ],
+        sort_keys=True,
+        default=float,
+    )
+    return (
+        json.dumps(part.to_json(), sort_keys=True),
+        ops,
+        repr(workspace),
+        repr(dynamics),
+        samples,
+        seed,
+        position_tol,
+        angle_tol,
+        jitter_deg,
+    )
 
 
-def build_table(part: Part, operators, workspace, dynamics=Dynamics(), settle=PLANNING_SETTLE, samples=48, seed=0, position_tol=None, angle_tol=0.02,
-                margin=0.25, progress=None, jitter_deg=2.0, cache=True) -> TransitionTable:
+def build_table(
+    part: Part,
+    operators,
+    workspace,
+    dynamics=Dynamics(),
+    settle=PLANNING_SETTLE,
+    samples=48,
+    seed=0,
+    position_tol=None,
+    angle_tol=0.02,
+    margin=0.25,
+    progress=None,
+    jitter_deg=2.0,
+    cache=True,
+) -> TransitionTable:
     """Cached per (part, vocabulary, workspace, dynamics, sampling); see :func:`_build_table`."""
-    key = _table_key(part, operators, workspace, dynamics, samples, seed, position_tol, angle_tol, jitter_deg)
+    key = _table_key(
+        part, operators, workspace, dynamics, samples, seed, position_tol, angle_tol, jitter_deg
+    )
     if cache and key in _TABLES:
         if progress:
             progress(1.0)
         return _TABLES[key]
-    table = _build_table(part, operators, workspace, dynamics, settle, samples, seed, position_tol, angle_tol,
-                         margin, progress, jitter_deg)
+    table = _build_table(
+        part,
+        operators,
+        workspace,
+        dynamics,
+        settle,
+        samples,
+        seed,
+        position_tol,
+        angle_tol,
+        margin,
+        progress,
+        jitter_deg,
+    )
     if cache:
         _TABLES[key] = table
     return table
 
 
-def _build_table(part: Part, operators, workspace, dynamics=Dynamics(), settle=PLANNING_SETTLE, samples=48, seed=0, position_tol=None, angle_tol=0.02,
-                 margin=0.25, progress=None, jitter_deg=2.0) -> TransitionTable:
+def _build_table(
+    part: Part,
+    operators,
+    workspace,
+    dynamics=Dynamics(),
+    settle=PLANNING_SETTLE,
+    samples=48,
+    seed=0,
+    position_tol=None,
+    angle_tol=0.02,
+    margin=0.25,
+    progress=None,
+    jitter_deg=2.0,
+) -> TransitionTable:
     """Equilibria of every operator from ``samples`` random starts, then where every
     equilibrium of every operator goes under every operator, by simulation.
 
@@ -130,10 +203,14 @@ def _build_table(part: Part, operators, workspace, dynamics=Dynamics(), settle=P
     done = 0
 
     def shake(n):
-        return np.column_stack([rng.uniform(-0.1, 0.1, (n, 2)) * pos_tol, rng.uniform(-j_ang, j_ang, n)])
+        return np.column_stack(
+            [rng.uniform(-0.1, 0.1, (n, 2)) * pos_tol, rng.uniform(-j_ang, j_ang, n)]
+        )
 
     for op in operators:
-        final, needed = _run_operator(op, part, starts, dynamics, settle, margin, jitter=shake(len(starts)))
+        final, needed = _run_operator(
+            op, part, starts, dynamics, settle, margin, jitter=shake(len(starts))
+        )
         reps = np.zeros((0, 3))
         for pose in final:
             if _match(part, pose[None], reps, k, pos_tol, angle_tol)[0] < 0:
@@ -157,7 +234,7 @@ def _build_table(part: Part, operators, workspace, dynamics=Dynamics(), settle=P
                 outcomes[j].append([set() for _ in range(m)])
         idx = _match(part, final, eqs[j], k, pos_tol, angle_tol)
         for n, (i, e) in enumerate(owner):
-            outcomes[i][e][j].update(int(t) for t in idx[3 * n:3 * n + 3])
+            outcomes[i][e][j].update(int(t) for t in idx[3 * n : 3 * n + 3])
         done += 1
         if progress:
             progress(done / total)
@@ -168,13 +245,24 @@ def _build_table(part: Part, operators, workspace, dynamics=Dynamics(), settle=P
             for j, op in enumerate(operators):
                 if outcomes[i][e][j]:
                     continue
-                final, _ = _run_operator(op, part, eqs[i][e][None] + turns, dynamics, settle, margin, durations[j])
-                outcomes[i][e][j].update(int(t) for t in _match(part, final, eqs[j], k, pos_tol, angle_tol))
-                notes.append(f"operator {operators[i].name}: equilibrium {e} found only as an outcome")
+                final, _ = _run_operator(
+                    op, part, eqs[i][e][None] + turns, dynamics, settle, margin, durations[j]
+                )
+                outcomes[i][e][j].update(
+                    int(t) for t in _match(part, final, eqs[j], k, pos_tol, angle_tol)
+                )
+                notes.append(
+                    f"operator {operators[i].name}: equilibrium {e} found only as an outcome"
+                )
     fragile = sum(len(o) > 1 for row in outcomes for eqrow in row for o in eqrow)
     if fragile:
-        notes.append(f"{fragile} transition(s) depend on +-{jitter_deg:g} deg and count as all their outcomes")
-    table = [[[tuple(sorted(o - {-1})) or (0,) for o in eqrow] for eqrow in row] for row in outcomes]
+        notes.append(
+            f"{fragile} transition(s) depend on +-{jitter_deg:g} deg and count as all their "
+            "outcomes"
+        )
+    table = [
+        [[tuple(sorted(o - {-1})) or (0,) for o in eqrow] for eqrow in row] for row in outcomes
+    ]
     return TransitionTable(part, list(operators), eqs, table, durations, k, notes)
 
 

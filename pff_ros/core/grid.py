@@ -11,6 +11,7 @@ that cell and fully to every cell below it in column c; column prefix sums of
 the force grid turn the "every cell below" into one lookup, so a pose costs
 O(number of boundary-cell crossings), independent of the grid size.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -94,10 +95,12 @@ class GridField(Field):
         raise NoPotentialError("a grid (actuator-array) field is not assumed to have a potential")
 
     def magnitude_scale(self, part):
-        return float(np.sqrt((self.forces ** 2).sum(-1)).max())
+        return float(np.sqrt((self.forces**2).sum(-1)).max())
 
     def to_json(self):
-        raise TypeError("grid fields are realised by devices; they are not part of the strategy schema")
+        raise TypeError(
+            "grid fields are realised by devices; they are not part of the strategy schema"
+        )
 
     def __repr__(self):
         return f"GridField(rows={self.rows}, cols={self.cols}, pitch={self.pitch.tolist()})"
@@ -159,9 +162,12 @@ class GridField(Field):
         tb = np.where(dx != 0, (self.cols - x0) / safe, np.inf)
         t_lo = np.clip(np.where(dx != 0, np.minimum(ta, tb), 0.0), 0.0, 1.0)
         t_hi = np.clip(np.where(dx != 0, np.maximum(ta, tb), 1.0), 0.0, 1.0)
-        keep = (t_hi > t_lo) & ~((dx == 0) & ((x0 < 0) | (x0 > self.cols))) & \
-            ~((y0 < 0) & (y1 < 0))
-        x0, y0, x1, y1, t_lo, t_hi, pose_id = (v[keep] for v in (x0, y0, x1, y1, t_lo, t_hi, pose_id))
+        keep = (
+            (t_hi > t_lo) & ~((dx == 0) & ((x0 < 0) | (x0 > self.cols))) & ~((y0 < 0) & (y1 < 0))
+        )
+        x0, y0, x1, y1, t_lo, t_hi, pose_id = (
+            v[keep] for v in (x0, y0, x1, y1, t_lo, t_hi, pose_id)
+        )
         dx, dy = x1 - x0, y1 - y0
         cx0, cx1 = x0 + t_lo * dx, x0 + t_hi * dx
         cy0, cy1 = y0 + t_lo * dy, y0 + t_hi * dy
@@ -177,7 +183,9 @@ class GridField(Field):
 
         def crossings(count, lo, start, delta):
             idx = np.repeat(eids, count)
-            k = np.repeat(lo, count) + (np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count))
+            k = np.repeat(lo, count) + (
+                np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count)
+            )
             return idx, (k - start[idx]) / delta[idx]
 
         ix, tx = crossings(nx, xlo, x0, np.where(dx != 0, dx, 1.0))
@@ -200,9 +208,15 @@ class GridField(Field):
         base = row.astype(float)
         inside = row < self.rows
         part_a = np.where(inside, -sdx * (0.5 * (ya + yb) - base), 0.0)
-        part_x = np.where(inside, -sdx * ((2 * xa * ya + xa * yb + xb * ya + 2 * xb * yb) / 6.0
-                                          - base * 0.5 * (xa + xb)), 0.0)
-        part_y = np.where(inside, -0.5 * sdx * ((ya * ya + ya * yb + yb * yb) / 3.0 - base * base), 0.0)
+        part_x = np.where(
+            inside,
+            -sdx
+            * ((2 * xa * ya + xa * yb + xb * ya + 2 * xb * yb) / 6.0 - base * 0.5 * (xa + xb)),
+            0.0,
+        )
+        part_y = np.where(
+            inside, -0.5 * sdx * ((ya * ya + ya * yb + yb * yb) / 3.0 - base * base), 0.0
+        )
         full_a = -sdx
         full_x = -0.5 * (xb * xb - xa * xa)
         return pose_id[e], row, col, part_a, part_x, part_y, full_a, full_x
@@ -227,6 +241,14 @@ class GridField(Field):
         px, py = self.pitch
         pc = part.centroid_world(poses)
         force = px * py * sa
-        moment = px * py * ((self.origin[0] - pc[:, 0]) * sa[:, 1] - (self.origin[1] - pc[:, 1]) * sa[:, 0]
-                            + px * sx[:, 1] - py * sy[:, 0])
+        moment = (
+            px
+            * py
+            * (
+                (self.origin[0] - pc[:, 0]) * sa[:, 1]
+                - (self.origin[1] - pc[:, 1]) * sa[:, 0]
+                + px * sx[:, 1]
+                - py * sy[:, 0]
+            )
+        )
         return Wrench(force, moment, np.zeros(n))

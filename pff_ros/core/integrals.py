@@ -4,6 +4,7 @@ All kernels are vectorised over poses and boundary edges and work on the part's
 oriented boundary (exteriors counter-clockwise, holes clockwise) through Green's
 theorem, so holes and disjoint pads need no special cases.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -134,11 +135,17 @@ _GL_W = 0.5 * _GL_W
 # Degree-5, 7-point rule on the reference triangle (Dunavant / Radon), barycentrics.
 _a1, _b1 = 0.059715871789770, 0.470142064105115
 _a2, _b2 = 0.797426985353087, 0.101286507323456
-_TRI_BARY = np.array([
-    [1 / 3, 1 / 3, 1 / 3],
-    [_a1, _b1, _b1], [_b1, _a1, _b1], [_b1, _b1, _a1],
-    [_a2, _b2, _b2], [_b2, _a2, _b2], [_b2, _b2, _a2],
-])
+_TRI_BARY = np.array(
+    [
+        [1 / 3, 1 / 3, 1 / 3],
+        [_a1, _b1, _b1],
+        [_b1, _a1, _b1],
+        [_b1, _b1, _a1],
+        [_a2, _b2, _b2],
+        [_b2, _a2, _b2],
+        [_b2, _b2, _a2],
+    ]
+)
 _TRI_W = np.array([0.225] + [0.132394152788506] * 3 + [0.125939180544827] * 3)
 
 
@@ -161,6 +168,7 @@ def boundary_quadrature(values_fn, wa, wb, tol, max_panels=512):
     total : ndarray (P, m)
     error : ndarray (P,)
     """
+
     def composite(panels):
         t = ((np.arange(panels)[:, None] + _GL_T[None, :]) / panels).ravel()
         w = np.tile(_GL_W, panels) / panels
@@ -189,9 +197,14 @@ def triangulate(geometry):
 def _split_triangles(tris):
     a, b, c = tris[:, 0], tris[:, 1], tris[:, 2]
     ab, bc, ca = 0.5 * (a + b), 0.5 * (b + c), 0.5 * (c + a)
-    return np.concatenate([
-        np.stack([a, ab, ca], 1), np.stack([ab, b, bc], 1),
-        np.stack([ca, bc, c], 1), np.stack([ab, bc, ca], 1)])
+    return np.concatenate(
+        [
+            np.stack([a, ab, ca], 1),
+            np.stack([ab, b, bc], 1),
+            np.stack([ca, bc, c], 1),
+            np.stack([ab, bc, ca], 1),
+        ]
+    )
 
 
 def area_quadrature(values_fn, triangles, world_fn, tol, max_levels=7):
@@ -208,6 +221,7 @@ def area_quadrature(values_fn, triangles, world_fn, tol, max_levels=7):
     -------
     integral, error_estimate : ndarray (P,)
     """
+
     def rule(tris):
         pts = np.einsum("qk,tkd->tqd", _TRI_BARY, tris).reshape(-1, 2)
         vals = values_fn(world_fn(pts)).reshape(-1, len(tris), len(_TRI_W))
@@ -243,7 +257,7 @@ def polyline_distance(points, curve):
     best_vec = np.zeros_like(flat)
     step = max(1, (1 << 18) // max(1, len(a)))
     for start in range(0, len(flat), step):
-        q = flat[start:start + step]
+        q = flat[start : start + step]
         rel = q[:, None, :] - a[None, :, :]
         t = np.clip((rel * e[None]).sum(-1) / e2[None], 0.0, 1.0)
         near = a[None] + t[..., None] * e[None]
@@ -251,6 +265,6 @@ def polyline_distance(points, curve):
         d2 = (vec * vec).sum(-1)
         idx = d2.argmin(axis=1)
         rows = np.arange(len(q))
-        best_d2[start:start + step] = d2[rows, idx]
-        best_vec[start:start + step] = vec[rows, idx]
+        best_d2[start : start + step] = d2[rows, idx]
+        best_vec[start : start + step] = vec[rows, idx]
     return np.sqrt(best_d2).reshape(shape), best_vec.reshape(shape + (2,))

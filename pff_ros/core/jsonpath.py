@@ -1,4 +1,5 @@
 """Small helpers that read JSON values and name the JSON path of anything wrong."""
+
 from __future__ import annotations
 
 import math

@@ -1,4 +1,5 @@
 """Configuration files: where they live, and the part library (``config/parts.yaml``)."""
+
 from __future__ import annotations
 
 import json
@@ -24,12 +25,14 @@ def config_dir() -> Path:
         return here
     try:
         from ament_index_python.packages import get_package_share_directory
+
         share = Path(get_package_share_directory("pff_ros")) / "config"
         if share.is_dir():
             return share
     except Exception:  # noqa: BLE001 - not installed through ament: fall through
         pass
     import sys
+
     return Path(sys.prefix) / "share" / "pff_ros" / "config"
 
 
@@ -46,10 +49,21 @@ def s_part(r_a, r_b, phi_deg, foot_area):
     """Fig. 18: square feet centred at +-(r_a, 0) and +-(r_b cos phi, r_b sin phi)."""
     half = 0.5 * math.sqrt(foot_area)
     phi = math.radians(phi_deg)
-    centres = [(r_a, 0.0), (-r_a, 0.0), (r_b * math.cos(phi), r_b * math.sin(phi)),
-               (-r_b * math.cos(phi), -r_b * math.sin(phi))]
-    return [[[cx - half, cy - half], [cx + half, cy - half], [cx + half, cy + half], [cx - half, cy + half]]
-            for cx, cy in centres]
+    centres = [
+        (r_a, 0.0),
+        (-r_a, 0.0),
+        (r_b * math.cos(phi), r_b * math.sin(phi)),
+        (-r_b * math.cos(phi), -r_b * math.sin(phi)),
+    ]
+    return [
+        [
+            [cx - half, cy - half],
+            [cx + half, cy - half],
+            [cx + half, cy + half],
+            [cx - half, cy + half],
+        ]
+        for cx, cy in centres
+    ]
 
 
 _GENERATORS = {"random_star": random_star, "s_part": s_part}
@@ -60,8 +74,10 @@ def _build(name, spec):
         return Part(spec["polygons"], name=name)
     gen = spec.get("generator")
     if gen not in _GENERATORS:
-        raise ValueError(f"part library: part {name!r} has neither polygons nor a known generator "
-                         f"(known: {', '.join(_GENERATORS)})")
+        raise ValueError(
+            f"part library: part {name!r} has neither polygons nor a known generator "
+            f"(known: {', '.join(_GENERATORS)})"
+        )
     args = {k: v for k, v in spec.items() if k not in ("generator", "description")}
     return Part(_GENERATORS[gen](**args), name=name)
 

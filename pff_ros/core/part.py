@@ -6,6 +6,7 @@ the body frame in the world: ``world = R(theta) @ body + (x, y)``, theta counter
 clockwise in radians.  Every lifted-force routine works on the oriented boundary
 edges that :class:`Part` precomputes (exteriors counter-clockwise, holes clockwise).
 """
+
 from __future__ import annotations
 
 import math
@@ -130,11 +131,15 @@ class Part:
             rings = [entry] if _is_ring(entry) else list(entry)
             if not rings:
                 raise ValueError(f"polygon {i}: no rings")
-            arrs = [_ring_array(r, f"polygon {i}" + ("" if k == 0 else f" hole {k - 1}"))
-                    for k, r in enumerate(rings)]
+            arrs = [
+                _ring_array(r, f"polygon {i}" + ("" if k == 0 else f" hole {k - 1}"))
+                for k, r in enumerate(rings)
+            ]
             total += sum(len(a) for a in arrs)
             if total > max_vertices:
-                raise ValueError(f"part has more than {max_vertices} vertices (limit max_vertices)")
+                raise ValueError(
+                    f"part has more than {max_vertices} vertices (limit max_vertices)"
+                )
             centred = arrs[0] - arrs[0].mean(axis=0)
             sv = np.linalg.svd(centred, compute_uv=False)
             if not sv[-1] > 1e-12 * max(sv[0], 1e-300):
@@ -152,7 +157,9 @@ class Part:
                 if i < j:
                     overlap = pads[i].intersection(pads[j]).area
                     if overlap > area_tol * scale:
-                        raise ValueError(f"polygons {i} and {j} overlap (shared area {overlap:.3g} m^2)")
+                        raise ValueError(
+                            f"polygons {i} and {j} overlap (shared area {overlap:.3g} m^2)"
+                        )
         self.pads = tuple(pads)
         self.geometry = pads[0] if len(pads) == 1 else MultiPolygon(pads)
         starts, ends = [], []
@@ -234,7 +241,9 @@ class Part:
         theta = np.atleast_1d(np.asarray(theta, dtype=float))
         cx, cy = self.mass.centroid
         c, s = np.cos(theta), np.sin(theta)
-        return np.column_stack([centroid[:, 0] - (c * cx - s * cy), centroid[:, 1] - (s * cx + c * cy), theta])
+        return np.column_stack(
+            [centroid[:, 0] - (c * cx - s * cy), centroid[:, 1] - (s * cx + c * cy), theta]
+        )
 
     # ------------------------------------------------------------ mass properties
     @cached_property
@@ -249,15 +258,27 @@ class Part:
         cr = cross2(pa, pb)
         ixx = (cr * (pa[:, 0] ** 2 + pa[:, 0] * pb[:, 0] + pb[:, 0] ** 2)).sum() / 12.0
         iyy = (cr * (pa[:, 1] ** 2 + pa[:, 1] * pb[:, 1] + pb[:, 1] ** 2)).sum() / 12.0
-        ixy = (cr * (pa[:, 0] * pb[:, 1] + 2 * pa[:, 0] * pa[:, 1]
-                     + 2 * pb[:, 0] * pb[:, 1] + pb[:, 0] * pa[:, 1])).sum() / 24.0
+        ixy = (
+            cr
+            * (
+                pa[:, 0] * pb[:, 1]
+                + 2 * pa[:, 0] * pa[:, 1]
+                + 2 * pb[:, 0] * pb[:, 1]
+                + pb[:, 0] * pa[:, 1]
+            )
+        ).sum() / 24.0
         phi = 0.5 * math.atan2(2.0 * ixy, ixx - iyy)
         mean, half = 0.5 * (ixx + iyy), math.hypot(0.5 * (ixx - iyy), ixy)
-        radius = float(np.sqrt((pa ** 2).sum(axis=1)).max())
+        radius = float(np.sqrt((pa**2).sum(axis=1)).max())
         return MassProperties(
-            area=float(area), centroid=c, second_moments=np.array([ixx, iyy, ixy]),
-            polar_moment=float(ixx + iyy), principal_angle=float(np.mod(phi, math.pi)),
-            principal_moments=np.array([mean + half, mean - half]), radius=radius)
+            area=float(area),
+            centroid=c,
+            second_moments=np.array([ixx, iyy, ixy]),
+            polar_moment=float(ixx + iyy),
+            principal_angle=float(np.mod(phi, math.pi)),
+            principal_moments=np.array([mean + half, mean - half]),
+            radius=radius,
+        )
 
     # ------------------------------------------------------------------ symmetry
     def symmetry_order(self, tol=1e-3, max_order=360):
@@ -279,11 +300,17 @@ class Part:
     def _symmetry_order(self, tol, max_order):
         mp = self.mass
         r = mp.radius
-        kmax = int(min(max_order, max(len(np.asarray(p.exterior.coords)) - 1 for p in self.pads)
-                       * len(self.pads)))
+        kmax = int(
+            min(
+                max_order,
+                max(len(np.asarray(p.exterior.coords)) - 1 for p in self.pads) * len(self.pads),
+            )
+        )
         dmax = min(kmax, 64)
-        mu = _complex_moments((self._edge_a - mp.centroid) / r, (self._edge_b - mp.centroid) / r, dmax)
-        area_n = mp.area / r ** 2
+        mu = _complex_moments(
+            (self._edge_a - mp.centroid) / r, (self._edge_b - mp.centroid) / r, dmax
+        )
+        area_n = mp.area / r**2
         budget = 2.0 * tol * area_n  # slack 2 over the rigorous bound
         target = mp.area * tol
         orders = np.arange(dmax)  # mu[d-1] turns by exp(i (d-1) beta) under a rotation by beta
@@ -295,11 +322,14 @@ class Part:
             if np.any(np.abs(mu[off]) * factor > budget):
                 continue
             if raster is None:
-                raster = _PolarRaster(self.geometry, mp.centroid, r, angles=max(2880, 8 * self.n_vertices))
+                raster = _PolarRaster(
+                    self.geometry, mp.centroid, r, angles=max(2880, 8 * self.n_vertices)
+                )
             if raster.rotation_difference(k) > target + raster.slack:
                 continue
-            rotated = affinity.rotate(self.geometry, 2.0 * math.pi / k, origin=tuple(mp.centroid),
-                                      use_radians=True)
+            rotated = affinity.rotate(
+                self.geometry, 2.0 * math.pi / k, origin=tuple(mp.centroid), use_radians=True
+            )
             if self.geometry.symmetric_difference(rotated).area <= target:
                 return k
         return 1
@@ -328,7 +358,9 @@ class _PolarRaster:
         shift = self.inside.shape[1] / k
         whole = int(math.floor(shift))
         frac = shift - whole
-        rolled = (1.0 - frac) * np.roll(self.inside, whole, axis=1) + frac * np.roll(self.inside, whole + 1, axis=1)
+        rolled = (1.0 - frac) * np.roll(self.inside, whole, axis=1) + frac * np.roll(
+            self.inside, whole + 1, axis=1
+        )
         return float((np.abs(rolled - self.inside) * self.weight).sum())
 
 

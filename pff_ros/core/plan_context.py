@@ -1,8 +1,10 @@
 """What every planner family shares: the error type, the options and the device
 context (workspace, centre, magnitude, mobilities, exact realisation)."""
+
 from __future__ import annotations
 
-from dataclasses import dataclass, field as dc_field
+from dataclasses import dataclass
+from dataclasses import field as dc_field
 
 from .compiler import NotRealisableError, realise_exactly
 from .devices import DeviceProfile, Workspace, load_device
@@ -45,15 +47,17 @@ class PlanOptions:
     trials: int = 200
     seed: int = 0
     dynamics: Dynamics = dc_field(default_factory=Dynamics)
-    robustness: object = None        # an Uncertainty: prefer the most robust of equal length
+    robustness: object = None  # an Uncertainty: prefer the most robust of equal length
     target_success: float | None = None  # with robustness: lengthen steps until reached
     robustness_runs: int = 200
     settle: SettleRule = dc_field(default_factory=lambda: PLANNING_SETTLE)
 
 
 def plan_tolerances(part, opts):
-    return (opts.position_tol if opts.position_tol is not None else 0.02 * part.mass.radius,
-            opts.angle_tol if opts.angle_tol is not None else 0.02)
+    return (
+        opts.position_tol if opts.position_tol is not None else 0.02 * part.mass.radius,
+        opts.angle_tol if opts.angle_tol is not None else 0.02,
+    )
 
 
 class DeviceContext:

@@ -2,14 +2,16 @@
 and verifies them, and returns the shortest verified strategy (or says why there is
 none).  The families live in :mod:`.families`, durations and predictions in
 :mod:`.durations`, verification in :mod:`.verification`."""
+
 from __future__ import annotations
 
 from concurrent.futures import Future
-from dataclasses import dataclass, field as dc_field
+from dataclasses import dataclass
+from dataclasses import field as dc_field
 
 from .families import FAMILY_FUNCTIONS
 from .part import Part
-from .plan_context import FAMILIES, DeviceContext, PlanOptions, PlanningError, device_context
+from .plan_context import FAMILIES, DeviceContext, PlanningError, PlanOptions, device_context
 from .strategy import Strategy
 from .verification import Verification, verify
 
@@ -27,18 +29,37 @@ def _most_robust(best, results, opts, ctx):
     """Among verified strategies as short as ``best``, the one with the highest Monte Carlo
     success under ``opts.robustness``; then lengthened to ``opts.target_success``."""
     from .robustness import harden, monte_carlo
+
     dev = None if ctx.device.kind == "ideal" else ctx.device
-    same = [r for r in results if len(r.strategy.steps) == len(best.strategy.steps)
-            and (r.verification is None or r.verification.success_rate >= 1.0)]
-    scored = [(monte_carlo(r.strategy, opts.robustness, opts.robustness_runs, 20, opts.seed, dev), r) for r in same]
+    same = [
+        r
+        for r in results
+        if len(r.strategy.steps) == len(best.strategy.steps)
+        and (r.verification is None or r.verification.success_rate >= 1.0)
+    ]
+    scored = [
+        (monte_carlo(r.strategy, opts.robustness, opts.robustness_runs, 20, opts.seed, dev), r)
+        for r in same
+    ]
     report, chosen = max(scored, key=lambda x: x[0].success_probability)
-    chosen.notes.append("robustness: " + ", ".join(f"{r.strategy.family} {rep.success_probability:.3f}"
-                                                   for rep, r in scored))
+    chosen.notes.append(
+        "robustness: "
+        + ", ".join(f"{r.strategy.family} {rep.success_probability:.3f}" for rep, r in scored)
+    )
     if opts.target_success is not None and report.success_probability < opts.target_success:
-        hardened, report = harden(chosen.strategy, opts.robustness, opts.target_success, opts.robustness_runs, 20,
-                                  opts.seed, dev)
-        chosen.notes.append(f"durations lengthened to reach {report.success_probability:.3f} "
-                            f"(target {opts.target_success:g})")
+        hardened, report = harden(
+            chosen.strategy,
+            opts.robustness,
+            opts.target_success,
+            opts.robustness_runs,
+            20,
+            opts.seed,
+            dev,
+        )
+        chosen.notes.append(
+            f"durations lengthened to reach {report.success_probability:.3f} "
+            f"(target {opts.target_success:g})"
+        )
         chosen.strategy = hardened
     chosen.strategy.metadata["robustness"] = report.to_json()
     return chosen
@@ -76,7 +97,11 @@ def _family_job(job):
     part, device, workspace, fam, opts, progress = job
     kwargs = {"progress": progress} if fam == "grammar" and progress is not None else {}
     try:
-        return fam, FAMILY_FUNCTIONS[fam](part, DeviceContext(device, workspace), opts, **kwargs), None
+        return (
+            fam,
+            FAMILY_FUNCTIONS[fam](part, DeviceContext(device, workspace), opts, **kwargs),
+            None,
+        )
     except (PlanningError, ValueError) as exc:
         return fam, None, str(exc)
 
@@ -92,8 +117,16 @@ def _rank(result):
     return (-unique, len(result.strategy.steps), result.strategy.total_duration)
 
 
-def plan(part: Part, *, device="ideal", family="auto", workspace=None, options=None, executor=None,
-         progress=None) -> PlanResult:
+def plan(
+    part: Part,
+    *,
+    device="ideal",
+    family="auto",
+    workspace=None,
+    options=None,
+    executor=None,
+    progress=None,
+) -> PlanResult:
     """Plan a sensorless strategy that brings ``part`` from any start to one known pose.
 
     Parameters
@@ -129,16 +162,27 @@ def plan(part: Part, *, device="ideal", family="auto", workspace=None, options=N
     here = progress if executor is None else None  # callbacks do not cross processes
     families = [f for f in FAMILIES if f != "grammar"] if auto else [family]
     results, reasons = [], []
-    for fam, strat, reason in pool.map(_family_job, [(part, ctx.device, ctx.workspace, fam, opts, here)
-                                                     for fam in families]):
+    for fam, strat, reason in pool.map(
+        _family_job, [(part, ctx.device, ctx.workspace, fam, opts, here) for fam in families]
+    ):
         if strat is None:
             reasons.append(reason)
         else:
             results.append(PlanResult(strat, None, list(strat.metadata.get("notes", []))))
 
     def check(result, stop_at_failure):
-        return _verified(result, verify(result.strategy, opts.trials, opts.seed, ctx.workspace, settle=opts.settle,
-                                        stop_at_failure=stop_at_failure, progress=progress))
+        return _verified(
+            result,
+            verify(
+                result.strategy,
+                opts.trials,
+                opts.seed,
+                ctx.workspace,
+                settle=opts.settle,
+                stop_at_failure=stop_at_failure,
+                progress=progress,
+            ),
+        )
 
     if not auto:
         if not results:
@@ -151,8 +195,21 @@ def plan(part: Part, *, device="ideal", family="auto", workspace=None, options=N
     ordered = sorted(results, key=_rank)
     pending = {}
     if opts.verify:
-        pending = {id(r): pool.submit(verify, r.strategy, opts.trials, opts.seed, ctx.workspace, None, opts.settle,
-                                      here, None, True) for r in ordered[:2]}
+        pending = {
+            id(r): pool.submit(
+                verify,
+                r.strategy,
+                opts.trials,
+                opts.seed,
+                ctx.workspace,
+                None,
+                opts.settle,
+                here,
+                None,
+                True,
+            )
+            for r in ordered[:2]
+        }
     best = None
     for r in ordered:
         if not opts.verify:
@@ -166,7 +223,9 @@ def plan(part: Part, *, device="ideal", family="auto", workspace=None, options=N
             break
     if best is None:
         # the fall-back where the ideal families cannot be realised
-        fam, strat, reason = _family_job((part, ctx.device, ctx.workspace, "grammar", opts, progress))
+        fam, strat, reason = _family_job(
+            (part, ctx.device, ctx.workspace, "grammar", opts, progress)
+        )
         if strat is None:
             reasons.append(reason)
         else:
@@ -180,11 +239,18 @@ def plan(part: Part, *, device="ideal", family="auto", workspace=None, options=N
         best = max(results, key=lambda r: r.verification.success_rate if r.verification else 0.0)
     if opts.robustness is not None:
         best = _most_robust(best, results, opts, ctx)
-    best.notes.append("auto: chose " + best.strategy.family + " among " +
-                      ", ".join(f"{r.strategy.family} ({len(r.strategy.steps)} steps, "
-                                f"{len(r.strategy.predicted.poses)} pose(s)"
-                                + (f", verified {r.verification.success_rate:.1%}" if r.verification else "")
-                                + ")" for r in results))
+    best.notes.append(
+        "auto: chose "
+        + best.strategy.family
+        + " among "
+        + ", ".join(
+            f"{r.strategy.family} ({len(r.strategy.steps)} steps, "
+            f"{len(r.strategy.predicted.poses)} pose(s)"
+            + (f", verified {r.verification.success_rate:.1%}" if r.verification else "")
+            + ")"
+            for r in results
+        )
+    )
     for reason in reasons:
         best.notes.append("skipped: " + reason)
     best.strategy.metadata["notes"] = best.notes

@@ -6,10 +6,12 @@ and simulates a batch of random starts through it, so that the batch simulation 
 vectorised.  The report gives the success probability with a 95 % Wilson interval and
 the worst final errors.
 """
+
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field as dc_field
+from dataclasses import asdict, dataclass
+from dataclasses import field as dc_field
 
 import numpy as np
 
@@ -63,9 +65,15 @@ class RobustnessReport:
         return self.successes / self.runs if self.runs else 0.0
 
     def to_json(self):
-        return {"runs": self.runs, "successes": self.successes, "success_probability": self.success_probability,
-                "ci95": [self.ci_low, self.ci_high], "worst_position_error": self.worst_position_error,
-                "worst_angle_error": self.worst_angle_error, "uncertainty": asdict(self.uncertainty)}
+        return {
+            "runs": self.runs,
+            "successes": self.successes,
+            "success_probability": self.success_probability,
+            "ci95": [self.ci_low, self.ci_high],
+            "worst_position_error": self.worst_position_error,
+            "worst_angle_error": self.worst_angle_error,
+            "uncertainty": asdict(self.uncertainty),
+        }
 
 
 def wilson_interval(successes, n, z=1.96):
@@ -118,7 +126,9 @@ def jitter_part(part: Part, tol, rng, attempts=20):
     for _ in range(attempts):
         pads = []
         for poly in part.pads:
-            rings = [np.asarray(poly.exterior.coords)[:-1]] + [np.asarray(h.coords)[:-1] for h in poly.interiors]
+            rings = [np.asarray(poly.exterior.coords)[:-1]] + [
+                np.asarray(h.coords)[:-1] for h in poly.interiors
+            ]
             pads.append([r + rng.uniform(-tol, tol, r.shape) for r in rings])
         try:
             return Part(pads, name=part.name)
@@ -130,11 +140,16 @@ def jitter_part(part: Part, tol, rng, attempts=20):
 def _faulty_fields(strategy, fields, device, unc, rng):
     """Realised fields of one group: strength and direction errors; actuator faults."""
     from .compiler import compile_field, realised_from_command
+
     centre = device.workspace.centre if device is not None else np.zeros(2)
     out = []
     for step in strategy.steps:
         f = step.field
-        scale = max(0.05, 1.0 + unc.magnitude_error * rng.standard_normal()) if unc.magnitude_error else 1.0
+        scale = (
+            max(0.05, 1.0 + unc.magnitude_error * rng.standard_normal())
+            if unc.magnitude_error
+            else 1.0
+        )
         angle = unc.direction_error * rng.standard_normal() if unc.direction_error else 0.0
         g = scale * f if scale != 1.0 else f
         if angle:
@@ -154,12 +169,21 @@ def _faulty_fields(strategy, fields, device, unc, rng):
     return out
 
 
-def monte_carlo(strategy, uncertainty: Uncertainty = Uncertainty(), runs=1000, groups=50, seed=0, device=None,
-                settle=ANALYSIS_SETTLE, progress=None) -> RobustnessReport:
+def monte_carlo(
+    strategy,
+    uncertainty: Uncertainty = Uncertainty(),
+    runs=1000,
+    groups=50,
+    seed=0,
+    device=None,
+    settle=ANALYSIS_SETTLE,
+    progress=None,
+) -> RobustnessReport:
     """Success probability of ``strategy`` under ``uncertainty`` over ``runs`` simulated
     executions (random starts over the device area), in ``groups`` perturbation draws."""
     from .devices import load_device
-    from .strategy import pose_errors
+    from .execution import strategy_workspace
+
     if strategy.predicted is None:
         raise ValueError("monte_carlo: the strategy has no prediction to check against")
     if device is None:
@@ -167,7 +191,7 @@ def monte_carlo(strategy, uncertainty: Uncertainty = Uncertainty(), runs=1000, g
             device = load_device(strategy.device)
         except ValueError:
             device = None
-    ws = device.workspace if device is not None else load_device("ideal").workspace
+    ws = strategy_workspace(strategy, device)
     if device is not None and device.kind == "ideal":
         device = None
     rng = np.random.default_rng(seed)
@@ -191,10 +215,12 @@ def monte_carlo(strategy, uncertainty: Uncertainty = Uncertainty(), runs=1000, g
             delay = min(delay, step.duration)
             if delay > 0 and previous is not None:
                 poses = simulate(previous, part, poses, delay, strategy.dynamics, settle).final
-            poses = simulate(f, part, poses, step.duration - delay, strategy.dynamics, settle).final
+            poses = simulate(
+                f, part, poses, step.duration - delay, strategy.dynamics, settle
+            ).final
             previous = f
-        dpos, dang = pose_errors(part, poses, strategy.predicted)
-        good = (dpos <= strategy.predicted.position_tol) & (dang <= strategy.predicted.angle_tol)
+        dpos, dang = strategy.predicted.errors(part, poses)
+        good = strategy.predicted.within(part, poses)
         ok_count += int(good.sum())
         total += n
         worst_pos, worst_ang = max(worst_pos, float(dpos.max())), max(worst_ang, float(dang.max()))
@@ -204,17 +230,35 @@ def monte_carlo(strategy, uncertainty: Uncertainty = Uncertainty(), runs=1000, g
     return RobustnessReport(total, ok_count, lo, hi, worst_pos, worst_ang, unc)
 
 
-def robustness_curve(strategy, name, values, base=Uncertainty(), runs=200, groups=20, seed=0, device=None):
+def robustness_curve(
+    strategy, name, values, base=Uncertainty(), runs=200, groups=20, seed=0, device=None
+):
     """Success probability as one tolerance of ``base`` sweeps ``values``."""
     from dataclasses import replace
-    return [(v, monte_carlo(strategy, replace(base, **{name: v}), runs, groups, seed, device)) for v in values]
+
+    return [
+        (v, monte_carlo(strategy, replace(base, **{name: v}), runs, groups, seed, device))
+        for v in values
+    ]
 
 
-def harden(strategy, uncertainty, target=0.95, runs=200, groups=20, seed=0, device=None, factor=1.5, rounds=4):
+def harden(
+    strategy,
+    uncertainty,
+    target=0.95,
+    runs=200,
+    groups=20,
+    seed=0,
+    device=None,
+    factor=1.5,
+    rounds=4,
+):
     """Lengthen every step (x ``factor`` per round) until the Monte Carlo success
     probability reaches ``target``; returns ``(strategy, report)`` (the last tried)."""
     import copy
+
     from .strategy import Step
+
     current = strategy
     report = monte_carlo(current, uncertainty, runs, groups, seed, device)
     for _ in range(rounds):

@@ -6,6 +6,7 @@ target regions, search a vocabulary of fields (each with a duration) breadth-fir
 shortest sequence that puts every part, from every sampled start, in its own region, or
 report that none exists within the search bound.
 """
+
 from __future__ import annotations
 
 import math
@@ -22,7 +23,9 @@ from .fields import CoarseRadial, Constant, Scaled, Skewed, Squeeze, Sum
 def band_push(x0, magnitude=1.0):
     """``y`` force ``magnitude * sign(x - x0)``: a skewed field minus a squeeze through the
     same line along y, whose x components cancel (no potential)."""
-    side = Sum([Skewed(math.pi / 2, (x0, 0.0), -2.0 / 3.0), Scaled(-1.0, Squeeze(math.pi / 2, (x0, 0.0)))])
+    side = Sum(
+        [Skewed(math.pi / 2, (x0, 0.0), -2.0 / 3.0), Scaled(-1.0, Squeeze(math.pi / 2, (x0, 0.0)))]
+    )
     return Scaled(1.5 * magnitude, side)
 
 
@@ -31,24 +34,34 @@ def separating_field(half_width, centre=(0.0, 0.0), magnitude=1.0):
     centred on the band goes up if it is narrower than about twice the band, down if
     wider: a size filter.  It has no potential."""
     cx = centre[0]
-    return Sum([Constant((0.0, -magnitude)), band_push(cx - half_width, magnitude),
-                Scaled(-1.0, band_push(cx + half_width, magnitude))])
+    return Sum(
+        [
+            Constant((0.0, -magnitude)),
+            band_push(cx - half_width, magnitude),
+            Scaled(-1.0, band_push(cx + half_width, magnitude)),
+        ]
+    )
 
 
 def two_line_holder(offset, centre=(0.0, 0.0), magnitude=1.0):
     """A potential field with stable lines at ``y = cy +- offset``: parts above ``cy`` settle
     on the upper line, parts below on the lower one (x is left alone)."""
     cx, cy = centre
-    return Sum([Squeeze(0.0, (cx, cy + offset), magnitude), Squeeze(0.0, (cx, cy - offset), magnitude),
-                Scaled(-1.0, Squeeze(0.0, (cx, cy), magnitude))])
+    return Sum(
+        [
+            Squeeze(0.0, (cx, cy + offset), magnitude),
+            Squeeze(0.0, (cx, cy - offset), magnitude),
+            Scaled(-1.0, Squeeze(0.0, (cx, cy), magnitude)),
+        ]
+    )
 
 
 @dataclass
 class SortingPlan:
     """A field sequence with durations, and the success of every part from every start."""
 
-    sequence: list          # [(name, field, duration)]
-    success: dict           # part name -> fraction of starts that ended in its region
+    sequence: list  # [(name, field, duration)]
+    success: dict  # part name -> fraction of starts that ended in its region
     sorted: bool
     explored: int
 
@@ -58,8 +71,17 @@ def _ends_in(part, poses, region):
     return shapely.contains_xy(region, c[:, 0], c[:, 1])
 
 
-def plan_sorting(parts, regions, vocabulary, workspace, max_length=3, starts=24, seed=0,
-                 dynamics=Dynamics(), settle=ANALYSIS_SETTLE):
+def plan_sorting(
+    parts,
+    regions,
+    vocabulary,
+    workspace,
+    max_length=3,
+    starts=24,
+    seed=0,
+    dynamics=Dynamics(),
+    settle=ANALYSIS_SETTLE,
+):
     """Shortest sequence of vocabulary entries ``(name, field, duration)`` after which every
     part ``parts[i]`` ends with its centroid in ``regions[i]`` from all sampled starts.
 
@@ -77,12 +99,18 @@ def plan_sorting(parts, regions, vocabulary, workspace, max_length=3, starts=24,
                 if prefix and prefix[-1] == k:
                     continue
                 explored += 1
-                new = [simulate(fld, part, p, dur, dynamics, settle, stop_when_settled=fld.has_potential).final
-                       for part, p in zip(parts, states)]
+                new = [
+                    simulate(
+                        fld, part, p, dur, dynamics, settle, stop_when_settled=fld.has_potential
+                    ).final
+                    for part, p in zip(parts, states)
+                ]
                 seq = prefix + (k,)
                 nxt[seq] = new
-                success = {part.name: float(np.mean(_ends_in(part, p, region)))
-                           for part, p, region in zip(parts, new, regions)}
+                success = {
+                    part.name: float(np.mean(_ends_in(part, p, region)))
+                    for part, p, region in zip(parts, new, regions)
+                }
                 score = min(success.values())
                 if score > best_score:
                     best, best_score = (seq, success), score
@@ -104,7 +132,9 @@ def fig1_sorter(small, large, workspace, dynamics=Dynamics(), magnitude=1.0):
     centre = CoarseRadial(tuple(c), magnitude)
     centred = []
     for part in (small, large):
-        start = part.pose_from_centroid([c + [0.3 * part.mass.radius, 0.2 * part.mass.radius]], [0.3])
+        start = part.pose_from_centroid(
+            [c + [0.3 * part.mass.radius, 0.2 * part.mass.radius]], [0.3]
+        )
         centred.append(simulate(centre, part, start, None, dynamics).final)
     best_w, best_margin = None, -np.inf
     for w in np.geomspace(0.1 * small.mass.radius, large.mass.radius, 40):
@@ -118,9 +148,11 @@ def fig1_sorter(small, large, workspace, dynamics=Dynamics(), magnitude=1.0):
         raise ValueError("no separating band pushes the small part up and the large part down")
     span = 0.5 * (workspace.ymax - workspace.ymin)
     travel = 0.6 * span / (dynamics.translational_mobility * magnitude * best_margin)
-    vocabulary = [("centre", centre, 60.0 * tau),
-                  ("separate", separating_field(best_w, tuple(c), magnitude), travel),
-                  ("hold", two_line_holder(0.5 * span, tuple(c), magnitude), 60.0 * tau)]
+    vocabulary = [
+        ("centre", centre, 60.0 * tau),
+        ("separate", separating_field(best_w, tuple(c), magnitude), travel),
+        ("hold", two_line_holder(0.5 * span, tuple(c), magnitude), 60.0 * tau),
+    ]
     w = workspace
     regions = [box(w.xmin, c[1], w.xmax, w.ymax), box(w.xmin, w.ymin, w.xmax, c[1])]
     return vocabulary, regions

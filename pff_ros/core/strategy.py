@@ -3,11 +3,13 @@
 The JSON schema ``pff_ros/strategy/1`` is a public contract (``msg_docs/strategy.md``):
 other nodes and external tools read and write it.
 """
+
 from __future__ import annotations
 
 import json
 import math
-from dataclasses import dataclass, field as dc_field
+from dataclasses import dataclass
+from dataclasses import field as dc_field
 
 import numpy as np
 
@@ -29,9 +31,14 @@ class Step:
     duration: float
 
     def __post_init__(self):
-        if not (isinstance(self.duration, (int, float)) and math.isfinite(self.duration)
-                and self.duration > 0):
-            raise ValueError(f"step duration must be a positive finite number of seconds, got {self.duration!r}")
+        if not (
+            isinstance(self.duration, (int, float))
+            and math.isfinite(self.duration)
+            and self.duration > 0
+        ):
+            raise ValueError(
+                f"step duration must be a positive finite number of seconds, got {self.duration!r}"
+            )
 
     def to_json(self):
         return {"field": self.field.to_json(), "duration": float(self.duration)}
@@ -49,9 +56,11 @@ class Prediction:
     angle_tol: float = 0.05
 
     def to_json(self):
-        return {"poses": np.asarray(self.poses, dtype=float).tolist(),
-                "symmetry_order": int(self.symmetry_order),
-                "tolerance": {"position": float(self.position_tol), "angle": float(self.angle_tol)}}
+        return {
+            "poses": np.asarray(self.poses, dtype=float).tolist(),
+            "symmetry_order": int(self.symmetry_order),
+            "tolerance": {"position": float(self.position_tol), "angle": float(self.angle_tol)},
+        }
 
     @classmethod
     def from_json(cls, obj, path="predicted"):
@@ -65,9 +74,20 @@ class Prediction:
             raise ValueError(f"{path}.symmetry_order: expected an integer >= 1, got {k!r}")
         tol = require(obj, "tolerance", path)
         check_keys(tol, {"position", "angle"}, f"{path}.tolerance")
-        return cls(arr, k, number(require(tol, "position", f"{path}.tolerance"), f"{path}.tolerance.position",
-                                  positive=True),
-                   number(require(tol, "angle", f"{path}.tolerance"), f"{path}.tolerance.angle", positive=True))
+        return cls(
+            arr,
+            k,
+            number(
+                require(tol, "position", f"{path}.tolerance"),
+                f"{path}.tolerance.position",
+                positive=True,
+            ),
+            number(
+                require(tol, "angle", f"{path}.tolerance"),
+                f"{path}.tolerance.angle",
+                positive=True,
+            ),
+        )
 
     def errors(self, part: Part, poses):
         """Position (m) and angle (rad) error of each pose to the nearest predicted pose,
@@ -114,10 +134,15 @@ class Strategy:
         return float(sum(s.duration for s in self.steps))
 
     def to_json(self):
-        out = {"schema": SCHEMA, "part": self.part.to_json(), "device": self.device,
-               "family": self.family, "dynamics": self.dynamics.to_json(),
-               "steps": [s.to_json() for s in self.steps],
-               "predicted": None if self.predicted is None else self.predicted.to_json()}
+        out = {
+            "schema": SCHEMA,
+            "part": self.part.to_json(),
+            "device": self.device,
+            "family": self.family,
+            "dynamics": self.dynamics.to_json(),
+            "steps": [s.to_json() for s in self.steps],
+            "predicted": None if self.predicted is None else self.predicted.to_json(),
+        }
         if self.metadata:
             out["metadata"] = self.metadata
         return out
@@ -154,7 +179,9 @@ class Strategy:
                 raise ValueError(f"{p}: expected an object with 'field' and 'duration'")
             check_keys(st, {"field", "duration"}, p)
             fld = field_from_json(require(st, "field", p), f"{p}.field")
-            steps.append(Step(fld, number(require(st, "duration", p), f"{p}.duration", positive=True)))
+            steps.append(
+                Step(fld, number(require(st, "duration", p), f"{p}.duration", positive=True))
+            )
         pred = require(obj, "predicted", "strategy")
         predicted = None if pred is None else Prediction.from_json(pred)
         meta = obj.get("metadata", {})
@@ -167,7 +194,9 @@ class Strategy:
         try:
             obj = json.loads(text)
         except json.JSONDecodeError as exc:
-            raise ValueError(f"strategy: invalid JSON at line {exc.lineno} column {exc.colno}: {exc.msg}") from None
+            raise ValueError(
+                f"strategy: invalid JSON at line {exc.lineno} column {exc.colno}: {exc.msg}"
+            ) from None
         return cls.from_json(obj)
 
 

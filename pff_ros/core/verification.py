@@ -1,5 +1,6 @@
 """Verification of a strategy by batch simulation from random starts, on the fields
 its device realises."""
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -26,14 +27,28 @@ class Verification:
         return self.successes / self.trials if self.trials else 0.0
 
     def to_json(self):
-        return {"trials": self.trials, "successes": self.successes, "success_rate": self.success_rate,
-                "worst_position_error": self.worst_position_error,
-                "worst_angle_error": self.worst_angle_error, "seed": self.seed}
+        return {
+            "trials": self.trials,
+            "successes": self.successes,
+            "success_rate": self.success_rate,
+            "worst_position_error": self.worst_position_error,
+            "worst_angle_error": self.worst_angle_error,
+            "seed": self.seed,
+        }
 
 
-def verify(strategy: Strategy, trials=200, seed=0, workspace=None, fields=None,
-           settle=PLANNING_SETTLE, progress=None, device=None,
-           stop_at_failure=False, chunk=50) -> Verification:
+def verify(
+    strategy: Strategy,
+    trials=200,
+    seed=0,
+    workspace=None,
+    fields=None,
+    settle=PLANNING_SETTLE,
+    progress=None,
+    device=None,
+    stop_at_failure=False,
+    chunk=50,
+) -> Verification:
     """Batch-simulate ``trials`` random starts (positions over the device, all
     orientations) through the strategy, on the fields the device realises; success means
     the final pose is within the predicted tolerances of a predicted pose, up to symmetry.
@@ -52,8 +67,12 @@ def verify(strategy: Strategy, trials=200, seed=0, workspace=None, fields=None,
     size = chunk if stop_at_failure else trials
     done, good, worst_pos, worst_ang = 0, 0, 0.0, 0.0
     for lo in range(0, trials, size):
-        part_starts = starts[lo:lo + size]
-        cb = None if progress is None else (lambda f, lo=lo: progress((lo + f * len(part_starts)) / trials))
+        part_starts = starts[lo : lo + size]
+        cb = (
+            None
+            if progress is None
+            else (lambda f, lo=lo: progress((lo + f * len(part_starts)) / trials))
+        )
         final, _ = execute(strategy, part_starts, fields=fields, settle=settle, progress=cb)
         dpos, dang = strategy.predicted.errors(strategy.part, final)
         ok = strategy.predicted.within(strategy.part, final)

@@ -8,12 +8,13 @@ first part) and ``/diagnostics``.  Services ``~/reset`` (std_srvs/Trigger) and
 ``~/set_enabled`` (std_srvs/SetBool).  With ``publish_clock`` it publishes ``/clock`` and
 runs ``time_scale`` times faster than real time (other nodes: ``use_sim_time``).
 """
+
 from __future__ import annotations
 
 import threading
 
 import numpy as np
-from geometry_msgs.msg import PoseStamped
+from geometry_msgs.msg import PoseArray, PoseStamped
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -21,43 +22,113 @@ from rclpy.time import Time
 from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import Float32MultiArray
 from std_srvs.srv import SetBool, Trigger
-from geometry_msgs.msg import PoseArray
 
 from ..core.compiler import realised_from_command
 from ..core.devices import DEFAULT_DEVICE, device_names, load_device
 from ..core.dynamics import Stepper
 from ..core.library import default_part_name, load_part
 from ..core.sorting import contacts
-from .common import (DEFAULT_FRAME, ERROR, OK, STREAM_QOS, WARN, Diagnostics, accept, command_from_msg, describe,
-                     optional_parameter, poses_to_msg, refuse, run_node)
+from .common import (
+    DEFAULT_FRAME,
+    ERROR,
+    OK,
+    STREAM_QOS,
+    WARN,
+    Diagnostics,
+    accept,
+    command_from_msg,
+    describe,
+    optional_parameter,
+    poses_to_msg,
+    refuse,
+    run_node,
+)
 
-
-IDEAL_REFUSAL = "pff_array simulates an actuator array or a plate; the 'ideal' profile has no actuators"
+IDEAL_REFUSAL = (
+    "pff_array simulates an actuator array or a plate; the 'ideal' profile has no actuators"
+)
 
 
 class ArraySimNode(Node):
     def __init__(self, **kwargs):
         super().__init__("pff_array", **kwargs)
         d = self.declare_parameter
-        d("device", DEFAULT_DEVICE, describe("device profile", constraints="one of: " + ", ".join(device_names())))
+        d(
+            "device",
+            DEFAULT_DEVICE,
+            describe("device profile", constraints="one of: " + ", ".join(device_names())),
+        )
         d("part.name", default_part_name(), describe("part from config/parts.yaml"))
-        d("parts", 1, describe("number of parts on the array", minimum=1, maximum=100, integer=True))
+        d(
+            "parts",
+            1,
+            describe("number of parts on the array", minimum=1, maximum=100, integer=True),
+        )
         d("seed", 0, describe("seed of the random start poses", minimum=0, integer=True))
-        d("start_poses", Parameter.Type.DOUBLE_ARRAY, describe(
-            "start poses [x0, y0, theta0, x1, ...] (m, rad); unset: seeded random poses on the array"))
-        d("rate_hz", 100.0, describe("simulation and pose publication rate (wall clock), Hz", minimum=1.0,
-                                     maximum=2000.0))
-        d("watchdog_timeout", 1.0, describe("no command for this long (s) turns every actuator off",
-                                            minimum=0.01, maximum=3600.0))
-        d("dead_rows", Parameter.Type.INTEGER_ARRAY, describe("fault: rows whose actuators never fire"))
-        d("dead_actuators", Parameter.Type.INTEGER_ARRAY, describe(
-            "fault: flat indices into the command tensor that never fire"))
-        d("drop_probability", 0.0, describe("fault: probability that a command is lost", minimum=0.0, maximum=1.0))
-        d("pose_noise", 0.0, describe("fault: std of noise on published positions (m) and angles (rad / 1 mm)",
-                                      minimum=0.0, maximum=1.0))
-        d("publish_clock", False, describe("publish /clock (sim time) - set use_sim_time on the other nodes"))
-        d("time_scale", 1.0, describe("simulated seconds per wall second with publish_clock", minimum=0.01,
-                                      maximum=10000.0))
+        d(
+            "start_poses",
+            Parameter.Type.DOUBLE_ARRAY,
+            describe(
+                "start poses [x0, y0, theta0, x1, ...] (m, rad); unset: seeded random poses "
+                "on the array"
+            ),
+        )
+        d(
+            "rate_hz",
+            100.0,
+            describe(
+                "simulation and pose publication rate (wall clock), Hz",
+                minimum=1.0,
+                maximum=2000.0,
+            ),
+        )
+        d(
+            "watchdog_timeout",
+            1.0,
+            describe(
+                "no command for this long (s) turns every actuator off",
+                minimum=0.01,
+                maximum=3600.0,
+            ),
+        )
+        d(
+            "dead_rows",
+            Parameter.Type.INTEGER_ARRAY,
+            describe("fault: rows whose actuators never fire"),
+        )
+        d(
+            "dead_actuators",
+            Parameter.Type.INTEGER_ARRAY,
+            describe("fault: flat indices into the command tensor that never fire"),
+        )
+        d(
+            "drop_probability",
+            0.0,
+            describe("fault: probability that a command is lost", minimum=0.0, maximum=1.0),
+        )
+        d(
+            "pose_noise",
+            0.0,
+            describe(
+                "fault: std of noise on published positions (m) and angles (rad / 1 mm)",
+                minimum=0.0,
+                maximum=1.0,
+            ),
+        )
+        d(
+            "publish_clock",
+            False,
+            describe("publish /clock (sim time) - set use_sim_time on the other nodes"),
+        )
+        d(
+            "time_scale",
+            1.0,
+            describe(
+                "simulated seconds per wall second with publish_clock",
+                minimum=0.01,
+                maximum=10000.0,
+            ),
+        )
         d("frame_id", DEFAULT_FRAME, describe("frame of the published poses"))
         self.lock = threading.Lock()
         self._read_parameters()
@@ -207,13 +278,18 @@ class ArraySimNode(Node):
             return response
         response.success = True
         poses = self.stepper.poses
-        response.message = "parts placed at " + "; ".join(f"({p[0]:.6f}, {p[1]:.6f}, {p[2]:.4f})" for p in poses)
+        response.message = "parts placed at " + "; ".join(
+            f"({p[0]:.6f}, {p[1]:.6f}, {p[2]:.4f})" for p in poses
+        )
         self.diag.report(OK, f"reset: {len(poses)} part(s) placed")
         return response
 
     def _on_set_enabled(self, request, response):
         self.enabled = bool(request.data)
-        response.success, response.message = True, "enabled" if self.enabled else "disabled: all actuators off"
+        response.success, response.message = (
+            True,
+            "enabled" if self.enabled else "disabled: all actuators off",
+        )
         self.diag.report(OK if self.enabled else WARN, response.message)
         return response
 
@@ -223,25 +299,37 @@ class ArraySimNode(Node):
         if self.publish_clock:
             dt *= self.time_scale
             self.sim_time += dt
-            self.clock_pub.publish(ClockMsg(clock=Time(nanoseconds=int(self.sim_time * 1e9)).to_msg()))
+            self.clock_pub.publish(
+                ClockMsg(clock=Time(nanoseconds=int(self.sim_time * 1e9)).to_msg())
+            )
         with self.lock:
             timeout = self.watchdog_timeout
             now = self._now()
-            if self.field is not None and self.last_command is not None and now - self.last_command > timeout:
+            if (
+                self.field is not None
+                and self.last_command is not None
+                and now - self.last_command > timeout
+            ):
                 self.field = None
                 self.watchdog_tripped = True
-                self.diag.report(WARN, f"watchdog: no command for {timeout:g} s, all actuators off")
+                self.diag.report(
+                    WARN, f"watchdog: no command for {timeout:g} s, all actuators off"
+                )
             stats = None
             if self.enabled and self.field is not None:
                 stats = self.stepper.advance(self.field, dt)
             poses = self.stepper.poses
         if stats is not None and stats.capped:
-            self.get_logger().warn(f"tick of {dt:g} s stopped at the integrator's iteration cap "
-                                   f"({stats.iterations}); the parts are behind the clock",
-                                   throttle_duration_sec=5.0)
+            self.get_logger().warn(
+                f"tick of {dt:g} s stopped at the integrator's iteration cap "
+                f"({stats.iterations}); the parts are behind the clock",
+                throttle_duration_sec=5.0,
+            )
         noise = self.pose_noise
         if noise > 0:
-            poses = poses + self.fault_rng.normal(scale=[noise, noise, noise * 1e3], size=poses.shape)
+            poses = poses + self.fault_rng.normal(
+                scale=[noise, noise, noise * 1e3], size=poses.shape
+            )
         stamp = self._stamp()
         frame = self.frame_id
         self.pose_pub.publish(poses_to_msg(poses, stamp, frame))
@@ -255,13 +343,20 @@ class ArraySimNode(Node):
             poses = self.stepper.poses
             cents = self.part.centroid_world(poses)
             off = ~self.device.workspace.contains(cents)
-            touching = contacts([self.part.world_geometry(p) for p in poses]) if len(poses) > 1 else []
+            touching = (
+                contacts([self.part.world_geometry(p) for p in poses]) if len(poses) > 1 else []
+            )
         if off.any():
-            self.diag.report(ERROR, f"{int(off.sum())} part(s) left the array", off_array=int(off.sum()))
+            self.diag.report(
+                ERROR, f"{int(off.sum())} part(s) left the array", off_array=int(off.sum())
+            )
         elif touching:
             # part-part contact is detected, not resolved: the parts overlap in the simulation
-            self.diag.report(WARN, f"parts in contact (not resolved by the simulation): {touching}",
-                             contacts=len(touching))
+            self.diag.report(
+                WARN,
+                f"parts in contact (not resolved by the simulation): {touching}",
+                contacts=len(touching),
+            )
         else:
             self.diag.values["rejected_commands"] = str(self.rejected)
             self.diag.publish()

@@ -3,6 +3,7 @@ that does what other robot software would: ``~/plan``, wait for the compiled str
 ``~/execute``, wait for ``done``, then report the predicted and the simulated final poses
 (and draw the run).  The simulated array publishes ``/clock`` and runs ``--time-scale``
 times faster than real time; the planner and the compiler use sim time."""
+
 from __future__ import annotations
 
 import argparse
@@ -14,15 +15,15 @@ import time
 
 import numpy as np
 import rclpy
+from geometry_msgs.msg import PoseArray
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from geometry_msgs.msg import PoseArray
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
 from ..core.devices import DEFAULT_DEVICE, load_device
-from ..core.library import default_part_name, load_part
 from ..core.execution import run_report, step_starts
+from ..core.library import default_part_name, load_part
 from ..core.strategy import Strategy
 from .array_sim_node import ArraySimNode
 from .common import STREAM_QOS, network_guard, poses_from_msg
@@ -46,6 +47,7 @@ class Client(Node):
         self.execute = self.create_client(Trigger, "/pff_field_compiler/execute")
         self.reset = self.create_client(Trigger, "/pff_array/reset")
         self.last_poses = None
+        self.pose_count = 0
 
     def _on_status(self, msg):
         with self.cv:
@@ -57,20 +59,27 @@ class Client(Node):
         t = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
         with self.cv:
             self.last_poses = arr
+            self.pose_count += 1
             if self.recording:
                 self.poses.append((t, arr))
             self.cv.notify_all()
 
-    def call(self, client, timeout=120.0):
+    def call(self, client, timeout=120.0, request=None):
+        """Call a service and wait (without polling) for its answer."""
         if not client.wait_for_service(timeout_sec=timeout):
             raise RuntimeError(f"service {client.srv_name} not available")
-        fut = client.call_async(Trigger.Request())
-        end = time.monotonic() + timeout
-        while not fut.done():
-            if time.monotonic() > end:
-                raise RuntimeError(f"service {client.srv_name} timed out")
-            time.sleep(0.01)
+        done = threading.Event()
+        fut = client.call_async(request if request is not None else client.srv_type.Request())
+        fut.add_done_callback(lambda _: done.set())
+        if not done.wait(timeout):
+            raise RuntimeError(f"service {client.srv_name} timed out")
         return fut.result()
+
+    def wait_poses(self, n=3, timeout=30.0):
+        """Wait until ``n`` more ``parts/poses`` messages have arrived."""
+        with self.cv:
+            target = self.pose_count + n
+        return self.wait_for(lambda: self.pose_count >= target, timeout)
 
     def wait_for(self, predicate, timeout):
         end = time.monotonic() + timeout
@@ -86,31 +95,61 @@ class Client(Node):
 class Bringup:
     """Owns a Context, the three nodes, a client and the executor thread."""
 
-    def __init__(self, part=None, device=None, parts=1, seed=0, time_scale=20.0, rate_hz=100.0,
-                 start_poses=None, extra_array=None, verbose=True):
+    def __init__(
+        self,
+        part=None,
+        device=None,
+        parts=1,
+        seed=0,
+        time_scale=20.0,
+        rate_hz=100.0,
+        start_poses=None,
+        extra_array=None,
+        verbose=True,
+    ):
         network_guard()
         self.context = rclpy.Context()
         rclpy.init(context=self.context)
         sim = [Parameter("use_sim_time", value=True)]
         part = part or default_part_name()
         device = device or DEFAULT_DEVICE
-        self.planner = PlannerNode(context=self.context, parameter_overrides=sim + [
-            Parameter("device", value=device), Parameter("part.name", value=part), Parameter("seed", value=seed)])
+        self.planner = PlannerNode(
+            context=self.context,
+            parameter_overrides=sim
+            + [
+                Parameter("device", value=device),
+                Parameter("part.name", value=part),
+                Parameter("seed", value=seed),
+            ],
+        )
         # sim-time timers run time_scale times faster in wall time: a slow heartbeat
-        self.compiler = FieldCompilerNode(context=self.context, parameter_overrides=sim + [
-            Parameter("device", value=device), Parameter("heartbeat_hz", value=2.0)])
-        array_params = [Parameter("device", value=device), Parameter("part.name", value=part),
-                        Parameter("parts", value=int(parts)), Parameter("seed", value=int(seed)),
-                        Parameter("publish_clock", value=True), Parameter("time_scale", value=float(time_scale)),
-                        Parameter("rate_hz", value=float(rate_hz)),
-                        Parameter("watchdog_timeout", value=max(1.0, 0.5 * float(time_scale)))]
+        self.compiler = FieldCompilerNode(
+            context=self.context,
+            parameter_overrides=sim
+            + [Parameter("device", value=device), Parameter("heartbeat_hz", value=2.0)],
+        )
+        array_params = [
+            Parameter("device", value=device),
+            Parameter("part.name", value=part),
+            Parameter("parts", value=int(parts)),
+            Parameter("seed", value=int(seed)),
+            Parameter("publish_clock", value=True),
+            Parameter("time_scale", value=float(time_scale)),
+            Parameter("rate_hz", value=float(rate_hz)),
+            Parameter("watchdog_timeout", value=max(1.0, 0.5 * float(time_scale))),
+        ]
         if start_poses is not None:
-            array_params.append(Parameter("start_poses", value=[float(v) for v in np.ravel(start_poses)]))
-        self.array = ArraySimNode(context=self.context, parameter_overrides=array_params + list(extra_array or []))
+            array_params.append(
+                Parameter("start_poses", value=[float(v) for v in np.ravel(start_poses)])
+            )
+        self.array = ArraySimNode(
+            context=self.context, parameter_overrides=array_params + list(extra_array or [])
+        )
         self.client = Client(context=self.context)
         self.nodes = [self.planner, self.compiler, self.array, self.client]
         if not verbose:
             from rclpy.logging import LoggingSeverity
+
             for n in self.nodes:
                 n.get_logger().set_level(LoggingSeverity.WARN)
         self.group = NodeGroup(self.context, self.nodes)
@@ -131,7 +170,9 @@ class Bringup:
         if not res.success:
             raise RuntimeError(f"planning failed: {res.message}")
         strategy = Strategy.loads(res.message)
-        if not c.wait_for(lambda: c.status.get("state") == "ready" and c.last_poses is not None, 60.0):
+        if not c.wait_for(
+            lambda: c.status.get("state") == "ready" and c.last_poses is not None, 60.0
+        ):
             raise RuntimeError(f"the field compiler did not load the strategy (status {c.status})")
         with c.cv:
             c.poses = []
@@ -145,7 +186,7 @@ class Bringup:
         if not c.wait_for(lambda: c.status.get("state") in ("done", "aborted"), timeout):
             raise RuntimeError(f"execution did not finish in {timeout:.0f} s (status {c.status})")
         # a few more ticks so the last poses reflect the final command
-        time.sleep(0.1)
+        c.wait_poses(3)
         with c.cv:
             c.recording = False
             final = c.last_poses.copy()
@@ -158,9 +199,13 @@ def report(strategy, starts, final, name=None):
     part = strategy.part
     part.name = name or part.name
     dpos, dang = strategy.predicted.errors(part, final)
-    text, ok = run_report(strategy, starts, final,
-                          f"pff_bringup: {part.name} on {strategy.device}, {strategy.family} strategy of "
-                          f"{len(strategy.steps)} steps ({strategy.total_duration:.2f} s simulated)")
+    text, ok = run_report(
+        strategy,
+        starts,
+        final,
+        f"pff_bringup: {part.name} on {strategy.device}, {strategy.family} strategy of "
+        f"{len(strategy.steps)} steps ({strategy.total_duration:.2f} s simulated)",
+    )
     return text, ok, dpos, dang
 
 
@@ -169,6 +214,7 @@ def draw(strategy, device_name, starts, final, trajectory, path):
     from ..core.execution import realised_fields
     from ..core.fields import field_label
     from ..viz import plot_run
+
     if not trajectory:
         return None
     t = np.array([tt for tt, _ in trajectory])
@@ -185,9 +231,18 @@ def draw(strategy, device_name, starts, final, trajectory, path):
         per_step.append([np.column_stack([t[sel], arr[sel, k]]) for k in range(arr.shape[1])])
     ws = load_device(device_name).workspace
     labels = [(field_label(s.field), f) for s, f in zip(strategy.steps, fields)]
-    plot_run(strategy.part, labels, starts, final, per_step, path,
-             title=f"{strategy.part.name} on {device_name} via ROS 2 (parts/poses; dashed red: predicted)",
-             extent=(ws.xmin, ws.ymin, ws.xmax, ws.ymax), predicted=strategy.predicted.poses)
+    plot_run(
+        strategy.part,
+        labels,
+        starts,
+        final,
+        per_step,
+        path,
+        title=f"{strategy.part.name} on {device_name} via ROS 2 (parts/poses; dashed red: "
+        "predicted)",
+        extent=(ws.xmin, ws.ymin, ws.xmax, ws.ymax),
+        predicted=strategy.predicted.poses,
+    )
     return path
 
 
@@ -197,7 +252,9 @@ def main(argv=None):
     ap.add_argument("--device", help=f"device profile (default: {DEFAULT_DEVICE})")
     ap.add_argument("--parts", type=int, default=3, help="parts placed at seeded random poses")
     ap.add_argument("--seed", type=int, default=1)
-    ap.add_argument("--time-scale", type=float, default=20.0, help="simulated seconds per wall second")
+    ap.add_argument(
+        "--time-scale", type=float, default=20.0, help="simulated seconds per wall second"
+    )
     ap.add_argument("--output", default="pff_demo.png", help="PNG of the run ('' for none)")
     ap.add_argument("--json", action="store_true")
     ap.add_argument("--verbose", action="store_true", help="show the nodes' INFO logs")
@@ -211,25 +268,43 @@ def main(argv=None):
         print(f"pff_bringup: error: {exc}", file=sys.stderr)
         return 2
     t0 = time.monotonic()
-    with Bringup(args.part, args.device, args.parts, args.seed, args.time_scale, verbose=args.verbose) as b:
+    with Bringup(
+        args.part, args.device, args.parts, args.seed, args.time_scale, verbose=args.verbose
+    ) as b:
         try:
             strategy, starts, final, traj = b.run_once()
         except RuntimeError as exc:
             print(f"pff_bringup: error: {exc}", file=sys.stderr)
             return 1
     text, ok, dpos, dang = report(strategy, starts, final, args.part or default_part_name())
-    picture = draw(strategy, strategy.device, starts, final, traj, args.output) if args.output else None
+    picture = (
+        draw(strategy, strategy.device, starts, final, traj, args.output) if args.output else None
+    )
     wall = time.monotonic() - t0
     if args.json:
-        print(json.dumps({"strategy": strategy.to_json(), "starts": starts.tolist(), "final": final.tolist(),
-                          "position_errors": dpos.tolist(), "angle_errors": dang.tolist(),
-                          "all_within_tolerance": bool(ok.all()), "picture": picture, "wall_time_s": wall}))
+        print(
+            json.dumps(
+                {
+                    "strategy": strategy.to_json(),
+                    "starts": starts.tolist(),
+                    "final": final.tolist(),
+                    "position_errors": dpos.tolist(),
+                    "angle_errors": dang.tolist(),
+                    "all_within_tolerance": bool(ok.all()),
+                    "picture": picture,
+                    "wall_time_s": wall,
+                }
+            )
+        )
     else:
         print(text)
         if picture:
             print(f"  picture written to {picture}")
-        print(f"  result: {'every part reached the predicted pose' if ok.all() else 'a part missed'} "
-              f"({wall:.1f} s wall clock)")
+        print(
+            "  result: "
+            f"{'every part reached the predicted pose' if ok.all() else 'a part missed'} "
+            f"({wall:.1f} s wall clock)"
+        )
     return 0 if ok.all() else 1
 
 

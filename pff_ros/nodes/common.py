@@ -1,5 +1,6 @@
 """Shared ROS 2 plumbing of the pff_ros nodes: QoS, diagnostics, message conversions,
 parameter descriptors and the Jazzy ``main()`` pattern.  No science here."""
+
 from __future__ import annotations
 
 import math
@@ -10,7 +11,12 @@ import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Point, Pose, PoseArray, Quaternion
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    SetParametersResult,
+)
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import ColorRGBA, Float32MultiArray, MultiArrayDimension
@@ -19,11 +25,19 @@ from visualization_msgs.msg import Marker, MarkerArray
 from ..core.compiler import command_layout, decode_command
 
 #: ``strategy``: reliable, transient-local, depth 1 - a late subscriber gets the latest.
-STRATEGY_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                          durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST)
+STRATEGY_QOS = QoSProfile(
+    depth=1,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+    history=HistoryPolicy.KEEP_LAST,
+)
 #: commands, poses, status, markers, diagnostics: reliable, volatile, depth 10.
-STREAM_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
-                        durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
+STREAM_QOS = QoSProfile(
+    depth=10,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+    history=HistoryPolicy.KEEP_LAST,
+)
 
 OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
 #: The core's level words as diagnostic levels.
@@ -37,23 +51,37 @@ def network_guard():
 
 
 # ------------------------------------------------------------------ parameters
-def describe(description, *, minimum=None, maximum=None, integer=False, read_only=False, constraints=""):
+def describe(
+    description, *, minimum=None, maximum=None, integer=False, read_only=False, constraints=""
+):
     """A ParameterDescriptor with an optional numeric range (enforced by rclpy)."""
-    d = ParameterDescriptor(description=description, read_only=read_only, additional_constraints=constraints)
+    d = ParameterDescriptor(
+        description=description, read_only=read_only, additional_constraints=constraints
+    )
     if minimum is not None or maximum is not None:
         if integer:
-            d.integer_range = [IntegerRange(from_value=int(minimum if minimum is not None else -2 ** 31),
-                                            to_value=int(maximum if maximum is not None else 2 ** 31 - 1), step=0)]
+            d.integer_range = [
+                IntegerRange(
+                    from_value=int(minimum if minimum is not None else -(2**31)),
+                    to_value=int(maximum if maximum is not None else 2**31 - 1),
+                    step=0,
+                )
+            ]
         else:
-            d.floating_point_range = [FloatingPointRange(from_value=float(minimum if minimum is not None else -1e300),
-                                                         to_value=float(maximum if maximum is not None else 1e300),
-                                                         step=0.0)]
+            d.floating_point_range = [
+                FloatingPointRange(
+                    from_value=float(minimum if minimum is not None else -1e300),
+                    to_value=float(maximum if maximum is not None else 1e300),
+                    step=0.0,
+                )
+            ]
     return d
 
 
 def optional_parameter(node, name):
     """Value of a parameter declared without a default, or None while unset."""
     from rclpy.exceptions import ParameterUninitializedException
+
     try:
         return node.get_parameter(name).value
     except ParameterUninitializedException:
@@ -90,7 +118,9 @@ class Diagnostics:
     def publish(self):
         msg = DiagnosticArray()
         msg.header.stamp = self.node.get_clock().now().to_msg()
-        st = DiagnosticStatus(level=self.level, name=self.name, message=self.message, hardware_id=self.hardware_id)
+        st = DiagnosticStatus(
+            level=self.level, name=self.name, message=self.message, hardware_id=self.hardware_id
+        )
         st.values = [KeyValue(key=k, value=v) for k, v in sorted(self.values.items())]
         msg.status = [st]
         self.pub.publish(msg)
@@ -107,8 +137,10 @@ class Diagnostics:
 def command_to_msg(values, labels):
     msg = Float32MultiArray()
     arr = np.asarray(values, dtype=np.float32)
-    msg.layout.dim = [MultiArrayDimension(label=lab, size=size, stride=stride)
-                      for lab, size, stride in command_layout(arr.shape, labels)]
+    msg.layout.dim = [
+        MultiArrayDimension(label=lab, size=size, stride=stride)
+        for lab, size, stride in command_layout(arr.shape, labels)
+    ]
     msg.layout.data_offset = 0
     msg.data = arr.ravel().tolist()
     return msg
@@ -134,13 +166,20 @@ def poses_to_msg(poses, stamp, frame_id):
     msg = PoseArray()
     msg.header.stamp = stamp
     msg.header.frame_id = frame_id
-    msg.poses = [Pose(position=Point(x=float(p[0]), y=float(p[1]), z=0.0), orientation=yaw_quaternion(float(p[2])))
-                 for p in poses]
+    msg.poses = [
+        Pose(
+            position=Point(x=float(p[0]), y=float(p[1]), z=0.0),
+            orientation=yaw_quaternion(float(p[2])),
+        )
+        for p in poses
+    ]
     return msg
 
 
 def poses_from_msg(msg):
-    return np.array([[p.position.x, p.position.y, quaternion_yaw(p.orientation)] for p in msg.poses])
+    return np.array(
+        [[p.position.x, p.position.y, quaternion_yaw(p.orientation)] for p in msg.poses]
+    )
 
 
 def field_markers(field, device, frame_id, stride, stamp):
@@ -149,6 +188,7 @@ def field_markers(field, device, frame_id, stride, stamp):
     ws = device.workspace
     if device.is_array:
         from ..core.grid import GridField
+
         centres = GridField.cell_centres(field)[::stride, ::stride].reshape(-1, 2)
         length = 0.4 * float(device.pitch.min()) * stride
     else:
@@ -169,7 +209,10 @@ def field_markers(field, device, frame_id, stride, stamp):
         m = Marker(ns="pff_field", id=k, type=Marker.ARROW, action=Marker.ADD)
         m.header.frame_id, m.header.stamp = frame_id, stamp
         tip = c + v / peak * length
-        m.points = [Point(x=float(c[0]), y=float(c[1]), z=0.0), Point(x=float(tip[0]), y=float(tip[1]), z=0.0)]
+        m.points = [
+            Point(x=float(c[0]), y=float(c[1]), z=0.0),
+            Point(x=float(tip[0]), y=float(tip[1]), z=0.0),
+        ]
         m.scale.x, m.scale.y, m.scale.z = 0.08 * length, 0.2 * length, 0.3 * length
         m.color = ColorRGBA(r=0.1, g=0.4 + 0.6 * float(n / peak), b=0.9, a=0.9)
         m.pose.orientation.w = 1.0
@@ -202,4 +245,3 @@ def run_node(node_class, args=None):
             node.destroy_node()
         rclpy.try_shutdown()
     return 0
-

@@ -10,6 +10,7 @@ commands; ``strategy/status`` (std_msgs/String JSON) and ``field/markers``
 (std_srvs/Trigger).  Compiling, timing and the monitor's decisions live in
 :mod:`pff_ros.core.execution`; this node only moves messages.
 """
+
 from __future__ import annotations
 
 import json
@@ -25,24 +26,67 @@ from ..core.compiler import NotRealisableError
 from ..core.devices import DEFAULT_DEVICE, device_names, load_device
 from ..core.execution import CompiledStrategy, ExecutionMonitor, RestartPolicy, StrategyRun
 from ..core.strategy import Strategy
-from .common import (DEFAULT_FRAME, LEVELS, OK, STRATEGY_QOS, STREAM_QOS, WARN, Diagnostics, accept,
-                     command_to_msg, describe, field_markers, poses_from_msg, refuse, run_node)
+from .common import (
+    DEFAULT_FRAME,
+    LEVELS,
+    OK,
+    STRATEGY_QOS,
+    STREAM_QOS,
+    WARN,
+    Diagnostics,
+    accept,
+    command_to_msg,
+    describe,
+    field_markers,
+    poses_from_msg,
+    refuse,
+    run_node,
+)
 
 
 class FieldCompilerNode(Node):
     def __init__(self, **kwargs):
         super().__init__("pff_field_compiler", **kwargs)
         d = self.declare_parameter
-        d("device", DEFAULT_DEVICE, describe("device profile to compile for",
-                                             constraints="one of: " + ", ".join(device_names())))
-        d("heartbeat_hz", 10.0, describe("command heartbeat rate, Hz", minimum=0.1, maximum=1000.0))
-        d("nearest", False, describe("approximate fields the device cannot realise (the error figures say how near)"))
+        d(
+            "device",
+            DEFAULT_DEVICE,
+            describe(
+                "device profile to compile for", constraints="one of: " + ", ".join(device_names())
+            ),
+        )
+        d(
+            "heartbeat_hz",
+            10.0,
+            describe("command heartbeat rate, Hz", minimum=0.1, maximum=1000.0),
+        )
+        d(
+            "nearest",
+            False,
+            describe(
+                "approximate fields the device cannot realise (the error figures say how near)"
+            ),
+        )
         d("frame_id", DEFAULT_FRAME, describe("frame of the field markers"))
-        d("marker_stride", 1, describe("draw every n-th pixel's arrow", minimum=1, maximum=1000, integer=True))
-        d("monitor.enabled", False, describe(
-            "watch parts/poses (a camera) after each step and at the end of the strategy; restart it when a part "
-            "is outside the predicted equilibrium set"))
-        d("monitor.max_restarts", 3, describe("restarts before giving up", minimum=0, maximum=1000, integer=True))
+        d(
+            "marker_stride",
+            1,
+            describe("draw every n-th pixel's arrow", minimum=1, maximum=1000, integer=True),
+        )
+        d(
+            "monitor.enabled",
+            False,
+            describe(
+                "watch parts/poses (a camera) after each step and at the end of the strategy; "
+                "restart it when a part "
+                "is outside the predicted equilibrium set"
+            ),
+        )
+        d(
+            "monitor.max_restarts",
+            3,
+            describe("restarts before giving up", minimum=0, maximum=1000, integer=True),
+        )
         g = self.get_parameter
         self.device = load_device(g("device").value)
         self.nearest = bool(g("nearest").value)
@@ -51,8 +95,8 @@ class FieldCompilerNode(Node):
         self.monitor_enabled = bool(g("monitor.enabled").value)
         self.policy = RestartPolicy(int(g("monitor.max_restarts").value))
         self.diag = Diagnostics(self, "pff_field_compiler", self.device.name)
-        self.loaded = None       # CompiledStrategy
-        self.run = None          # StrategyRun while running
+        self.loaded = None  # CompiledStrategy
+        self.run = None  # StrategyRun while running
         self.state = "idle"
         self.message = "waiting for a strategy"
         self.observed = None
@@ -78,11 +122,19 @@ class FieldCompilerNode(Node):
         for p in params:
             if p.name == "device":
                 if self.state == "running":
-                    return refuse(self.diag.reject("parameter device", "cannot change the device while running"))
+                    return refuse(
+                        self.diag.reject(
+                            "parameter device", "cannot change the device while running"
+                        )
+                    )
                 try:
                     dev = load_device(p.value)
                     nearest = next((q.value for q in params if q.name == "nearest"), self.nearest)
-                    loaded = CompiledStrategy(self.loaded.strategy, dev, nearest) if self.loaded else None
+                    loaded = (
+                        CompiledStrategy(self.loaded.strategy, dev, nearest)
+                        if self.loaded
+                        else None
+                    )
                 except ValueError as exc:
                     return refuse(self.diag.reject(f"parameter device={p.value!r}", exc))
                 self._pending["device"] = (dev, loaded)
@@ -119,19 +171,27 @@ class FieldCompilerNode(Node):
             self.diag.reject("strategy", exc)
             return
         if self.state == "running":
-            self.diag.report(WARN, "a new strategy arrived while running; it replaces the old one after abort")
+            self.diag.report(
+                WARN, "a new strategy arrived while running; it replaces the old one after abort"
+            )
             self._stop("aborted", "replaced by a new strategy")
         self.loaded = compiled
         self.state = "ready"
-        self.message = (f"loaded a {strategy.family} strategy: {len(strategy.steps)} steps, "
-                        f"{compiled.total:.2f} s, for {self.device.name}")
+        self.message = (
+            f"loaded a {strategy.family} strategy: {len(strategy.steps)} steps, "
+            f"{compiled.total:.2f} s, for {self.device.name}"
+        )
         reports = compiled.analyses()
         without = [i + 1 for i, r in enumerate(reports) if not r.potential]
         lemma4 = [i + 1 for i, r in enumerate(reports) if r.lemma4]
-        self.diag.report(OK if compiled.exact else WARN, self.message, steps=len(strategy.steps),
-                         exact="yes" if compiled.exact else "approximated",
-                         steps_without_potential=",".join(map(str, without)) or "none",
-                         steps_with_lemma4_guarantee=",".join(map(str, lemma4)) or "none")
+        self.diag.report(
+            OK if compiled.exact else WARN,
+            self.message,
+            steps=len(strategy.steps),
+            exact="yes" if compiled.exact else "approximated",
+            steps_without_potential=",".join(map(str, without)) or "none",
+            steps_with_lemma4_guarantee=",".join(map(str, lemma4)) or "none",
+        )
         self.get_logger().info(self.message)
         self._publish_status()
 
@@ -140,11 +200,16 @@ class FieldCompilerNode(Node):
 
     def _on_execute(self, request, response):
         if self.loaded is None:
-            response.success, response.message = False, "no strategy loaded (publish one on 'strategy' first)"
+            response.success, response.message = (
+                False,
+                "no strategy loaded (publish one on 'strategy' first)",
+            )
             self.diag.report(WARN, response.message)
             return response
         self.policy.reset()
-        monitor = ExecutionMonitor(self.loaded.strategy, self.policy) if self.monitor_enabled else None
+        monitor = (
+            ExecutionMonitor(self.loaded.strategy, self.policy) if self.monitor_enabled else None
+        )
         self.run = StrategyRun(self.loaded, monitor)
         self.run.start(self._now())
         self.state, self.message = "running", "executing"
@@ -207,8 +272,15 @@ class FieldCompilerNode(Node):
         shape, labels = self.device.unit_shape()
         self.cmd_pub.publish(command_to_msg(np.asarray(tick.command).reshape(shape), labels))
         if tick.new_step:
-            self.marker_pub.publish(field_markers(tick.realised, self.device, self.frame_id, self.marker_stride,
-                                                  self.get_clock().now().to_msg()))
+            self.marker_pub.publish(
+                field_markers(
+                    tick.realised,
+                    self.device,
+                    self.frame_id,
+                    self.marker_stride,
+                    self.get_clock().now().to_msg(),
+                )
+            )
             self.get_logger().info(f"step {tick.step + 1}/{len(self.loaded.steps)}")
             # a one-shot timer at the step's end switches exactly there, whatever the heartbeat
             self._cancel_boundary()
@@ -216,9 +288,16 @@ class FieldCompilerNode(Node):
         self._publish_status(tick.t, tick.step)
 
     def _publish_status(self, t=None, i=None):
-        st = {"state": self.state, "step": i, "steps": len(self.loaded.steps) if self.loaded else 0,
-              "step_time_left": None, "total_time_left": None, "message": self.message,
-              "device": self.device.name, "family": self.loaded.strategy.family if self.loaded else None}
+        st = {
+            "state": self.state,
+            "step": i,
+            "steps": len(self.loaded.steps) if self.loaded else 0,
+            "step_time_left": None,
+            "total_time_left": None,
+            "message": self.message,
+            "device": self.device.name,
+            "family": self.loaded.strategy.family if self.loaded else None,
+        }
         if t is not None and i is not None:
             st["step_time_left"], st["total_time_left"] = self.loaded.time_left(t, i)
         self.status_pub.publish(String(data=json.dumps(st)))

@@ -3,6 +3,7 @@
 rclpy 7.1's MultiThreadedExecutor busy-spins under /clock traffic (ros2/rclpy#1452, fixed
 upstream by #1547) and held a simulated array at a tenth of its rate; one single-threaded
 executor per node keeps every node at full rate and lets them run concurrently."""
+
 from __future__ import annotations
 
 import threading

@@ -3,6 +3,7 @@
 line on stdout (``{"ok": bool, "payload": strategy JSON or reason, "verification": ...}``).
 Planning is CPU-bound; in its own process it uses the second core and cannot stall the
 node's executor."""
+
 from __future__ import annotations
 
 import json
@@ -12,8 +13,7 @@ import sys
 import threading
 
 from ..core.part import Part
-from ..core.planner import PlanOptions, PlanningError, plan
-
+from ..core.planner import PlanningError, PlanOptions, plan
 
 _POOL = None
 
@@ -40,6 +40,7 @@ def pool():
     if _POOL is None:
         import multiprocessing
         from concurrent.futures import ProcessPoolExecutor
+
         n = pool_size()
         _POOL = ProcessPoolExecutor(max_workers=n, mp_context=multiprocessing.get_context("spawn"))
         list(_POOL.map(_warm, range(n)))
@@ -54,8 +55,13 @@ def handle(request):
     try:
         part_json = request["part"]
         part = Part.from_json(part_json, name=part_json.get("name"))
-        result = plan(part, device=request["device"], family=request["family"],
-                      options=PlanOptions(**request.get("options", {})), executor=pool())
+        result = plan(
+            part,
+            device=request["device"],
+            family=request["family"],
+            options=PlanOptions(**request.get("options", {})),
+            executor=pool(),
+        )
     except (PlanningError, ValueError, KeyError, TypeError) as exc:
         return {"ok": False, "payload": str(exc), "verification": None}
     ver = result.verification.to_json() if result.verification else None
@@ -84,11 +90,18 @@ class PlanWorker:
         self._start()
 
     def _start(self):
-        self.proc = subprocess.Popen([sys.executable, "-m", "pff_ros.nodes.plan_worker"], stdin=subprocess.PIPE,
-                                     stdout=subprocess.PIPE, text=True, bufsize=1)
+        self.proc = subprocess.Popen(
+            [sys.executable, "-m", "pff_ros.nodes.plan_worker"],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            text=True,
+            bufsize=1,
+        )
 
     def request(self, part_json, device, family, options):
-        line = json.dumps({"part": part_json, "device": device, "family": family, "options": options})
+        line = json.dumps(
+            {"part": part_json, "device": device, "family": family, "options": options}
+        )
         with self.lock:
             for attempt in range(2):
                 if self.proc.poll() is not None:
@@ -103,7 +116,11 @@ class PlanWorker:
                     return json.loads(reply)
                 self.proc.kill()
                 self.proc.wait()
-            return {"ok": False, "payload": "planning worker died twice on this request", "verification": None}
+            return {
+                "ok": False,
+                "payload": "planning worker died twice on this request",
+                "verification": None,
+            }
 
     def close(self):
         if self.proc and self.proc.poll() is None:

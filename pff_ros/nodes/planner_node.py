@@ -6,6 +6,7 @@ parameters ``part.name`` / ``part.vertices``; the latest valid input wins.  ``~/
 on ``strategy`` (std_msgs/String, reliable, transient-local, depth 1) and returns it in
 ``message``.  See ``msg_docs/nodes.md``.
 """
+
 from __future__ import annotations
 
 import math
@@ -25,36 +26,82 @@ from ..core.library import default_part_name, load_part
 from ..core.part import Part
 from ..core.planner import FAMILIES
 from ..core.strategy import Strategy
+from .common import (
+    OK,
+    STRATEGY_QOS,
+    WARN,
+    Diagnostics,
+    accept,
+    describe,
+    optional_parameter,
+    refuse,
+    run_node,
+)
 from .plan_worker import PlanWorker
-from .common import OK, STRATEGY_QOS, WARN, Diagnostics, accept, describe, optional_parameter, refuse, run_node
 
 
 def part_from_vertices(values, name="part.vertices"):
     """A one-polygon part from a flat ``[x0, y0, x1, y1, ...]`` list (metres)."""
     vals = list(values)
     if len(vals) % 2:
-        raise ValueError(f"{name} needs an even number of values [x0, y0, x1, y1, ...], got {len(vals)}")
+        raise ValueError(
+            f"{name} needs an even number of values [x0, y0, x1, y1, ...], got {len(vals)}"
+        )
     return Part([np.asarray(vals, dtype=float).reshape(-1, 2)], name="custom")
 
 
 class PlannerNode(Node):
     def __init__(self, **kwargs):
         super().__init__("pff_planner", **kwargs)
-        self.declare_parameter("device", DEFAULT_DEVICE, describe(
-            "device profile to plan for", constraints="one of: " + ", ".join(device_names())))
-        self.declare_parameter("family", "auto", describe(
-            "planner family", constraints="auto or one of: " + ", ".join(FAMILIES)))
-        self.declare_parameter("verify", True, describe("verify every strategy by batch simulation"))
-        self.declare_parameter("trials", 200, describe("random starts of the verification", minimum=1,
-                                                       maximum=100000, integer=True))
-        self.declare_parameter("seed", 0, describe("seed of durations and verification", minimum=0, integer=True))
-        self.declare_parameter("position_tolerance", 0.0, describe(
-            "prediction tolerance on position, m (0: 2% of the part radius)", minimum=0.0, maximum=1.0))
-        self.declare_parameter("angle_tolerance", 0.0, describe(
-            "prediction tolerance on angle, rad (0: 0.02 rad)", minimum=0.0, maximum=math.pi))
-        self.declare_parameter("part.name", default_part_name(), describe("part from config/parts.yaml"))
-        self.declare_parameter("part.vertices", Parameter.Type.DOUBLE_ARRAY, describe(
-            "one polygon as [x0, y0, x1, y1, ...] in metres (overrides part.name when set)"))
+        self.declare_parameter(
+            "device",
+            DEFAULT_DEVICE,
+            describe(
+                "device profile to plan for", constraints="one of: " + ", ".join(device_names())
+            ),
+        )
+        self.declare_parameter(
+            "family",
+            "auto",
+            describe("planner family", constraints="auto or one of: " + ", ".join(FAMILIES)),
+        )
+        self.declare_parameter(
+            "verify", True, describe("verify every strategy by batch simulation")
+        )
+        self.declare_parameter(
+            "trials",
+            200,
+            describe("random starts of the verification", minimum=1, maximum=100000, integer=True),
+        )
+        self.declare_parameter(
+            "seed", 0, describe("seed of durations and verification", minimum=0, integer=True)
+        )
+        self.declare_parameter(
+            "position_tolerance",
+            0.0,
+            describe(
+                "prediction tolerance on position, m (0: 2% of the part radius)",
+                minimum=0.0,
+                maximum=1.0,
+            ),
+        )
+        self.declare_parameter(
+            "angle_tolerance",
+            0.0,
+            describe(
+                "prediction tolerance on angle, rad (0: 0.02 rad)", minimum=0.0, maximum=math.pi
+            ),
+        )
+        self.declare_parameter(
+            "part.name", default_part_name(), describe("part from config/parts.yaml")
+        )
+        self.declare_parameter(
+            "part.vertices",
+            Parameter.Type.DOUBLE_ARRAY,
+            describe(
+                "one polygon as [x0, y0, x1, y1, ...] in metres (overrides part.name when set)"
+            ),
+        )
         self.diag = Diagnostics(self, "pff_planner", "planner")
         self.part = load_part(self.get_parameter("part.name").value)
         verts = optional_parameter(self, "part.vertices")
@@ -68,12 +115,19 @@ class PlannerNode(Node):
         self.worker = PlanWorker()
         self.pub = self.create_publisher(String, "strategy", STRATEGY_QOS)
         self.create_subscription(PolygonStamped, "part/shape", self._on_shape, 10)
-        self.create_service(Trigger, "~/plan", self._on_plan, callback_group=MutuallyExclusiveCallbackGroup())
+        self.create_service(
+            Trigger, "~/plan", self._on_plan, callback_group=MutuallyExclusiveCallbackGroup()
+        )
         self.create_timer(1.0, self.diag.publish)
-        self.diag.report(OK, f"ready: part {self.part.name}, device {self.get_parameter('device').value}",
-                         part=self.part.name)
-        self.get_logger().info(f"pff_planner ready (part {self.part.name}, "
-                               f"device {self.get_parameter('device').value})")
+        self.diag.report(
+            OK,
+            f"ready: part {self.part.name}, device {self.get_parameter('device').value}",
+            part=self.part.name,
+        )
+        self.get_logger().info(
+            f"pff_planner ready (part {self.part.name}, "
+            f"device {self.get_parameter('device').value})"
+        )
 
     # -------------------------------------------------------------- inputs
     def _check_parameters(self, params):
@@ -84,7 +138,9 @@ class PlannerNode(Node):
                 if p.name == "device":
                     load_device(p.value)
                 elif p.name == "family" and p.value != "auto" and p.value not in FAMILIES:
-                    raise ValueError(f"unknown family {p.value!r} (choose auto, {', '.join(FAMILIES)})")
+                    raise ValueError(
+                        f"unknown family {p.value!r} (choose auto, {', '.join(FAMILIES)})"
+                    )
                 elif p.name == "part.name":
                     self._pending_part = load_part(p.value)
                 elif p.name == "part.vertices" and p.type_ != Parameter.Type.NOT_SET:
@@ -112,8 +168,13 @@ class PlannerNode(Node):
     # -------------------------------------------------------------- service
     def _options(self):
         g = self.get_parameter
-        return {"verify": bool(g("verify").value), "trials": int(g("trials").value), "seed": int(g("seed").value),
-                "position_tol": g("position_tolerance").value or None, "angle_tol": g("angle_tolerance").value or None}
+        return {
+            "verify": bool(g("verify").value),
+            "trials": int(g("trials").value),
+            "seed": int(g("seed").value),
+            "position_tol": g("position_tolerance").value or None,
+            "angle_tol": g("angle_tolerance").value or None,
+        }
 
     async def _on_plan(self, request, response):
         device, family = self.get_parameter("device").value, self.get_parameter("family").value
@@ -122,22 +183,35 @@ class PlannerNode(Node):
         options = self._options()
         # plan in the worker process; await it so this node keeps serving meanwhile
         future = Future(executor=self.executor)
-        threading.Thread(target=lambda: future.set_result(self.worker.request(part_json, device, family, options)),
-                         daemon=True).start()
+        threading.Thread(
+            target=lambda: future.set_result(
+                self.worker.request(part_json, device, family, options)
+            ),
+            daemon=True,
+        ).start()
         reply = await future
         ok, payload, ver = reply["ok"], reply["payload"], reply["verification"]
         if not ok:
             response.success = False
-            response.message = self.diag.reject(f"plan request for {part.name} on {device}", payload)
+            response.message = self.diag.reject(
+                f"plan request for {part.name} on {device}", payload
+            )
             return response
         strategy = Strategy.loads(payload)
         self.pub.publish(String(data=payload))
         level = OK if ver is None or ver["success_rate"] == 1.0 else WARN
-        self.diag.report(level, f"planned {strategy.family} for {part.name} on {device}: {len(strategy.steps)} steps",
-                         part=part.name, family=strategy.family, steps=len(strategy.steps),
-                         success_rate="n/a" if ver is None else f"{ver['success_rate']:.3f}")
-        self.get_logger().info(f"published a {strategy.family} strategy with {len(strategy.steps)} steps for "
-                               f"{part.name} on {device}")
+        self.diag.report(
+            level,
+            f"planned {strategy.family} for {part.name} on {device}: {len(strategy.steps)} steps",
+            part=part.name,
+            family=strategy.family,
+            steps=len(strategy.steps),
+            success_rate="n/a" if ver is None else f"{ver['success_rate']:.3f}",
+        )
+        self.get_logger().info(
+            f"published a {strategy.family} strategy with {len(strategy.steps)} steps for "
+            f"{part.name} on {device}"
+        )
         response.success = True
         response.message = payload
         return response

@@ -1,0 +1,190 @@
+"""Execution logic without DDS: step timing, the run sequencer, the monitor's decisions
+and its one restart policy, the success predicate and the morph-streaming policy."""
+
+import math
+
+import numpy as np
+import pytest
+
+from pff_ros.core.compiler import NotRealisableError, morph_refusal
+from pff_ros.core.devices import load_device
+from pff_ros.core.execution import (
+    CompiledStrategy,
+    ExecutionMonitor,
+    RestartPolicy,
+    StrategyRun,
+    run_report,
+    step_starts,
+    strategy_workspace,
+)
+from pff_ros.core.fields import Morph, Squeeze
+from pff_ros.core.library import load_part
+from pff_ros.core.plan_context import DeviceContext, PlanningError
+from pff_ros.core.strategy import Prediction, Step, Strategy
+
+
+def _strategy(device="microcilia", durations=(2.0, 3.0, 5.0)):
+    part = load_part("rect_3x1")
+    angles = [0.0, math.pi / 2, 0.0]
+    steps = [Step(Squeeze(a), d) for a, d in zip(angles, durations)]
+    pred = Prediction(np.array([[0.0, 0.0, 0.0]]), 2, 1e-5, 0.02)
+    meta = {"step_orientations": [[0.0], [0.0], [0.0]]}
+    return Strategy(part, steps, device, "squeeze", predicted=pred, metadata=meta)
+
+
+def test_step_boundaries_are_the_running_sums_of_the_durations():
+    np.testing.assert_allclose(step_starts([2.0, 3.0, 5.0]), [0.0, 2.0, 5.0, 10.0])
+    c = CompiledStrategy(_strategy(), load_device("microcilia"))
+    assert c.total == pytest.approx(10.0)
+    assert [c.step_at(t) for t in (0.0, 1.99, 2.0, 4.9, 5.0, 9.99, 10.0, 12.0)] == [
+        0,
+        0,
+        1,
+        1,
+        2,
+        2,
+        3,
+        3,
+    ]
+    assert c.time_left(3.0, 1) == pytest.approx((2.0, 7.0))
+    assert c.exact
+
+
+def test_run_sequences_steps_and_ends_done():
+    c = CompiledStrategy(_strategy(), load_device("microcilia"))
+    run = StrategyRun(c)
+    run.start(100.0)
+    ticks = [run.tick(100.0 + t) for t in (0.0, 0.5, 2.0, 6.0, 10.5)]
+    assert [t.kind for t in ticks] == ["step", "step", "step", "step", "done"]
+    assert [t.step for t in ticks[:4]] == [0, 0, 1, 2]
+    assert [t.new_step for t in ticks[:4]] == [True, False, True, True]
+    assert ticks[0].boundary_in == pytest.approx(2.0) and ticks[1].boundary_in == pytest.approx(
+        1.5
+    )
+    np.testing.assert_array_equal(ticks[2].command, c.steps[1][1].command)
+
+
+def test_restart_policy_counts_and_resets_on_give_up():
+    policy = RestartPolicy(2)
+    assert policy.take() and policy.take()
+    assert policy.used == 2
+    assert not policy.take()  # giving up ...
+    assert policy.used == 0  # ... starts the count again (one policy, one rule)
+    assert policy.take()
+
+
+def test_monitor_end_decisions():
+    s = _strategy()
+    policy = RestartPolicy(1)
+    mon = ExecutionMonitor(s, policy)
+    good = np.array(
+        [[0.0, 0.0, 0.0], [0.0, 0.0, math.pi]]
+    )  # 2-fold symmetric: a half turn is the same pose
+    assert mon.at_end(good).action == "success"
+    bad = np.array([[0.0, 0.0, 0.0], [1e-3, 0.0, 0.0]])
+    d = mon.at_end(bad)
+    assert d.action == "restart" and d.bad == (1,) and d.level == "warn" and "1/1" in d.message
+    d = mon.at_end(bad)
+    assert d.action == "give_up" and d.level == "error" and "after 1 restarts" in d.message
+    assert policy.used == 0
+    assert mon.at_end(np.zeros((0, 3))).action == "unknown"
+    assert mon.at_end(None).action == "unknown"
+    nan = np.array([[np.nan, np.nan, np.nan]])
+    assert mon.at_end(nan).action != "success"  # NaN poses are never success
+
+
+def test_monitor_step_decisions_share_the_policy():
+    s = _strategy()
+    policy = RestartPolicy(1)
+    mon = ExecutionMonitor(s, policy)
+    assert mon.after_step(0, np.array([[0.0, 0.0, 0.01]])).action == "continue"
+    assert mon.after_step(0, np.array([[0.0, 0.0, 1.0]])).action == "restart"
+    d = mon.after_step(0, np.array([[0.0, 0.0, 1.0]]))
+    assert d.action == "give_up" and "after step 1 part(s) [0] are outside" in d.message
+    assert policy.used == 0
+    assert mon.after_step(0, np.array([[0.0, 0.0, np.nan]])).action == "restart"
+    assert mon.after_step(0, np.zeros((0, 3))).action == "continue"  # nothing observed yet
+
+
+def test_run_restarts_from_the_first_step_when_the_monitor_says_so():
+    s = _strategy()
+    c = CompiledStrategy(s, load_device("microcilia"))
+    run = StrategyRun(c, ExecutionMonitor(s, RestartPolicy(3)))
+    run.start(0.0)
+    assert run.tick(0.0, None).step == 0
+    tick = run.tick(2.5, np.array([[0.0, 0.0, 1.0]]))  # step 1 ended with a wrong orientation
+    assert tick.decision.action == "restart" and tick.step == 0 and tick.new_step
+    assert run.t0 == 2.5
+    end = run.tick(2.5 + 10.0, np.array([[5e-3, 0.0, 0.0]]))
+    assert end.kind == "restart" and end.decision.action == "restart"
+    done = StrategyRun(c, ExecutionMonitor(s, RestartPolicy(3)))
+    done.start(0.0)
+    done.tick(0.0, None)
+    assert done.tick(10.0, np.array([[0.0, 0.0, 0.0]])).kind == "done"
+
+
+def test_within_is_pose_errors_within_tolerance_and_rejects_nan():
+    s = _strategy()
+    pred = s.predicted
+    poses = np.array(
+        [
+            [0.0, 0.0, 0.0],
+            [0.9e-5, 0.0, 0.019],
+            [1.1e-5, 0.0, 0.0],
+            [0.0, 0.0, 0.021],
+            [np.nan, 0.0, 0.0],
+        ]
+    )
+    np.testing.assert_array_equal(pred.within(s.part, poses), [True, True, False, False, False])
+
+
+def test_prediction_describes_half_turn_pairs_in_words():
+    one = Prediction(np.array([[0.0, 0.0, 0.3]]), 1)
+    two = Prediction(np.array([[0.0, 0.0, 0.3], [0.0, 0.0, 0.3 + math.pi]]), 1)
+    three = Prediction(np.array([[0.0, 0.0, 0.3], [0.0, 0.0, 1.0], [0.0, 0.0, 2.0]]), 1)
+    assert one.describe() == "one pose"
+    assert two.describe() == "2 poses, a half turn apart"
+    assert three.describe() == "3 poses"
+
+
+def test_run_report_marks_misses_and_says_the_outcome():
+    s = _strategy()
+    starts = np.array([[1e-3, 1e-3, 1.0], [2e-3, 0.0, 2.0]])
+    final = np.array([[0.0, 0.0, 0.0], [1e-3, 0.0, 0.0]])
+    text, ok = run_report(s, starts, final, "title")
+    assert ok.tolist() == [True, False]
+    assert text.splitlines()[0] == "title"
+    assert "MISSED" in text and "1/2 parts reached the predicted pose" in text
+
+
+def test_morph_policy_is_one_for_planner_and_compiler():
+    """The planner (DeviceContext.realise) and the compiler (CompiledStrategy) refuse
+    the same morphs, with the same reason."""
+    morph = Morph(Squeeze(0.0), Squeeze(1.0))
+    for name in ("ideal", "microcilia", "m_chip_pixel", "m_chip_gen1", "vibratory_plate"):
+        dev = load_device(name)
+        reason = morph_refusal(dev)
+        strategy = Strategy(load_part("rect_3x1"), [Step(morph, 1.0)], name)
+        try:
+            CompiledStrategy(strategy, dev)
+            compiled = None
+        except NotRealisableError as exc:
+            compiled = str(exc)
+        try:
+            DeviceContext(dev).realise([morph])
+            planned = None
+        except PlanningError as exc:
+            planned = str(exc)
+        if reason is None:
+            assert compiled is None and planned is None, name
+        else:
+            assert planned == reason and compiled == f"step 1: {reason}", name
+    assert morph_refusal(load_device("ideal")) is None
+    assert "binary" in morph_refusal(load_device("microcilia"))
+
+
+def test_strategy_workspace_falls_back_to_the_ideal_area():
+    s = _strategy(device="no_such_device")
+    ws = strategy_workspace(s)
+    assert (ws.xmin, ws.xmax) == (-0.01, 0.01)
+    assert strategy_workspace(_strategy()) == load_device("microcilia").workspace
