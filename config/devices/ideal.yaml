@@ -10,3 +10,5 @@ magnitude: {mode: continuous}
 force_per_area: 1.0
 update_rate_hz: 100
 dynamics: {translational_mobility: 0.01, rotational_mobility: 0.01}
+# no rim: a part whose centroid leaves the active area is lost
+boundary: open

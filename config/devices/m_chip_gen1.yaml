@@ -16,3 +16,5 @@ magnitude: {mode: binary}
 force_per_area: 231.0         # 10 uN per actuator over a 180 x 240 um pixel, N/m^2
 update_rate_hz: 100
 dynamics: {translational_mobility: 0.0000433, rotational_mobility: 0.0000433}  # ~10 mm/s at full force
+# no rim: a part whose centroid leaves the active area is lost
+boundary: open

@@ -15,3 +15,5 @@ magnitude: {mode: binary}
 force_per_area: 1.0           # N/m^2 of one fully-on actuator direction (nominal)
 update_rate_hz: 50
 dynamics: {translational_mobility: 0.01, rotational_mobility: 0.01}
+# the rim stops parts (contact simulation); a part cannot leave the active area
+boundary: wall

@@ -25,3 +25,5 @@ vocabulary:
     description: node tilted by about -45 degrees
     field: {type: nodal, magnitude: 1.0,
             curve: [[-0.2, 0.2], [-0.1, 0.098], [0.0, 0.0], [0.1, -0.102], [0.2, -0.2]]}
+# the rim stops parts (contact simulation); a part cannot leave the active area
+boundary: wall

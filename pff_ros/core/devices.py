@@ -26,6 +26,7 @@ from .library import config_dir
 
 CONTROLS = ("field", "global", "row", "column", "pixel")
 MAGNITUDE_MODES = ("binary", "levels", "continuous")
+BOUNDARIES = ("wall", "open")
 KINDS = ("ideal", "array", "plate")
 DEFAULT_DEVICE = "microcilia"
 
@@ -95,6 +96,7 @@ class DeviceProfile:
     direction_names: tuple = ()
     levels: int = 2
     vocabulary: tuple = dc_field(default_factory=tuple)
+    boundary: str = "open"
 
     @property
     def workspace(self) -> Workspace:
@@ -110,8 +112,8 @@ class DeviceProfile:
         return self.rows * self.cols * (len(self.directions) if self.directions is not None else 0)
 
     def grid_node_near(self, point):
-        """The pixel corner nearest to ``point`` (squeeze lines through it run along cell "
-        "edges)."""
+        """The pixel corner nearest to ``point`` (squeeze lines through it run along cell
+        edges)."""
         if not self.is_array:
             return np.asarray(point, dtype=float)
         k = np.round((np.asarray(point) - self.origin) / self.pitch)
@@ -209,6 +211,12 @@ def parse_device(data, where="device") -> DeviceProfile:
     fpa = number(_req(data, "force_per_area", where), f"{where}.force_per_area", positive=True)
     rate = number(_req(data, "update_rate_hz", where), f"{where}.update_rate_hz", positive=True)
     dyn = Dynamics.from_json(_req(data, "dynamics", where), f"{where}.dynamics")
+    boundary = data.get("boundary", "open")
+    if boundary not in BOUNDARIES:
+        raise ValueError(
+            f"{where}.boundary: {boundary!r} is not one of {', '.join(BOUNDARIES)} (wall: the rim "
+            "stops parts; open: a part whose centroid leaves the active area is lost)"
+        )
     common = dict(
         name=str(name),
         description=str(data.get("description", "")),
@@ -220,6 +228,7 @@ def parse_device(data, where="device") -> DeviceProfile:
         update_rate_hz=rate,
         dynamics=dyn,
         levels=levels,
+        boundary=boundary,
     )
     if kind == "array":
         pitch = np.array(

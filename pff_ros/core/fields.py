@@ -608,6 +608,157 @@ def morph(start: Field, end: Field) -> Morph:
     return Morph(start, end)
 
 
+class Tiled(Field):
+    """A field repeated in a grid of cells (a trap array, §7 "massively parallel"): in
+    cell ``(i, j)`` (row i, column j) the field is ``field(p - c_ij)``, ``c_ij`` the
+    cell's centre; zero outside the ``rows x cols`` cells.
+
+    Parameters
+    ----------
+    field : Field
+        The field of one cell, in coordinates relative to the cell centre (m).
+    origin : (2,) array_like
+        Lower-left corner of cell (0, 0) (m).
+    cell : (2,) array_like
+        Cell size ``(sx, sy)`` (m).
+    shape : (int, int)
+        ``(rows, cols)``.
+
+    The lift is the exact lift of the field sampled on a grid of 16 x 16 samples per
+    cell (on an actuator array the compiler's realised grid is what is simulated).
+    """
+
+    type_name = "tiled"
+    has_potential = False
+
+    def __init__(self, field, origin, cell, shape):
+        if field.time_varying:
+            raise ValueError("tiled: the field of a cell cannot be time-varying")
+        self.field = field
+        self.origin = np.asarray(origin, dtype=float).reshape(2)
+        self.cell = np.asarray(cell, dtype=float).reshape(2)
+        if not np.all(self.cell > 0):
+            raise ValueError(f"tiled: cell size must be positive, got {self.cell.tolist()}")
+        rows, cols = (int(v) for v in shape)
+        if rows < 1 or cols < 1 or rows * cols > 100_000:
+            raise ValueError(f"tiled: shape must be 1..100000 cells, got {[rows, cols]}")
+        self.rows, self.cols = rows, cols
+        self._grid = None
+
+    def centres(self):
+        """Cell centres ``(rows * cols, 2)`` (m), row by row."""
+        j, i = np.meshgrid(np.arange(self.cols), np.arange(self.rows))
+        idx = np.column_stack([j.ravel(), i.ravel()])
+        return self.origin + (idx + 0.5) * self.cell
+
+    def cell_of(self, points):
+        """Flat cell index of each point (-1 outside the cells)."""
+        pts = np.asarray(points, dtype=float)
+        ij = np.floor((pts - self.origin) / self.cell).astype(np.int64)
+        inside = (
+            (ij[..., 0] >= 0)
+            & (ij[..., 0] < self.cols)
+            & (ij[..., 1] >= 0)
+            & (ij[..., 1] < self.rows)
+        )
+        return np.where(inside, ij[..., 1] * self.cols + ij[..., 0], -1)
+
+    def __call__(self, points, s=None):
+        pts = np.asarray(points, dtype=float)
+        ij = np.floor((pts - self.origin) / self.cell)
+        inside = (
+            (ij[..., 0] >= 0)
+            & (ij[..., 0] < self.cols)
+            & (ij[..., 1] >= 0)
+            & (ij[..., 1] < self.rows)
+        )
+        local = pts - (self.origin + (ij + 0.5) * self.cell)
+        return np.where(inside[..., None], self.field(local), 0.0)
+
+    def _sampled(self):
+        if self._grid is None:
+            from .grid import GridField
+
+            n = 16
+            self._grid = GridField.sample(
+                self, self.origin, self.cell / n, (self.rows * n, self.cols * n)
+            )
+        return self._grid
+
+    def lift(self, part, poses, s=None):
+        return self._sampled().lift(part, poses)
+
+    def magnitude_scale(self, part):
+        return self.field.magnitude_scale(part)
+
+    def to_json(self):
+        return {
+            "type": "tiled",
+            "field": self.field.to_json(),
+            "origin": self.origin.tolist(),
+            "cell": self.cell.tolist(),
+            "shape": [self.rows, self.cols],
+        }
+
+
+class Zoned(Field):
+    """Different fields side by side along x (a feeder laid out in space): zone k holds
+    ``fields[k]`` for ``edges[k] <= x < edges[k + 1]``; zero outside.  The lift is that of
+    the field sampled on a grid of ``samples`` cells across the zones' height."""
+
+    type_name = "zoned"
+    has_potential = False
+
+    def __init__(self, edges, fields, ymin, ymax, samples=256):
+        self.edges = np.asarray(edges, dtype=float).reshape(-1)
+        self.fields = list(fields)
+        if len(self.edges) != len(self.fields) + 1 or np.any(np.diff(self.edges) <= 0):
+            raise ValueError("zoned: edges must increase and number one more than the fields")
+        if any(f.time_varying for f in self.fields):
+            raise ValueError("zoned: a zone's field cannot be time-varying")
+        self.ymin, self.ymax = float(ymin), float(ymax)
+        if not self.ymax > self.ymin:
+            raise ValueError("zoned: ymax must exceed ymin")
+        self.samples = int(samples)
+        self._grid = None
+
+    def __call__(self, points, s=None):
+        pts = np.asarray(points, dtype=float)
+        out = np.zeros(pts.shape)
+        inside_y = (pts[..., 1] >= self.ymin) & (pts[..., 1] < self.ymax)
+        for k, f in enumerate(self.fields):
+            sel = inside_y & (pts[..., 0] >= self.edges[k]) & (pts[..., 0] < self.edges[k + 1])
+            if sel.any():
+                out[sel] = f(pts[sel])
+        return out
+
+    def _sampled(self):
+        if self._grid is None:
+            from .grid import GridField
+
+            height = self.ymax - self.ymin
+            pitch = height / self.samples
+            cols = int(math.ceil((self.edges[-1] - self.edges[0]) / pitch))
+            self._grid = GridField.sample(
+                self, (self.edges[0], self.ymin), pitch, (self.samples, cols)
+            )
+        return self._grid
+
+    def lift(self, part, poses, s=None):
+        return self._sampled().lift(part, poses)
+
+    def magnitude_scale(self, part):
+        return max(f.magnitude_scale(part) for f in self.fields)
+
+    def to_json(self):
+        return {
+            "type": "zoned",
+            "edges": self.edges.tolist(),
+            "fields": [f.to_json() for f in self.fields],
+            "y_range": [self.ymin, self.ymax],
+        }
+
+
 # ---------------------------------------------------------------- JSON schema
 _SCHEMA = {
     "constant": {"force"},
@@ -621,6 +772,8 @@ _SCHEMA = {
     "sum": {"terms"},
     "scaled": {"factor", "field"},
     "morph": {"from", "to"},
+    "tiled": {"field", "origin", "cell", "shape"},
+    "zoned": {"edges", "fields", "y_range"},
 }
 
 FIELD_TYPES = tuple(_SCHEMA)
@@ -691,6 +844,36 @@ def field_from_json(obj, path="field") -> Field:
     if kind == "scaled":
         return Scaled(
             number(get["factor"], p("factor")), field_from_json(get["field"], p("field"))
+        )
+    if kind == "tiled":
+        shape = get["shape"]
+        if (
+            not isinstance(shape, list)
+            or len(shape) != 2
+            or not all(isinstance(v, int) and not isinstance(v, bool) for v in shape)
+        ):
+            raise ValueError(f"{p('shape')}: expected [rows, cols] (whole numbers)")
+        return Tiled(
+            field_from_json(get["field"], p("field")),
+            vector(get["origin"], p("origin")),
+            vector(get["cell"], p("cell")),
+            shape,
+        )
+    if kind == "zoned":
+        zones = get["fields"]
+        if not isinstance(zones, list) or not zones:
+            raise ValueError(f"{p('fields')}: expected a non-empty list of fields")
+        edges = get["edges"]
+        if not isinstance(edges, list) or len(edges) != len(zones) + 1:
+            raise ValueError(
+                f"{p('edges')}: expected {len(zones) + 1} numbers (one more than the fields)"
+            )
+        y_range = vector(get["y_range"], p("y_range"))
+        return Zoned(
+            [number(e, f"{path}.edges[{i}]") for i, e in enumerate(edges)],
+            [field_from_json(f, f"{path}.fields[{i}]") for i, f in enumerate(zones)],
+            y_range[0],
+            y_range[1],
         )
     return Morph(field_from_json(get["from"], p("from")), field_from_json(get["to"], p("to")))
 

@@ -1,0 +1,609 @@
+"""Batches of parts (§1, §2, §7 "massively parallel"): a trap array that singulates
+parts into cells, the orienting strategy realised in every cell at once, and a
+continuous feeder whose orienting strategy is laid out in space along a transport lane.
+
+Everything runs with contact physics (:mod:`.contact`): parts never pass through each
+other or through the device's rim.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field as dc_field
+
+import numpy as np
+
+from .compiler import NotRealisableError, compile_field, realise_exactly
+from .contact import ContactWorld, random_drop, simulate_batch
+from .devices import DeviceProfile, Workspace, load_device
+from .dynamics import PLANNING_SETTLE, simulate
+from .fields import CoarseRadial, Constant, Squeeze, Tiled, Zoned, field_from_json
+from .part import Part
+from .plan_context import DeviceContext, PlanOptions, PlanningError, plan_tolerances
+from .strategy import Prediction, Step, Strategy
+
+#: Room around a part in its cell: the cell is at least (1 + margin) part diameters.
+CELL_MARGIN = 0.05
+
+
+def translate_field_json(obj, offset):
+    """A field's JSON with every ``through``/``center`` point moved by ``-offset`` (m):
+    the field about the origin instead of about ``offset``."""
+    if isinstance(obj, dict):
+        out = {}
+        for k, v in obj.items():
+            if k in ("through", "center") and isinstance(v, list) and len(v) == 2:
+                out[k] = [float(v[0]) - float(offset[0]), float(v[1]) - float(offset[1])]
+            else:
+                out[k] = translate_field_json(v, offset)
+        return out
+    if isinstance(obj, list):
+        return [translate_field_json(v, offset) for v in obj]
+    return obj
+
+
+@dataclass
+class TrapArray:
+    """Cells of whole pixels tiling the device, each a sink (a coarse radial field about
+    its centre, Claim 1) that holds one part; between two cells the fields point apart,
+    a separating line no part rests on.
+
+    Attributes
+    ----------
+    field : Tiled
+    cell_pixels : int
+        Pixels per cell side.
+    """
+
+    field: Tiled
+    cell_pixels: int
+
+    @property
+    def cells(self):
+        return self.field.rows * self.field.cols
+
+    @property
+    def centres(self):
+        return self.field.centres()
+
+    def describe(self):
+        sx, sy = self.field.cell * 1e3
+        return (
+            f"{self.cells} cells ({self.field.rows} x {self.field.cols} of {sx:.3g} mm x {sy:.3g} mm, "
+            f"{self.cell_pixels} x {self.cell_pixels} pixels)"
+        )
+
+
+def plan_trap_array(part: Part, device: DeviceProfile, margin=CELL_MARGIN) -> TrapArray:
+    """The densest trap array for ``part`` on ``device``: square cells of whole pixels, at
+    least ``(1 + margin)`` part diameters across so a part turns freely in its cell.
+
+    Raises
+    ------
+    PlanningError
+        When the device is not a pixel-controlled array or the part does not fit a cell.
+    """
+    if device.kind != "array" or device.control != "pixel":
+        raise PlanningError(
+            f"batch: a trap array needs per-pixel control; {device.name} is "
+            f"{device.kind if device.kind != 'array' else device.control + '-controlled'}"
+        )
+    need = 2.0 * part.mass.radius * (1.0 + margin)
+    k = int(math.ceil(need / float(device.pitch.max()) - 1e-9))
+    k += (
+        k % 2
+    )  # even: the cell centre is a pixel corner, so every line of the field runs along pixel edges
+    cols, rows = device.cols // k, device.rows // k
+    if rows < 1 or cols < 1:
+        raise PlanningError(
+            f"batch: {part.name} (diameter {2e3 * part.mass.radius:.2f} mm) needs cells of {k} pixels; "
+            f"{device.name} has {device.rows} x {device.cols}"
+        )
+    cell = device.pitch * k
+    used = np.array([cols, rows]) * cell
+    origin = device.grid_node_near(np.asarray(device.origin) + 0.5 * (device.size - used))
+    trap = Tiled(CoarseRadial((0.0, 0.0), device.force_per_area), origin, cell, (rows, cols))
+    return TrapArray(trap, k)
+
+
+@dataclass
+class BatchPlan:
+    """A batch strategy and what it was made of.
+
+    Attributes
+    ----------
+    strategy : Strategy
+        ``family: batch``: the trap step, then every step of the single-part strategy
+        tiled over the cells; ``predicted.poses`` lists one pose per cell.
+    trap : TrapArray
+    single : Strategy
+        The single-part orienting strategy realised in each cell.
+    realised : list of Field
+        What the device produces for each step.
+    """
+
+    strategy: Strategy
+    trap: TrapArray
+    single: Strategy
+    realised: list
+    notes: list = dc_field(default_factory=list)
+
+    @property
+    def capacity(self):
+        return self.trap.cells
+
+
+def _trap_duration(part, trap: TrapArray, trap_real, device, opts):
+    """How long the trap step lasts: the shortest of ``T0 * 2^j`` (``T0`` the time to
+    cross a cell at full speed) after which one part, from starts all over the device and
+    right beside the separating lines, has its centroid within a tenth of a cell of a
+    sink; times ``1 + margin``.  The orienting steps after it were sized from anywhere,
+    so the trap only has to bring every part into a cell."""
+    rng = np.random.default_rng(opts.seed + 104729)
+    ws = device.workspace
+    starts = ws.random_starts(part, max(opts.duration_samples, 32), rng)
+    # beside the lines between cells (unstable: the slowest departures)
+    edges = trap.field.origin[0] + trap.field.cell[0] * np.arange(1, trap.field.cols)
+    if edges.size:
+        ys = ws.centre[1] + 0.3 * trap.field.cell[1] * rng.uniform(-1, 1, 2 * edges.size)
+        xs = np.repeat(edges, 2) + 0.01 * trap.field.cell[0] * np.tile([-1.0, 1.0], edges.size)
+        th = rng.uniform(0, 2 * math.pi, xs.size)
+        near = part.pose_from_centroid(np.column_stack([xs, ys]), th)
+        starts = np.vstack([starts, near[ws.contains(part.centroid_world(near))]])
+    centres = trap.centres
+    speed = device.dynamics.translational_mobility * device.force_per_area
+    t0 = float(trap.field.cell.max()) / speed
+    for j in range(8):
+        t = t0 * 2**j
+        res = simulate(
+            trap_real, part, starts, t, device.dynamics, opts.settle, stop_when_settled=False
+        )
+        c = part.centroid_world(res.final)
+        d = np.linalg.norm(c[:, None, :] - centres[None, :, :], axis=-1).min(axis=1)
+        if np.all(d <= 0.1 * float(trap.field.cell.min())):
+            return t * (1.0 + opts.duration_margin)
+    raise PlanningError(
+        f"batch: the trap field does not bring every start into a cell within {t:.0f} s"
+    )
+
+
+def plan_batch(
+    part: Part,
+    device,
+    options: PlanOptions | None = None,
+    single: Strategy | None = None,
+    progress=None,
+) -> BatchPlan:
+    """Plan singulation and parallel orienting of many ``part`` on ``device``.
+
+    Parameters
+    ----------
+    part : Part
+    device : str or DeviceProfile
+    options : PlanOptions, optional
+    single : Strategy, optional
+        The single-part strategy to tile (default: planned here with :func:`plan`).
+    progress : callable, optional
+
+    Raises
+    ------
+    PlanningError
+        Naming what the device cannot do or why no strategy exists.
+    """
+    from .planner import plan
+
+    opts = options or PlanOptions()
+    dev = device if isinstance(device, DeviceProfile) else load_device(device)
+    trap = plan_trap_array(part, dev)
+    if single is None:
+        single = plan(part, device=dev, options=opts, progress=progress).strategy
+    if single.predicted is None:
+        raise PlanningError("batch: the single-part strategy has no prediction")
+    centre = DeviceContext(dev).centre
+    tiled = [
+        Tiled(
+            field_from_json(translate_field_json(s.field.to_json(), centre)),
+            trap.field.origin,
+            trap.field.cell,
+            (trap.field.rows, trap.field.cols),
+        )
+        for s in single.steps
+    ]
+    try:
+        fields, realised = realise_exactly(dev, [trap.field, *tiled])
+    except NotRealisableError as exc:
+        raise PlanningError(
+            f"batch: {dev.name} cannot realise the tiled strategy: {exc}"
+        ) from None
+    trap_time = _trap_duration(part, trap, realised[0], dev, opts)
+    steps = [Step(fields[0], trap_time)] + [
+        Step(f, s.duration) for f, s in zip(fields[1:], single.steps)
+    ]
+    pos_tol, ang_tol = single.predicted.position_tol, single.predicted.angle_tol
+    shift = trap.centres - centre
+    poses = np.array(
+        [p + np.array([d[0], d[1], 0.0]) for d in shift for p in single.predicted.poses]
+    )
+    predicted = Prediction(poses, single.predicted.symmetry_order, pos_tol, ang_tol)
+    notes = [
+        f"trap array: {trap.describe()}; capacity {trap.cells} parts, one per cell",
+        f"trap step: coarse radial field in every cell, {trap_time:.2f} s (every start, also beside "
+        "the lines between cells, reaches a cell)",
+        f"then the {single.family} strategy of {len(single.steps)} step(s) in every cell at once",
+        f"each cell ends at {single.predicted.describe()}",
+    ]
+    meta = {
+        "notes": notes,
+        "cells": trap.cells,
+        "capacity": trap.cells,
+        "cell_size": trap.field.cell.tolist(),
+        "cell_grid": [trap.field.rows, trap.field.cols],
+        "single_strategy_family": single.family,
+    }
+    strategy = Strategy(part, steps, dev.name, "batch", dev.dynamics, predicted, meta)
+    return BatchPlan(strategy, trap, single, realised, notes)
+
+
+@dataclass
+class BatchOutcome:
+    """What a batch run did, part by part.
+
+    Attributes
+    ----------
+    starts, final : ndarray (N, 3)
+    oriented : ndarray (N,) of bool
+        Within the strategy's tolerance of one of its predicted poses.
+    cell : ndarray (N,) of int
+        Cell holding the part's centroid (-1: outside every cell).
+    jammed : ndarray (N,) of bool
+        Shares its cell with another part.
+    between : ndarray (N,) of bool
+        Neither oriented nor jammed: left between cells (or lost).
+    lost : ndarray (N,) of bool
+    max_overlap : float
+        Largest overlap over the smaller part's area during the run.
+    max_overlap_m2 : float
+    trajectories : list of list of ndarray
+        Per step, per part ``[t, x, y, theta]`` rows, when recorded.
+    """
+
+    starts: np.ndarray
+    final: np.ndarray
+    oriented: np.ndarray
+    cell: np.ndarray
+    jammed: np.ndarray
+    between: np.ndarray
+    lost: np.ndarray
+    max_overlap: float
+    max_overlap_m2: float
+    trajectories: list
+
+    @property
+    def success_fraction(self):
+        return float(self.oriented.mean()) if len(self.oriented) else 1.0
+
+    def summary(self):
+        n = len(self.oriented)
+        return (
+            f"{int(self.oriented.sum())}/{n} parts singulated and oriented, {int(self.jammed.sum())} jammed "
+            f"(sharing a cell), {int(self.between.sum())} left between cells or lost; largest overlap "
+            f"{100 * self.max_overlap:.2f} % of a part"
+        )
+
+
+def check_capacity(plan: BatchPlan, n):
+    """ValueError with the capacity when ``n`` parts are more than the cells."""
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
+        raise ValueError(f"--parts must be a whole number >= 1, got {n!r}")
+    if n > plan.capacity:
+        raise ValueError(
+            f"{n} parts are more than the trap array holds: capacity {plan.capacity} "
+            f"({plan.trap.describe()}) for {plan.strategy.part.name} on {plan.strategy.device}"
+        )
+
+
+def run_batch(
+    plan: BatchPlan, n, seed=0, record=False, progress=None, starts=None
+) -> BatchOutcome:
+    """Drop ``n`` parts at random (non-overlapping, seeded) and run the batch strategy
+    with contacts on the fields the device realises."""
+    check_capacity(plan, n)
+    s = plan.strategy
+    dev = load_device(s.device)
+    ws = dev.workspace
+    parts = [s.part] * n
+    if starts is None:
+        starts = random_drop(parts, ws, np.random.default_rng(seed))
+    world = ContactWorld(parts, starts, ws, dev.boundary, s.dynamics)
+    worst = worst_m2 = 0.0
+    trajectories = []
+    total = s.total_duration
+    done = 0.0
+    for step, real in zip(s.steps, plan.realised):
+        cb = (
+            None
+            if progress is None
+            else (lambda f, d=done, dur=step.duration: progress((d + f * dur) / total))
+        )
+        rep, _ = simulate_batch(
+            real,
+            None,
+            None,
+            step.duration,
+            ws,
+            world=world,
+            record_every=2 if record else None,
+            progress=cb,
+        )
+        worst, worst_m2 = max(worst, rep.max_overlap), max(worst_m2, rep.max_overlap_m2)
+        if record:
+            trajectories.append(rep.trajectories)
+        done += step.duration
+    final = world.poses
+    cents = s.part.centroid_world(final)
+    oriented = s.predicted.within(s.part, final) & ~world.lost
+    cell = plan.trap.field.cell_of(cents)
+    counts = np.bincount(cell[cell >= 0], minlength=plan.trap.cells)
+    jammed = (cell >= 0) & (counts[np.maximum(cell, 0)] > 1)
+    between = ~oriented & ~jammed
+    return BatchOutcome(
+        np.asarray(starts),
+        final,
+        oriented,
+        cell,
+        jammed,
+        between,
+        world.lost.copy(),
+        worst,
+        worst_m2,
+        trajectories,
+    )
+
+
+# ------------------------------------------------------------------ continuous feeder
+@dataclass
+class FeederPlan:
+    """An orienting strategy laid out in space along +x: zone k holds a squeeze line at
+    the plan's k-th angle (continuing where the last ended) plus a transport push along
+    the lane, so parts entering at the inlet (left) leave at the outlet (right) in one
+    orientation, with one constant field.
+
+    Attributes
+    ----------
+    field : Zoned
+    realised : Field
+        What the device produces (the compiled grid on arrays).
+    orientation : float
+        Predicted outlet orientation (rad, modulo ``2 pi / k``).
+    symmetry_order : int
+    angle_tol : float
+    exact : bool
+        The device realises the layout exactly.
+    notes : list of str
+    """
+
+    part: Part
+    device: DeviceProfile
+    field: Zoned
+    realised: object
+    orientation: float
+    symmetry_order: int
+    angle_tol: float
+    exact: bool
+    transit_time: float
+    notes: list
+
+
+def plan_feeder(
+    part: Part, device, options: PlanOptions | None = None, transport=None
+) -> FeederPlan:
+    """Lay Goldberg's squeeze plan for ``part`` out as zones along the device's x axis.
+
+    ``transport`` is the push along the lane relative to the squeeze strength (a squeeze
+    line holds the part against the push's normal component); default 1 on binary
+    arrays (one more actuator on per pixel), 0.5 elsewhere.
+
+    Raises
+    ------
+    PlanningError
+        When the part has no orienting squeeze plan, the device cannot approximate the
+        layout, or the outlet orientation is not unique.
+    """
+    from .equilibria import squeeze_analysis
+    from .families import orienting_plan
+
+    opts = options or PlanOptions()
+    dev = device if isinstance(device, DeviceProfile) else load_device(device)
+    if transport is None:
+        transport = 1.0 if dev.kind == "array" and dev.magnitude_mode == "binary" else 0.5
+    analysis = squeeze_analysis(part)
+    period, k, func, goldberg = orienting_plan(part, analysis, "feed")
+    angles = np.asarray(goldberg.angles, dtype=float)
+    # turn the whole plan (its angles are relative) so every line leans least from the lane
+    best = None
+    for phi in np.radians(np.arange(0.0, 180.0, 45.0 if dev.kind == "array" else 5.0)):
+        lean = np.abs(
+            np.remainder(angles - angles[0] + phi + 0.5 * math.pi, math.pi) - 0.5 * math.pi
+        )
+        if best is None or lean.max() < best[0]:
+            best = (lean.max(), phi)
+    lean_max, phi = best
+    if lean_max > math.radians(60.0):
+        raise PlanningError(
+            f"feed: the plan needs a squeeze line {math.degrees(lean_max):.0f} deg from the lane; "
+            "parts cannot be transported along it"
+        )
+    lines = np.remainder(angles - angles[0] + phi + 0.5 * math.pi, math.pi) - 0.5 * math.pi
+    ws = dev.workspace
+    m = dev.force_per_area
+    r = part.mass.radius
+    length = ws.xmax - ws.xmin
+    inlet = ws.xmin + 2.0 * r
+    edges = np.concatenate(
+        [[ws.xmin], inlet + (length - 2.0 * r) * np.arange(1, len(lines) + 1) / len(lines)]
+    )
+    edges[-1] = ws.xmax
+    centre = DeviceContext(dev).centre
+    y = float(centre[1])
+    zone_fields = []
+    for i, a in enumerate(lines):
+        x0 = edges[i]
+        zone_fields.append(
+            Squeeze(float(a), (float(x0), y), m)
+            + Constant((transport * m * math.cos(a), transport * m * math.sin(a)))
+        )
+        y += (edges[i + 1] - x0) * math.tan(a)
+        if not (ws.ymin + r <= y <= ws.ymax - r):
+            raise PlanningError(
+                "feed: the zones' squeeze lines leave the device; it is too short for the plan"
+            )
+    field = Zoned(edges, zone_fields, ws.ymin, ws.ymax)
+    exact = True
+    realised = field
+    notes = [
+        f"feeder: {len(lines)} zone(s) along +x with squeeze lines at "
+        f"{', '.join(f'{math.degrees(a):.0f}' for a in lines)} deg and a transport push of "
+        f"{transport:g} x the squeeze strength"
+    ]
+    if dev.kind != "ideal":
+        try:
+            compiled = compile_field(field, dev)
+        except NotRealisableError:
+            compiled = compile_field(field, dev, nearest=True)
+        exact = compiled.exact
+        realised = compiled.realised
+        if not exact:
+            notes.append(
+                f"{dev.name} approximates the layout (realised rms error "
+                f"{compiled.errors.get('relative_rms', float('nan')):.2f} of full force)"
+            )
+    speed = dev.dynamics.translational_mobility * transport * m
+    transit = length / speed
+    # the outlet orientation: one part at a time (no contacts) from random inlet states
+    rng = np.random.default_rng(opts.seed + 7)
+    n = max(24, opts.duration_samples)
+    th = rng.uniform(0.0, 2.0 * math.pi, n)
+    ys = rng.uniform(ws.ymin + r, ws.ymax - r, n)
+    cents = np.column_stack([np.full(n, inlet), ys])
+    res = simulate(
+        realised,
+        part,
+        part.pose_from_centroid(cents, th),
+        1.5 * transit,
+        dev.dynamics,
+        PLANNING_SETTLE,
+        stop_when_settled=False,
+        record=True,
+    )
+    _, ang_tol = plan_tolerances(part, opts)
+    outlet = []
+    for traj in res.trajectories:
+        cx = part.centroid_world(traj[:, 1:4])[:, 0]
+        hit = np.flatnonzero(cx >= ws.xmax - r)
+        if hit.size:
+            outlet.append(traj[hit[0], 3])
+    if len(outlet) < n:
+        raise PlanningError(
+            f"feed: {n - len(outlet)} of {n} parts did not reach the outlet in "
+            f"{1.5 * transit:.1f} s"
+        )
+    period = 2.0 * math.pi / k
+    ref = float(np.remainder(outlet[0], period))
+    spread = np.abs(np.remainder(np.asarray(outlet) - ref + 0.5 * period, period) - 0.5 * period)
+    if spread.max() > 2.0 * ang_tol:
+        raise PlanningError(
+            f"feed: parts leave the outlet in more than one orientation (spread "
+            f"{math.degrees(spread.max()):.1f} deg)"
+        )
+    notes.append(
+        f"outlet orientation {math.degrees(ref):.1f} deg modulo {math.degrees(period):.0f} deg from "
+        f"{n} single-part runs; transit about {transit:.1f} s"
+    )
+    return FeederPlan(part, dev, field, realised, ref, k, 2.0 * ang_tol, exact, transit, notes)
+
+
+@dataclass
+class FeedOutcome:
+    entered: int
+    delivered: int
+    oriented: int
+    jammed: int
+    duration: float
+    max_overlap: float
+    outlet_angles: list
+    trajectories: list
+
+    @property
+    def throughput_per_min(self):
+        return 60.0 * self.delivered / self.duration if self.duration > 0 else 0.0
+
+
+def run_feeder(
+    plan: FeederPlan, rate_per_min=30.0, duration=60.0, seed=0, record=False, progress=None
+) -> FeedOutcome:
+    """A stream of parts at ``rate_per_min`` entering at the inlet (random lateral place
+    and orientation) for ``duration`` seconds, with contacts; a part is delivered when its
+    centroid reaches the outlet, and jammed when it is still on the device after three
+    nominal transits."""
+    if not (math.isfinite(rate_per_min) and rate_per_min > 0):
+        raise ValueError(
+            f"--rate must be a positive number of parts per minute, got {rate_per_min!r}"
+        )
+    if not (math.isfinite(duration) and duration > 0):
+        raise ValueError(f"--duration must be a positive number of seconds, got {duration!r}")
+    part, dev = plan.part, plan.device
+    ws: Workspace = dev.workspace
+    r = part.mass.radius
+    rng = np.random.default_rng(seed)
+    world = ContactWorld(
+        [], np.zeros((0, 3)), ws, "wall", dev.dynamics, open_sides=("right",), length=r
+    )
+    from .dynamics import characteristic_time
+
+    tau = characteristic_time(plan.realised, part, dev.dynamics)
+    dt = 0.1 * tau
+    ticks = int(math.ceil(duration / dt))
+    dt = duration / ticks
+    gap = 60.0 / rate_per_min
+    next_arrival, waiting = 0.0, 0
+    entered_at, outlet, delivered_idx = [], [], set()
+    worst = 0.0
+    trajectories = []
+    for k in range(ticks):
+        t = k * dt
+        while next_arrival <= t:
+            waiting += 1
+            next_arrival += gap
+        if waiting:
+            pose_c = np.array(
+                [ws.xmin + 1.05 * r, rng.uniform(ws.ymin + 1.05 * r, ws.ymax - 1.05 * r)]
+            )
+            pose = part.pose_from_centroid(pose_c[None], np.array([rng.uniform(0, 2 * math.pi)]))[
+                0
+            ]
+            if world.add(part, pose):
+                waiting -= 1
+                entered_at.append(t)
+        world.advance(plan.realised, dt)
+        if world.bodies:
+            cents = world.centroids()
+            for i in np.flatnonzero((cents[:, 0] >= ws.xmax) & ~world.lost):
+                outlet.append(float(world.poses[i, 2]))
+                delivered_idx.add(int(i))
+                world.remove(int(i))
+        if k % 10 == 0:
+            worst = max(worst, world.overlap()[0])
+        if record and k % 4 == 0:
+            trajectories.append((t, world.poses.copy(), world.lost.copy()))
+        if progress is not None:
+            progress((k + 1) / ticks)
+    period = 2.0 * math.pi / plan.symmetry_order
+    gaps = np.abs(
+        np.remainder(np.asarray(outlet) - plan.orientation + 0.5 * period, period) - 0.5 * period
+    )
+    oriented = int((gaps <= plan.angle_tol).sum())
+    on_device = [i for i in range(len(world.bodies)) if not world.lost[i]]
+    jammed = sum(1 for i in on_device if duration - entered_at[i] > 3.0 * plan.transit_time)
+    return FeedOutcome(
+        len(entered_at), len(outlet), oriented, jammed, duration, worst, outlet, trajectories
+    )

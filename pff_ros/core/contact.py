@@ -1,0 +1,495 @@
+"""Many rigid parts at once: the first-order field motion of every part, plus
+non-penetration between parts and against the device's rim, by Chipmunk2D (pymunk).
+
+Each tick the one integrator (:class:`~pff_ros.core.dynamics.Stepper`, implicit, so stiff
+squeeze lines do not chatter) moves every part as if it were alone; the displacement
+over the tick becomes the body's velocity, and pymunk's contact solver changes only what
+contacts forbid.  Bodies carry no momentum between sub-steps (velocities are imposed
+afresh), and a body's mass is ``A / mt`` and its moment ``J / mr``: a contact impulse
+then moves parts as a force moves them in the viscous model.  With no contact the
+result is the single-part integrator's, to rounding.
+
+Length unit inside pymunk: the smallest part radius (so the solver's slop and bias are
+relative to the parts); time unit: seconds.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pymunk
+import shapely
+
+from .devices import Workspace
+from .dynamics import Dynamics, Stepper, characteristic_time
+from .part import Part, wrap_angle
+
+#: Penetration the solver allows, in part radii (pymunk's collision slop).
+SLOP = 2e-3
+#: Solver iterations per sub-step.
+ITERATIONS = 20
+#: Largest free displacement per contact sub-step, in part radii.
+MAX_SUBSTEP_TRAVEL = 0.02
+#: Contact skin, in part radii: shapes collide this far out (pymunk's polygon radius), so
+#: contacts begin before the true outlines meet and a sub-step cannot carry one part into
+#: another; parts at rest against each other keep a gap of about two skins.
+SKIN = 0.02
+#: Fraction of a penetration left after one sub-step (pymunk's collision bias, per step).
+BIAS_REMAINING = 0.1
+
+
+def convex_pieces(part: Part):
+    """Convex polygons (body frame, m) whose union is the part: each convex pad as it
+    is, a nonconvex pad or one with holes as the triangles of shapely's constrained
+    Delaunay triangulation."""
+    out = []
+    for pad in part.pads:
+        if not pad.interiors and abs(pad.convex_hull.area - pad.area) <= 1e-9 * pad.area:
+            out.append(np.asarray(pad.exterior.coords)[:-1])
+            continue
+        tris = shapely.constrained_delaunay_triangles(pad)
+        out.extend(
+            np.asarray(t.exterior.coords)[:-1] for t in tris.geoms if t.area > 1e-12 * pad.area
+        )
+    return out
+
+
+def max_overlap_fraction(parts, poses):
+    """Largest pairwise overlap area over the smaller part's area, and the pair (see
+    :func:`overlap_stats` for the area too).
+
+    Parameters
+    ----------
+    parts : list of Part
+        One per pose.
+    poses : ndarray (P, 3)
+
+    Returns
+    -------
+    fraction : float
+    pair : tuple of int or None
+    """
+    frac, _, pair = overlap_stats(parts, poses)
+    return frac, pair
+
+
+def overlap_stats(parts, poses):
+    """``(fraction, area_m2, pair)``: the largest pairwise overlap over the smaller part's
+    area, the largest overlap area (m^2), and the pair with the largest fraction (None
+    when nothing overlaps).  Pairs come from a shapely STRtree, areas from vectorised
+    shapely intersections."""
+    if len(poses) < 2:
+        return 0.0, 0.0, None
+    geoms = np.array([p.world_geometry(q) for p, q in zip(parts, poses)], dtype=object)
+    tree = shapely.STRtree(geoms)
+    left, right = tree.query(geoms, predicate="intersects")
+    keep = left < right
+    left, right = left[keep], right[keep]
+    if not left.size:
+        return 0.0, 0.0, None
+    inter = shapely.area(shapely.intersection(geoms[left], geoms[right]))
+    smaller = np.minimum(shapely.area(geoms[left]), shapely.area(geoms[right]))
+    frac = inter / smaller
+    k = int(np.argmax(frac))
+    return float(frac[k]), float(inter.max()), (int(left[k]), int(right[k]))
+
+
+def touching_pairs(parts, poses, gap):
+    """Pairs of parts closer than ``gap`` (m): in contact (``contact_gap`` of a world)."""
+    if len(poses) < 2:
+        return []
+    geoms = np.array([p.world_geometry(q) for p, q in zip(parts, poses)], dtype=object)
+    tree = shapely.STRtree(geoms)
+    left, right = tree.query(geoms, predicate="dwithin", distance=gap)
+    keep = left < right
+    return sorted(zip(left[keep].tolist(), right[keep].tolist()))
+
+
+@dataclass
+class BatchReport:
+    """What a batch run did.
+
+    Attributes
+    ----------
+    poses : ndarray (P, 3)
+        Final poses (body origin, world frame, theta in [0, 2 pi)).
+    lost : ndarray (P,) of bool
+        Centroid left the active area (``boundary: open``).
+    max_overlap : float
+        Largest pairwise overlap area over the smaller part's area at any checked tick.
+    max_overlap_m2 : float
+        Largest pairwise overlap area (m^2) at any checked tick.
+    trajectories : list of ndarray
+        ``[t, x, y, theta]`` rows per part, when recorded.
+    """
+
+    poses: np.ndarray
+    lost: np.ndarray
+    max_overlap: float
+    max_overlap_m2: float
+    trajectories: list
+
+
+class ContactWorld:
+    """Rigid parts of one or several types on a device, under whatever field is applied.
+
+    Parameters
+    ----------
+    parts : list of Part
+        One entry per part (the same Part object for parts of one type).
+    poses : array_like (P, 3)
+        Start poses; overlapping starts are refused (ValueError naming the pair).
+    workspace : Workspace
+        The device's active area.
+    boundary : {"wall", "open"}
+        ``wall``: the rim stops parts; ``open``: a part whose centroid leaves the area is
+        lost (and no longer simulated).
+    dynamics : Dynamics
+    friction : float
+        Coulomb friction between parts (and with the rim).
+    open_sides : iterable of str, optional
+        With ``wall``, sides without a wall (``"left"``, ``"right"``, ``"bottom"``,
+        ``"top"``): a feeder's inlet and outlet.
+    overlap_tol : float
+        Start poses overlapping by more than this fraction of a part are refused.
+    length : float, optional
+        pymunk's length unit (m); default the smallest part radius (needed when the world
+        starts empty).
+    """
+
+    def __init__(
+        self,
+        parts,
+        poses,
+        workspace: Workspace,
+        boundary="wall",
+        dynamics=Dynamics(),
+        friction=0.3,
+        open_sides=(),
+        overlap_tol=0.01,
+        length=None,
+    ):
+        poses = np.atleast_2d(np.asarray(poses, dtype=float)).reshape(-1, 3)
+        if len(parts) != len(poses):
+            raise ValueError(f"{len(parts)} part types given for {len(poses)} poses")
+        if boundary not in ("wall", "open"):
+            raise ValueError(f"boundary must be 'wall' or 'open', got {boundary!r}")
+        if not np.all(np.isfinite(poses)):
+            raise ValueError("start poses must be finite")
+        self.parts = list(parts)
+        self.workspace, self.boundary, self.dynamics = workspace, boundary, dynamics
+        self.friction = float(friction)
+        if length is None:
+            length = min(p.mass.radius for p in self.parts) if self.parts else None
+        if length is None or not length > 0:
+            raise ValueError("a world with no parts needs its length scale (the parts' radius, m)")
+        self.length = float(length)
+        self.space = pymunk.Space()
+        self.space.iterations = ITERATIONS
+        self.space.collision_slop = SLOP
+        self.space.damping = 1.0
+        self.bodies, self.lost = [], np.zeros(0, dtype=bool)
+        self._types = {}  # id(part) -> (part, [indices])
+        self._steppers = {}
+        self._pieces = {}
+        self.time = 0.0
+        if boundary == "wall":
+            self._add_walls(set(open_sides))
+        if len(poses):
+            frac, pair = max_overlap_fraction(self.parts, poses)
+            if frac > overlap_tol:
+                raise ValueError(
+                    f"start poses overlap: parts {pair[0]} and {pair[1]} share {100 * frac:.1f} % of the "
+                    f"smaller one's area (allowed {100 * overlap_tol:g} %); place them apart"
+                )
+        for part, pose in zip(self.parts, poses):
+            self._add_body(part, pose)
+        self._rebuild_steppers()
+
+    # -------------------------------------------------------------- building
+    def _add_walls(self, open_sides):
+        L = self.length
+        ws = self.workspace
+        x0, y0, x1, y1 = ws.xmin / L, ws.ymin / L, ws.xmax / L, ws.ymax / L
+        r = 0.05
+        sides = {
+            "bottom": ((x0, y0 - r), (x1, y0 - r)),
+            "top": ((x0, y1 + r), (x1, y1 + r)),
+            "left": ((x0 - r, y0), (x0 - r, y1)),
+            "right": ((x1 + r, y0), (x1 + r, y1)),
+        }
+        for name, (a, b) in sides.items():
+            if name in open_sides:
+                continue
+            seg = pymunk.Segment(self.space.static_body, a, b, r)
+            seg.friction = self.friction
+            self.space.add(seg)
+
+    def _body_pieces(self, part):
+        key = id(part)
+        if key not in self._pieces:
+            c = part.mass.centroid
+            self._pieces[key] = [(piece - c) / self.length for piece in convex_pieces(part)]
+        return self._pieces[key]
+
+    def _add_body(self, part, pose):
+        L, dyn = self.length, self.dynamics
+        mass = (part.mass.area / L**2) / dyn.translational_mobility
+        moment = (
+            mass
+            * (part.mass.polar_moment / part.mass.area)
+            / L**2
+            * (dyn.translational_mobility / dyn.rotational_mobility)
+        )
+        body = pymunk.Body(mass, moment)
+        centroid = part.centroid_world(np.asarray(pose)[None])[0]
+        body.position = tuple(centroid / L)
+        body.angle = float(pose[2])
+        shapes = []
+        for verts in self._body_pieces(part):
+            shape = pymunk.Poly(body, [tuple(v) for v in verts], radius=SKIN)
+            shape.friction = self.friction
+            shape.elasticity = 0.0
+            shapes.append(shape)
+        self.space.add(body, *shapes)
+        self.bodies.append(body)
+        self.lost = np.append(self.lost, False)
+
+    def _rebuild_steppers(self):
+        self._types = {}
+        for i, part in enumerate(self.parts):
+            self._types.setdefault(id(part), (part, []))[1].append(i)
+        old = self._steppers
+        self._steppers = {}
+        for key, (part, idx) in self._types.items():
+            prev = old.get(key)
+            st = Stepper(part, self.poses[idx], self.dynamics)
+            if prev is not None and len(prev.y) == len(idx):
+                st.h, st.stepper = prev.h, prev.stepper
+            self._steppers[key] = st
+
+    def add(self, part: Part, pose, overlap_tol=0.01):
+        """Place one more part (a feeder's inlet); False, and nothing added, when it would
+        overlap a part already there."""
+        pose = np.asarray(pose, dtype=float).reshape(3)
+        if len(self.bodies):
+            new = part.world_geometry(pose)
+            for q, p, gone in zip(self.poses, self.parts, self.lost):
+                if not gone and new.intersection(p.world_geometry(q)).area > overlap_tol * min(
+                    new.area, p.mass.area
+                ):
+                    return False
+        self.parts.append(part)
+        self._add_body(part, pose)
+        self._rebuild_steppers()
+        return True
+
+    def remove(self, index):
+        """Take part ``index`` off the device (delivered or lost): it stops being simulated."""
+        body = self.bodies[index]
+        if body.space is not None:
+            self.space.remove(body, *body.shapes)
+        self.lost[index] = True
+
+    # -------------------------------------------------------------- state
+    @property
+    def poses(self):
+        """Poses ``(P, 3)`` (body origin, world frame, theta in [0, 2 pi))."""
+        if not self.bodies:
+            return np.zeros((0, 3))
+        L = self.length
+        out = np.empty((len(self.bodies), 3))
+        for i, (part, b) in enumerate(zip(self.parts, self.bodies)):
+            c = np.array(b.position) * L
+            out[i] = part.pose_from_centroid(c[None], np.array([b.angle]))[0]
+        out[:, 2] = wrap_angle(out[:, 2])
+        return out
+
+    def centroids(self):
+        L = self.length
+        return np.array([np.array(b.position) * L for b in self.bodies]).reshape(-1, 2)
+
+    @property
+    def contact_gap(self):
+        """Distance (m) under which two parts count as touching: a little over two skins."""
+        return 3.0 * SKIN * self.length
+
+    def active(self):
+        return np.flatnonzero(~self.lost)
+
+    # -------------------------------------------------------------- motion
+    def substeps(self, field, dt):
+        """Contact sub-steps of a tick: the free displacement of a sub-step stays below
+        ``MAX_SUBSTEP_TRAVEL`` part radii."""
+        if field is None or not self.bodies:
+            return 1
+        worst = 0.0
+        for part, _ in self._types.values():
+            tau = characteristic_time(field, part, self.dynamics)
+            if math.isfinite(tau):
+                worst = max(worst, dt / tau)  # radii per tick at full speed
+        return max(1, int(math.ceil(worst / MAX_SUBSTEP_TRAVEL)))
+
+    def advance(self, field, dt, s=None):
+        """Move every part ``dt`` seconds under ``field`` (None: nothing moves).
+
+        The free (field-only) motion over the tick comes from the implicit integrator;
+        its displacement over ``dt`` is the velocity the contact solver starts from in
+        each of the tick's sub-steps.  Chipmunk moves a body before it solves, so the
+        first sub-step moves unconstrained by at most ``MAX_SUBSTEP_TRAVEL`` radii, which
+        the contact skin absorbs; the later ones move with the solved velocities.  With
+        no contact every part ends exactly where the integrator put it.
+        """
+        if field is None or dt <= 0 or not self.bodies:
+            self.time += max(dt, 0.0)
+            return
+        L = self.length
+        cents = self.centroids()
+        thetas = np.array([b.angle for b in self.bodies])
+        for key, (part, idx) in self._types.items():
+            idx = np.asarray(idx)
+            st = self._steppers[key]
+            st.y = np.column_stack([cents[idx], thetas[idx]])
+            st.advance(field, dt, s)
+            v = (st.y[:, :2] - cents[idx]) / (L * dt)
+            w = (st.y[:, 2] - thetas[idx]) / dt
+            for k, i in enumerate(idx):
+                b = self.bodies[i]
+                b.velocity = (float(v[k, 0]), float(v[k, 1]))
+                b.angular_velocity = float(w[k])
+        n = self.substeps(field, dt)
+        # penetration of the skin is corrected within a sub-step (pymunk's default takes
+        # a second of model time, while a squeeze pushes every tick)
+        self.space.collision_bias = BIAS_REMAINING ** (n / dt)
+        for _ in range(n):
+            self.space.step(dt / n)
+        for b in self.bodies:  # no momentum: the next tick starts from its own free motion
+            b.velocity = (0.0, 0.0)
+            b.angular_velocity = 0.0
+        self.time += dt
+        if self.boundary == "open":
+            self._mark_lost()
+
+    def _mark_lost(self):
+        inside = self.workspace.contains(self.centroids())
+        for i in np.flatnonzero(~inside & ~self.lost):
+            self.remove(int(i))
+
+    def overlap(self):
+        """``(fraction, area_m2)``: the largest pairwise overlap among the parts still on
+        the device (over the smaller part's area, and in m^2)."""
+        idx = self.active()
+        frac, area, _ = overlap_stats([self.parts[i] for i in idx], self.poses[idx])
+        return frac, area
+
+
+def simulate_batch(
+    field,
+    parts,
+    poses,
+    duration,
+    workspace: Workspace,
+    boundary="wall",
+    dynamics=Dynamics(),
+    dt=None,
+    record_every=None,
+    check_every=10,
+    world=None,
+    progress=None,
+):
+    """Run many parts with contacts under one field for ``duration`` seconds.
+
+    Parameters
+    ----------
+    field : Field
+    parts : list of Part
+    poses : array_like (P, 3)
+    duration : float
+    workspace : Workspace
+    boundary : {"wall", "open"}
+    dynamics : Dynamics
+    dt : float, optional
+        Tick length (s); default a tenth of the fastest part's characteristic time.
+    record_every : int, optional
+        Record poses every so many ticks.
+    check_every : int
+        Measure the largest overlap every so many ticks (and at the end).
+    world : ContactWorld, optional
+        Continue an existing world instead of building one (``parts``/``poses`` unused).
+    progress : callable, optional
+        ``progress(fraction)`` after each tick.
+
+    Returns
+    -------
+    BatchReport, ContactWorld
+    """
+    if world is None:
+        world = ContactWorld(parts, poses, workspace, boundary, dynamics)
+    if dt is None:
+        taus = [characteristic_time(field, p, world.dynamics) for p in set(world.parts)]
+        taus = [t for t in taus if math.isfinite(t)]
+        dt = 0.1 * min(taus) if taus else duration
+    ticks = max(1, int(math.ceil(duration / dt)))
+    h = duration / ticks
+    trajectories = (
+        [[np.concatenate([[world.time], p])] for p in world.poses] if record_every else []
+    )
+    worst, worst_m2 = world.overlap()
+    for k in range(ticks):
+        world.advance(field, h)
+        if record_every and (k % record_every == 0 or k == ticks - 1):
+            for i, p in enumerate(world.poses):
+                trajectories[i].append(np.concatenate([[world.time], p]))
+        if k % check_every == 0 or k == ticks - 1:
+            frac, area = world.overlap()
+            worst, worst_m2 = max(worst, frac), max(worst_m2, area)
+        if progress is not None:
+            progress((k + 1) / ticks)
+    trajs = [np.vstack(t) for t in trajectories] if record_every else []
+    return BatchReport(world.poses, world.lost.copy(), worst, worst_m2, trajs), world
+
+
+def random_drop(parts, workspace: Workspace, rng, attempts=2000, margin=0.0):
+    """Non-overlapping random poses for ``parts`` on the workspace (random sequential
+    placement; any orientation, the whole part on the device).
+
+    Raises
+    ------
+    ValueError
+        When the parts do not fit after ``attempts`` tries for one of them.
+    """
+    placed, geoms = [], []
+    tree_geoms = []
+    for i, part in enumerate(parts):
+        for _ in range(attempts):
+            pose = workspace.random_starts(part, 1, rng)[0]
+            g = part.world_geometry(pose)
+            if margin > 0:
+                g_test = g.buffer(margin)
+            else:
+                g_test = g
+            if not any(g_test.intersects(o) for o in tree_geoms):
+                placed.append(pose)
+                geoms.append(g)
+                tree_geoms.append(g)
+                break
+        else:
+            raise ValueError(
+                f"could not drop part {i + 1} of {len(parts)} without overlap: the device is too "
+                "crowded"
+            )
+    return np.array(placed).reshape(-1, 3)
+
+
+__all__ = [
+    "BatchReport",
+    "ContactWorld",
+    "convex_pieces",
+    "max_overlap_fraction",
+    "overlap_stats",
+    "random_drop",
+    "simulate_batch",
+    "touching_pairs",
+]
