@@ -353,10 +353,17 @@ def _run_strategy(args):
 
     strategy = _load_strategy(args.strategy)
     ws = strategy_workspace(strategy)
+    if strategy.family == "batch":
+        # many parts at once, with contacts: --starts is the number of parts dropped
+        from .core.batch import batch_plan_from_strategy, run_batch
+
+        bp = batch_plan_from_strategy(strategy)
+        out = run_batch(bp, args.starts, seed=args.seed, record=True)
+        return strategy, out.starts, out.final, out.trajectories, bp.realised, ws
     starts = ws.random_starts(strategy.part, args.starts, np.random.default_rng(args.seed))
     fields = realised_fields(strategy)
     final, runs = execute(strategy, starts, fields=fields, record=True)
-    return strategy, starts, final, runs, fields, ws
+    return strategy, starts, final, [r.trajectories for r in runs], fields, ws
 
 
 def _plot_run(args, out):
@@ -375,7 +382,7 @@ def _plot_run(args, out):
         labels,
         starts,
         final,
-        [r.trajectories for r in runs],
+        runs,
         out,
         extent=(ws.xmin, ws.ymin, ws.xmax, ws.ymax),
         predicted=strategy.predicted.poses if strategy.predicted else None,
@@ -392,13 +399,159 @@ def cmd_animate(args):
     animate_run(
         strategy.part,
         strategy,
-        [r.trajectories for r in runs],
+        runs,
         args.output,
         fields=fields,
         frames=args.frames,
         extent=(ws.xmin, ws.ymin, ws.xmax, ws.ymax),
     )
     _emit(args, {"animation": args.output}, f"animation written to {args.output}")
+    return 0
+
+
+def cmd_batch(args):
+    from .core.batch import plan_batch, run_batch
+    from .core.devices import DEFAULT_DEVICE, load_device
+    from .core.planner import PlanOptions
+
+    part = load_part(args.part)
+    device = load_device(args.device or DEFAULT_DEVICE)
+    bar = Progress("batch: planning and measuring the capacity", not args.json)
+    bp = plan_batch(part, device, PlanOptions(seed=args.seed), progress=bar)
+    bar.done()
+    n = args.parts if args.parts is not None else bp.capacity or 1
+    bar = Progress(f"batch: {n} parts with contacts", not args.json)
+    out = run_batch(bp, n, seed=args.seed, record=bool(args.plot or args.gif), progress=bar)
+    bar.done()
+    s = bp.strategy
+    if args.output:
+        with open(args.output, "w", encoding="utf-8") as fh:
+            fh.write(s.dumps(indent=1))
+    pictures = _batch_pictures(args, s, bp, out, device.workspace)
+    if args.json:
+        print(
+            json.dumps(
+                {
+                    "part": part.name,
+                    "device": device.name,
+                    "parts": int(n),
+                    "cells": bp.cells,
+                    "final": out.final.tolist(),
+                    "oriented": out.oriented.tolist(),
+                    "max_overlap_m2": out.max_overlap_m2,
+                    "strategy": s.to_json(),
+                }
+            )
+        )
+        return 0 if out.oriented.all() else 1
+    lines = [f"{part.name} on {device.name}: {n} parts dropped at random (seed {args.seed})"]
+    lines += [f"  {note}" for note in bp.notes]
+    if bp.capacity is not None and n > bp.capacity:
+        lines.append(
+            f"  warning: {n} parts are more than the tested capacity {bp.capacity}: some may share a cell"
+        )
+    for i, (st, f, ok, jam) in enumerate(zip(out.starts, out.final, out.oriented, out.jammed)):
+        state = (
+            "singulated and oriented"
+            if ok
+            else "JAMMED (shares a cell)"
+            if jam
+            else "MISSED (between cells)"
+        )
+        lines.append(
+            f"  part {i + 1:3d}: ({st[0] * 1e3:+7.3f}, {st[1] * 1e3:+7.3f}) mm {math.degrees(st[2]):6.1f} deg"
+            f" -> ({f[0] * 1e3:+7.3f}, {f[1] * 1e3:+7.3f}) mm {math.degrees(f[2]):7.2f} deg  "
+            f"cell {out.cell[i] + 1:3d}  {state}"
+        )
+    lines.append(f"result: {out.summary()}; largest overlap {out.max_overlap_m2 * 1e6:.4f} mm^2")
+    lines += [f"picture written to {p}" for p in pictures]
+    print("\n".join(lines))
+    return 0 if out.oriented.all() else 1
+
+
+def _batch_pictures(args, strategy, bp, out, ws):
+    from .core.fields import field_label
+
+    written = []
+    extent = (ws.xmin, ws.ymin, ws.xmax, ws.ymax)
+    if args.plot:
+        from .viz import plot_run
+
+        labels = [(field_label(st.field), f) for st, f in zip(strategy.steps, bp.realised)]
+        plot_run(
+            strategy.part,
+            labels,
+            out.starts,
+            out.final,
+            out.trajectories,
+            args.plot,
+            extent=extent,
+            predicted=strategy.predicted.poses,
+            cells=bp.trap.field,
+            title=f"{len(out.final)} x {strategy.part.name} on {strategy.device}: {out.summary()}",
+        )
+        written.append(args.plot)
+    if args.gif:
+        from .viz import animate_run
+
+        animate_run(
+            strategy.part,
+            strategy,
+            out.trajectories,
+            args.gif,
+            fields=bp.realised,
+            extent=extent,
+            cells=bp.trap.field,
+        )
+        written.append(args.gif)
+    return written
+
+
+def cmd_feed(args):
+    from .core.batch import plan_feeder, run_feeder
+    from .core.devices import DEFAULT_DEVICE, load_device
+    from .core.planner import PlanOptions
+
+    part = load_part(args.part)
+    device = load_device(args.device or DEFAULT_DEVICE)
+    fp = plan_feeder(part, device, PlanOptions(seed=args.seed))
+    bar = Progress("feed", not args.json)
+    out = run_feeder(
+        fp, args.rate, args.duration, seed=args.seed, record=bool(args.gif), progress=bar
+    )
+    bar.done()
+    if args.gif:
+        from .viz import animate_feed
+
+        animate_feed(fp, out, args.gif)
+    if args.json:
+        print(
+            json.dumps(
+                {
+                    "part": part.name,
+                    "device": device.name,
+                    "entered": out.entered,
+                    "delivered": out.delivered,
+                    "oriented": out.oriented,
+                    "jammed": out.jammed,
+                    "throughput_per_min": out.throughput_per_min,
+                    "field": fp.field.to_json(),
+                }
+            )
+        )
+        return 0
+    lines = [
+        f"{part.name} feeder on {device.name}: {args.rate:g} parts/min for {args.duration:g} s (seed {args.seed})"
+    ]
+    lines += [f"  {note}" for note in fp.notes]
+    lines.append(
+        f"result: {out.entered} entered, {out.delivered} delivered ({out.oriented} in the outlet "
+        f"orientation, {out.delivered - out.oriented} not), {out.jammed} jammed; throughput "
+        f"{out.throughput_per_min:.1f} parts/min; largest overlap {100 * out.max_overlap:.2f} % of a part"
+    )
+    if args.gif:
+        lines.append(f"animation written to {args.gif}")
+    print("\n".join(lines))
     return 0
 
 
@@ -577,6 +730,36 @@ def build_parser():
     s.add_argument("--output", default="pff_run.gif")
     s.add_argument("--json", action="store_true")
     s.set_defaults(func=cmd_animate)
+
+    s = sub.add_parser(
+        "batch",
+        help="singulate many parts dropped at random into a trap array and orient them all at once",
+        description="Plans a trap array for PART on the device (cells of whole pixels, each a sink), "
+        "measures how many parts it singulates in every one of 20 seeded random drops (its capacity; "
+        "cached), drops --parts parts at random and runs the strategy with contacts.",
+    )
+    s.add_argument("part")
+    s.add_argument("--parts", type=int, help="parts dropped (default: the capacity)")
+    s.add_argument("--device", help="device profile (default: microcilia)")
+    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--output", help="write the batch strategy JSON here")
+    s.add_argument("--plot", help="PNG of the run, one panel per step")
+    s.add_argument("--gif", help="animated GIF of the run")
+    s.add_argument("--json", action="store_true")
+    s.set_defaults(func=cmd_batch)
+
+    s = sub.add_parser(
+        "feed",
+        help="a continuous feeder: the orienting strategy laid out in space along a transport lane",
+    )
+    s.add_argument("part")
+    s.add_argument("--device", help="device profile (default: microcilia)")
+    s.add_argument("--rate", type=float, default=30.0, help="parts entering per minute")
+    s.add_argument("--duration", type=float, default=90.0, help="simulated seconds")
+    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--gif", help="animated GIF of the stream")
+    s.add_argument("--json", action="store_true")
+    s.set_defaults(func=cmd_feed)
 
     s = sub.add_parser(
         "analyse", help="field analysis: potential, inward-directed criterion, Lemma 4"

@@ -53,8 +53,27 @@ def draw_field(ax, field: Field, extent, n=21, s=None, **kw):
     )
 
 
+def draw_cells(ax, tiled):
+    """The lines between the cells of a trap array (a Tiled field), in mm."""
+    x0, y0 = tiled.origin * MM
+    sx, sy = tiled.cell * MM
+    xs = x0 + sx * np.arange(tiled.cols + 1)
+    ys = y0 + sy * np.arange(tiled.rows + 1)
+    ax.vlines(xs, ys[0], ys[-1], colors="0.75", lw=0.6, ls=":", zorder=0.5)
+    ax.hlines(ys, xs[0], xs[-1], colors="0.75", lw=0.6, ls=":", zorder=0.5)
+
+
 def plot_run(
-    part: Part, steps, starts, finals, trajectories, path, title="", extent=None, predicted=None
+    part: Part,
+    steps,
+    starts,
+    finals,
+    trajectories,
+    path,
+    title="",
+    extent=None,
+    predicted=None,
+    cells=None,
 ):
     """Snapshots of a strategy run: one panel per step with the step's field,
     the part at the step's start poses (light) and end poses (dark), and the
@@ -74,6 +93,8 @@ def plot_run(
         )
     for k, (ax, (label, fld)) in enumerate(zip(axes[0], steps)):
         draw_field(ax, fld, extent, s=0.5 if fld.time_varying else None)
+        if cells is not None:
+            draw_cells(ax, cells)
         for i in range(len(starts)):
             tr = trajectories[k][i]
             ax.add_patch(
@@ -287,7 +308,15 @@ def plot_command_map(compiled, path):
 
 
 def animate_run(
-    part: Part, strategy, trajectories, path, fields=None, frames=60, extent=None, fps=12
+    part: Part,
+    strategy,
+    trajectories,
+    path,
+    fields=None,
+    frames=60,
+    extent=None,
+    fps=12,
+    cells=None,
 ):
     """Animated GIF of a run: parts from every start, the current step's field behind.
     ``trajectories`` is a list per step of per-start ``[t, x, y, theta]`` arrays."""
@@ -325,6 +354,8 @@ def animate_run(
         t = total * frame / max(frames - 1, 1)
         i, poses = pose_at(t)
         draw_field(ax, fields[i], extent, n=17)
+        if cells is not None:
+            draw_cells(ax, cells)
         for k, p in enumerate(poses):
             ax.add_patch(
                 part_patch(part, p, facecolor=colors[k], alpha=0.8, edgecolor="k", lw=0.6)
@@ -335,6 +366,44 @@ def animate_run(
         ax.set_title(f"step {i + 1}/{len(fields)}  t = {t:.1f} s", fontsize=9)
 
     anim = FuncAnimation(fig, draw, frames=frames)
+    anim.save(path, writer=PillowWriter(fps=fps))
+    plt.close(fig)
+    return path
+
+
+def animate_feed(plan, outcome, path, fps=12, max_frames=90):
+    """Animated GIF of a feeder stream: parts (coloured by arrival) entering at the left,
+    turning onto the zone lines and leaving at the right; delivered parts disappear."""
+    from matplotlib.animation import FuncAnimation, PillowWriter
+
+    part, ws = plan.part, plan.device.workspace
+    frames = outcome.trajectories
+    if not frames:
+        raise ValueError("animate_feed needs a run recorded with record=True")
+    step = max(1, len(frames) // max_frames)
+    frames = frames[::step]
+    fig, ax = plt.subplots(figsize=(6, 6))
+    extent = (ws.xmin, ws.ymin, ws.xmax, ws.ymax)
+    colors = plt.cm.viridis(np.linspace(0, 0.9, 12))
+
+    def draw(k):
+        ax.clear()
+        t, poses, lost = frames[k]
+        draw_field(ax, plan.realised, extent, n=17)
+        for i, (p, gone) in enumerate(zip(poses, lost)):
+            if not gone:
+                ax.add_patch(
+                    part_patch(
+                        part, p, facecolor=colors[i % 12], alpha=0.85, edgecolor="k", lw=0.6
+                    )
+                )
+        ax.set_xlim(extent[0] * MM, extent[2] * MM)
+        ax.set_ylim(extent[1] * MM, extent[3] * MM)
+        ax.set_aspect("equal")
+        ax.set_xlabel("x (mm): inlet left, outlet right")
+        ax.set_title(f"{part.name} feeder on {plan.device.name}, t = {t:.1f} s", fontsize=9)
+
+    anim = FuncAnimation(fig, draw, frames=len(frames))
     anim.save(path, writer=PillowWriter(fps=fps))
     plt.close(fig)
     return path

@@ -128,8 +128,10 @@ class BatchPlan:
     realised: list
     notes: list = dc_field(default_factory=list)
 
+    capacity: int | None = None
+
     @property
-    def capacity(self):
+    def cells(self):
         return self.trap.cells
 
 
@@ -173,6 +175,7 @@ def plan_batch(
     options: PlanOptions | None = None,
     single: Strategy | None = None,
     progress=None,
+    capacity=True,
 ) -> BatchPlan:
     """Plan singulation and parallel orienting of many ``part`` on ``device``.
 
@@ -184,6 +187,8 @@ def plan_batch(
     single : Strategy, optional
         The single-part strategy to tile (default: planned here with :func:`plan`).
     progress : callable, optional
+    capacity : bool
+        Measure the singulation capacity (:func:`singulation_capacity`).
 
     Raises
     ------
@@ -226,7 +231,7 @@ def plan_batch(
     )
     predicted = Prediction(poses, single.predicted.symmetry_order, pos_tol, ang_tol)
     notes = [
-        f"trap array: {trap.describe()}; capacity {trap.cells} parts, one per cell",
+        f"trap array: {trap.describe()}",
         f"trap step: coarse radial field in every cell, {trap_time:.2f} s (every start, also beside "
         "the lines between cells, reaches a cell)",
         f"then the {single.family} strategy of {len(single.steps)} step(s) in every cell at once",
@@ -235,13 +240,148 @@ def plan_batch(
     meta = {
         "notes": notes,
         "cells": trap.cells,
-        "capacity": trap.cells,
         "cell_size": trap.field.cell.tolist(),
         "cell_grid": [trap.field.rows, trap.field.cols],
         "single_strategy_family": single.family,
     }
     strategy = Strategy(part, steps, dev.name, "batch", dev.dynamics, predicted, meta)
-    return BatchPlan(strategy, trap, single, realised, notes)
+    bp = BatchPlan(strategy, trap, single, realised, notes)
+    if capacity:
+        bp.capacity = singulation_capacity(bp)
+        meta["capacity"] = bp.capacity
+        notes.insert(
+            1,
+            f"capacity {bp.capacity} parts: every one of {CAPACITY_DROPS} seeded random drops of "
+            f"{bp.capacity} ends singulated and oriented (more parts may share a cell)",
+        )
+    return bp
+
+
+#: Seeded drops of the singulation test that sets a trap array's capacity.
+CAPACITY_DROPS = 20
+#: Bumped whenever the contact model or the trap changes what a drop does.
+CAPACITY_MODEL = "batch-1"
+
+
+def _capacity_cache():
+    import os
+    from pathlib import Path
+
+    base = os.environ.get("PFF_CACHE_DIR") or os.path.join(
+        os.environ.get("XDG_CACHE_HOME", os.path.expanduser("~/.cache")), "pff_ros"
+    )
+    return Path(base) / "capacity.json"
+
+
+def singulates(plan: BatchPlan, n, seed):
+    """Does the trap step alone (with contacts) leave ``n`` parts dropped with ``seed``
+    one per cell, each well inside its cell (centroid within 0.35 cell widths of the
+    sink)?  The orienting steps after it were sized from anywhere in a cell."""
+    s = plan.strategy
+    dev = load_device(s.device)
+    parts = [s.part] * n
+    starts = random_drop(parts, dev.workspace, np.random.default_rng(seed))
+    rep, world = simulate_batch(
+        plan.realised[0],
+        parts,
+        starts,
+        s.steps[0].duration,
+        dev.workspace,
+        dev.boundary,
+        s.dynamics,
+        check_every=10**9,
+    )
+    if rep.lost.any():
+        return False
+    cents = s.part.centroid_world(rep.poses)
+    d = np.linalg.norm(cents[:, None, :] - plan.trap.centres[None], axis=-1)
+    nearest = d.argmin(axis=1)
+    return bool(
+        np.all(d.min(axis=1) <= 0.35 * float(plan.trap.field.cell.min()))
+        and len(set(nearest.tolist())) == n
+    )
+
+
+def drop_succeeds(plan: BatchPlan, n, seed):
+    """Does the whole batch strategy singulate and orient all ``n`` parts of the seeded
+    drop (contacts, realised fields)?"""
+    return bool(run_batch(plan, n, seed=seed).oriented.all())
+
+
+def singulation_capacity(plan: BatchPlan, drops=CAPACITY_DROPS, progress=None):
+    """The most parts for which the whole batch strategy singulates and orients every
+    part in each of ``drops`` seeded random drops (seeds 0, 1, ...), with contacts.
+
+    A quick lower bound comes first (binary search with the trap step alone: one part per
+    cell, well inside it); the whole strategy then checks that bound and one more part at
+    a time until a drop fails (the orienting steps also push a second part out of a cell
+    into a free neighbour, so the whole strategy holds more than the trap alone).  The
+    answer is cached on disk (``$PFF_CACHE_DIR`` or ``~/.cache/pff_ros``) per part,
+    device, strategy and contact model.
+
+    Random drops put two parts in one cell more often the fuller the array, so the
+    capacity is below the number of cells."""
+    import hashlib
+    import json
+
+    s = plan.strategy
+    key = hashlib.sha256(
+        json.dumps(
+            [CAPACITY_MODEL, drops, s.part.to_json(), s.device, [st.to_json() for st in s.steps]],
+            sort_keys=True,
+        ).encode()
+    ).hexdigest()[:24]
+    path = _capacity_cache()
+    try:
+        cache = json.loads(path.read_text())
+    except (OSError, ValueError):
+        cache = {}
+    if key in cache:
+        return int(cache[key])
+    lo, hi = 0, plan.trap.cells
+    while lo < hi:  # the trap alone: fast
+        n = (lo + hi + 1) // 2
+        ok = all(singulates(plan, n, seed) for seed in range(drops))
+        lo, hi = (n, hi) if ok else (lo, n - 1)
+        if progress is not None:
+            progress(0.3 * (1.0 - (hi - lo) / plan.trap.cells))
+    best = 0
+    n = max(lo, 1)
+    while n <= plan.trap.cells and all(drop_succeeds(plan, n, seed) for seed in range(drops)):
+        best = n
+        n += 1
+        if progress is not None:
+            progress(min(0.95, 0.3 + 0.1 * (n - lo)))
+    cache[key] = best
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(cache))
+    except OSError:
+        pass  # a read-only home: measured again next time
+    return best
+
+
+def batch_plan_from_strategy(strategy: Strategy) -> BatchPlan:
+    """The :class:`BatchPlan` of a ``family: batch`` strategy read back from JSON (its
+    first step is the trap array; the capacity is not re-measured)."""
+    if strategy.family != "batch" or not isinstance(strategy.steps[0].field, Tiled):
+        raise ValueError("not a batch strategy: its first step must be a tiled trap field")
+    dev = load_device(strategy.device)
+    trap_field = strategy.steps[0].field
+    k = int(round(float(trap_field.cell[0] / dev.pitch[0]))) if dev.kind == "array" else 0
+    try:
+        _, realised = realise_exactly(dev, [s.field for s in strategy.steps])
+    except NotRealisableError as exc:
+        raise ValueError(f"{dev.name} cannot realise the batch strategy: {exc}") from None
+    cap = strategy.metadata.get("capacity")
+    return BatchPlan(
+        strategy,
+        TrapArray(trap_field, k),
+        strategy,
+        realised,
+        list(strategy.metadata.get("notes", [])),
+        cap if isinstance(cap, int) else None,
+    )
 
 
 @dataclass
@@ -295,10 +435,15 @@ def check_capacity(plan: BatchPlan, n):
     """ValueError with the capacity when ``n`` parts are more than the cells."""
     if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
         raise ValueError(f"--parts must be a whole number >= 1, got {n!r}")
-    if n > plan.capacity:
+    if n > plan.cells:
+        cap = (
+            f"capacity {plan.capacity} (singulated in every seeded drop), "
+            if plan.capacity is not None
+            else ""
+        )
         raise ValueError(
-            f"{n} parts are more than the trap array holds: capacity {plan.capacity} "
-            f"({plan.trap.describe()}) for {plan.strategy.part.name} on {plan.strategy.device}"
+            f"{n} parts are more than the {plan.cells} cells of the trap array for {plan.strategy.part.name} "
+            f"on {plan.strategy.device}: {cap}{plan.trap.describe()}"
         )
 
 
@@ -394,28 +539,46 @@ class FeederPlan:
     notes: list
 
 
+#: Transport pushes tried, fastest first (relative to the squeeze strength).
+TRANSPORTS = (1.0, 0.5, 0.25)
+
+
 def plan_feeder(
     part: Part, device, options: PlanOptions | None = None, transport=None
 ) -> FeederPlan:
     """Lay Goldberg's squeeze plan for ``part`` out as zones along the device's x axis.
 
     ``transport`` is the push along the lane relative to the squeeze strength (a squeeze
-    line holds the part against the push's normal component); default 1 on binary
-    arrays (one more actuator on per pixel), 0.5 elsewhere.
+    line holds the part against the push's normal component).  By default the fastest
+    of ``TRANSPORTS`` whose outlet orientation is unique: a part has to cross the device
+    no faster than it turns onto the line.  On a binary array a push below 1 is dithered
+    over the pixels by the compiler (the notes give the realised error).
 
     Raises
     ------
     PlanningError
         When the part has no orienting squeeze plan, the device cannot approximate the
-        layout, or the outlet orientation is not unique.
+        layout, or no transport gives a unique outlet orientation.
     """
+    if transport is not None:
+        return _plan_feeder(part, device, options, float(transport))
+    reasons = []
+    for tr in TRANSPORTS:
+        try:
+            return _plan_feeder(part, device, options, tr)
+        except PlanningError as exc:
+            reasons.append(f"transport {tr:g}: {exc}")
+    raise PlanningError(
+        "feed: no transport push gives one outlet orientation (" + "; ".join(reasons) + ")"
+    )
+
+
+def _plan_feeder(part, device, options, transport):
     from .equilibria import squeeze_analysis
     from .families import orienting_plan
 
     opts = options or PlanOptions()
     dev = device if isinstance(device, DeviceProfile) else load_device(device)
-    if transport is None:
-        transport = 1.0 if dev.kind == "array" and dev.magnitude_mode == "binary" else 0.5
     analysis = squeeze_analysis(part)
     period, k, func, goldberg = orienting_plan(part, analysis, "feed")
     angles = np.asarray(goldberg.angles, dtype=float)

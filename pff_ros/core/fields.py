@@ -886,6 +886,10 @@ def field_label(field):
         return f"squeeze at {math.degrees(j['angle']) % 180:.0f} deg"
     if t == "scaled":
         return f"{j['factor']:.3g} x {field_label(field.field)}"
+    if t == "tiled":
+        return f"{field_label(field.field)} in every cell"
+    if t == "zoned":
+        return "zones: " + " | ".join(field_label(f) for f in field.fields)
     if t == "sum":
         return " + ".join(field_label(f) for f in field.terms)
     return t.replace("_", " ")

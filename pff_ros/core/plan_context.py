@@ -10,7 +10,11 @@ from .compiler import NotRealisableError, realise_exactly
 from .devices import DeviceProfile, Workspace, load_device
 from .dynamics import PLANNING_SETTLE, Dynamics, SettleRule
 
-FAMILIES = ("squeeze", "radial", "elliptic", "ufo", "grammar")
+#: Every family ``plan`` knows; ``auto`` tries the first four and falls back on the grammar.
+#: ``batch`` (many parts: a trap array and the orienting strategy in every cell) is
+#: only planned when asked for.
+FAMILIES = ("squeeze", "radial", "elliptic", "ufo", "grammar", "batch")
+AUTO_FAMILIES = ("squeeze", "radial", "elliptic", "ufo")
 
 
 class PlanningError(ValueError):

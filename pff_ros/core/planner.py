@@ -11,7 +11,14 @@ from dataclasses import field as dc_field
 
 from .families import FAMILY_FUNCTIONS
 from .part import Part
-from .plan_context import FAMILIES, DeviceContext, PlanningError, PlanOptions, device_context
+from .plan_context import (
+    AUTO_FAMILIES,
+    FAMILIES,
+    DeviceContext,
+    PlanningError,
+    PlanOptions,
+    device_context,
+)
 from .strategy import Strategy
 from .verification import Verification, verify
 
@@ -92,6 +99,30 @@ class _InlineExecutor:
         return map(fn, iterable)
 
 
+def _plan_batch(part, ctx, opts, progress):
+    """``family: batch``: the trap array and the single-part strategy in every cell,
+    checked by one seeded drop of as many parts as fit (at most 8) with contacts."""
+    from .batch import plan_batch, run_batch
+
+    bp = plan_batch(part, ctx.device, opts, progress=progress)
+    notes = list(bp.notes)
+    if opts.verify:
+        n = max(1, min(bp.capacity or bp.cells, 8))
+        out = run_batch(bp, n, seed=opts.seed)
+        bp.strategy.metadata["verification"] = {
+            "drops": 1,
+            "parts": n,
+            "oriented": int(out.oriented.sum()),
+            "jammed": int(out.jammed.sum()),
+            "between_cells": int(out.between.sum()),
+            "max_overlap": out.max_overlap,
+            "seed": opts.seed,
+        }
+        notes.append(f"verification: one seeded drop of {n} parts: {out.summary()}")
+    bp.strategy.metadata["notes"] = notes
+    return PlanResult(bp.strategy, None, notes)
+
+
 def _family_job(job):
     """One family, for an executor: ``(family, strategy or None, reason or None)``."""
     part, device, workspace, fam, opts, progress = job
@@ -155,12 +186,14 @@ def plan(
     """
     opts = options or PlanOptions()
     ctx = device_context(device, workspace)
-    if family != "auto" and family not in FAMILY_FUNCTIONS:
+    if family != "auto" and family not in FAMILIES:
         raise PlanningError(f"unknown family {family!r} (choose auto, {', '.join(FAMILIES)})")
+    if family == "batch":
+        return _plan_batch(part, ctx, opts, progress)
     auto = family == "auto"
     pool = executor if executor is not None else _InlineExecutor()
     here = progress if executor is None else None  # callbacks do not cross processes
-    families = [f for f in FAMILIES if f != "grammar"] if auto else [family]
+    families = list(AUTO_FAMILIES) if auto else [family]
     results, reasons = [], []
     for fam, strat, reason in pool.map(
         _family_job, [(part, ctx.device, ctx.workspace, fam, opts, here) for fam in families]

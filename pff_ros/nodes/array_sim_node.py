@@ -1,12 +1,14 @@
 """``pff_array`` (executable ``array_sim_node``): a simulated actuator array, the
 stand-in for the M-CHIP or microcilia driver.
 
-Subscribes ``array/command`` and checks it against its own device profile; simulates the
-parts with the core first-order dynamics on the realised grid field at ``rate_hz``;
-publishes ``parts/poses`` (geometry_msgs/PoseArray), ``part/pose`` (PoseStamped, the
-first part) and ``/diagnostics``.  Services ``~/reset`` (std_srvs/Trigger) and
-``~/set_enabled`` (std_srvs/SetBool).  With ``publish_clock`` it publishes ``/clock`` and
-runs ``time_scale`` times faster than real time (other nodes: ``use_sim_time``).
+Subscribes ``array/command`` and checks it against its own device profile; simulates up
+to 200 parts (one type, or a mixed batch from ``part.names``) with the core first-order
+dynamics on the realised grid field, with contacts between parts and against the rim
+(:mod:`pff_ros.core.contact`), at ``rate_hz``; publishes ``parts/poses``
+(geometry_msgs/PoseArray), ``part/pose`` (PoseStamped, the first part) and
+``/diagnostics`` (contacts, jams, lost parts).  Services ``~/reset`` (std_srvs/Trigger)
+and ``~/set_enabled`` (std_srvs/SetBool).  With ``publish_clock`` it publishes ``/clock``
+and runs ``time_scale`` times faster than real time (other nodes: ``use_sim_time``).
 """
 
 from __future__ import annotations
@@ -24,10 +26,9 @@ from std_msgs.msg import Float32MultiArray
 from std_srvs.srv import SetBool, Trigger
 
 from ..core.compiler import realised_from_command
+from ..core.contact import ContactWorld, max_overlap_fraction, random_drop, touching_pairs
 from ..core.devices import DEFAULT_DEVICE, device_names, load_device
-from ..core.dynamics import Stepper
 from ..core.library import default_part_name, load_part
-from ..core.sorting import contacts
 from .common import (
     DEFAULT_FRAME,
     ERROR,
@@ -47,6 +48,17 @@ from .common import (
 IDEAL_REFUSAL = (
     "pff_array simulates an actuator array or a plate; the 'ideal' profile has no actuators"
 )
+MAX_PARTS = 200
+
+
+def start_poses_from(values):
+    """``(P, 3)`` start poses from a flat ``[x0, y0, theta0, ...]`` list (ValueError)."""
+    arr = np.asarray(values, dtype=float)
+    if arr.size == 0 or arr.size % 3 or not np.all(np.isfinite(arr)):
+        raise ValueError("start_poses needs finite triples [x, y, theta, ...]")
+    if arr.size // 3 > MAX_PARTS:
+        raise ValueError(f"start_poses: at most {MAX_PARTS} parts, got {arr.size // 3}")
+    return arr.reshape(-1, 3)
 
 
 class ArraySimNode(Node):
@@ -60,17 +72,24 @@ class ArraySimNode(Node):
         )
         d("part.name", default_part_name(), describe("part from config/parts.yaml"))
         d(
+            "part.names",
+            Parameter.Type.STRING_ARRAY,
+            describe(
+                "a mixed batch: one library part per entry (overrides part.name and parts when set)"
+            ),
+        )
+        d(
             "parts",
             1,
-            describe("number of parts on the array", minimum=1, maximum=100, integer=True),
+            describe("number of parts on the array", minimum=1, maximum=MAX_PARTS, integer=True),
         )
         d("seed", 0, describe("seed of the random start poses", minimum=0, integer=True))
         d(
             "start_poses",
             Parameter.Type.DOUBLE_ARRAY,
             describe(
-                "start poses [x0, y0, theta0, x1, ...] (m, rad); unset: seeded random poses "
-                "on the array"
+                "start poses [x0, y0, theta0, x1, ...] (m, rad); unset: seeded random poses on the array, "
+                "not overlapping"
             ),
         )
         d(
@@ -135,7 +154,11 @@ class ArraySimNode(Node):
         self.device = load_device(self.get_parameter("device").value)
         if self.device.kind == "ideal":
             raise ValueError(IDEAL_REFUSAL)
-        self.part = load_part(self.get_parameter("part.name").value)
+        self.types = self._part_list(
+            self.get_parameter("part.name").value,
+            optional_parameter(self, "part.names"),
+            int(self.get_parameter("parts").value),
+        )
         self.diag = Diagnostics(self, "pff_array", self.device.name)
         self.rng = np.random.default_rng(int(self.get_parameter("seed").value))
         self.fault_rng = np.random.default_rng(int(self.get_parameter("seed").value) + 1)
@@ -146,7 +169,8 @@ class ArraySimNode(Node):
         self.last_command = None
         self.watchdog_tripped = False
         self.rejected = 0
-        self.stepper = Stepper(self.part, self._place(), self.device.dynamics)
+        self.world = self._world(self._place(self.types))
+        self._previous = self.world.poses
         self._pending = {}
         self.add_on_set_parameters_callback(self._check_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
@@ -159,19 +183,36 @@ class ArraySimNode(Node):
         self.wall = Clock(clock_type=ClockType.STEADY_TIME)
         self.timer = self.create_timer(1.0 / self.rate_hz, self._tick, clock=self.wall)
         self.create_timer(1.0, self._report, clock=self.wall)
-        n = len(self.stepper.y)
-        self.diag.report(OK, f"{n} x {self.part.name} on {self.device.name}", parts=n)
+        names = sorted({p.name for p in self.types})
+        self.diag.report(
+            OK,
+            f"{len(self.types)} x {', '.join(names)} on {self.device.name}",
+            parts=len(self.types),
+        )
 
     # ------------------------------------------------------------ helpers
-    def _place(self):
+    @staticmethod
+    def _part_list(name, names, n):
+        """One Part per simulated part (shared objects for one type)."""
+        if names:
+            if len(names) > MAX_PARTS:
+                raise ValueError(f"part.names: at most {MAX_PARTS} parts, got {len(names)}")
+            cache = {}
+            return [cache.setdefault(nm, load_part(nm)) for nm in names]
+        return [load_part(name)] * int(n)
+
+    def _world(self, poses, types=None, device=None):
+        dev = device or self.device
+        return ContactWorld(types or self.types, poses, dev.workspace, dev.boundary, dev.dynamics)
+
+    def _place(self, types):
         poses = optional_parameter(self, "start_poses")
-        n = int(self.get_parameter("parts").value)
         if poses:
-            arr = np.asarray(poses, dtype=float)
-            if arr.size % 3 or not np.all(np.isfinite(arr)):
-                raise ValueError("start_poses needs finite triples [x, y, theta, ...]")
-            return arr.reshape(-1, 3)
-        return self.device.workspace.random_starts(self.part, n, self.rng)
+            arr = start_poses_from(poses)
+            if len(arr) != len(types):
+                raise ValueError(f"start_poses holds {len(arr)} poses for {len(types)} parts")
+            return arr
+        return random_drop(types, self.device.workspace, self.rng)
 
     def _stamp(self):
         if self.publish_clock:
@@ -185,14 +226,11 @@ class ArraySimNode(Node):
 
     def _faulty(self, command):
         cmd = np.array(command, dtype=float)
-        rows = self.dead_rows
-        if rows and cmd.ndim >= 2 and self.device.control in ("pixel", "row"):
-            bad = [r for r in rows if 0 <= r < cmd.shape[0]]
-            cmd[bad] = 0.0
-        dead = self.dead_actuators
-        if dead:
+        if self.dead_rows and cmd.ndim >= 2 and self.device.control in ("pixel", "row"):
+            cmd[[r for r in self.dead_rows if 0 <= r < cmd.shape[0]]] = 0.0
+        if self.dead_actuators:
             flat = cmd.reshape(-1)
-            flat[[i for i in dead if 0 <= i < flat.size]] = 0.0
+            flat[[i for i in self.dead_actuators if 0 <= i < flat.size]] = 0.0
         return cmd
 
     # ------------------------------------------------------------ parameters
@@ -212,34 +250,61 @@ class ArraySimNode(Node):
     def _check_parameters(self, params):
         """Validate the whole request; nothing is applied here (see _apply_parameters)."""
         self._pending = {}
-        for p in params:
-            try:
-                if p.name == "device":
-                    dev = load_device(p.value)
-                    if dev.kind == "ideal":
-                        raise ValueError(IDEAL_REFUSAL)
-                    self._pending["device"] = dev
-                elif p.name == "part.name":
-                    self._pending["part"] = load_part(p.value)
-                elif p.name == "start_poses" and p.type_ != Parameter.Type.NOT_SET:
-                    arr = np.asarray(p.value, dtype=float)
-                    if arr.size == 0 or arr.size % 3 or not np.all(np.isfinite(arr)):
-                        raise ValueError("start_poses needs finite triples [x, y, theta, ...]")
-            except ValueError as exc:
-                self._pending = {}
-                return refuse(self.diag.reject(f"parameter {p.name}", exc))
+        by_name = {p.name: p for p in params}
+        try:
+            if "device" in by_name:
+                dev = load_device(by_name["device"].value)
+                if dev.kind == "ideal":
+                    raise ValueError(IDEAL_REFUSAL)
+                self._pending["device"] = dev
+            if {"part.name", "part.names"} & set(by_name):
+                name = (
+                    by_name["part.name"].value
+                    if "part.name" in by_name
+                    else self.get_parameter("part.name").value
+                )
+                names = (
+                    by_name["part.names"].value
+                    if "part.names" in by_name
+                    else optional_parameter(self, "part.names")
+                )
+                if (
+                    "part.names" in by_name
+                    and by_name["part.names"].type_ == Parameter.Type.NOT_SET
+                ):
+                    names = None
+                types = self._part_list(name, names, len(self.types) if names is None else 0)
+                self._pending["types"] = types
+            if "start_poses" in by_name and by_name["start_poses"].type_ != Parameter.Type.NOT_SET:
+                arr = start_poses_from(by_name["start_poses"].value)
+                types = self._pending.get("types", self.types)
+                if len(arr) == len(types):
+                    frac, pair = max_overlap_fraction(types, arr)
+                    if frac > 0.01:
+                        raise ValueError(
+                            f"start poses overlap: parts {pair[0]} and {pair[1]} share "
+                            f"{100 * frac:.1f} % of the smaller one's area; place them apart"
+                        )
+        except ValueError as exc:
+            self._pending = {}
+            name = next(iter(by_name), "?")
+            return refuse(self.diag.reject(f"parameter {name}", exc))
         return accept()
 
     def _apply_parameters(self, params):
         names = {p.name for p in params}
         with self.lock:
+            dev = self._pending.get("device", self.device)
+            types = self._pending.get("types", self.types)
             if "device" in self._pending:
-                self.device, self.field, self.command = self._pending["device"], None, None
-                self.diag.hardware_id = self.device.name
-            if "part" in self._pending:
-                self.part = self._pending["part"]
-            if {"device", "part"} & set(self._pending):
-                self.stepper = Stepper(self.part, self.stepper.poses, self.device.dynamics)
+                self.field, self.command = None, None
+                self.diag.hardware_id = dev.name
+            if self._pending:
+                poses = self.world.poses
+                if len(types) != len(poses):
+                    poses = random_drop(types, dev.workspace, self.rng)
+                self.device, self.types = dev, types
+                self.world = self._world(poses)
             self._pending = {}
             old_rate = self.rate_hz
             self._read_parameters()
@@ -272,12 +337,12 @@ class ArraySimNode(Node):
     def _on_reset(self, request, response):
         try:
             with self.lock:
-                self.stepper.set_poses(self._place())
+                self.world = self._world(self._place(self.types))
         except ValueError as exc:
             response.success, response.message = False, self.diag.reject("reset", exc)
             return response
         response.success = True
-        poses = self.stepper.poses
+        poses = self.world.poses
         response.message = "parts placed at " + "; ".join(
             f"({p[0]:.6f}, {p[1]:.6f}, {p[2]:.4f})" for p in poses
         )
@@ -303,62 +368,65 @@ class ArraySimNode(Node):
                 ClockMsg(clock=Time(nanoseconds=int(self.sim_time * 1e9)).to_msg())
             )
         with self.lock:
-            timeout = self.watchdog_timeout
             now = self._now()
             if (
                 self.field is not None
                 and self.last_command is not None
-                and now - self.last_command > timeout
+                and now - self.last_command > self.watchdog_timeout
             ):
                 self.field = None
                 self.watchdog_tripped = True
                 self.diag.report(
-                    WARN, f"watchdog: no command for {timeout:g} s, all actuators off"
+                    WARN,
+                    f"watchdog: no command for {self.watchdog_timeout:g} s, all actuators off",
                 )
-            stats = None
             if self.enabled and self.field is not None:
-                stats = self.stepper.advance(self.field, dt)
-            poses = self.stepper.poses
-        if stats is not None and stats.capped:
-            self.get_logger().warn(
-                f"tick of {dt:g} s stopped at the integrator's iteration cap "
-                f"({stats.iterations}); the parts are behind the clock",
-                throttle_duration_sec=5.0,
-            )
-        noise = self.pose_noise
-        if noise > 0:
+                self.world.advance(self.field, dt)
+            poses = self.world.poses
+        if self.pose_noise > 0:
             poses = poses + self.fault_rng.normal(
-                scale=[noise, noise, noise * 1e3], size=poses.shape
+                scale=[self.pose_noise, self.pose_noise, self.pose_noise * 1e3], size=poses.shape
             )
-        stamp = self._stamp()
-        frame = self.frame_id
-        self.pose_pub.publish(poses_to_msg(poses, stamp, frame))
+        msg = poses_to_msg(poses, self._stamp(), self.frame_id)
+        self.pose_pub.publish(msg)
         first = PoseStamped()
-        first.header = poses_to_msg(poses[:1], stamp, frame).header
-        first.pose = poses_to_msg(poses[:1], stamp, frame).poses[0]
+        first.header = msg.header
+        first.pose = msg.poses[0]
         self.first_pub.publish(first)
 
     def _report(self):
+        """Once a second: lost parts, contacts, jams (touching and not moving)."""
         with self.lock:
-            poses = self.stepper.poses
-            cents = self.part.centroid_world(poses)
-            off = ~self.device.workspace.contains(cents)
-            touching = (
-                contacts([self.part.world_geometry(p) for p in poses]) if len(poses) > 1 else []
-            )
-        if off.any():
+            world = self.world
+            poses, lost = world.poses, world.lost.copy()
+            moving = self.enabled and self.field is not None
+        active = np.flatnonzero(~lost)
+        pairs = touching_pairs([world.parts[i] for i in active], poses[active], world.contact_gap)
+        touching = sorted({int(active[i]) for pair in pairs for i in pair})
+        prev = self._previous if len(self._previous) == len(poses) else poses
+        self._previous = poses
+        radius = np.array([p.mass.radius for p in world.parts])
+        still = (np.linalg.norm(poses[:, :2] - prev[:, :2], axis=1) < 1e-3 * radius) & moving
+        jammed = [i for i in touching if still[i]]
+        self.diag.values.update(
+            contacts=str(len(pairs)),
+            jammed=str(len(jammed)),
+            lost=str(int(lost.sum())),
+            rejected_commands=str(self.rejected),
+        )
+        if lost.any():
             self.diag.report(
-                ERROR, f"{int(off.sum())} part(s) left the array", off_array=int(off.sum())
+                ERROR, f"{int(lost.sum())} part(s) left the array: {np.flatnonzero(lost).tolist()}"
             )
-        elif touching:
-            # part-part contact is detected, not resolved: the parts overlap in the simulation
+        elif jammed:
             self.diag.report(
-                WARN,
-                f"parts in contact (not resolved by the simulation): {touching}",
-                contacts=len(touching),
+                WARN, f"part(s) {jammed} jammed: touching another part and not moving"
             )
+        elif self.diag.level == ERROR and self.diag.message.startswith(("rejected", "watchdog")):
+            self.diag.publish()
         else:
-            self.diag.values["rejected_commands"] = str(self.rejected)
+            if pairs:
+                self.diag.message = f"{len(pairs)} contact(s) between parts, resolved"
             self.diag.publish()
 
 
