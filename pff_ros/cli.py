@@ -448,7 +448,8 @@ def cmd_batch(args):
     lines += [f"  {note}" for note in bp.notes]
     if bp.capacity is not None and n > bp.capacity:
         lines.append(
-            f"  warning: {n} parts are more than the tested capacity {bp.capacity}: some may share a cell"
+            f"  warning: {n} parts are more than the tested capacity {bp.capacity}: some may "
+            "share a cell"
         )
     for i, (st, f, ok, jam) in enumerate(zip(out.starts, out.final, out.oriented, out.jammed)):
         state = (
@@ -459,7 +460,8 @@ def cmd_batch(args):
             else "MISSED (between cells)"
         )
         lines.append(
-            f"  part {i + 1:3d}: ({st[0] * 1e3:+7.3f}, {st[1] * 1e3:+7.3f}) mm {math.degrees(st[2]):6.1f} deg"
+            f"  part {i + 1:3d}: ({st[0] * 1e3:+7.3f}, {st[1] * 1e3:+7.3f}) mm "
+            f"{math.degrees(st[2]):6.1f} deg"
             f" -> ({f[0] * 1e3:+7.3f}, {f[1] * 1e3:+7.3f}) mm {math.degrees(f[2]):7.2f} deg  "
             f"cell {out.cell[i] + 1:3d}  {state}"
         )
@@ -541,13 +543,15 @@ def cmd_feed(args):
         )
         return 0
     lines = [
-        f"{part.name} feeder on {device.name}: {args.rate:g} parts/min for {args.duration:g} s (seed {args.seed})"
+        f"{part.name} feeder on {device.name}: {args.rate:g} parts/min for {args.duration:g} "
+        f"s (seed {args.seed})"
     ]
     lines += [f"  {note}" for note in fp.notes]
     lines.append(
         f"result: {out.entered} entered, {out.delivered} delivered ({out.oriented} in the outlet "
         f"orientation, {out.delivered - out.oriented} not), {out.jammed} jammed; throughput "
-        f"{out.throughput_per_min:.1f} parts/min; largest overlap {100 * out.max_overlap:.2f} % of a part"
+        f"{out.throughput_per_min:.1f} parts/min; largest overlap {100 * out.max_overlap:.2f} "
+        "% of a part"
     )
     if args.gif:
         lines.append(f"animation written to {args.gif}")
@@ -733,9 +737,12 @@ def build_parser():
 
     s = sub.add_parser(
         "batch",
-        help="singulate many parts dropped at random into a trap array and orient them all at once",
-        description="Plans a trap array for PART on the device (cells of whole pixels, each a sink), "
-        "measures how many parts it singulates in every one of 20 seeded random drops (its capacity; "
+        help="singulate many parts dropped at random into a trap array and orient them all at "
+        "once",
+        description="Plans a trap array for PART on the device (cells of whole pixels, each a "
+        "sink), "
+        "measures how many parts it singulates in every one of 20 seeded random drops (its "
+        "capacity; "
         "cached), drops --parts parts at random and runs the strategy with contacts.",
     )
     s.add_argument("part")
@@ -750,7 +757,8 @@ def build_parser():
 
     s = sub.add_parser(
         "feed",
-        help="a continuous feeder: the orienting strategy laid out in space along a transport lane",
+        help="a continuous feeder: the orienting strategy laid out in space along a transport "
+        "lane",
     )
     s.add_argument("part")
     s.add_argument("--device", help="device profile (default: microcilia)")

@@ -55,17 +55,40 @@ def rig():
 
 @pytest.mark.parametrize("part, seed", [("chip_4x2mm", 3), ("rect_3x1", 8)])
 def test_plan_execute_end_to_end_over_dds(part, seed):
-    """Five parts at seeded random poses on microcilia: plan -> execute -> every
-    simulated final pose equals the predicted one within tolerance (up to symmetry)."""
-    with Bringup(part=part, parts=5, seed=seed, time_scale=40.0) as b:
+    """One part at a seeded random pose on microcilia: plan -> execute -> the simulated
+    final pose equals the predicted one within tolerance (up to symmetry)."""
+    with Bringup(part=part, parts=1, seed=seed, time_scale=40.0) as b:
         strategy, starts, final, trajectory = b.run_once()
-    assert len(starts) == 5 and len({tuple(np.round(s, 6)) for s in starts}) == 5
     dpos, dang = pose_errors(strategy.part, final, strategy.predicted)
-    assert np.all(dpos <= strategy.predicted.position_tol), (
-        dpos
-    )  # checked by hand, not by Prediction.within
+    # checked by hand, not by Prediction.within
+    assert np.all(dpos <= strategy.predicted.position_tol), dpos
     assert np.all(dang <= strategy.predicted.angle_tol), dang
     assert strategy.device == "microcilia" and len(trajectory) > 10
+
+
+def test_batch_over_dds_singulates_and_orients_every_part_without_overlap():
+    """Five dies dropped at random: the planner plans family batch, the compiler streams
+    the tiled fields, the array simulates the five with contacts; every die ends at the
+    predicted pose of its own cell and no two ever overlap."""
+    from pff_ros.core.contact import max_overlap_fraction
+
+    with Bringup(parts=5, seed=3, time_scale=40.0, family="batch") as b:
+        strategy, starts, final, trajectory = b.run_once()
+    assert (
+        strategy.family == "batch" and len(strategy.predicted.poses) == strategy.metadata["cells"]
+    )
+    assert len({tuple(np.round(s, 6)) for s in starts}) == 5
+    dpos, dang = pose_errors(strategy.part, final, strategy.predicted)
+    assert np.all(dpos <= strategy.predicted.position_tol), dpos
+    assert np.all(dang <= strategy.predicted.angle_tol), dang
+    # one part per cell: the nearest predicted poses are all different
+    cents = strategy.part.centroid_world(final)
+    targets = strategy.part.centroid_world(strategy.predicted.poses)
+    nearest = np.linalg.norm(cents[:, None] - targets[None], axis=-1).argmin(axis=1)
+    assert len(set(nearest.tolist())) == 5
+    parts = [strategy.part] * 5
+    worst = max(max_overlap_fraction(parts, poses)[0] for _, poses in trajectory)
+    assert worst < 0.01
 
 
 def test_client_node_uses_every_service_and_topic(rig):
@@ -263,14 +286,54 @@ def test_parameter_yaml_loads_through_rcl():
         rclpy.shutdown(context=ctx)
 
 
-def test_array_reports_parts_in_contact():
-    poses = [0.0, 0.0, 0.0, 0.001, 0.0, 0.3]  # two 4 x 2 mm dies overlapping
-    with Bringup(parts=2, seed=1, start_poses=poses) as b:
+def test_array_resolves_and_reports_contacts_and_refuses_bad_batches():
+    """Two dies pushed together by a squeeze: the array reports the contact and the jam
+    (touching, not moving) and they never overlap; overlapping start poses, an unknown
+    part in part.names and too many parts are refused with one clear reason, and the
+    array keeps serving."""
+    from pff_ros.core.compiler import compile_field
+    from pff_ros.core.contact import max_overlap_fraction
+    from pff_ros.core.devices import load_device
+    from pff_ros.core.fields import Squeeze
+    from pff_ros.nodes.common import command_to_msg
+
+    poses = [0.0, 4e-3, 0.0, 0.0, -4e-3, 0.0]  # two dies, one above the other
+    with Bringup(parts=2, seed=1, start_poses=poses, time_scale=10.0) as b:
         w = Watcher(b)
+        b.compiler.timer.cancel()  # only our command drives the array
+        dev = load_device("microcilia")
+        c = compile_field(Squeeze(0.0), dev)
+        shape, labels = dev.unit_shape()
+        msg = command_to_msg(np.asarray(c.command).reshape(shape), labels)
+        for _ in range(200):
+            w.cmd_pub.publish(msg)
+            if w.wait_diag(
+                "pff_array", "jammed: touching another part and not moving", timeout=0.2
+            ):
+                break
         assert w.wait_diag(
-            "pff_array",
-            "parts in contact (not resolved by the simulation): [(0, 1)]",
-            timeout=15.0,
+            "pff_array", "jammed: touching another part and not moving", timeout=30.0
+        )
+        part = b.array.types[0]
+        assert max_overlap_fraction([part, part], b.array.world.poses)[0] < 0.01
+        overlapping = [0.0, 0.0, 0.0, 1e-3, 0.0, 0.3]
+        r = b.array.set_parameters([Parameter("start_poses", value=overlapping)])[0]
+        assert not r.successful and "start poses overlap: parts 0 and 1" in r.reason
+        r = b.array.set_parameters([Parameter("part.names", value=["chip_4x2mm", "unicorn"])])[0]
+        assert not r.successful and "unknown part 'unicorn'" in r.reason
+        r = b.array.set_parameters([Parameter("parts", value=201)])[0]
+        assert not r.successful
+        assert w.call(Trigger, "/pff_array/reset").success  # still serving
+        r = b.array.set_parameters(
+            [Parameter("part.names", value=["chip_4x2mm", "l_shape", "washer"])]
+        )[0]
+        assert r.successful and [p.name for p in b.array.types] == [
+            "chip_4x2mm",
+            "l_shape",
+            "washer",
+        ]
+        assert b.client.wait_for(
+            lambda: b.client.last_poses is not None and len(b.client.last_poses) == 3, 10.0
         )
 
 

@@ -9,7 +9,8 @@ other or through the device's rim.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field as dc_field
+from dataclasses import dataclass
+from dataclasses import field as dc_field
 
 import numpy as np
 
@@ -19,7 +20,7 @@ from .devices import DeviceProfile, Workspace, load_device
 from .dynamics import PLANNING_SETTLE, simulate
 from .fields import CoarseRadial, Constant, Squeeze, Tiled, Zoned, field_from_json
 from .part import Part
-from .plan_context import DeviceContext, PlanOptions, PlanningError, plan_tolerances
+from .plan_context import DeviceContext, PlanningError, PlanOptions, plan_tolerances
 from .strategy import Prediction, Step, Strategy
 
 #: Room around a part in its cell: the cell is at least (1 + margin) part diameters.
@@ -69,7 +70,8 @@ class TrapArray:
     def describe(self):
         sx, sy = self.field.cell * 1e3
         return (
-            f"{self.cells} cells ({self.field.rows} x {self.field.cols} of {sx:.3g} mm x {sy:.3g} mm, "
+            f"{self.cells} cells ({self.field.rows} x {self.field.cols} of {sx:.3g} mm x "
+            f"{sy:.3g} mm, "
             f"{self.cell_pixels} x {self.cell_pixels} pixels)"
         )
 
@@ -96,7 +98,8 @@ def plan_trap_array(part: Part, device: DeviceProfile, margin=CELL_MARGIN) -> Tr
     cols, rows = device.cols // k, device.rows // k
     if rows < 1 or cols < 1:
         raise PlanningError(
-            f"batch: {part.name} (diameter {2e3 * part.mass.radius:.2f} mm) needs cells of {k} pixels; "
+            f"batch: {part.name} (diameter {2e3 * part.mass.radius:.2f} mm) needs cells of "
+            f"{k} pixels; "
             f"{device.name} has {device.rows} x {device.cols}"
         )
     cell = device.pitch * k
@@ -187,8 +190,9 @@ def plan_batch(
     single : Strategy, optional
         The single-part strategy to tile (default: planned here with :func:`plan`).
     progress : callable, optional
-    capacity : bool
-        Measure the singulation capacity (:func:`singulation_capacity`).
+    capacity : bool or "cached"
+        Measure the singulation capacity (:func:`singulation_capacity`); ``"cached"``:
+        only when it was measured before (the ROS planner does not wait minutes).
 
     Raises
     ------
@@ -232,7 +236,8 @@ def plan_batch(
     predicted = Prediction(poses, single.predicted.symmetry_order, pos_tol, ang_tol)
     notes = [
         f"trap array: {trap.describe()}",
-        f"trap step: coarse radial field in every cell, {trap_time:.2f} s (every start, also beside "
+        f"trap step: coarse radial field in every cell, {trap_time:.2f} s (every start, also "
+        "beside "
         "the lines between cells, reaches a cell)",
         f"then the {single.family} strategy of {len(single.steps)} step(s) in every cell at once",
         f"each cell ends at {single.predicted.describe()}",
@@ -247,7 +252,8 @@ def plan_batch(
     strategy = Strategy(part, steps, dev.name, "batch", dev.dynamics, predicted, meta)
     bp = BatchPlan(strategy, trap, single, realised, notes)
     if capacity:
-        bp.capacity = singulation_capacity(bp)
+        bp.capacity = singulation_capacity(bp, cached_only=capacity == "cached")
+    if bp.capacity is not None:
         meta["capacity"] = bp.capacity
         notes.insert(
             1,
@@ -308,7 +314,7 @@ def drop_succeeds(plan: BatchPlan, n, seed):
     return bool(run_batch(plan, n, seed=seed).oriented.all())
 
 
-def singulation_capacity(plan: BatchPlan, drops=CAPACITY_DROPS, progress=None):
+def singulation_capacity(plan: BatchPlan, drops=CAPACITY_DROPS, progress=None, cached_only=False):
     """The most parts for which the whole batch strategy singulates and orients every
     part in each of ``drops`` seeded random drops (seeds 0, 1, ...), with contacts.
 
@@ -338,6 +344,8 @@ def singulation_capacity(plan: BatchPlan, drops=CAPACITY_DROPS, progress=None):
         cache = {}
     if key in cache:
         return int(cache[key])
+    if cached_only:
+        return None
     lo, hi = 0, plan.trap.cells
     while lo < hi:  # the trap alone: fast
         n = (lo + hi + 1) // 2
@@ -425,8 +433,10 @@ class BatchOutcome:
     def summary(self):
         n = len(self.oriented)
         return (
-            f"{int(self.oriented.sum())}/{n} parts singulated and oriented, {int(self.jammed.sum())} jammed "
-            f"(sharing a cell), {int(self.between.sum())} left between cells or lost; largest overlap "
+            f"{int(self.oriented.sum())}/{n} parts singulated and oriented, "
+            f"{int(self.jammed.sum())} jammed "
+            f"(sharing a cell), {int(self.between.sum())} left between cells or lost; largest "
+            "overlap "
             f"{100 * self.max_overlap:.2f} % of a part"
         )
 
@@ -442,7 +452,8 @@ def check_capacity(plan: BatchPlan, n):
             else ""
         )
         raise ValueError(
-            f"{n} parts are more than the {plan.cells} cells of the trap array for {plan.strategy.part.name} "
+            f"{n} parts are more than the {plan.cells} cells of the trap array for "
+            f"{plan.strategy.part.name} "
             f"on {plan.strategy.device}: {cap}{plan.trap.describe()}"
         )
 
@@ -679,7 +690,8 @@ def _plan_feeder(part, device, options, transport):
             f"{math.degrees(spread.max()):.1f} deg)"
         )
     notes.append(
-        f"outlet orientation {math.degrees(ref):.1f} deg modulo {math.degrees(period):.0f} deg from "
+        f"outlet orientation {math.degrees(ref):.1f} deg modulo {math.degrees(period):.0f} "
+        "deg from "
         f"{n} single-part runs; transit about {transit:.1f} s"
     )
     return FeederPlan(part, dev, field, realised, ref, k, 2.0 * ang_tol, exact, transit, notes)

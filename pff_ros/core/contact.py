@@ -201,7 +201,8 @@ class ContactWorld:
             frac, pair = max_overlap_fraction(self.parts, poses)
             if frac > overlap_tol:
                 raise ValueError(
-                    f"start poses overlap: parts {pair[0]} and {pair[1]} share {100 * frac:.1f} % of the "
+                    f"start poses overlap: parts {pair[0]} and {pair[1]} share "
+                    f"{100 * frac:.1f} % of the "
                     f"smaller one's area (allowed {100 * overlap_tol:g} %); place them apart"
                 )
         for part, pose in zip(self.parts, poses):

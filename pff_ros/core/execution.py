@@ -368,9 +368,18 @@ def run_report(strategy: Strategy, starts, final, title):
     if pred is not None:
         dpos, dang = pred.errors(strategy.part, final)
         ok = pred.within(strategy.part, final)
-        outcome = pred.describe()
+        outcome = (
+            pred.describe()
+            if strategy.family != "batch"
+            else f"{len(pred.poses)} poses, one per cell"
+        )
         lines.append(f"predicted final: {outcome}")
-        for pose in pred.poses:
+        cells = strategy.metadata.get("cells") if strategy.family == "batch" else None
+        if cells:
+            lines.append(
+                f"  one predicted pose in each of {cells} cells; a part counts when it ends at one"
+            )
+        for pose in [] if cells else pred.poses:
             lines.append(
                 f"  predicted pose: x {pose[0] * 1e3:+.4f} mm  y {pose[1] * 1e3:+.4f} mm  "
                 f"theta {display_degrees(pose[2]):8.3f} deg (mod {360 / pred.symmetry_order:g})"

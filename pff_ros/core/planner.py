@@ -104,7 +104,7 @@ def _plan_batch(part, ctx, opts, progress):
     checked by one seeded drop of as many parts as fit (at most 8) with contacts."""
     from .batch import plan_batch, run_batch
 
-    bp = plan_batch(part, ctx.device, opts, progress=progress)
+    bp = plan_batch(part, ctx.device, opts, progress=progress, capacity="cached")
     notes = list(bp.notes)
     if opts.verify:
         n = max(1, min(bp.capacity or bp.cells, 8))

@@ -75,7 +75,8 @@ class ArraySimNode(Node):
             "part.names",
             Parameter.Type.STRING_ARRAY,
             describe(
-                "a mixed batch: one library part per entry (overrides part.name and parts when set)"
+                "a mixed batch: one library part per entry (overrides part.name and parts "
+                "when set)"
             ),
         )
         d(
@@ -88,7 +89,8 @@ class ArraySimNode(Node):
             "start_poses",
             Parameter.Type.DOUBLE_ARRAY,
             describe(
-                "start poses [x0, y0, theta0, x1, ...] (m, rad); unset: seeded random poses on the array, "
+                "start poses [x0, y0, theta0, x1, ...] (m, rad); unset: seeded random poses "
+                "on the array, "
                 "not overlapping"
             ),
         )

@@ -106,6 +106,7 @@ class Bringup:
         start_poses=None,
         extra_array=None,
         verbose=True,
+        family="auto",
     ):
         network_guard()
         self.context = rclpy.Context()
@@ -120,6 +121,7 @@ class Bringup:
                 Parameter("device", value=device),
                 Parameter("part.name", value=part),
                 Parameter("seed", value=seed),
+                Parameter("family", value=family),
             ],
         )
         # sim-time timers run time_scale times faster in wall time: a slow heartbeat
@@ -231,6 +233,8 @@ def draw(strategy, device_name, starts, final, trajectory, path):
         per_step.append([np.column_stack([t[sel], arr[sel, k]]) for k in range(arr.shape[1])])
     ws = load_device(device_name).workspace
     labels = [(field_label(s.field), f) for s, f in zip(strategy.steps, fields)]
+    first = strategy.steps[0].field
+    cells = first if first.type_name == "tiled" else None
     plot_run(
         strategy.part,
         labels,
@@ -242,6 +246,7 @@ def draw(strategy, device_name, starts, final, trajectory, path):
         "predicted)",
         extent=(ws.xmin, ws.ymin, ws.xmax, ws.ymax),
         predicted=strategy.predicted.poses,
+        cells=cells,
     )
     return path
 
@@ -250,7 +255,13 @@ def main(argv=None):
     ap = argparse.ArgumentParser(prog="pff_bringup", description=__doc__)
     ap.add_argument("--part", help="library part (default: the library default)")
     ap.add_argument("--device", help=f"device profile (default: {DEFAULT_DEVICE})")
-    ap.add_argument("--parts", type=int, default=3, help="parts placed at seeded random poses")
+    ap.add_argument("--parts", type=int, default=6, help="parts dropped at seeded random poses")
+    ap.add_argument(
+        "--family",
+        default="batch",
+        help="planner family: batch (singulate and orient every part in its own cell, the "
+        "default), auto, or a single-part family",
+    )
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument(
         "--time-scale", type=float, default=20.0, help="simulated seconds per wall second"
@@ -269,7 +280,13 @@ def main(argv=None):
         return 2
     t0 = time.monotonic()
     with Bringup(
-        args.part, args.device, args.parts, args.seed, args.time_scale, verbose=args.verbose
+        args.part,
+        args.device,
+        args.parts,
+        args.seed,
+        args.time_scale,
+        verbose=args.verbose,
+        family=args.family,
     ) as b:
         try:
             strategy, starts, final, traj = b.run_once()
@@ -300,11 +317,7 @@ def main(argv=None):
         print(text)
         if picture:
             print(f"  picture written to {picture}")
-        print(
-            "  result: "
-            f"{'every part reached the predicted pose' if ok.all() else 'a part missed'} "
-            f"({wall:.1f} s wall clock)"
-        )
+        print(f"  {wall:.1f} s wall clock")
     return 0 if ok.all() else 1
 
 
