@@ -6,6 +6,9 @@
 set -o pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/env.sh" || exit 1
 cd "$PFF_ROOT"
+PFF_CACHE_DIR="$(mktemp -d)"  # measured batch capacities: this run's own cache
+export PFF_CACHE_DIR
+trap 'rm -rf "$PFF_CACHE_DIR"' EXIT
 if [ "$#" -eq 0 ]; then
   set -- -n "${PFF_TEST_WORKERS:-auto}" --dist loadfile test
 fi

@@ -10,6 +10,12 @@ _base = int(os.environ.get("ROS_DOMAIN_ID", str(40 + os.getpid() % 40)))
 _worker = os.environ.get("PYTEST_XDIST_WORKER", "gw0")
 os.environ["ROS_DOMAIN_ID"] = str((_base + int(_worker[2:] or 0)) % 100)
 os.environ.setdefault("MPLBACKEND", "Agg")
+# measured batch capacities are cached on disk: a cache of this run's own (scripts/test.sh
+# makes one shared by the xdist workers), never the user's
+if "PFF_CACHE_DIR" not in os.environ:
+    import tempfile
+
+    os.environ["PFF_CACHE_DIR"] = tempfile.mkdtemp(prefix="pff_test_cache_")
 
 import math  # noqa: E402
 

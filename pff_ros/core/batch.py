@@ -15,9 +15,9 @@ from dataclasses import field as dc_field
 import numpy as np
 
 from .compiler import NotRealisableError, compile_field, realise_exactly
-from .contact import ContactWorld, random_drop, simulate_batch
+from .contact import TICK_TAUS, ContactWorld, advance_together, random_drop, simulate_batch
 from .devices import DeviceProfile, Workspace, load_device
-from .dynamics import PLANNING_SETTLE, simulate
+from .dynamics import PLANNING_SETTLE, characteristic_time, simulate
 from .fields import CoarseRadial, Constant, Squeeze, Tiled, Zoned, field_from_json
 from .part import Part
 from .plan_context import DeviceContext, PlanningError, PlanOptions, plan_tolerances
@@ -266,7 +266,7 @@ def plan_batch(
 #: Seeded drops of the singulation test that sets a trap array's capacity.
 CAPACITY_DROPS = 20
 #: Bumped whenever the contact model or the trap changes what a drop does.
-CAPACITY_MODEL = "batch-1"
+CAPACITY_MODEL = "batch-2"
 
 
 def _capacity_cache():
@@ -279,54 +279,17 @@ def _capacity_cache():
     return Path(base) / "capacity.json"
 
 
-def singulates(plan: BatchPlan, n, seed):
-    """Does the trap step alone (with contacts) leave ``n`` parts dropped with ``seed``
-    one per cell, each well inside its cell (centroid within 0.35 cell widths of the
-    sink)?  The orienting steps after it were sized from anywhere in a cell."""
-    s = plan.strategy
-    dev = load_device(s.device)
-    parts = [s.part] * n
-    starts = random_drop(parts, dev.workspace, np.random.default_rng(seed))
-    rep, world = simulate_batch(
-        plan.realised[0],
-        parts,
-        starts,
-        s.steps[0].duration,
-        dev.workspace,
-        dev.boundary,
-        s.dynamics,
-        check_every=10**9,
-    )
-    if rep.lost.any():
-        return False
-    cents = s.part.centroid_world(rep.poses)
-    d = np.linalg.norm(cents[:, None, :] - plan.trap.centres[None], axis=-1)
-    nearest = d.argmin(axis=1)
-    return bool(
-        np.all(d.min(axis=1) <= 0.35 * float(plan.trap.field.cell.min()))
-        and len(set(nearest.tolist())) == n
-    )
-
-
-def drop_succeeds(plan: BatchPlan, n, seed):
-    """Does the whole batch strategy singulate and orient all ``n`` parts of the seeded
-    drop (contacts, realised fields)?"""
-    return bool(run_batch(plan, n, seed=seed).oriented.all())
-
-
 def singulation_capacity(plan: BatchPlan, drops=CAPACITY_DROPS, progress=None, cached_only=False):
     """The most parts for which the whole batch strategy singulates and orients every
-    part in each of ``drops`` seeded random drops (seeds 0, 1, ...), with contacts.
+    part in each of ``drops`` seeded random drops (seeds 0, 1, ...), with contacts:
+    a binary search over 1..cells, each candidate run as ``drops`` drops at once
+    (:func:`run_drops`).  The answer is cached on disk (``$PFF_CACHE_DIR`` or
+    ``~/.cache/pff_ros``) per part, device, strategy and contact model; with
+    ``cached_only`` nothing is measured (None when not cached).
 
-    A quick lower bound comes first (binary search with the trap step alone: one part per
-    cell, well inside it); the whole strategy then checks that bound and one more part at
-    a time until a drop fails (the orienting steps also push a second part out of a cell
-    into a free neighbour, so the whole strategy holds more than the trap alone).  The
-    answer is cached on disk (``$PFF_CACHE_DIR`` or ``~/.cache/pff_ros``) per part,
-    device, strategy and contact model.
-
-    Random drops put two parts in one cell more often the fuller the array, so the
-    capacity is below the number of cells."""
+    Random drops put two parts in one cell more often the fuller the array (the
+    orienting steps push a second part out of a cell into a free neighbour while there is
+    one), so the capacity is below the number of cells."""
     import hashlib
     import json
 
@@ -346,27 +309,22 @@ def singulation_capacity(plan: BatchPlan, drops=CAPACITY_DROPS, progress=None, c
         return int(cache[key])
     if cached_only:
         return None
-    lo, hi = 0, plan.trap.cells
-    while lo < hi:  # the trap alone: fast
+    lo, hi = 0, plan.trap.cells  # lo: the largest count known to pass (0 trivially)
+    checks, expected = 0, max(1.0, math.log2(plan.trap.cells + 1))
+    while lo < hi:
         n = (lo + hi + 1) // 2
-        ok = all(singulates(plan, n, seed) for seed in range(drops))
+        ok = all(o.oriented.all() for o in run_drops(plan, n, range(drops)))
         lo, hi = (n, hi) if ok else (lo, n - 1)
+        checks += 1
         if progress is not None:
-            progress(0.3 * (1.0 - (hi - lo) / plan.trap.cells))
-    best = 0
-    n = max(lo, 1)
-    while n <= plan.trap.cells and all(drop_succeeds(plan, n, seed) for seed in range(drops)):
-        best = n
-        n += 1
-        if progress is not None:
-            progress(min(0.95, 0.3 + 0.1 * (n - lo)))
-    cache[key] = best
+            progress(min(0.99, checks / expected))
+    cache[key] = lo
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(json.dumps(cache))
     except OSError:
         pass  # a read-only home: measured again next time
-    return best
+    return lo
 
 
 def batch_plan_from_strategy(strategy: Strategy) -> BatchPlan:
@@ -458,6 +416,29 @@ def check_capacity(plan: BatchPlan, n):
         )
 
 
+def _outcome(plan, starts, world, worst, worst_m2, trajectories):
+    s = plan.strategy
+    final = world.poses
+    cents = s.part.centroid_world(final)
+    oriented = s.predicted.within(s.part, final) & ~world.lost
+    cell = plan.trap.field.cell_of(cents)
+    counts = np.bincount(cell[cell >= 0], minlength=plan.trap.cells)
+    jammed = (cell >= 0) & (counts[np.maximum(cell, 0)] > 1)
+    between = ~oriented & ~jammed
+    return BatchOutcome(
+        np.asarray(starts),
+        final,
+        oriented,
+        cell,
+        jammed,
+        between,
+        world.lost.copy(),
+        worst,
+        worst_m2,
+        trajectories,
+    )
+
+
 def run_batch(
     plan: BatchPlan, n, seed=0, record=False, progress=None, starts=None
 ) -> BatchOutcome:
@@ -495,25 +476,41 @@ def run_batch(
         if record:
             trajectories.append(rep.trajectories)
         done += step.duration
-    final = world.poses
-    cents = s.part.centroid_world(final)
-    oriented = s.predicted.within(s.part, final) & ~world.lost
-    cell = plan.trap.field.cell_of(cents)
-    counts = np.bincount(cell[cell >= 0], minlength=plan.trap.cells)
-    jammed = (cell >= 0) & (counts[np.maximum(cell, 0)] > 1)
-    between = ~oriented & ~jammed
-    return BatchOutcome(
-        np.asarray(starts),
-        final,
-        oriented,
-        cell,
-        jammed,
-        between,
-        world.lost.copy(),
-        worst,
-        worst_m2,
-        trajectories,
-    )
+    return _outcome(plan, starts, world, worst, worst_m2, trajectories)
+
+
+def run_drops(plan: BatchPlan, n, seeds, check_every=10) -> list:
+    """:func:`run_batch` for many seeded drops at once: independent worlds whose free
+    motion is one batched integrator call per tick (the same physics, several times
+    faster than one drop after the other)."""
+    check_capacity(plan, n)
+    s = plan.strategy
+    dev = load_device(s.device)
+    ws = dev.workspace
+    parts = [s.part] * n
+    starts = [random_drop(parts, ws, np.random.default_rng(seed)) for seed in seeds]
+    worlds = [ContactWorld(parts, st, ws, dev.boundary, s.dynamics) for st in starts]
+    worst = np.zeros(len(worlds))
+    worst_m2 = np.zeros(len(worlds))
+    for step, real in zip(s.steps, plan.realised):
+        taus = characteristic_time(real, s.part, s.dynamics)
+        ticks = (
+            max(1, int(math.ceil(step.duration / (TICK_TAUS * taus))))
+            if math.isfinite(taus)
+            else 1
+        )
+        h = step.duration / ticks
+        stepper = None
+        for k in range(ticks):
+            stepper = advance_together(worlds, real, h, stepper)
+            if k % check_every == 0 or k == ticks - 1:
+                for i, w in enumerate(worlds):
+                    frac, area = w.overlap()
+                    worst[i], worst_m2[i] = max(worst[i], frac), max(worst_m2[i], area)
+    return [
+        _outcome(plan, st, w, float(a), float(b), [])
+        for st, w, a, b in zip(starts, worlds, worst, worst_m2)
+    ]
 
 
 # ------------------------------------------------------------------ continuous feeder

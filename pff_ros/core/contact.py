@@ -36,6 +36,10 @@ MAX_SUBSTEP_TRAVEL = 0.02
 #: contacts begin before the true outlines meet and a sub-step cannot carry one part into
 #: another; parts at rest against each other keep a gap of about two skins.
 SKIN = 0.02
+#: Default tick of a batch run, in characteristic times of the fastest part: the free
+#: motion over a tick is the implicit integrator's (accurate at any tick); contacts are
+#: resolved in the tick's sub-steps.
+TICK_TAUS = 0.2
 #: Fraction of a penetration left after one sub-step (pymunk's collision bias, per step).
 BIAS_REMAINING = 0.1
 
@@ -346,20 +350,26 @@ class ContactWorld:
         if field is None or dt <= 0 or not self.bodies:
             self.time += max(dt, 0.0)
             return
-        L = self.length
         cents = self.centroids()
         thetas = np.array([b.angle for b in self.bodies])
+        targets = np.empty((len(self.bodies), 3))
         for key, (part, idx) in self._types.items():
             idx = np.asarray(idx)
             st = self._steppers[key]
             st.y = np.column_stack([cents[idx], thetas[idx]])
             st.advance(field, dt, s)
-            v = (st.y[:, :2] - cents[idx]) / (L * dt)
-            w = (st.y[:, 2] - thetas[idx]) / dt
-            for k, i in enumerate(idx):
-                b = self.bodies[i]
-                b.velocity = (float(v[k, 0]), float(v[k, 1]))
-                b.angular_velocity = float(w[k])
+            targets[idx] = st.y
+        self._move(cents, thetas, targets, field, dt)
+
+    def _move(self, cents, thetas, targets, field, dt):
+        """The contact-resolved part of a tick: from ``(cents, thetas)`` towards the free
+        ``targets`` (rows ``[cx, cy, theta]``)."""
+        L = self.length
+        v = (targets[:, :2] - cents) / (L * dt)
+        w = (targets[:, 2] - thetas) / dt
+        for k, b in enumerate(self.bodies):
+            b.velocity = (float(v[k, 0]), float(v[k, 1]))
+            b.angular_velocity = float(w[k])
         n = self.substeps(field, dt)
         # penetration of the skin is corrected within a sub-step (pymunk's default takes
         # a second of model time, while a squeeze pushes every tick)
@@ -384,6 +394,34 @@ class ContactWorld:
         idx = self.active()
         frac, area, _ = overlap_stats([self.parts[i] for i in idx], self.poses[idx])
         return frac, area
+
+
+def advance_together(worlds, field, dt, stepper=None):
+    """One tick of several independent worlds of one part type (independent drops): the
+    free motion of all their parts is one batched integrator call, the contacts are
+    resolved world by world.  Returns the :class:`~pff_ros.core.dynamics.Stepper` to pass
+    back next tick (it keeps step sizes and Jacobians)."""
+    worlds = [w for w in worlds if w.bodies]
+    if field is None or dt <= 0 or not worlds:
+        for w in worlds:
+            w.time += max(dt, 0.0)
+        return stepper
+    part = worlds[0].parts[0]
+    if any(p is not part for w in worlds for p in w.parts):
+        raise ValueError("advance_together needs worlds of one part type")
+    cents = [w.centroids() for w in worlds]
+    thetas = [np.array([b.angle for b in w.bodies]) for w in worlds]
+    y = np.column_stack([np.vstack(cents), np.concatenate(thetas)])
+    if stepper is None or len(stepper.y) != len(y):
+        stepper = Stepper(part, part.pose_from_centroid(y[:, :2], y[:, 2]), worlds[0].dynamics)
+    stepper.y = y
+    stepper.advance(field, dt)
+    lo = 0
+    for w, c, th in zip(worlds, cents, thetas):
+        hi = lo + len(c)
+        w._move(c, th, stepper.y[lo:hi], field, dt)
+        lo = hi
+    return stepper
 
 
 def simulate_batch(
@@ -412,7 +450,7 @@ def simulate_batch(
     boundary : {"wall", "open"}
     dynamics : Dynamics
     dt : float, optional
-        Tick length (s); default a tenth of the fastest part's characteristic time.
+        Tick length (s); default ``TICK_TAUS`` characteristic times of the fastest part.
     record_every : int, optional
         Record poses every so many ticks.
     check_every : int
@@ -431,7 +469,7 @@ def simulate_batch(
     if dt is None:
         taus = [characteristic_time(field, p, world.dynamics) for p in set(world.parts)]
         taus = [t for t in taus if math.isfinite(t)]
-        dt = 0.1 * min(taus) if taus else duration
+        dt = TICK_TAUS * min(taus) if taus else duration
     ticks = max(1, int(math.ceil(duration / dt)))
     h = duration / ticks
     trajectories = (

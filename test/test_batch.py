@@ -1,0 +1,94 @@
+"""Batches: the trap array, parallel orienting in every cell, the singulation capacity
+(the seeded 20-drop test) and the continuous feeder, all with contact physics."""
+
+import math
+
+import numpy as np
+import pytest
+
+from pff_ros.core.batch import (
+    batch_plan_from_strategy,
+    check_capacity,
+    plan_batch,
+    plan_feeder,
+    plan_trap_array,
+    run_feeder,
+)
+from pff_ros.core.compiler import compile_field
+from pff_ros.core.devices import load_device
+from pff_ros.core.fields import CoarseRadial, Squeeze, Tiled, field_from_json
+from pff_ros.core.library import load_part
+from pff_ros.core.plan_context import PlanningError
+from pff_ros.core.strategy import Strategy
+
+DEV = load_device("microcilia")
+DIE = load_part("chip_4x2mm")
+
+
+@pytest.fixture(scope="module")
+def die_plan():
+    return plan_batch(DIE, DEV, capacity=False)
+
+
+def test_trap_array_cells_fit_a_turning_part_on_pixel_corners():
+    trap = plan_trap_array(DIE, DEV)
+    cell = trap.field.cell
+    assert np.all(cell >= 2 * DIE.mass.radius * 1.05)  # the die turns inside its cell
+    assert np.all(cell - DEV.pitch * trap.cell_pixels == 0)  # whole pixels
+    assert trap.cells == 16 and (trap.field.rows, trap.field.cols) == (4, 4)
+    # every sink is a pixel corner, so every line of the field runs along pixel edges
+    k = (trap.centres - DEV.origin) / DEV.pitch
+    np.testing.assert_allclose(k, np.round(k), atol=1e-9)
+    with pytest.raises(PlanningError, match="per-pixel control; m_chip_gen1 is row-controlled"):
+        plan_trap_array(DIE, load_device("m_chip_gen1"))
+
+
+def test_tiled_field_is_the_cell_field_about_each_centre_and_round_trips():
+    base = Squeeze(0.3, (0.0, 0.0), 1.0) + CoarseRadial((0.0, 0.0), 0.5)
+    tiled = Tiled(base, (-0.01, -0.01), (0.005, 0.004), (5, 4))
+    rng = np.random.default_rng(1)
+    pts = rng.uniform([-0.01, -0.01], [0.01, 0.01], (500, 2))
+    cells = tiled.cell_of(pts)
+    centres = tiled.centres()
+    expect = np.array([base((p - centres[c])[None])[0] for p, c in zip(pts, cells)])
+    np.testing.assert_allclose(tiled(pts), expect)
+    assert np.all(tiled(np.array([[0.02, 0.0], [0.0, -0.5]])) == 0.0)  # nothing outside the cells
+    again = field_from_json(tiled.to_json())
+    np.testing.assert_allclose(again(pts), tiled(pts))
+    with pytest.raises(ValueError, match=r"field.shape: expected \[rows, cols\]"):
+        field_from_json(dict(tiled.to_json(), shape=[2.5, 3]))
+
+
+def test_batch_strategy_compiles_exactly_and_predicts_one_pose_per_cell(die_plan):
+    s = die_plan.strategy
+    assert s.family == "batch" and s.metadata["cells"] == 16
+    for step in s.steps:
+        assert compile_field(step.field, DEV).exact
+    assert len(s.predicted.poses) == 16
+    # each cell's predicted pose is the single-part prediction moved to the cell centre
+    single = die_plan.single.predicted.poses[0]
+    cents = DIE.centroid_world(s.predicted.poses)
+    np.testing.assert_allclose(
+        cents - DIE.centroid_world(single[None]), die_plan.trap.centres, atol=1e-12
+    )
+    back = batch_plan_from_strategy(Strategy.loads(s.dumps()))
+    assert back.cells == 16 and back.capacity is None
+
+
+def test_more_parts_than_cells_is_refused_with_the_capacity(die_plan):
+    die_plan.capacity = 6  # as measured (test_batch_singulation measures it)
+    with pytest.raises(ValueError, match=r"17 parts are more than the 16 cells .* capacity 6"):
+        check_capacity(die_plan, 17)
+    with pytest.raises(ValueError, match="whole number"):
+        check_capacity(die_plan, 0)
+
+
+def test_feeder_delivers_at_least_20_parts_all_in_one_orientation():
+    fp = plan_feeder(DIE, DEV)
+    out = run_feeder(fp, rate_per_min=30.0, duration=90.0, seed=3)
+    assert out.delivered >= 20
+    assert out.oriented == out.delivered  # modulo the die's half-turn symmetry
+    assert out.jammed == 0 and out.max_overlap < 0.01
+    assert out.throughput_per_min == pytest.approx(60.0 * out.delivered / 90.0)
+    # the outlet orientation is the single-part model's: the die's long side along the lane
+    assert min(fp.orientation, math.pi - fp.orientation) < 0.05

@@ -1,0 +1,37 @@
+"""The seeded 20-drop singulation test of the library's 4 x 2 mm die on microcilia: the
+measured capacity holds in every drop, and one part more does not (with contacts)."""
+
+import pytest
+
+from pff_ros.core.batch import CAPACITY_DROPS, plan_batch, run_batch
+from pff_ros.core.devices import load_device
+from pff_ros.core.library import load_part
+
+
+@pytest.fixture(scope="module")
+def die_plan():
+    return plan_batch(load_part("chip_4x2mm"), load_device("microcilia"))
+
+
+def test_seeded_20_drop_singulation_up_to_the_capacity(die_plan):
+    """For N = the capacity, every one of the 20 seeded drops ends with every die
+    singulated (one per cell) and oriented, and no two dies ever overlap by 1 %;
+    one part more and some drop leaves two dies sharing a cell or between cells."""
+    n = die_plan.capacity
+    assert 1 <= n < die_plan.cells
+    for seed in range(CAPACITY_DROPS):
+        out = run_batch(die_plan, n, seed=seed)
+        assert out.oriented.all(), (seed, out.summary())
+        assert len(set(out.cell.tolist())) == n and (out.cell >= 0).all()  # one per cell
+        assert out.max_overlap < 0.01
+    for seed in range(CAPACITY_DROPS):
+        out = run_batch(die_plan, n + 1, seed=seed)
+        if not out.oriented.all():
+            assert (out.jammed | out.between).sum() == (
+                ~out.oriented
+            ).sum()  # every miss explained
+            break
+    else:
+        pytest.fail(
+            f"all {CAPACITY_DROPS} drops of {n + 1} parts succeeded: the capacity is not tight"
+        )

@@ -1,0 +1,111 @@
+"""`pff batch` and `pff feed`: JSON contracts (keep exactly), refusals, pictures."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from pff_ros.core.contact import max_overlap_fraction
+from pff_ros.core.strategy import Strategy
+
+BATCH_KEYS = [
+    "part",
+    "device",
+    "parts",
+    "cells",
+    "final",
+    "oriented",
+    "max_overlap_m2",
+    "strategy",
+]
+FEED_KEYS = [
+    "part",
+    "device",
+    "entered",
+    "delivered",
+    "oriented",
+    "jammed",
+    "throughput_per_min",
+    "field",
+]
+
+
+def pff(*args):
+    return subprocess.run(
+        [sys.executable, "-m", "pff_ros.cli", *args], capture_output=True, text=True, timeout=900
+    )
+
+
+@pytest.fixture(scope="module")
+def plate(tmp_path_factory):
+    """A 6 mm x 3 mm plate: four 7.5 mm cells on microcilia (a quick capacity search)."""
+    path = tmp_path_factory.mktemp("parts") / "plate_6x3.json"
+    path.write_text(
+        json.dumps(
+            {
+                "polygons": [
+                    [[-0.003, -0.0015], [0.003, -0.0015], [0.003, 0.0015], [-0.003, 0.0015]]
+                ]
+            }
+        )
+    )
+    return str(path)
+
+
+def test_batch_json_contract(plate, tmp_path):
+    png = tmp_path / "batch.png"
+    proc = pff("batch", plate, "--parts", "2", "--seed", "1", "--json", "--plot", str(png))
+    assert proc.returncode == 0, proc.stderr
+    out = json.loads(proc.stdout)
+    assert list(out) == BATCH_KEYS
+    assert out["parts"] == 2 and out["cells"] == 4 and out["device"] == "microcilia"
+    s = Strategy.from_json(out["strategy"])
+    assert s.family == "batch" and len(s.predicted.poses) == out["cells"]
+    final = np.array(out["final"])
+    assert final.shape == (2, 3) and out["oriented"] == [True, True]
+    np.testing.assert_array_equal(s.predicted.within(s.part, final), out["oriented"])
+    assert (
+        isinstance(out["max_overlap_m2"], float)
+        and out["max_overlap_m2"] < 0.01 * s.part.mass.area
+    )
+    assert max_overlap_fraction([s.part, s.part], final)[0] < 0.01
+    assert png.stat().st_size > 10_000
+
+
+def test_batch_refuses_more_parts_than_cells_in_one_line(plate):
+    proc = pff("batch", plate, "--parts", "5")
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert (
+        len(lines) == 1
+        and "5 parts are more than the 4 cells" in lines[0]
+        and "capacity" in lines[0]
+    )
+    assert "Traceback" not in proc.stderr
+
+
+def test_feed_json_contract(tmp_path):
+    gif = tmp_path / "feed.gif"
+    proc = pff(
+        "feed",
+        "chip_4x2mm",
+        "--rate",
+        "30",
+        "--duration",
+        "50",
+        "--seed",
+        "2",
+        "--json",
+        "--gif",
+        str(gif),
+    )
+    assert proc.returncode == 0, proc.stderr
+    out = json.loads(proc.stdout)
+    assert list(out) == FEED_KEYS
+    assert out["entered"] >= out["delivered"] >= out["oriented"] >= 0
+    assert out["delivered"] >= 10 and out["oriented"] == out["delivered"] and out["jammed"] == 0
+    assert out["throughput_per_min"] == pytest.approx(60.0 * out["delivered"] / 50.0)
+    assert out["field"]["type"] == "zoned"
+    assert gif.stat().st_size > 10_000
