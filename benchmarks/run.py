@@ -18,6 +18,7 @@ MODULES = [
     "benchmarks.bench_devices",
     "benchmarks.bench_nodes",
     "benchmarks.bench_robustness",
+    "benchmarks.bench_batch",
 ]
 
 

@@ -304,17 +304,20 @@ class ContactWorld:
         """Poses ``(P, 3)`` (body origin, world frame, theta in [0, 2 pi))."""
         if not self.bodies:
             return np.zeros((0, 3))
-        L = self.length
+        cents = self.centroids()
+        thetas = np.array([b.angle for b in self.bodies])
         out = np.empty((len(self.bodies), 3))
-        for i, (part, b) in enumerate(zip(self.parts, self.bodies)):
-            c = np.array(b.position) * L
-            out[i] = part.pose_from_centroid(c[None], np.array([b.angle]))[0]
+        for part, idx in self._types.values():
+            out[idx] = part.pose_from_centroid(cents[idx], thetas[idx])
         out[:, 2] = wrap_angle(out[:, 2])
         return out
 
     def centroids(self):
-        L = self.length
-        return np.array([np.array(b.position) * L for b in self.bodies]).reshape(-1, 2)
+        """World centroids ``(P, 2)`` (m)."""
+        return (
+            np.array([tuple(b.position) for b in self.bodies], dtype=float).reshape(-1, 2)
+            * self.length
+        )
 
     @property
     def contact_gap(self):

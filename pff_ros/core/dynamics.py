@@ -98,7 +98,7 @@ PLANNING_SETTLE = SettleRule(rtol=2e-3, max_time_factor=10000.0)
 #: Monte Carlo, sorting searches and pictures: slightly looser still.
 ANALYSIS_SETTLE = SettleRule(rtol=3e-3, max_time_factor=10000.0)
 #: Local error tolerance of the array's streaming stepper (part radii / radians).
-STREAMING_RTOL = 2e-3
+STREAMING_RTOL = 5e-3
 #: Integrator iterations (accepted or rejected batch steps) before a run gives up.
 MAX_ITERATIONS = 1_000_000
 
@@ -545,6 +545,7 @@ class Stepper:
         self.h = np.full(len(poses), np.nan)
         self.stepper = Rosenbrock2(len(poses), self.scale)
         self._field = None
+        self._last = None
 
     @property
     def poses(self):
@@ -566,7 +567,7 @@ class Stepper:
         if not math.isfinite(tau):
             return DriveStats()  # a zero field: nothing moves
         t = np.zeros(n)
-        f = rhs(self.y, t)
+        f = self._derivative(rhs, field, s, t)
         h = np.where(np.isnan(self.h), min(dt, 0.01 * tau), self.h)
         stats = drive(
             self.stepper,
@@ -584,4 +585,17 @@ class Stepper:
             max_iterations=self.max_iterations,
         )
         self.h = h
+        self._last = (field, s, self.y.copy(), f.copy())
         return stats
+
+    def _derivative(self, rhs, field, s, t):
+        """``rhs`` at the current states, reusing the last tick's final derivative for
+        parts that have not moved since (a contact solver moves only some)."""
+        last = getattr(self, "_last", None)
+        if last is None or last[0] is not field or last[1] != s or len(last[2]) != len(self.y):
+            return rhs(self.y, t)
+        moved = np.any(np.abs(self.y - last[2]) > 1e-12 * self.scale, axis=1)
+        f = last[3].copy()
+        if moved.any():
+            f[moved] = rhs(self.y[moved], t[moved])
+        return f

@@ -183,8 +183,12 @@ class ArraySimNode(Node):
         self.create_service(Trigger, "~/reset", self._on_reset)
         self.create_service(SetBool, "~/set_enabled", self._on_set_enabled)
         self.wall = Clock(clock_type=ClockType.STEADY_TIME)
-        self.timer = self.create_timer(1.0 / self.rate_hz, self._tick, clock=self.wall)
         self.create_timer(1.0, self._report, clock=self.wall)
+        # the simulation runs in a driver loop of its own on the steady clock: a tick that
+        # runs late (a busy executor, the 1 Hz report) is caught up, not lost
+        self._stop = threading.Event()
+        self._loop_thread = threading.Thread(target=self._loop, name="pff_array_loop", daemon=True)
+        self._loop_thread.start()
         names = sorted({p.name for p in self.types})
         self.diag.report(
             OK,
@@ -313,8 +317,7 @@ class ArraySimNode(Node):
             if names & {"dead_rows", "dead_actuators"}:
                 self.command = None  # the next command is realised with the new faults
         if "rate_hz" in names and self.rate_hz != old_rate:
-            self.destroy_timer(self.timer)
-            self.timer = self.create_timer(1.0 / self.rate_hz, self._tick, clock=self.wall)
+            self.get_logger().info(f"simulation rate {self.rate_hz:g} Hz")
 
     # ------------------------------------------------------------ inputs
     def _on_command(self, msg):
@@ -361,6 +364,34 @@ class ArraySimNode(Node):
         return response
 
     # ------------------------------------------------------------ simulation
+    def _loop(self):
+        """Fixed-rate driver loop (steady wall clock): one tick per period; late ticks are
+        caught up; after a stall of over half a second the schedule starts again."""
+        import time
+
+        deadline = time.monotonic()
+        while not self._stop.is_set() and self.context.ok():
+            deadline += 1.0 / self.rate_hz
+            try:
+                self._tick()
+            except Exception as exc:  # noqa: BLE001 - the loop must survive any one tick
+                if self._stop.is_set() or not self.context.ok():
+                    break  # shutting down: nothing to publish to
+                self.get_logger().error(
+                    f"simulation tick failed: {exc}", throttle_duration_sec=5.0
+                )
+            delay = deadline - time.monotonic()
+            if delay > 0:
+                self._stop.wait(delay)
+            elif delay < -0.5:
+                deadline = time.monotonic()
+
+    def destroy_node(self):
+        self._stop.set()
+        if self._loop_thread.is_alive() and self._loop_thread is not threading.current_thread():
+            self._loop_thread.join(timeout=5.0)
+        return super().destroy_node()
+
     def _tick(self):
         dt = 1.0 / self.rate_hz
         if self.publish_clock:
