@@ -231,6 +231,17 @@ def run(quick=False):
     if not quick:
         times, outs = pff_batch_times(20)
         ok = all(p.returncode in (0, 1) for p in outs)
+        failure = "" if ok else " FAILED: " + outs[-1].stderr[-200:]
+        try:
+            import json
+
+            res = json.loads(outs[-1].stdout)
+            cap = res["strategy"]["metadata"].get("capacity")
+            oriented = (
+                f"{sum(res['oriented'])}/20 oriented (capacity {cap} of {res['cells']} cells)"
+            )
+        except (ValueError, KeyError):
+            oriented = "no JSON"
         rows.append(
             Row(
                 11,
@@ -240,8 +251,8 @@ def run(quick=False):
                 times[1],
                 baseline=times[0],
                 baseline_name="first run (capacity measured)",
-                note=f"first run {times[0]:.1f} s measures the capacity; exit codes "
-                f"{[p.returncode for p in outs]}{'' if ok else ' FAILED: ' + outs[-1].stderr[-200:]}",
+                note=f"first run {times[0]:.1f} s measures the capacity; {oriented}; exit codes "
+                f"{[p.returncode for p in outs]}{failure}",
             )
         )
     return rows
