@@ -15,7 +15,7 @@ from dataclasses import field as dc_field
 import numpy as np
 
 from .compiler import NotRealisableError, compile_field, realise_exactly
-from .contact import TICK_TAUS, ContactWorld, advance_together, random_drop, simulate_batch
+from .contact import TICK_TAUS, ContactWorld, advance_together, random_drop
 from .devices import DeviceProfile, Workspace, load_device
 from .dynamics import PLANNING_SETTLE, characteristic_time, simulate
 from .fields import CoarseRadial, Constant, Squeeze, Tiled, Zoned, field_from_json
@@ -266,7 +266,7 @@ def plan_batch(
 #: Seeded drops of the singulation test that sets a trap array's capacity.
 CAPACITY_DROPS = 20
 #: Bumped whenever the contact model or the trap changes what a drop does.
-CAPACITY_MODEL = "batch-2"
+CAPACITY_MODEL = "batch-3"
 
 
 def _capacity_cache():
@@ -443,55 +443,44 @@ def run_batch(
     plan: BatchPlan, n, seed=0, record=False, progress=None, starts=None
 ) -> BatchOutcome:
     """Drop ``n`` parts at random (non-overlapping, seeded) and run the batch strategy
-    with contacts on the fields the device realises."""
+    with contacts on the fields the device realises (exactly what drop ``seed`` of
+    :func:`run_drops` does)."""
+    return run_drops(
+        plan,
+        n,
+        [seed],
+        record=record,
+        progress=progress,
+        starts=None if starts is None else [starts],
+    )[0]
+
+
+def run_drops(
+    plan: BatchPlan, n, seeds, check_every=10, record=False, progress=None, starts=None
+) -> list:
+    """Run the batch strategy for many seeded drops at once: independent worlds (one
+    pymunk space each) whose free motion is one batched integrator call per tick.  A drop
+    ends the same whichever other drops run beside it.
+
+    Returns
+    -------
+    list of BatchOutcome, one per seed (``trajectories`` per step and part when
+    ``record``).
+    """
     check_capacity(plan, n)
     s = plan.strategy
     dev = load_device(s.device)
     ws = dev.workspace
     parts = [s.part] * n
+    seeds = list(seeds)
     if starts is None:
-        starts = random_drop(parts, ws, np.random.default_rng(seed))
-    world = ContactWorld(parts, starts, ws, dev.boundary, s.dynamics)
-    worst = worst_m2 = 0.0
-    trajectories = []
-    total = s.total_duration
-    done = 0.0
-    for step, real in zip(s.steps, plan.realised):
-        cb = (
-            None
-            if progress is None
-            else (lambda f, d=done, dur=step.duration: progress((d + f * dur) / total))
-        )
-        rep, _ = simulate_batch(
-            real,
-            None,
-            None,
-            step.duration,
-            ws,
-            world=world,
-            record_every=2 if record else None,
-            progress=cb,
-        )
-        worst, worst_m2 = max(worst, rep.max_overlap), max(worst_m2, rep.max_overlap_m2)
-        if record:
-            trajectories.append(rep.trajectories)
-        done += step.duration
-    return _outcome(plan, starts, world, worst, worst_m2, trajectories)
-
-
-def run_drops(plan: BatchPlan, n, seeds, check_every=10) -> list:
-    """:func:`run_batch` for many seeded drops at once: independent worlds whose free
-    motion is one batched integrator call per tick (the same physics, several times
-    faster than one drop after the other)."""
-    check_capacity(plan, n)
-    s = plan.strategy
-    dev = load_device(s.device)
-    ws = dev.workspace
-    parts = [s.part] * n
-    starts = [random_drop(parts, ws, np.random.default_rng(seed)) for seed in seeds]
+        starts = [random_drop(parts, ws, np.random.default_rng(seed)) for seed in seeds]
     worlds = [ContactWorld(parts, st, ws, dev.boundary, s.dynamics) for st in starts]
     worst = np.zeros(len(worlds))
     worst_m2 = np.zeros(len(worlds))
+    trajectories = [[] for _ in worlds]
+    total, done = s.total_duration, 0.0
+    stepper = None  # one integrator for the whole run, as each world keeps its own
     for step, real in zip(s.steps, plan.realised):
         taus = characteristic_time(real, s.part, s.dynamics)
         ticks = (
@@ -500,16 +489,30 @@ def run_drops(plan: BatchPlan, n, seeds, check_every=10) -> list:
             else 1
         )
         h = step.duration / ticks
-        stepper = None
+        rec = (
+            [[[np.concatenate([[w.time], p])] for p in w.poses] for w in worlds]
+            if record
+            else None
+        )
         for k in range(ticks):
             stepper = advance_together(worlds, real, h, stepper)
             if k % check_every == 0 or k == ticks - 1:
                 for i, w in enumerate(worlds):
                     frac, area = w.overlap()
                     worst[i], worst_m2[i] = max(worst[i], frac), max(worst_m2[i], area)
+            if record and (k % 2 == 0 or k == ticks - 1):
+                for i, w in enumerate(worlds):
+                    for j, p in enumerate(w.poses):
+                        rec[i][j].append(np.concatenate([[w.time], p]))
+            if progress is not None:
+                progress((done + (k + 1) * h) / total)
+        if record:
+            for i in range(len(worlds)):
+                trajectories[i].append([np.vstack(t) for t in rec[i]])
+        done += step.duration
     return [
-        _outcome(plan, st, w, float(a), float(b), [])
-        for st, w, a, b in zip(starts, worlds, worst, worst_m2)
+        _outcome(plan, st, w, float(a), float(b), tr)
+        for st, w, a, b, tr in zip(starts, worlds, worst, worst_m2, trajectories)
     ]
 
 
