@@ -352,6 +352,19 @@ class StrategyRun:
         return RunTick("step", i, t, command, realised, new, float(c.starts[i + 1] - t), decision)
 
 
+def status_record(state, message, device_name, compiled: CompiledStrategy | None = None, t=None,
+                  step=None):
+    """The ``strategy/status`` JSON object (msg_docs/nodes.md): state, step, steps, time
+    left in the step and in the strategy (s; None when not running), message, device and
+    family."""
+    st = {"state": state, "step": step, "steps": len(compiled.steps) if compiled else 0,
+          "step_time_left": None, "total_time_left": None, "message": message,
+          "device": device_name, "family": compiled.strategy.family if compiled else None}
+    if compiled is not None and t is not None and step is not None:
+        st["step_time_left"], st["total_time_left"] = compiled.time_left(t, step)
+    return st
+
+
 def run_report(strategy: Strategy, starts, final, title):
     """The text report of a run, as ``pff demo``, ``pff_bringup`` and ``pff simulate``
     print it, and the per-part success flags.

@@ -1,16 +1,8 @@
-"""``pff_field_compiler`` (executable ``field_compiler_node``): compiles each step of the
-latest strategy for its device and runs the strategy in time.
-
-Subscribes ``strategy`` (std_msgs/String JSON, transient-local) and ``parts/poses`` (for
-the execution monitor); publishes ``array/command`` (std_msgs/Float32MultiArray, the
-layout contract of ``msg_docs/commands.md``) at every step change and at
-``heartbeat_hz`` (all actuators off when idle), morph steps streamed as interpolated
-commands; ``strategy/status`` (std_msgs/String JSON) and ``field/markers``
-(visualization_msgs/MarkerArray).  Services ``~/execute`` and ``~/abort``
-(std_srvs/Trigger).  Compiling, timing and the monitor's decisions live in
-:mod:`pff_ros.core.execution`; this node only moves messages.
-"""
-
+"""``pff_field_compiler`` (executable ``field_compiler_node``): compiles the latest
+``strategy`` for its device and streams it as ``array/command`` at every step change and
+at ``heartbeat_hz``; ``strategy/status``, ``field/markers``, ``~/execute``, ``~/abort``
+(msg_docs/nodes.md).  Compiling, timing and the monitor's decisions live in
+:mod:`pff_ros.core.execution`; this node only moves messages."""
 from __future__ import annotations
 
 import json
@@ -22,9 +14,9 @@ from std_msgs.msg import Float32MultiArray, String
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 
+from ..core import execution
 from ..core.compiler import NotRealisableError
 from ..core.devices import DEFAULT_DEVICE, device_names, load_device
-from ..core.execution import CompiledStrategy, ExecutionMonitor, RestartPolicy, StrategyRun
 from ..core.strategy import Strategy
 from .common import (
     DEFAULT_FRAME,
@@ -48,55 +40,29 @@ class FieldCompilerNode(Node):
     def __init__(self, **kwargs):
         super().__init__("pff_field_compiler", **kwargs)
         d = self.declare_parameter
-        d(
-            "device",
-            DEFAULT_DEVICE,
-            describe(
-                "device profile to compile for", constraints="one of: " + ", ".join(device_names())
-            ),
-        )
-        d(
-            "heartbeat_hz",
-            10.0,
-            describe("command heartbeat rate, Hz", minimum=0.1, maximum=1000.0),
-        )
-        d(
-            "nearest",
-            False,
-            describe(
-                "approximate fields the device cannot realise (the error figures say how near)"
-            ),
-        )
+        d("device", DEFAULT_DEVICE, describe("device profile to compile for",
+                                             constraints="one of: " + ", ".join(device_names())))
+        d("heartbeat_hz", 10.0, describe("command heartbeat rate, Hz", minimum=0.1, maximum=1e3))
+        d("nearest", False, describe(
+            "approximate fields the device cannot realise (the error figures say how near)"))
         d("frame_id", DEFAULT_FRAME, describe("frame of the field markers"))
-        d(
-            "marker_stride",
-            1,
-            describe("draw every n-th pixel's arrow", minimum=1, maximum=1000, integer=True),
-        )
-        d(
-            "monitor.enabled",
-            False,
-            describe(
-                "watch parts/poses (a camera) after each step and at the end of the strategy; "
-                "restart it when a part "
-                "is outside the predicted equilibrium set"
-            ),
-        )
-        d(
-            "monitor.max_restarts",
-            3,
-            describe("restarts before giving up", minimum=0, maximum=1000, integer=True),
-        )
+        d("marker_stride", 1, describe("draw every n-th pixel's arrow", minimum=1, maximum=1000,
+                                       integer=True))
+        d("monitor.enabled", False, describe(
+            "watch parts/poses (a camera) after each step and at the end of the strategy; "
+            "restart it when a part is outside the predicted equilibrium set"))
+        d("monitor.max_restarts", 3, describe("restarts before giving up", minimum=0, maximum=1000,
+                                              integer=True))
         g = self.get_parameter
         self.device = load_device(g("device").value)
         self.nearest = bool(g("nearest").value)
         self.frame_id = g("frame_id").value
         self.marker_stride = int(g("marker_stride").value)
         self.monitor_enabled = bool(g("monitor.enabled").value)
-        self.policy = RestartPolicy(int(g("monitor.max_restarts").value))
+        self.policy = execution.RestartPolicy(int(g("monitor.max_restarts").value))
         self.diag = Diagnostics(self, "pff_field_compiler", self.device.name)
-        self.loaded = None  # CompiledStrategy
-        self.run = None  # StrategyRun while running
+        self.loaded = None       # CompiledStrategy
+        self.run = None          # StrategyRun while running
         self.state = "idle"
         self.message = "waiting for a strategy"
         self.observed = None
@@ -122,19 +88,13 @@ class FieldCompilerNode(Node):
         for p in params:
             if p.name == "device":
                 if self.state == "running":
-                    return refuse(
-                        self.diag.reject(
-                            "parameter device", "cannot change the device while running"
-                        )
-                    )
+                    return refuse(self.diag.reject("parameter device",
+                                                   "cannot change the device while running"))
                 try:
                     dev = load_device(p.value)
                     nearest = next((q.value for q in params if q.name == "nearest"), self.nearest)
-                    loaded = (
-                        CompiledStrategy(self.loaded.strategy, dev, nearest)
-                        if self.loaded
-                        else None
-                    )
+                    loaded = (execution.CompiledStrategy(self.loaded.strategy, dev, nearest)
+                              if self.loaded else None)
                 except ValueError as exc:
                     return refuse(self.diag.reject(f"parameter device={p.value!r}", exc))
                 self._pending["device"] = (dev, loaded)
@@ -166,32 +126,25 @@ class FieldCompilerNode(Node):
     def _on_strategy(self, msg: String):
         try:
             strategy = Strategy.loads(msg.data)
-            compiled = CompiledStrategy(strategy, self.device, self.nearest)
+            compiled = execution.CompiledStrategy(strategy, self.device, self.nearest)
         except (ValueError, NotRealisableError) as exc:
             self.diag.reject("strategy", exc)
             return
         if self.state == "running":
-            self.diag.report(
-                WARN, "a new strategy arrived while running; it replaces the old one after abort"
-            )
+            self.diag.report(WARN, "a new strategy arrived while running; it replaces the old one "
+                                   "after abort")
             self._stop("aborted", "replaced by a new strategy")
         self.loaded = compiled
         self.state = "ready"
-        self.message = (
-            f"loaded a {strategy.family} strategy: {len(strategy.steps)} steps, "
-            f"{compiled.total:.2f} s, for {self.device.name}"
-        )
+        self.message = (f"loaded a {strategy.family} strategy: {len(strategy.steps)} steps, "
+                        f"{compiled.total:.2f} s, for {self.device.name}")
         reports = compiled.analyses()
         without = [i + 1 for i, r in enumerate(reports) if not r.potential]
         lemma4 = [i + 1 for i, r in enumerate(reports) if r.lemma4]
-        self.diag.report(
-            OK if compiled.exact else WARN,
-            self.message,
-            steps=len(strategy.steps),
-            exact="yes" if compiled.exact else "approximated",
-            steps_without_potential=",".join(map(str, without)) or "none",
-            steps_with_lemma4_guarantee=",".join(map(str, lemma4)) or "none",
-        )
+        self.diag.report(OK if compiled.exact else WARN, self.message, steps=len(strategy.steps),
+                         exact="yes" if compiled.exact else "approximated",
+                         steps_without_potential=",".join(map(str, without)) or "none",
+                         steps_with_lemma4_guarantee=",".join(map(str, lemma4)) or "none")
         self.get_logger().info(self.message)
         self._publish_status()
 
@@ -200,17 +153,14 @@ class FieldCompilerNode(Node):
 
     def _on_execute(self, request, response):
         if self.loaded is None:
-            response.success, response.message = (
-                False,
-                "no strategy loaded (publish one on 'strategy' first)",
-            )
+            response.success = False
+            response.message = "no strategy loaded (publish one on 'strategy' first)"
             self.diag.report(WARN, response.message)
             return response
         self.policy.reset()
-        monitor = (
-            ExecutionMonitor(self.loaded.strategy, self.policy) if self.monitor_enabled else None
-        )
-        self.run = StrategyRun(self.loaded, monitor)
+        monitor = (execution.ExecutionMonitor(self.loaded.strategy, self.policy)
+                   if self.monitor_enabled else None)
+        self.run = execution.StrategyRun(self.loaded, monitor)
         self.run.start(self._now())
         self.state, self.message = "running", "executing"
         self._tick()
@@ -272,15 +222,9 @@ class FieldCompilerNode(Node):
         shape, labels = self.device.unit_shape()
         self.cmd_pub.publish(command_to_msg(np.asarray(tick.command).reshape(shape), labels))
         if tick.new_step:
-            self.marker_pub.publish(
-                field_markers(
-                    tick.realised,
-                    self.device,
-                    self.frame_id,
-                    self.marker_stride,
-                    self.get_clock().now().to_msg(),
-                )
-            )
+            stamp = self.get_clock().now().to_msg()
+            self.marker_pub.publish(field_markers(tick.realised, self.device, self.frame_id,
+                                                  self.marker_stride, stamp))
             self.get_logger().info(f"step {tick.step + 1}/{len(self.loaded.steps)}")
             # a one-shot timer at the step's end switches exactly there, whatever the heartbeat
             self._cancel_boundary()
@@ -288,18 +232,7 @@ class FieldCompilerNode(Node):
         self._publish_status(tick.t, tick.step)
 
     def _publish_status(self, t=None, i=None):
-        st = {
-            "state": self.state,
-            "step": i,
-            "steps": len(self.loaded.steps) if self.loaded else 0,
-            "step_time_left": None,
-            "total_time_left": None,
-            "message": self.message,
-            "device": self.device.name,
-            "family": self.loaded.strategy.family if self.loaded else None,
-        }
-        if t is not None and i is not None:
-            st["step_time_left"], st["total_time_left"] = self.loaded.time_left(t, i)
+        st = execution.status_record(self.state, self.message, self.device.name, self.loaded, t, i)
         self.status_pub.publish(String(data=json.dumps(st)))
 
 
