@@ -168,7 +168,7 @@ def cmd_plan(args):
 
 
 def cmd_simulate(args):
-    from .core.execution import execute
+    from .core.execution import execute, run_report
 
     strategy = _load_strategy(args.strategy)
     if not args.start:
@@ -183,11 +183,8 @@ def cmd_simulate(args):
         None if not ok else float(before + t) for ok, t in zip(last.settled, last.settle_times)
     ]
     out = {"final": final.tolist(), "settle_times": settle}
-    text = "\n".join(
-        f"start {s.tolist()} -> final x {f[0] * 1e3:+.4f} mm y {f[1] * 1e3:+.4f} mm "
-        f"theta {math.degrees(f[2]):.3f} deg"
-        for s, f in zip(starts, final)
-    )
+    text, _ = run_report(strategy, starts, final,
+                         f"{strategy.family} strategy on the ideal fields, {len(starts)} start(s)")
     _emit(args, out, text)
     return 0
 

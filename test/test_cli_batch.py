@@ -109,3 +109,17 @@ def test_feed_json_contract(tmp_path):
     assert out["throughput_per_min"] == pytest.approx(60.0 * out["delivered"] / 50.0)
     assert out["field"]["type"] == "zoned"
     assert gif.stat().st_size > 10_000
+
+
+def test_plot_run_and_animate_draw_a_batch_strategy(plate, tmp_path):
+    strategy_file = tmp_path / "batch.json"
+    proc = pff("batch", plate, "--parts", "1", "--output", str(strategy_file), "--json")
+    assert proc.returncode == 0, proc.stderr
+    png, gif = tmp_path / "run.png", tmp_path / "run.gif"
+    proc = pff("plot", "run", "--strategy", str(strategy_file), "--starts", "2",
+               "--output", str(png), "--json")
+    assert proc.returncode == 0, proc.stderr
+    proc = pff("animate", str(strategy_file), "--starts", "2", "--frames", "8",
+               "--output", str(gif), "--json")
+    assert proc.returncode == 0, proc.stderr
+    assert png.stat().st_size > 10_000 and gif.stat().st_size > 10_000

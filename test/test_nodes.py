@@ -3,6 +3,7 @@ Context, one executor thread per node, destroys the nodes before shutdown and jo
 its threads."""
 
 import json
+import math
 
 import numpy as np
 import pytest
@@ -399,3 +400,35 @@ def test_monitor_checks_every_step():
             "after step 1 part(s) [0] are outside the predicted equilibrium set",
             timeout=30.0,
         )
+
+
+def test_array_runs_the_feeder_layout_from_one_command():
+    """The feeder's zoned field compiled once and published once: two dies at the inlet are
+    carried to the outlet end (microcilia has a rim there, so they stop at it) and arrive
+    in the feeder's outlet orientation."""
+    from pff_ros.core.batch import plan_feeder
+    from pff_ros.core.compiler import compile_field
+    from pff_ros.core.devices import load_device
+    from pff_ros.core.library import load_part
+    from pff_ros.nodes.common import command_to_msg
+
+    dev = load_device("microcilia")
+    fp = plan_feeder(load_part("chip_4x2mm"), dev)
+    c = compile_field(fp.field, dev, nearest=True)
+    shape, labels = dev.unit_shape()
+    starts = [-7.5e-3, -6e-3, 0.4, -7.5e-3, 6e-3, 1.1]
+    with Bringup(parts=2, seed=1, start_poses=starts, time_scale=20.0,
+                 extra_array=[Parameter("watchdog_timeout", value=3600.0)]) as b:
+        b.compiler.timer.cancel()  # nothing else drives the array
+        assert b.client.wait_poses(3, timeout=20.0)
+        Watcher(b).cmd_pub.publish(command_to_msg(np.asarray(c.command).reshape(shape), labels))
+        period = 2 * math.pi / fp.symmetry_order
+
+        def arrived():
+            p = b.client.last_poses
+            cx = b.array.types[0].centroid_world(p)[:, 0]
+            gap = np.abs(np.remainder(p[:, 2] - fp.orientation + period / 2, period) - period / 2)
+            return bool(np.all(cx > 0.0) and np.all(gap <= fp.angle_tol))
+
+        assert b.client.wait_for(arrived, timeout=60.0)
+        assert b.array.command is not None and b.array.field is not None  # still the one command
