@@ -661,7 +661,7 @@ def build_parser():
     s.add_argument(
         "--family",
         default="auto",
-        choices=["auto", "squeeze", "radial", "elliptic", "ufo", "grammar"],
+        choices=["auto", "squeeze", "radial", "elliptic", "ufo", "grammar", "batch"],
     )
     s.add_argument("--device", default="ideal", help="device profile (see msg_docs/devices.md)")
     s.add_argument("--trials", type=int, default=200, help="verification starts")
