@@ -90,6 +90,12 @@ class CompiledField:
         }
 
 
+def exact_errors(**extra):
+    """The error figures of an exact realisation (all zero), with ``extra`` entries."""
+    return dict(rms_vector_error=0.0, max_vector_error=0.0, relative_rms=0.0, realisation_rms=0.0,
+                realisation_max=0.0, **extra)
+
+
 def _describe(field: Field):
     j = field.to_json()
     kind = j["type"]
@@ -327,13 +333,7 @@ def compile_field(
             1.0,
             True,
             False,
-            {
-                "rms_vector_error": 0.0,
-                "max_vector_error": 0.0,
-                "relative_rms": 0.0,
-                "realisation_rms": 0.0,
-                "realisation_max": 0.0,
-            },
+            exact_errors(),
         )
     if device.kind == "plate":
         return _compile_plate(field, device, s, nearest)
@@ -460,14 +460,7 @@ def _compile_plate(field, device, s, nearest):
                 1.0,
                 True,
                 False,
-                {
-                    "rms_vector_error": 0.0,
-                    "max_vector_error": 0.0,
-                    "relative_rms": 0.0,
-                    "realisation_rms": 0.0,
-                    "realisation_max": 0.0,
-                    "mode": entry.name,
-                },
+                exact_errors(mode=entry.name),
             )
     names = ", ".join(v.name for v in device.vocabulary)
     ws = device.workspace
