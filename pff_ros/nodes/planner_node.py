@@ -181,15 +181,27 @@ class PlannerNode(Node):
         part = self.part
         part_json = dict(part.to_json(), name=part.name)
         options = self._options()
-        # plan in the worker process; await it so this node keeps serving meanwhile
+        # plan in the worker process; await it so this node keeps serving meanwhile.  The
+        # thread hands the reply over through a guard condition, which wakes the executor
+        # at once (a future completed from a plain thread waits for the next timer tick)
         future = Future(executor=self.executor)
-        threading.Thread(
-            target=lambda: future.set_result(
-                self.worker.request(part_json, device, family, options)
-            ),
-            daemon=True,
-        ).start()
-        reply = await future
+        box = {}
+
+        def deliver():
+            if "reply" in box and not future.done():
+                future.set_result(box["reply"])
+
+        guard = self.create_guard_condition(deliver)
+
+        def work():
+            box["reply"] = self.worker.request(part_json, device, family, options)
+            guard.trigger()
+
+        threading.Thread(target=work, daemon=True).start()
+        try:
+            reply = await future
+        finally:
+            self.destroy_guard_condition(guard)
         ok, payload, ver = reply["ok"], reply["payload"], reply["verification"]
         if not ok:
             response.success = False
