@@ -125,3 +125,56 @@ def test_installed_node_starts_and_answers_a_service(colcon_install):
         proc.send_signal(signal.SIGINT)
         out, _ = proc.communicate(timeout=30)
     assert proc.returncode == 0, out
+
+
+def test_launch_file_is_installed_and_names_real_executables_and_parameters(colcon_install):
+    """`launch` is not installable here: the installed launch file is parsed, and every
+    executable, node name, launch argument and parameter it names is checked against the
+    package (console scripts, the nodes' declared parameters, the installed YAML)."""
+    import ast
+    import importlib.metadata  # noqa: F401  (the entry points come from setup.py)
+    import re
+
+    share = colcon_install / "pff_ros" / "share" / "pff_ros"
+    launch = share / "launch" / "pff.launch.py"
+    assert launch.is_file()
+    tree = ast.parse(launch.read_text())
+    args = {c.args[0].value for c in ast.walk(tree) if isinstance(c, ast.Call)
+            and getattr(c.func, "id", None) == "DeclareLaunchArgument"}
+    assert {"use_sim_time", "device", "part"} <= args
+    nodes = {}
+    for call in ast.walk(tree):
+        if isinstance(call, ast.Call) and getattr(call.func, "id", None) == "Node":
+            kw = {k.arg: k.value for k in call.keywords}
+            dicts = [d for d in kw["parameters"].elts if isinstance(d, ast.Dict)]
+            params = [k.value for d in dicts for k in d.keys]
+            nodes[kw["executable"].value] = (kw["name"].value, params)
+    setup = (ROOT / "setup.py").read_text()
+    scripts = set(re.findall(r'"(\w+) = pff_ros', setup))
+    assert set(nodes) == {"planner_node", "field_compiler_node", "array_sim_node"} <= scripts
+    for exe in nodes:
+        assert (colcon_install / "pff_ros" / "lib" / "pff_ros" / exe).is_file()
+    assert "pff_ros.yaml" in launch.read_text() and (share / "config" / "pff_ros.yaml").is_file()
+
+    import rclpy
+
+    from pff_ros.nodes.array_sim_node import ArraySimNode
+    from pff_ros.nodes.field_compiler_node import FieldCompilerNode
+    from pff_ros.nodes.planner_node import PlannerNode
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    made = []
+    try:
+        for exe, cls in (("planner_node", PlannerNode), ("field_compiler_node", FieldCompilerNode),
+                         ("array_sim_node", ArraySimNode)):
+            node = cls(context=ctx)
+            made.append(node)
+            name, params = nodes[exe]
+            assert node.get_name() == name
+            for p in params:
+                assert node.has_parameter(p), (exe, p)
+    finally:
+        for node in made:
+            node.destroy_node()
+        rclpy.shutdown(context=ctx)
