@@ -122,6 +122,8 @@ class Diagnostics:
         self.publish()
 
     def publish(self):
+        if not self.node.context.ok():
+            return  # shutting down: nowhere to publish
         msg = DiagnosticArray()
         msg.header.stamp = self.node.get_clock().now().to_msg()
         st = DiagnosticStatus(
@@ -244,6 +246,8 @@ def run_node(node_class, args=None):
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except Exception:  # noqa: BLE001 - a start-up error: say it once, exit non-zero
+        if node is not None and not rclpy.ok():
+            return 0  # a callback raced the Ctrl-C shutdown (publishing on a closed context)
         traceback.print_exc()
         return 1
     finally:
