@@ -295,7 +295,7 @@ def test_array_resolves_and_reports_contacts_and_refuses_bad_batches():
     from pff_ros.core.compiler import compile_field
     from pff_ros.core.contact import max_overlap_fraction
     from pff_ros.core.devices import load_device
-    from pff_ros.core.fields import Squeeze
+    from pff_ros.core.fields import CoarseRadial
     from pff_ros.nodes.common import command_to_msg
 
     poses = [0.0, 4e-3, 0.0, 0.0, -4e-3, 0.0]  # two dies, one above the other
@@ -303,18 +303,15 @@ def test_array_resolves_and_reports_contacts_and_refuses_bad_batches():
         w = Watcher(b)
         b.compiler.timer.cancel()  # only our command drives the array
         dev = load_device("microcilia")
-        c = compile_field(Squeeze(0.0), dev)
+        c = compile_field(CoarseRadial((0.0, 0.0)), dev)  # one sink: the two press together
         shape, labels = dev.unit_shape()
         msg = command_to_msg(np.asarray(c.command).reshape(shape), labels)
-        for _ in range(200):
+        jam = "jammed: touching another part and not moving"
+        for _ in range(600):  # keep commanding (the watchdog) until the jam is reported
             w.cmd_pub.publish(msg)
-            if w.wait_diag(
-                "pff_array", "jammed: touching another part and not moving", timeout=0.2
-            ):
+            if w.wait_diag("pff_array", jam, timeout=0.2):
                 break
-        assert w.wait_diag(
-            "pff_array", "jammed: touching another part and not moving", timeout=30.0
-        )
+        assert w.wait_diag("pff_array", jam, timeout=0.1)
         part = b.array.types[0]
         assert max_overlap_fraction([part, part], b.array.world.poses)[0] < 0.01
         overlapping = [0.0, 0.0, 0.0, 1e-3, 0.0, 0.3]

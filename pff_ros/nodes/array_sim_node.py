@@ -437,9 +437,12 @@ class ArraySimNode(Node):
         pairs = touching_pairs([world.parts[i] for i in active], poses[active], world.contact_gap)
         touching = sorted({int(active[i]) for pair in pairs for i in pair})
         prev = self._previous if len(self._previous) == len(poses) else poses
-        self._previous = poses
+        elapsed = max(world.time - getattr(self, "_previous_time", 0.0), 1e-9)  # simulated s
+        self._previous, self._previous_time = poses, world.time
         radius = np.array([p.mass.radius for p in world.parts])
-        still = (np.linalg.norm(poses[:, :2] - prev[:, :2], axis=1) < 1e-3 * radius) & moving
+        # not moving: slower than a thousandth of its radius per simulated second
+        speed = np.linalg.norm(poses[:, :2] - prev[:, :2], axis=1) / elapsed
+        still = (speed < 1e-3 * radius) & moving
         jammed = [i for i in touching if still[i]]
         self.diag.values.update(
             contacts=str(len(pairs)),
