@@ -6,7 +6,7 @@ from PIL import Image
 from pff_ros import viz
 from pff_ros.core.devices import load_device
 from pff_ros.core.part import Part
-from pff_ros.core.sorting import contacts, fig1_sorter, plan_sorting
+from pff_ros.core.sorting import fig1_sorter, plan_sorting
 
 
 def squares():
@@ -89,8 +89,8 @@ def test_sorting_picture_puts_the_parts_on_their_sides(tmp_path):
 
 
 def test_contacts_are_detected():
+    from pff_ros.core.contact import touching_pairs
+
     small, large = squares()
-    a = large.world_geometry([0, 0, 0])
-    b = small.world_geometry([1.6e-3, 0, 0.3])
-    c = small.world_geometry([6e-3, 0, 0])
-    assert contacts([a, b, c]) == [(0, 1)]
+    poses = [[0, 0, 0], [1.6e-3, 0, 0.3], [6e-3, 0, 0]]
+    assert touching_pairs([large, small, small], np.array(poses), 0.0) == [(0, 1)]

@@ -156,13 +156,3 @@ def fig1_sorter(small, large, workspace, dynamics=Dynamics(), magnitude=1.0):
     w = workspace
     regions = [box(w.xmin, c[1], w.xmax, w.ymax), box(w.xmin, w.ymin, w.xmax, c[1])]
     return vocabulary, regions
-
-
-def contacts(part_shapes):
-    """Pairs ``(i, j)`` of placed part geometries that overlap (positive shared area)."""
-    tree = shapely.STRtree(part_shapes)
-    pairs = []
-    for i, j in zip(*tree.query(part_shapes, predicate="intersects")):
-        if i < j and part_shapes[i].intersection(part_shapes[j]).area > 0:
-            pairs.append((int(i), int(j)))
-    return pairs
