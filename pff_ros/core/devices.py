@@ -301,7 +301,9 @@ def _load(path: str) -> DeviceProfile:
         try:
             data = yaml.safe_load(fh)
         except yaml.YAMLError as exc:
-            raise ValueError(f"{path}: invalid YAML: {exc}") from None
+            from .library import parse_error
+
+            raise ValueError(f"{Path(path).name}: invalid YAML at {parse_error(exc)}") from None
     return parse_device(data, Path(path).name)
 
 
@@ -309,15 +311,23 @@ def device_names():
     return sorted(p.stem for p in devices_dir().glob("*.yaml"))
 
 
-def load_device(name_or_path) -> DeviceProfile:
-    """A device by profile name (``config/devices/NAME.yaml``) or by a YAML path."""
+def load_device(name_or_path, *, files=True) -> DeviceProfile:
+    """A device by profile name (``config/devices/NAME.yaml``) or by a YAML path
+    (``files=False``, as the nodes ask: profile names only)."""
     if isinstance(name_or_path, DeviceProfile):
         return name_or_path
-    spec = str(name_or_path)
+    from .library import check_name
+
+    spec = check_name(str(name_or_path), "device")
     p = Path(spec)
-    if p.suffix in (".yaml", ".yml") and p.is_file():
-        return _load(str(p.resolve()))
-    path = devices_dir() / f"{spec}.yaml"
-    if not path.is_file():
+    try:
+        if files and p.suffix in (".yaml", ".yml") and p.is_file():
+            return _load(str(p.resolve()))
+        path = devices_dir() / f"{spec}.yaml"
+        known = path.is_file() and "/" not in spec
+    except OSError as exc:
+        why = exc.strerror or type(exc).__name__
+        raise ValueError(f"device {spec!r}: cannot open ({why})") from None
+    if not known:
         raise ValueError(f"unknown device {spec!r} (devices: {', '.join(device_names())})")
     return _load(str(path))

@@ -135,6 +135,13 @@ class CompiledStrategy:
                     )
             except NotRealisableError as exc:
                 raise NotRealisableError(f"step {i + 1}: {exc}") from None
+            kind, c = self.steps[-1]
+            for comp in c if kind == "morph" else (c,):
+                if comp.command is not None and not np.all(np.isfinite(comp.command)):
+                    raise ValueError(
+                        f"step {i + 1}: the field compiles to non-finite actuator commands "
+                        "(numbers too large for the device?)"
+                    )
         self.starts = step_starts([s.duration for s in strategy.steps])
 
     @property

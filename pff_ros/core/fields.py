@@ -777,6 +777,8 @@ _SCHEMA = {
 }
 
 FIELD_TYPES = tuple(_SCHEMA)
+#: Most cells along each side of a ``tiled`` field.
+MAX_TILES = 10_000
 
 
 def field_from_json(obj, path="field") -> Field:
@@ -789,7 +791,7 @@ def field_from_json(obj, path="field") -> Field:
         message starts with the JSON path (e.g. ``steps[2].field.terms[0].angle``).
     """
     kind = require(obj, "type", path)
-    if kind not in _SCHEMA:
+    if not isinstance(kind, str) or kind not in _SCHEMA:
         raise ValueError(
             f"{path}.type: unknown field type {kind!r} (known: {', '.join(FIELD_TYPES)})"
         )
@@ -850,9 +852,14 @@ def field_from_json(obj, path="field") -> Field:
         if (
             not isinstance(shape, list)
             or len(shape) != 2
-            or not all(isinstance(v, int) and not isinstance(v, bool) for v in shape)
+            or not all(
+                isinstance(v, int) and not isinstance(v, bool) and 1 <= v <= MAX_TILES
+                for v in shape
+            )
         ):
-            raise ValueError(f"{p('shape')}: expected [rows, cols] (whole numbers)")
+            raise ValueError(
+                f"{p('shape')}: expected [rows, cols], whole numbers 1 to {MAX_TILES}"
+            )
         return Tiled(
             field_from_json(get["field"], p("field")),
             vector(get["origin"], p("origin")),

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 
 
@@ -44,6 +45,74 @@ def points(value, path, minimum=2):
 
 def check_keys(obj, allowed, path):
     """Reject keys outside ``allowed`` (typos should not pass silently)."""
+    if not isinstance(obj, dict):
+        raise ValueError(f"{path}: expected an object, got {type(obj).__name__}")
     extra = sorted(set(obj) - set(allowed))
     if extra:
         raise ValueError(f"{path}.{extra[0]}: unknown key (allowed: {', '.join(sorted(allowed))})")
+
+
+# ---------------------------------------------------------------- untrusted text
+#: Largest JSON text read from a message or a file (bytes of UTF-8).
+MAX_JSON_BYTES = 2_000_000
+#: Deepest nesting of arrays and objects (a strategy needs about 10).
+MAX_JSON_DEPTH = 40
+#: Longest integer literal (digits); longer ones are refused before conversion.
+MAX_INT_DIGITS = 20
+
+
+def _bounded_int(text):
+    if len(text.lstrip("-")) > MAX_INT_DIGITS:
+        digits = len(text.lstrip("-"))
+        raise ValueError(f"an integer with {digits} digits (at most {MAX_INT_DIGITS})")
+    return int(text)
+
+
+def _no_constant(text):
+    raise ValueError(f"{text} is not a JSON number")
+
+
+def nesting_depth(obj):
+    """Nesting depth of lists and dicts in ``obj`` (0 for a scalar), without recursion."""
+    deepest, stack = 0, [(obj, 1)]
+    while stack:
+        node, depth = stack.pop()
+        if isinstance(node, dict):
+            node = node.values()
+        elif not isinstance(node, list):
+            continue
+        deepest = max(deepest, depth)
+        stack.extend((v, depth + 1) for v in node if isinstance(v, (list, dict)))
+    return deepest
+
+
+def loads_untrusted(text, what, max_bytes=MAX_JSON_BYTES, max_depth=MAX_JSON_DEPTH):
+    """Parse JSON from a message or file that anyone could have written.
+
+    Refuses, with a ValueError that starts with ``what``: a text of more than
+    ``max_bytes``, nesting deeper than ``max_depth``, integer literals of more than
+    ``MAX_INT_DIGITS`` digits, ``NaN``/``Infinity`` literals and invalid JSON (with line
+    and column).  Types inside are the caller's to check (see :func:`require`,
+    :func:`number`)."""
+    if isinstance(text, (bytes, bytearray)):
+        try:
+            text = bytes(text).decode("utf-8")
+        except UnicodeDecodeError as exc:
+            raise ValueError(f"{what}: not UTF-8 ({exc.reason} at byte {exc.start})") from None
+    if not isinstance(text, str):
+        raise ValueError(f"{what}: expected JSON text, got {type(text).__name__}")
+    if len(text) > max_bytes:
+        raise ValueError(f"{what}: {len(text)} characters, more than the {max_bytes} allowed")
+    try:
+        obj = json.loads(text, parse_int=_bounded_int, parse_constant=_no_constant)
+    except json.JSONDecodeError as exc:
+        raise ValueError(
+            f"{what}: invalid JSON at line {exc.lineno} column {exc.colno}: {exc.msg}"
+        ) from None
+    except RecursionError:
+        raise ValueError(f"{what}: nested deeper than {max_depth} levels") from None
+    except ValueError as exc:  # from the hooks above
+        raise ValueError(f"{what}: {exc}") from None
+    if nesting_depth(obj) > max_depth:
+        raise ValueError(f"{what}: nested deeper than {max_depth} levels")
+    return obj

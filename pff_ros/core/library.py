@@ -110,17 +110,89 @@ def library_part(name, path=None) -> Part:
     return _build(name, parts[name])
 
 
-def load_part(spec) -> Part:
-    """A part from a library name or a JSON/YAML file with ``polygons`` or ``vertices``."""
-    spec = str(spec)
-    p = Path(spec)
-    if p.suffix.lower() in (".json", ".yaml", ".yml") or p.is_file():
-        if not p.is_file():
-            raise ValueError(f"part file not found: {spec}")
+#: Longest part or device name or path accepted (characters).
+MAX_NAME_LENGTH = 255
+
+
+def part_dirs():
+    """The folders nodes may read part files from: ``config/parts`` and the folders in
+    ``$PFF_PART_DIRS`` (separated by ``os.pathsep``)."""
+    extra = [d for d in os.environ.get("PFF_PART_DIRS", "").split(os.pathsep) if d.strip()]
+    return [config_dir() / "parts", *map(Path, extra)]
+
+
+def check_name(spec, what):
+    """A name or path as text of at most MAX_NAME_LENGTH characters (ValueError)."""
+    if not isinstance(spec, str) or not spec.strip():
+        raise ValueError(f"{what}: expected a non-empty name")
+    if len(spec) > MAX_NAME_LENGTH:
+        raise ValueError(f"{what}: {len(spec)} characters, longer than {MAX_NAME_LENGTH}")
+    if "\x00" in spec:
+        raise ValueError(f"{what}: contains a NUL character")
+    return spec
+
+
+def parse_error(exc):
+    """Where a JSON or YAML text is malformed (line, column, problem), never its content."""
+    if isinstance(exc, json.JSONDecodeError):
+        return f"line {exc.lineno} column {exc.colno}: {exc.msg}"
+    mark = getattr(exc, "problem_mark", None)
+    problem = getattr(exc, "problem", None) or "malformed YAML"
+    if mark is not None:
+        return f"line {mark.line + 1} column {mark.column + 1}: {problem}"
+    return str(problem)
+
+
+def read_part_file(p: Path, spec):
+    """Parse a part file (JSON or YAML); errors name the place, never echo the file."""
+    from .jsonpath import loads_untrusted, nesting_depth
+
+    try:
+        if p.stat().st_size > 2_000_000:
+            raise ValueError(f"part file {spec}: larger than 2 MB")
         text = p.read_text(encoding="utf-8")
-        try:
-            obj = json.loads(text) if p.suffix.lower() == ".json" else yaml.safe_load(text)
-        except (json.JSONDecodeError, yaml.YAMLError) as exc:
-            raise ValueError(f"part file {spec}: cannot parse: {exc}") from None
-        return Part.from_json(obj, name=p.stem, path=p.name)
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ValueError(f"part file {spec}: cannot read ({type(exc).__name__})") from None
+    if p.suffix.lower() == ".json":
+        return loads_untrusted(text, f"part file {spec}")
+    try:
+        obj = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise ValueError(f"part file {spec}: cannot parse at {parse_error(exc)}") from None
+    except RecursionError:
+        raise ValueError(f"part file {spec}: nested too deeply") from None
+    if nesting_depth(obj) > 40:
+        raise ValueError(f"part file {spec}: nested too deeply")
+    return obj
+
+
+def load_part(spec, *, folders=None) -> Part:
+    """A part from a library name or a JSON/YAML file with ``polygons`` or ``vertices``.
+
+    Parameters
+    ----------
+    spec : str
+        A library name or a file path.
+    folders : list of Path, optional
+        When given (the nodes pass :func:`part_dirs`), a file must lie inside one of
+        them; any other path is refused without reading it.
+    """
+    spec = check_name(spec if isinstance(spec, str) else str(spec), "part")
+    p = Path(spec)
+    is_path = p.suffix.lower() in (".json", ".yaml", ".yml") or "/" in spec
+    try:
+        if folders is not None and is_path:
+            where = p.resolve()
+            if not any(where.is_relative_to(Path(f).resolve()) for f in folders):
+                raise ValueError(
+                    f"part file {spec}: outside the part folders "
+                    f"({', '.join(str(f) for f in folders)}; add folders with PFF_PART_DIRS)"
+                )
+        if is_path or (folders is None and p.is_file()):
+            if not p.is_file():
+                raise ValueError(f"part file not found: {spec}")
+            return Part.from_json(read_part_file(p, spec), name=p.stem, path=p.name)
+    except OSError as exc:
+        why = exc.strerror or type(exc).__name__
+        raise ValueError(f"part {spec!r}: cannot open ({why})") from None
     return library_part(spec)

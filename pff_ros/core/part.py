@@ -20,6 +20,8 @@ from shapely.geometry import MultiPolygon, Polygon
 from shapely.geometry.polygon import orient
 from shapely.validation import explain_validity
 
+from .jsonpath import check_keys, points
+
 DEFAULT_MAX_VERTICES = 10_000
 
 
@@ -95,6 +97,23 @@ class MassProperties:
     principal_angle: float
     principal_moments: np.ndarray
     radius: float
+
+
+def json_polygons(value, path):
+    """Check the structure of a JSON ``polygons`` list before any use: a non-empty list
+    whose entries are rings ``[[x, y], ...]`` or lists of rings; numbers finite."""
+    if not isinstance(value, list) or not value:
+        raise ValueError(f"{path}: expected a non-empty list of polygons")
+    out = []
+    for i, entry in enumerate(value):
+        p = f"{path}[{i}]"
+        if not isinstance(entry, list) or not entry:
+            raise ValueError(f"{p}: expected a ring [[x, y], ...] or a list of rings")
+        if isinstance(entry[0], list) and entry[0] and isinstance(entry[0][0], list):
+            out.append([points(r, f"{p}[{k}]", minimum=3) for k, r in enumerate(entry)])
+        else:
+            out.append(points(entry, p, minimum=3))
+    return out
 
 
 class Part:
@@ -200,19 +219,29 @@ class Part:
 
     @classmethod
     def from_json(cls, obj, name=None, path="part"):
-        """Parse ``{"polygons": [...]}`` or ``{"vertices": [[x, y], ...]}``."""
+        """Parse ``{"polygons": [...]}`` or ``{"vertices": [[x, y], ...]}`` (metres).
+
+        The structure is checked before use, as for any untrusted input: each polygon is
+        a ring ``[[x, y], ...]`` or a list of rings ``[exterior, hole, ...]`` of finite
+        numbers; other keys than ``polygons``/``vertices``, ``name`` and ``description``
+        are refused.  ValueError messages start with the JSON path."""
         if not isinstance(obj, dict):
             raise ValueError(f"{path}: expected an object with 'polygons' or 'vertices'")
+        check_keys(obj, {"polygons", "vertices", "name", "description"}, path)
         if "polygons" in obj:
-            polys = obj["polygons"]
+            polys, where = obj["polygons"], f"{path}.polygons"
         elif "vertices" in obj:
-            polys = [obj["vertices"]]
+            polys, where = [obj["vertices"]], f"{path}.vertices"
         else:
             raise ValueError(f"{path}: missing key 'polygons' (or 'vertices')")
+        label = name or obj.get("name")
+        if label is not None and not isinstance(label, str):
+            raise ValueError(f"{path}.name: expected a string, got {type(label).__name__}")
+        rings = json_polygons(polys, where)
         try:
-            return cls(polys, name=name or obj.get("name"))
+            return cls(rings, name=label)
         except ValueError as exc:
-            raise ValueError(f"{path}.polygons: {exc}") from None
+            raise ValueError(f"{where}: {exc}") from None
 
     def world_geometry(self, pose):
         """The part as a shapely geometry placed at ``pose = (x, y, theta)``."""

@@ -15,12 +15,16 @@ import numpy as np
 
 from .dynamics import Dynamics
 from .fields import Field, field_from_json
-from .jsonpath import check_keys, number, require, vector
+from .jsonpath import check_keys, loads_untrusted, number, require, vector
 from .part import Part
 
 SCHEMA = "pff_ros/strategy/1"
 _TOP_KEYS = {"schema", "part", "device", "family", "dynamics", "steps", "predicted"}
 _OPTIONAL_TOP_KEYS = {"metadata"}
+#: Most steps a strategy may hold (planned strategies hold a handful).
+MAX_STEPS = 1000
+#: Longest step, s of model time (about 11.6 days; planned steps last seconds to minutes).
+MAX_STEP_DURATION = 1e6
 
 
 @dataclass
@@ -34,10 +38,11 @@ class Step:
         if not (
             isinstance(self.duration, (int, float))
             and math.isfinite(self.duration)
-            and self.duration > 0
+            and 0 < self.duration <= MAX_STEP_DURATION
         ):
             raise ValueError(
-                f"step duration must be a positive finite number of seconds, got {self.duration!r}"
+                f"step duration must be a positive number of seconds up to {MAX_STEP_DURATION:g}"
+                f", got {self.duration!r}"
             )
 
     def to_json(self):
@@ -172,6 +177,8 @@ class Strategy:
         steps_json = require(obj, "steps", "strategy")
         if not isinstance(steps_json, list) or not steps_json:
             raise ValueError("steps: expected a non-empty list of {field, duration}")
+        if len(steps_json) > MAX_STEPS:
+            raise ValueError(f"steps: {len(steps_json)} steps, more than the {MAX_STEPS} allowed")
         steps = []
         for i, st in enumerate(steps_json):
             p = f"steps[{i}]"
@@ -179,9 +186,13 @@ class Strategy:
                 raise ValueError(f"{p}: expected an object with 'field' and 'duration'")
             check_keys(st, {"field", "duration"}, p)
             fld = field_from_json(require(st, "field", p), f"{p}.field")
-            steps.append(
-                Step(fld, number(require(st, "duration", p), f"{p}.duration", positive=True))
-            )
+            duration = number(require(st, "duration", p), f"{p}.duration", positive=True)
+            if duration > MAX_STEP_DURATION:
+                raise ValueError(
+                    f"{p}.duration: {duration:g} s, longer than the "
+                    f"{MAX_STEP_DURATION:g} s allowed"
+                )
+            steps.append(Step(fld, duration))
         pred = require(obj, "predicted", "strategy")
         predicted = None if pred is None else Prediction.from_json(pred)
         meta = obj.get("metadata", {})
@@ -191,13 +202,9 @@ class Strategy:
 
     @classmethod
     def loads(cls, text):
-        try:
-            obj = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise ValueError(
-                f"strategy: invalid JSON at line {exc.lineno} column {exc.colno}: {exc.msg}"
-            ) from None
-        return cls.from_json(obj)
+        """Parse strategy JSON text as untrusted input (size, depth and number limits of
+        :func:`~pff_ros.core.jsonpath.loads_untrusted`); ValueError names what is wrong."""
+        return cls.from_json(loads_untrusted(text, "strategy"))
 
 
 def pose_errors(part: Part, final, predicted: Prediction):
@@ -224,4 +231,12 @@ def pose_errors(part: Part, final, predicted: Prediction):
     return dpos[rows, best], dang[rows, best]
 
 
-__all__ = ["SCHEMA", "Step", "Prediction", "Strategy", "pose_errors"]
+__all__ = [
+    "MAX_STEPS",
+    "MAX_STEP_DURATION",
+    "SCHEMA",
+    "Step",
+    "Prediction",
+    "Strategy",
+    "pose_errors",
+]

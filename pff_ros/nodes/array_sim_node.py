@@ -14,6 +14,7 @@ and runs ``time_scale`` times faster than real time (other nodes: ``use_sim_time
 from __future__ import annotations
 
 import threading
+import time
 
 import numpy as np
 from geometry_msgs.msg import PoseArray, PoseStamped
@@ -27,8 +28,8 @@ from std_srvs.srv import SetBool, Trigger
 
 from ..core.compiler import realised_from_command
 from ..core.contact import ContactWorld, max_overlap_fraction, random_drop, touching_pairs
-from ..core.devices import DEFAULT_DEVICE, device_names, load_device
-from ..core.library import default_part_name, load_part
+from ..core.devices import DEFAULT_DEVICE, device_names
+from ..core.library import default_part_name
 from .common import (
     DEFAULT_FRAME,
     ERROR,
@@ -39,6 +40,10 @@ from .common import (
     accept,
     command_from_msg,
     describe,
+    guarded,
+    guarded_parameters,
+    node_device,
+    node_part,
     optional_parameter,
     poses_to_msg,
     refuse,
@@ -49,6 +54,22 @@ IDEAL_REFUSAL = (
     "pff_array simulates an actuator array or a plate; the 'ideal' profile has no actuators"
 )
 MAX_PARTS = 200
+#: Fastest simulation with ``publish_clock`` (simulated s per wall s).
+MAX_TIME_SCALE = 100.0
+#: Longest simulated time one tick may advance (s): commands change only between ticks,
+#: so ``time_scale / rate_hz`` is bounded (a step switch is late by at most this much).
+MAX_TICK_SIM_S = 0.25
+
+
+def tick_refusal(publish_clock, time_scale, rate_hz):
+    """Why a clock setting cannot simulate right (None when it can)."""
+    if publish_clock and time_scale / rate_hz > MAX_TICK_SIM_S + 1e-12:
+        return (
+            f"time_scale {time_scale:g} at rate_hz {rate_hz:g} advances {time_scale / rate_hz:g}"
+            f" s of simulated time per tick, more than {MAX_TICK_SIM_S:g} s: set rate_hz to at "
+            f"least {time_scale / MAX_TICK_SIM_S:g}"
+        )
+    return None
 
 
 def start_poses_from(values):
@@ -107,7 +128,8 @@ class ArraySimNode(Node):
             "watchdog_timeout",
             1.0,
             describe(
-                "no command for this long (s) turns every actuator off",
+                "no command for this long (s of steady wall time, whatever the clock) turns "
+                "every actuator off",
                 minimum=0.01,
                 maximum=3600.0,
             ),
@@ -145,15 +167,19 @@ class ArraySimNode(Node):
             "time_scale",
             1.0,
             describe(
-                "simulated seconds per wall second with publish_clock",
+                "simulated seconds per wall second with publish_clock (time_scale / rate_hz "
+                f"at most {MAX_TICK_SIM_S:g} s per tick)",
                 minimum=0.01,
-                maximum=10000.0,
+                maximum=MAX_TIME_SCALE,
             ),
         )
         d("frame_id", DEFAULT_FRAME, describe("frame of the published poses"))
         self.lock = threading.Lock()
         self._read_parameters()
-        self.device = load_device(self.get_parameter("device").value)
+        reason = tick_refusal(self.publish_clock, self.time_scale, self.rate_hz)
+        if reason:
+            raise ValueError(reason)
+        self.device = node_device(self.get_parameter("device").value)
         if self.device.kind == "ideal":
             raise ValueError(IDEAL_REFUSAL)
         self.types = self._part_list(
@@ -204,8 +230,8 @@ class ArraySimNode(Node):
             if len(names) > MAX_PARTS:
                 raise ValueError(f"part.names: at most {MAX_PARTS} parts, got {len(names)}")
             cache = {}
-            return [cache.setdefault(nm, load_part(nm)) for nm in names]
-        return [load_part(name)] * int(n)
+            return [cache.setdefault(nm, node_part(nm)) for nm in names]
+        return [node_part(name)] * int(n)
 
     def _world(self, poses, types=None, device=None):
         dev = device or self.device
@@ -224,11 +250,6 @@ class ArraySimNode(Node):
         if self.publish_clock:
             return Time(nanoseconds=int(self.sim_time * 1e9)).to_msg()
         return self.get_clock().now().to_msg()
-
-    def _now(self):
-        if self.publish_clock:
-            return self.sim_time
-        return self.get_clock().now().nanoseconds * 1e-9
 
     def _faulty(self, command):
         cmd = np.array(command, dtype=float)
@@ -253,13 +274,19 @@ class ArraySimNode(Node):
         self.dead_rows = list(optional_parameter(self, "dead_rows") or [])
         self.dead_actuators = list(optional_parameter(self, "dead_actuators") or [])
 
+    @guarded_parameters
     def _check_parameters(self, params):
         """Validate the whole request; nothing is applied here (see _apply_parameters)."""
         self._pending = {}
         by_name = {p.name: p for p in params}
         try:
+            value = {k: by_name[k].value if k in by_name else getattr(self, k)
+                     for k in ("publish_clock", "time_scale", "rate_hz")}
+            reason = tick_refusal(**value)
+            if reason:
+                raise ValueError(reason)
             if "device" in by_name:
-                dev = load_device(by_name["device"].value)
+                dev = node_device(by_name["device"].value)
                 if dev.kind == "ideal":
                     raise ValueError(IDEAL_REFUSAL)
                 self._pending["device"] = dev
@@ -320,6 +347,7 @@ class ArraySimNode(Node):
             self.get_logger().info(f"simulation rate {self.rate_hz:g} Hz")
 
     # ------------------------------------------------------------ inputs
+    @guarded("array/command")
     def _on_command(self, msg):
         if self.fault_rng.random() < self.drop_probability:
             return  # injected fault: the command is lost
@@ -334,11 +362,13 @@ class ArraySimNode(Node):
             if self.command is None or self.field is None or not np.array_equal(cmd, self.command):
                 self.command = cmd
                 self.field = realised_from_command(self.device, self._faulty(cmd))
-            self.last_command = self._now()
+            self.last_command = time.monotonic()
             if self.watchdog_tripped:
                 self.watchdog_tripped = False
                 self.diag.report(OK, "commands resumed")
+        self.diag.recovered("array/command", "valid commands again")
 
+    @guarded("reset request")
     def _on_reset(self, request, response):
         try:
             with self.lock:
@@ -354,6 +384,7 @@ class ArraySimNode(Node):
         self.diag.report(OK, f"reset: {len(poses)} part(s) placed")
         return response
 
+    @guarded("set_enabled request")
     def _on_set_enabled(self, request, response):
         self.enabled = bool(request.data)
         response.success, response.message = (
@@ -367,8 +398,6 @@ class ArraySimNode(Node):
     def _loop(self):
         """Fixed-rate driver loop (steady wall clock): one tick per period; late ticks are
         caught up; after a stall of over half a second the schedule starts again."""
-        import time
-
         deadline = time.monotonic()
         while not self._stop.is_set() and self.context.ok():
             deadline += 1.0 / self.rate_hz
@@ -401,11 +430,10 @@ class ArraySimNode(Node):
                 ClockMsg(clock=Time(nanoseconds=int(self.sim_time * 1e9)).to_msg())
             )
         with self.lock:
-            now = self._now()
             if (
                 self.field is not None
                 and self.last_command is not None
-                and now - self.last_command > self.watchdog_timeout
+                and time.monotonic() - self.last_command > self.watchdog_timeout
             ):
                 self.field = None
                 self.watchdog_tripped = True

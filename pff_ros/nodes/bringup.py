@@ -25,7 +25,7 @@ from ..core.devices import DEFAULT_DEVICE, load_device
 from ..core.execution import run_report, step_starts
 from ..core.library import default_part_name, load_part
 from ..core.strategy import Strategy
-from .array_sim_node import ArraySimNode
+from .array_sim_node import MAX_TICK_SIM_S, MAX_TIME_SCALE, ArraySimNode
 from .common import STREAM_QOS, network_guard, poses_from_msg
 from .field_compiler_node import FieldCompilerNode
 from .harness import NodeGroup
@@ -137,8 +137,9 @@ class Bringup:
             Parameter("seed", value=int(seed)),
             Parameter("publish_clock", value=True),
             Parameter("time_scale", value=float(time_scale)),
-            Parameter("rate_hz", value=float(rate_hz)),
-            Parameter("watchdog_timeout", value=max(1.0, 0.5 * float(time_scale))),
+            # a tick may advance at most MAX_TICK_SIM_S of simulated time
+            Parameter("rate_hz", value=max(float(rate_hz), float(time_scale) / MAX_TICK_SIM_S)),
+            Parameter("watchdog_timeout", value=2.0),  # s of wall time
         ]
         if start_poses is not None:
             array_params.append(
@@ -166,7 +167,9 @@ class Bringup:
         self.close()
 
     def run_once(self, timeout=600.0):
-        """Plan, execute, and return (strategy, start poses, final poses, trajectory)."""
+        """Plan, execute, and return (strategy, start poses, final poses, trajectory).
+        The execution may take ``timeout`` s of wall time beyond its simulated length at
+        the array's time scale."""
         c = self.client
         res = c.call(c.plan, timeout)
         if not res.success:
@@ -185,8 +188,12 @@ class Bringup:
             raise RuntimeError(f"execute failed: {res.message}")
         if not c.wait_for(lambda: c.status.get("state") == "running", 60.0):
             raise RuntimeError("execution did not start")
-        if not c.wait_for(lambda: c.status.get("state") in ("done", "aborted"), timeout):
+        run_wall = strategy.total_duration / float(self.array.time_scale)
+        if not c.wait_for(lambda: c.status.get("state") in ("done", "aborted", "failed"),
+                          timeout + 1.5 * run_wall):
             raise RuntimeError(f"execution did not finish in {timeout:.0f} s (status {c.status})")
+        if c.status.get("state") == "failed":
+            raise RuntimeError(f"execution failed: {c.status.get('message')}")
         # a few more ticks so the last poses reflect the final command
         c.wait_poses(3)
         with c.cv:
@@ -251,7 +258,34 @@ def draw(strategy, device_name, starts, final, trajectory, path):
     return path
 
 
+#: Slowest demo: the run must end within minutes of wall time.
+MIN_DEMO_TIME_SCALE = 1.0
+
+
+def time_scale_arg(text):
+    """argparse type of --time-scale: a number in [MIN_DEMO_TIME_SCALE, MAX_TIME_SCALE]."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not MIN_DEMO_TIME_SCALE <= value <= MAX_TIME_SCALE:
+        raise argparse.ArgumentTypeError(
+            f"{text} is outside {MIN_DEMO_TIME_SCALE:g} to {MAX_TIME_SCALE:g} (simulated "
+            "seconds per wall second)"
+        )
+    return value
+
+
 def main(argv=None):
+    """``pff_bringup``; Ctrl-C ends it quietly (exit 130)."""
+    try:
+        return _main(argv)
+    except KeyboardInterrupt:
+        print("pff_bringup: interrupted", file=sys.stderr)
+        return 130
+
+
+def _main(argv=None):
     ap = argparse.ArgumentParser(prog="pff_bringup", description=__doc__)
     ap.add_argument("--part", help="library part (default: the library default)")
     ap.add_argument("--device", help=f"device profile (default: {DEFAULT_DEVICE})")
@@ -264,7 +298,10 @@ def main(argv=None):
     )
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument(
-        "--time-scale", type=float, default=20.0, help="simulated seconds per wall second"
+        "--time-scale",
+        type=time_scale_arg,
+        default=20.0,
+        help=f"simulated seconds per wall second, {MIN_DEMO_TIME_SCALE:g} to {MAX_TIME_SCALE:g}",
     )
     ap.add_argument("--output", default="pff_demo.png", help="PNG of the run ('' for none)")
     ap.add_argument("--json", action="store_true")

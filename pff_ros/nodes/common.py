@@ -3,8 +3,11 @@ parameter descriptors and the Jazzy ``main()`` pattern.  No science here."""
 
 from __future__ import annotations
 
+import functools
+import inspect
 import math
 import os
+import time
 import traceback
 
 import numpy as np
@@ -23,6 +26,8 @@ from std_msgs.msg import ColorRGBA, Float32MultiArray, MultiArrayDimension
 from visualization_msgs.msg import Marker, MarkerArray
 
 from ..core.compiler import command_layout, decode_command
+from ..core.devices import load_device
+from ..core.library import load_part, part_dirs
 
 #: ``strategy``: reliable, transient-local, depth 1 - a late subscriber gets the latest.
 STRATEGY_QOS = QoSProfile(
@@ -105,7 +110,13 @@ def accept():
 # ------------------------------------------------------------------ diagnostics
 class Diagnostics:
     """Publishes one DiagnosticStatus per node on ``/diagnostics`` and keeps the last
-    problem so that the periodic report repeats it until something good replaces it."""
+    problem so that the periodic report repeats it until something good replaces it.
+
+    Rejections are throttled: a burst of bad input logs one line and publishes one
+    status per ``REJECTION_INTERVAL`` seconds (with the count of the others), and
+    :meth:`recovered` clears the error when good input of the same kind returns."""
+
+    REJECTION_INTERVAL = 1.0  # s (steady clock)
 
     def __init__(self, node, name, hardware_id):
         self.node = node
@@ -115,6 +126,11 @@ class Diagnostics:
         self.level = OK
         self.message = "ok"
         self.values = {}
+        self.rejections = 0  # since start
+        self._rejected_what = None
+        self._last_shown = -math.inf
+        self._unshown = 0
+        self._unpublished = False
 
     def report(self, level, message, **values):
         self.level, self.message = level, message
@@ -132,13 +148,99 @@ class Diagnostics:
         st.values = [KeyValue(key=k, value=v) for k, v in sorted(self.values.items())]
         msg.status = [st]
         self.pub.publish(msg)
+        self._unpublished = False
 
     def reject(self, what, exc):
-        """Log and report a rejected input; the caller keeps its previous good state."""
+        """Log and report a rejected input; the caller keeps its previous good state.
+        Returns the reason (for a service reply or a parameter refusal), every time."""
         text = f"rejected {what}: {exc}"
-        self.node.get_logger().error(text)
-        self.report(ERROR, text, last_rejection=text)
+        self.rejections += 1
+        self._rejected_what = what
+        now = time.monotonic()
+        if now - self._last_shown < self.REJECTION_INTERVAL:
+            self._unshown += 1  # a burst: counted, published by the next report or flush
+            self.level, self.message = ERROR, text
+            self.values.update(last_rejection=text, rejections=str(self.rejections))
+            self._unpublished = True
+            return text
+        more = f" ({self._unshown} more rejections in the last second)" if self._unshown else ""
+        self._last_shown, self._unshown = now, 0
+        self.node.get_logger().error(text + more)
+        self.report(ERROR, text, last_rejection=text, rejections=self.rejections)
         return text
+
+    def recovered(self, what, message=None):
+        """Good input of the kind last rejected: clear the error it left."""
+        if self.level == ERROR and self._rejected_what == what:
+            if self._unpublished:
+                self.publish()  # the last rejection is not lost
+            self._rejected_what = None
+            self.report(OK, message or f"{what}: valid input again")
+
+    def internal_error(self, what, exc):
+        """An unexpected exception while handling ``what``: reported, never fatal."""
+        return self.reject(what, f"internal error {type(exc).__name__}: {exc}")
+
+
+def guarded(what):
+    """Decorate a subscription or service callback (sync or async) so that no exception
+    escapes it: the node reports it on ``/diagnostics`` and keeps serving.  Service
+    replies get ``success = False`` and the reason."""
+
+    def wrap(fn):
+        def fail(self, exc, args):
+            text = self.diag.internal_error(what, exc)
+            if len(args) == 2 and hasattr(args[1], "success"):
+                args[1].success, args[1].message = False, text
+                return args[1]
+            return None
+
+        if inspect.iscoroutinefunction(fn):
+
+            @functools.wraps(fn)
+            async def run_async(self, *args):
+                try:
+                    return await fn(self, *args)
+                except Exception as exc:  # noqa: BLE001 - the node must keep serving
+                    return fail(self, exc, args)
+
+            return run_async
+
+        @functools.wraps(fn)
+        def run(self, *args):
+            try:
+                return fn(self, *args)
+            except Exception as exc:  # noqa: BLE001 - the node must keep serving
+                return fail(self, exc, args)
+
+        return run
+
+    return wrap
+
+
+def guarded_parameters(fn):
+    """Decorate an on-set-parameters check: any exception refuses the set, with reason."""
+
+    @functools.wraps(fn)
+    def run(self, params):
+        try:
+            return fn(self, params)
+        except Exception as exc:  # noqa: BLE001 - a parameter set must never kill the node
+            names = ", ".join(p.name for p in params) or "?"
+            return refuse(self.diag.internal_error(f"parameters {names}", exc))
+
+    return run
+
+
+def node_part(name):
+    """A part for a node: a library name or a file inside the part folders
+    (``config/parts``, ``$PFF_PART_DIRS``); ValueError otherwise."""
+    return load_part(name, folders=part_dirs())
+
+
+def node_device(name):
+    """A device profile for a node, by profile name only (``config/devices``)."""
+    return load_device(name, files=False)
 
 
 # ------------------------------------------------------------------ conversions

@@ -6,9 +6,12 @@ at ``heartbeat_hz``; ``strategy/status``, ``field/markers``, ``~/execute``, ``~/
 from __future__ import annotations
 
 import json
+import threading
+import time
 
 import numpy as np
 from geometry_msgs.msg import PoseArray
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from std_msgs.msg import Float32MultiArray, String
 from std_srvs.srv import Trigger
@@ -16,10 +19,11 @@ from visualization_msgs.msg import MarkerArray
 
 from ..core import execution
 from ..core.compiler import NotRealisableError
-from ..core.devices import DEFAULT_DEVICE, device_names, load_device
+from ..core.devices import DEFAULT_DEVICE, device_names
 from ..core.strategy import Strategy
 from .common import (
     DEFAULT_FRAME,
+    ERROR,
     LEVELS,
     OK,
     STRATEGY_QOS,
@@ -30,6 +34,9 @@ from .common import (
     command_to_msg,
     describe,
     field_markers,
+    guarded,
+    guarded_parameters,
+    node_device,
     poses_from_msg,
     refuse,
     run_node,
@@ -53,8 +60,13 @@ class FieldCompilerNode(Node):
             "restart it when a part is outside the predicted equilibrium set"))
         d("monitor.max_restarts", 3, describe("restarts before giving up", minimum=0, maximum=1000,
                                               integer=True))
+        d("array_timeout", 3.0, describe(
+            "a run fails when no parts/poses arrive for this long, s of steady wall time "
+            "(the array is gone); 0: do not watch (a driver without pose feedback)",
+            minimum=0.0, maximum=3600.0))
         g = self.get_parameter
-        self.device = load_device(g("device").value)
+        self.device = node_device(g("device").value)
+        self.array_timeout = float(g("array_timeout").value)
         self.nearest = bool(g("nearest").value)
         self.frame_id = g("frame_id").value
         self.marker_stride = int(g("marker_stride").value)
@@ -66,6 +78,11 @@ class FieldCompilerNode(Node):
         self.state = "idle"
         self.message = "waiting for a strategy"
         self.observed = None
+        self.next = None         # a strategy that arrived while running: loaded after the run
+        self._last_poses = None  # steady time of the last parts/poses
+        self._run_started = 0.0
+        self._arrivals = 0       # strategy messages received (the newest compile wins)
+        self._compiled = {}      # arrival -> CompiledStrategy or the reason it was refused
         self._pending = {}
         self.add_on_set_parameters_callback(self._check_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
@@ -79,9 +96,15 @@ class FieldCompilerNode(Node):
         self.boundary = None
         self.timer = self.create_timer(1.0 / g("heartbeat_hz").value, self._tick)
         self.create_timer(1.0, self.diag.publish)
+        # the array is watched on the steady clock: with sim time, a dead array also stops
+        # /clock, and sim-time timers would never fire again
+        self._compile_done = self.create_guard_condition(self._on_compiled)
+        self.create_timer(0.25, self._watch_array,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.diag.report(OK, self.message, device=self.device.name)
 
     # ------------------------------------------------------------ parameters
+    @guarded_parameters
     def _check_parameters(self, params):
         """Validate the whole request; nothing is applied here (see _apply_parameters)."""
         self._pending = {}
@@ -91,7 +114,7 @@ class FieldCompilerNode(Node):
                     return refuse(self.diag.reject("parameter device",
                                                    "cannot change the device while running"))
                 try:
-                    dev = load_device(p.value)
+                    dev = node_device(p.value)
                     nearest = next((q.value for q in params if q.name == "nearest"), self.nearest)
                     loaded = (execution.CompiledStrategy(self.loaded.strategy, dev, nearest)
                               if self.loaded else None)
@@ -106,8 +129,10 @@ class FieldCompilerNode(Node):
                 self.device, self.loaded = self._pending.pop("device")
                 self.diag.hardware_id = self.device.name
             elif p.name == "heartbeat_hz":
-                self.destroy_timer(self.timer)
-                self.timer = self.create_timer(1.0 / p.value, self._tick)
+                self.timer.timer_period_ns = int(1e9 / p.value)  # the same timer, re-timed
+                self.timer.reset()
+            elif p.name == "array_timeout":
+                self.array_timeout = float(p.value)
             elif p.name == "nearest":
                 self.nearest = bool(p.value)
             elif p.name == "frame_id":
@@ -123,17 +148,46 @@ class FieldCompilerNode(Node):
     def _now(self):
         return self.get_clock().now().nanoseconds * 1e-9
 
+    @guarded("strategy")
     def _on_strategy(self, msg: String):
-        try:
-            strategy = Strategy.loads(msg.data)
-            compiled = execution.CompiledStrategy(strategy, self.device, self.nearest)
-        except (ValueError, NotRealisableError) as exc:
-            self.diag.reject("strategy", exc)
-            return
-        if self.state == "running":
-            self.diag.report(WARN, "a new strategy arrived while running; it replaces the old one "
-                                   "after abort")
-            self._stop("aborted", "replaced by a new strategy")
+        """Parse and compile off the executor thread (a large strategy takes a while and
+        abort must stay responsive); the newest arrival wins."""
+        self._arrivals += 1
+        arrival, text, device, nearest = self._arrivals, msg.data, self.device, self.nearest
+
+        def work():
+            try:
+                strategy = Strategy.loads(text)
+                result = execution.CompiledStrategy(strategy, device, nearest)
+            except (ValueError, NotRealisableError) as exc:
+                result = exc
+            except Exception as exc:  # noqa: BLE001 - reported, never fatal
+                result = RuntimeError(f"internal error {type(exc).__name__}: {exc}")
+            self._compiled[arrival] = result
+            self._compile_done.trigger()
+
+        threading.Thread(target=work, name="pff_compile", daemon=True).start()
+
+    def _on_compiled(self):
+        for arrival in sorted(self._compiled):
+            result = self._compiled.pop(arrival)
+            if arrival != self._arrivals:
+                continue  # superseded by a newer strategy
+            if isinstance(result, Exception):
+                self.diag.reject("strategy", result)
+                continue
+            if result.device is not self.device:
+                continue  # compiled for a device that was replaced meanwhile
+            if self.state == "running":
+                # a plan requested before this run must not abort it: it waits
+                self.next = result
+                self.diag.report(WARN, "a new strategy arrived while running; it is loaded "
+                                       "when this run ends (call ~/abort to switch now)")
+                continue
+            self._load(result)
+
+    def _load(self, compiled):
+        strategy = compiled.strategy
         self.loaded = compiled
         self.state = "ready"
         self.message = (f"loaded a {strategy.family} strategy: {len(strategy.steps)} steps, "
@@ -148,9 +202,23 @@ class FieldCompilerNode(Node):
         self.get_logger().info(self.message)
         self._publish_status()
 
+    def _watch_array(self):
+        if self.state != "running" or self.array_timeout <= 0:
+            return
+        quiet = time.monotonic() - max(self._last_poses or 0.0, self._run_started)
+        if quiet > self.array_timeout:
+            text = (f"run failed: the array is gone (no parts/poses for {quiet:.1f} s, "
+                    f"array_timeout {self.array_timeout:g} s)")
+            self._stop("failed", text)
+            self.diag.report(ERROR, text)
+            self.get_logger().error(text)
+
+    @guarded("parts/poses")
     def _on_poses(self, msg):
+        self._last_poses = time.monotonic()
         self.observed = poses_from_msg(msg)
 
+    @guarded("execute request")
     def _on_execute(self, request, response):
         if self.loaded is None:
             response.success = False
@@ -161,6 +229,7 @@ class FieldCompilerNode(Node):
         monitor = (execution.ExecutionMonitor(self.loaded.strategy, self.policy)
                    if self.monitor_enabled else None)
         self.run = execution.StrategyRun(self.loaded, monitor)
+        self._run_started = time.monotonic()
         self.run.start(self._now())
         self.state, self.message = "running", "executing"
         self._tick()
@@ -168,6 +237,7 @@ class FieldCompilerNode(Node):
         response.message = f"executing {len(self.loaded.steps)} steps ({self.loaded.total:.2f} s)"
         return response
 
+    @guarded("abort request")
     def _on_abort(self, request, response):
         if self.state != "running":
             response.success, response.message = False, f"nothing to abort (state {self.state})"
@@ -197,6 +267,10 @@ class FieldCompilerNode(Node):
         self._cancel_boundary()
         self._publish_off()
         self._publish_status()
+        if self.next is not None:  # a strategy that arrived during the run
+            nxt, self.next = self.next, None
+            if nxt.device is self.device:
+                self._load(nxt)
 
     def _tick(self):
         if self.state != "running":

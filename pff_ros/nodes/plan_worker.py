@@ -8,9 +8,12 @@ from __future__ import annotations
 
 import json
 import os
+import select
+import signal
 import subprocess
 import sys
 import threading
+import time
 
 from ..core.part import Part
 from ..core.planner import PlanningError, PlanOptions, plan
@@ -64,6 +67,9 @@ def handle(request):
         )
     except (PlanningError, ValueError, KeyError, TypeError) as exc:
         return {"ok": False, "payload": str(exc), "verification": None}
+    except Exception as exc:  # noqa: BLE001 - one bad request must not end the worker
+        return {"ok": False, "payload": f"internal error {type(exc).__name__}: {exc}",
+                "verification": None}
     ver = result.verification.to_json() if result.verification else None
     return {"ok": True, "payload": result.strategy.dumps(), "verification": ver}
 
@@ -82,11 +88,19 @@ def serve(stdin=sys.stdin, stdout=sys.stdout):
 
 
 class PlanWorker:
-    """A persistent worker subprocess, restarted if it dies; one request at a time."""
+    """A persistent worker subprocess, one request at a time.
+
+    The worker runs in a process group of its own (with its planning pool): when it dies
+    or overruns its time, the whole group is killed, the request fails with the reason
+    and a fresh worker starts.  Death is noticed within ``POLL_S`` seconds even though
+    the pool's processes still hold the reply pipe open."""
+
+    POLL_S = 0.2
 
     def __init__(self):
         self.lock = threading.Lock()
         self.proc = None
+        self.restarts = 0
         self._start()
 
     def _start(self):
@@ -96,39 +110,84 @@ class PlanWorker:
             stdout=subprocess.PIPE,
             text=True,
             bufsize=1,
+            start_new_session=True,  # its own process group: killed as one, and a Ctrl-C
+            # in the terminal reaches the node only (which then closes the worker)
         )
 
-    def request(self, part_json, device, family, options):
+    def _kill_group(self):
+        try:
+            os.killpg(self.proc.pid, signal.SIGKILL)
+        except (ProcessLookupError, PermissionError):
+            pass
+        self.proc.wait()
+        for stream in (self.proc.stdin, self.proc.stdout):
+            try:
+                stream.close()
+            except OSError:
+                pass
+
+    def _restart(self):
+        self._kill_group()
+        self.restarts += 1
+        self._start()
+
+    @staticmethod
+    def _failure(reason):
+        return {"ok": False, "payload": reason, "verification": None}
+
+    def request(self, part_json, device, family, options, timeout=None):
+        """Plan in the worker; the reply dict, or a failure naming why (worker died,
+        timed out after ``timeout`` s; either way a fresh worker is started)."""
         line = json.dumps(
             {"part": part_json, "device": device, "family": family, "options": options}
         )
         with self.lock:
-            for attempt in range(2):
-                if self.proc.poll() is not None:
-                    self._start()
-                try:
-                    self.proc.stdin.write(line + "\n")
-                    self.proc.stdin.flush()
+            if self.proc.poll() is not None:
+                self._restart()
+            deadline = None if timeout is None else time.monotonic() + float(timeout)
+            try:
+                self.proc.stdin.write(line + "\n")
+                self.proc.stdin.flush()
+            except (BrokenPipeError, OSError):
+                code = self.proc.poll()
+                self._restart()
+                return self._failure(
+                    f"the planning worker had died (exit code {code}); restarted, try again"
+                )
+            while True:
+                ready, _, _ = select.select([self.proc.stdout], [], [], self.POLL_S)
+                if ready:
                     reply = self.proc.stdout.readline()
-                except (BrokenPipeError, OSError):
-                    reply = ""
-                if reply:
-                    return json.loads(reply)
-                self.proc.kill()
-                self.proc.wait()
-            return {
-                "ok": False,
-                "payload": "planning worker died twice on this request",
-                "verification": None,
-            }
+                    if reply:
+                        try:
+                            return json.loads(reply)
+                        except json.JSONDecodeError:
+                            self._restart()
+                            return self._failure("the planning worker sent a garbled reply; "
+                                                 "restarted")
+                code = self.proc.poll()
+                if code is not None:
+                    self._restart()
+                    return self._failure(
+                        f"the planning worker died while planning (exit code {code}); "
+                        "it was restarted and the request failed"
+                    )
+                if deadline is not None and time.monotonic() > deadline:
+                    self._restart()
+                    return self._failure(
+                        f"planning took longer than {float(timeout):g} s (plan_timeout) and "
+                        "was stopped"
+                    )
 
     def close(self):
         if self.proc and self.proc.poll() is None:
-            self.proc.stdin.close()
             try:
+                self.proc.stdin.close()
                 self.proc.wait(timeout=5)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
+            except (OSError, subprocess.TimeoutExpired):
+                pass
+        if self.proc:
+            self._kill_group()
 
 
 if __name__ == "__main__":

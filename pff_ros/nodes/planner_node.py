@@ -14,15 +14,16 @@ import threading
 
 import numpy as np
 from geometry_msgs.msg import PolygonStamped
-from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile
 from rclpy.task import Future
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
-from ..core.devices import DEFAULT_DEVICE, device_names, load_device
-from ..core.library import default_part_name, load_part
+from ..core.devices import DEFAULT_DEVICE, device_names
+from ..core.library import default_part_name
 from ..core.part import Part
 from ..core.planner import FAMILIES
 from ..core.strategy import Strategy
@@ -33,21 +34,29 @@ from .common import (
     Diagnostics,
     accept,
     describe,
+    guarded,
+    guarded_parameters,
+    node_device,
+    node_part,
     optional_parameter,
     refuse,
     run_node,
 )
 from .plan_worker import PlanWorker
 
+#: Most ``~/plan`` requests waiting behind the one being planned; more get "busy".
+MAX_QUEUED = 8
+
 
 def part_from_vertices(values, name="part.vertices"):
     """A one-polygon part from a flat ``[x0, y0, x1, y1, ...]`` list (metres)."""
-    vals = list(values)
-    if len(vals) % 2:
+    vals = np.asarray(list(values), dtype=float)
+    if len(vals) % 2 or len(vals) < 6:
         raise ValueError(
-            f"{name} needs an even number of values [x0, y0, x1, y1, ...], got {len(vals)}"
+            f"{name} needs an even number (at least 6) of values [x0, y0, x1, y1, ...], "
+            f"got {len(vals)}"
         )
-    return Part([np.asarray(vals, dtype=float).reshape(-1, 2)], name="custom")
+    return Part([vals.reshape(-1, 2)], name="custom")
 
 
 class PlannerNode(Node):
@@ -93,7 +102,20 @@ class PlannerNode(Node):
             ),
         )
         self.declare_parameter(
-            "part.name", default_part_name(), describe("part from config/parts.yaml")
+            "plan_timeout",
+            300.0,
+            describe(
+                "longest planning time per request, s (then the worker is stopped and the "
+                "request fails)",
+                minimum=1.0,
+                maximum=86400.0,
+            ),
+        )
+        self.declare_parameter(
+            "part.name",
+            default_part_name(),
+            describe("part: a name from config/parts.yaml or a file in the part folders "
+                     "(config/parts, $PFF_PART_DIRS)"),
         )
         self.declare_parameter(
             "part.vertices",
@@ -103,7 +125,8 @@ class PlannerNode(Node):
             ),
         )
         self.diag = Diagnostics(self, "pff_planner", "planner")
-        self.part = load_part(self.get_parameter("part.name").value)
+        node_device(self.get_parameter("device").value)
+        self.part = node_part(self.get_parameter("part.name").value)
         verts = optional_parameter(self, "part.vertices")
         if verts:
             self.part = part_from_vertices(verts)
@@ -113,10 +136,18 @@ class PlannerNode(Node):
         # planning is CPU-bound: a worker process keeps this node (and any executor it
         # shares) responsive and uses the second core
         self.worker = PlanWorker()
+        self._waiting = 0  # ~/plan requests in progress or queued
         self.pub = self.create_publisher(String, "strategy", STRATEGY_QOS)
         self.create_subscription(PolygonStamped, "part/shape", self._on_shape, 10)
+        # reentrant: every request is taken from DDS at once and awaits its turn here (a
+        # mutually exclusive group held them in the service queue, which dropped some);
+        # beyond MAX_QUEUED the reply is "busy, try again"
         self.create_service(
-            Trigger, "~/plan", self._on_plan, callback_group=MutuallyExclusiveCallbackGroup()
+            Trigger,
+            "~/plan",
+            self._on_plan,
+            qos_profile=QoSProfile(depth=100),
+            callback_group=ReentrantCallbackGroup(),
         )
         self.create_timer(1.0, self.diag.publish)
         self.diag.report(
@@ -130,19 +161,20 @@ class PlannerNode(Node):
         )
 
     # -------------------------------------------------------------- inputs
+    @guarded_parameters
     def _check_parameters(self, params):
         """Validate the whole request; nothing is applied here (see _apply_parameters)."""
         self._pending_part = None
         for p in params:
             try:
                 if p.name == "device":
-                    load_device(p.value)
+                    node_device(p.value)
                 elif p.name == "family" and p.value != "auto" and p.value not in FAMILIES:
                     raise ValueError(
                         f"unknown family {p.value!r} (choose auto, {', '.join(FAMILIES)})"
                     )
                 elif p.name == "part.name":
-                    self._pending_part = load_part(p.value)
+                    self._pending_part = node_part(p.value)
                 elif p.name == "part.vertices" and p.type_ != Parameter.Type.NOT_SET:
                     self._pending_part = part_from_vertices(p.value)
             except ValueError as exc:
@@ -155,10 +187,13 @@ class PlannerNode(Node):
             self.part, self._pending_part = self._pending_part, None
             self.diag.report(OK, f"part set to {self.part.name}", part=self.part.name)
 
+    @guarded("part/shape")
     def _on_shape(self, msg: PolygonStamped):
         try:
             pts = [[p.x, p.y] for p in msg.polygon.points]
-            part = Part([pts], name=msg.header.frame_id or "shape")
+            if len(pts) < 3:
+                raise ValueError(f"a polygon needs at least 3 points, got {len(pts)}")
+            part = Part([pts], name=(msg.header.frame_id or "shape")[:64])
         except ValueError as exc:
             self.diag.reject("part/shape", exc)
             return
@@ -176,8 +211,24 @@ class PlannerNode(Node):
             "angle_tol": g("angle_tolerance").value or None,
         }
 
+    @guarded("plan request")
     async def _on_plan(self, request, response):
+        if self._waiting > MAX_QUEUED:
+            response.success = False
+            response.message = (
+                f"busy: {self._waiting} plan requests are in progress or waiting; try again"
+            )
+            self.diag.report(WARN, response.message)
+            return response
+        self._waiting += 1
+        try:
+            return await self._plan(response)
+        finally:
+            self._waiting -= 1
+
+    async def _plan(self, response):
         device, family = self.get_parameter("device").value, self.get_parameter("family").value
+        timeout = float(self.get_parameter("plan_timeout").value)
         part = self.part
         part_json = dict(part.to_json(), name=part.name)
         options = self._options()
@@ -194,7 +245,11 @@ class PlannerNode(Node):
         guard = self.create_guard_condition(deliver)
 
         def work():
-            box["reply"] = self.worker.request(part_json, device, family, options)
+            try:
+                box["reply"] = self.worker.request(part_json, device, family, options, timeout)
+            except Exception as exc:  # noqa: BLE001 - the request must get an answer
+                box["reply"] = {"ok": False, "verification": None,
+                                "payload": f"internal error {type(exc).__name__}: {exc}"}
             guard.trigger()
 
         threading.Thread(target=work, daemon=True).start()
