@@ -64,7 +64,10 @@ def test_round_trip_is_exact(l_part):
         (lambda d: d.pop("dynamics"), "strategy.dynamics: missing"),
         (lambda d: d["predicted"].update(symmetry_order=0), "predicted.symmetry_order"),
         (lambda d: d.update(steps=[]), "steps: expected a non-empty list"),
-        (lambda d: d["part"].update(polygons=[[[0, 0], [1, 1]]]), "part.polygons: polygon 0"),
+        (
+            lambda d: d["part"].update(polygons=[[[0, 0], [1, 1]]]),
+            "part.polygons[0]: expected a list of at least 3",
+        ),
         (
             lambda d: d["steps"][0]["field"].update(magnitud=1),
             "steps[0].field.magnitud: unknown key",
