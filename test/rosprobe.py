@@ -29,6 +29,16 @@ MODULES = {
 }
 
 
+_RUNNING = []
+
+
+def stop_all():
+    """Kill every node process a test left running (a failed assertion must not leave
+    nodes talking in the domain of later tests)."""
+    while _RUNNING:
+        _RUNNING.pop().stop(signal.SIGKILL, timeout=5.0)
+
+
 class NodeProcess:
     """One node in a process of its own (same ROS domain as the test)."""
 
@@ -43,6 +53,7 @@ class NodeProcess:
         self._err = []
         self._reader = threading.Thread(target=self._read, daemon=True)
         self._reader.start()
+        _RUNNING.append(self)
 
     def _read(self):
         for line in self.proc.stderr:
@@ -72,6 +83,8 @@ class NodeProcess:
                 self.proc.kill()
                 self.proc.wait()
         self._reader.join(timeout=5.0)
+        if self in _RUNNING:
+            _RUNNING.remove(self)
         return self.proc.returncode
 
 
@@ -160,10 +173,11 @@ class ProbeRig:
         self.thread.start()
 
     def close(self):
+        stop_all()
         self.executor.shutdown(timeout_sec=5.0)
         self.thread.join(timeout=10.0)
         self.probe.destroy_node()
         rclpy.shutdown(context=self.context)
 
 
-__all__ = ["NodeProcess", "Probe", "ProbeRig", "ParameterMsg"]
+__all__ = ["NodeProcess", "Probe", "ProbeRig", "ParameterMsg", "stop_all"]

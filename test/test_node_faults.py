@@ -512,6 +512,18 @@ def test_barrage_of_malformed_input_kills_no_node_and_leaks_no_memory(rig, capsy
         for name in nodes:
             assert after[name] < 1.10 * before[name], (name, before[name], after[name])
     finally:
-        for name, n in nodes.items():
-            rc = n.stop(signal.SIGINT)
-            assert rc == 0, (name, n.stderr[-3000:])
+        codes = {name: n.stop(signal.SIGINT) for name, n in nodes.items()}
+    assert all(rc == 0 for rc in codes.values()), {
+        name: (rc, nodes[name].stderr[-3000:]) for name, rc in codes.items()}
+
+
+def test_the_fastest_documented_time_scale_still_ends_at_the_prediction():
+    """At time_scale 100 (the top of the range; the array then ticks at 400 Hz) the run
+    ends where the strategy predicts, as at the default 20."""
+    from pff_ros.nodes.bringup import Bringup, report
+
+    with Bringup(parts=1, seed=4, time_scale=100.0, verbose=False, family="squeeze") as b:
+        assert b.array.rate_hz == 400.0 and b.array.time_scale == 100.0
+        strategy, starts, final, _ = b.run_once(timeout=120.0)
+    _, ok, dpos, dang = report(strategy, starts, final)
+    assert ok.all(), (dpos, dang)

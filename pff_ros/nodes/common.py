@@ -232,6 +232,14 @@ def guarded_parameters(fn):
     return run
 
 
+def trigger(guard):
+    """Wake an executor from a worker thread; a no-op once the node is destroyed."""
+    try:
+        guard.trigger()
+    except Exception:  # noqa: BLE001 - InvalidHandle: the node went away meanwhile
+        pass
+
+
 def node_part(name):
     """A part for a node: a library name or a file inside the part folders
     (``config/parts``, ``$PFF_PART_DIRS``); ValueError otherwise."""

@@ -40,6 +40,7 @@ from .common import (
     poses_from_msg,
     refuse,
     run_node,
+    trigger,
 )
 
 
@@ -164,7 +165,7 @@ class FieldCompilerNode(Node):
             except Exception as exc:  # noqa: BLE001 - reported, never fatal
                 result = RuntimeError(f"internal error {type(exc).__name__}: {exc}")
             self._compiled[arrival] = result
-            self._compile_done.trigger()
+            trigger(self._compile_done)
 
         threading.Thread(target=work, name="pff_compile", daemon=True).start()
 

@@ -41,6 +41,7 @@ from .common import (
     optional_parameter,
     refuse,
     run_node,
+    trigger,
 )
 from .plan_worker import PlanWorker
 
@@ -250,7 +251,7 @@ class PlannerNode(Node):
             except Exception as exc:  # noqa: BLE001 - the request must get an answer
                 box["reply"] = {"ok": False, "verification": None,
                                 "payload": f"internal error {type(exc).__name__}: {exc}"}
-            guard.trigger()
+            trigger(guard)
 
         threading.Thread(target=work, daemon=True).start()
         try:
