@@ -132,7 +132,9 @@ def cmd_plan(args):
 
     part = load_part(args.part or default_part_name())
     device = load_device(args.device)
-    opts = PlanOptions(verify=not args.no_verify, trials=args.trials, seed=args.seed)
+    opts = PlanOptions(
+        verify=not args.no_verify, trials=args.trials, seed=args.seed, goal=args.goal
+    )
     bar = Progress("plan", not args.json)
     result = plan(part, device=device, family=args.family, options=opts, progress=bar)
     bar.done()
@@ -149,11 +151,18 @@ def cmd_plan(args):
     )
     for i, st in enumerate(s.steps):
         print(f"  {i + 1}. {st.duration:8.2f} s  {json.dumps(st.field.to_json())}")
+    print(f"  predicted: {s.predicted.describe()}")
+    reach = s.metadata.get("reachable", {}).get("poses", [])
+    shares = {tuple(p["pose"]): p["share"] for p in reach}
     for pose in s.predicted.poses:
+        share = shares.get(tuple(float(v) for v in pose))
         print(
             f"  predicted pose x {pose[0] * 1e3:+.4f} mm  y {pose[1] * 1e3:+.4f} mm  "
             f"theta {math.degrees(pose[2]):.3f} deg (mod {360 / s.predicted.symmetry_order:g})"
+            + ("" if share is None else f"  share {share:.1%}")
         )
+    if s.metadata.get("complete") is False:
+        print(f"  incomplete: {s.metadata.get('reason')}")
     if result.verification:
         v = result.verification
         print(
@@ -664,6 +673,14 @@ def build_parser():
         choices=["auto", "squeeze", "radial", "elliptic", "ufo", "grammar", "batch"],
     )
     s.add_argument("--device", default="ideal", help="device profile (see msg_docs/devices.md)")
+    s.add_argument(
+        "--goal",
+        default="pose",
+        choices=["pose", "orientation"],
+        help="a unique pose, or a unique orientation with the position free where the device "
+        "cannot fix it (row-controlled arrays); out of reach: the best reachable result, "
+        "metadata.complete false",
+    )
     s.add_argument("--trials", type=int, default=200, help="verification starts")
     s.add_argument("--seed", type=int, default=0)
     s.add_argument("--no-verify", action="store_true", help="skip verification")

@@ -52,13 +52,16 @@ class TransitionTable:
         return [len(e) for e in self.equilibria]
 
 
-def _match(part, poses, reps, k, pos_tol, ang_tol):
-    """Index of the representative each pose matches (-1 if none)."""
+def _match(part, poses, reps, k, pos_tol, ang_tol, fixed=None):
+    """Index of the representative each pose matches (-1 if none).  ``fixed``: a unit
+    vector; when given only the centroid offset along it counts (translation across it
+    is free, as along a row device's squeeze line)."""
     if len(reps) == 0:
         return np.full(len(poses), -1)
     cp, cr = part.centroid_world(poses), part.centroid_world(reps)
     period = 2.0 * math.pi / k
-    dpos = np.linalg.norm(cp[:, None] - cr[None], axis=-1)
+    gap = cp[:, None] - cr[None]
+    dpos = np.linalg.norm(gap, axis=-1) if fixed is None else np.abs(gap @ np.asarray(fixed))
     dang = np.abs(
         np.mod(poses[:, None, 2] - reps[None, :, 2] + 0.5 * period, period) - 0.5 * period
     )
@@ -96,7 +99,8 @@ _TABLES = {}
 
 
 def _table_key(
-    part, operators, workspace, dynamics, samples, seed, position_tol, angle_tol, jitter_deg
+    part, operators, workspace, dynamics, samples, seed, position_tol, angle_tol, jitter_deg,
+    fixed=None,
 ):
     import json
 
@@ -125,6 +129,7 @@ def _table_key(
         position_tol,
         angle_tol,
         jitter_deg,
+        None if fixed is None else tuple(float(v) for v in fixed),
     )
 
 
@@ -142,10 +147,12 @@ def build_table(
     progress=None,
     jitter_deg=2.0,
     cache=True,
+    fixed=None,
 ) -> TransitionTable:
     """Cached per (part, vocabulary, workspace, dynamics, sampling); see :func:`_build_table`."""
     key = _table_key(
-        part, operators, workspace, dynamics, samples, seed, position_tol, angle_tol, jitter_deg
+        part, operators, workspace, dynamics, samples, seed, position_tol, angle_tol, jitter_deg,
+        fixed,
     )
     if cache and key in _TABLES:
         if progress:
@@ -164,6 +171,7 @@ def build_table(
         margin,
         progress,
         jitter_deg,
+        fixed,
     )
     if cache:
         _TABLES[key] = table
@@ -183,6 +191,7 @@ def _build_table(
     margin=0.25,
     progress=None,
     jitter_deg=2.0,
+    fixed=None,
 ) -> TransitionTable:
     """Equilibria of every operator from ``samples`` random starts, then where every
     equilibrium of every operator goes under every operator, by simulation.
@@ -191,6 +200,8 @@ def _build_table(
     each field, and every transition is tried from the exact equilibrium and from turns of
     -jitter and +jitter: a transition whose outcome depends on that is recorded as the
     set of its outcomes (so the search never relies on a knife-edge hand-over).
+    ``fixed`` (a unit vector) compares positions only along it: equilibria that differ by
+    a translation across it are one (a row device's free x).
     """
     rng = np.random.default_rng(seed)
     k = part.symmetry_order()
@@ -213,7 +224,7 @@ def _build_table(
         )
         reps = np.zeros((0, 3))
         for pose in final:
-            if _match(part, pose[None], reps, k, pos_tol, angle_tol)[0] < 0:
+            if _match(part, pose[None], reps, k, pos_tol, angle_tol, fixed)[0] < 0:
                 reps = np.vstack([reps, pose])
         eqs.append(reps)
         durations.append(needed)
@@ -227,12 +238,12 @@ def _build_table(
         batch = np.vstack([eqs[i][e][None] + turns for i, e in owner])
         final, needed = _run_operator(op, part, batch, dynamics, settle, margin)
         durations[j] = [max(a, b) for a, b in zip(durations[j], needed)]
-        idx = _match(part, final, eqs[j], k, pos_tol, angle_tol)
+        idx = _match(part, final, eqs[j], k, pos_tol, angle_tol, fixed)
         for pose in final[idx < 0]:  # an equilibrium the random sample missed: add it
-            if _match(part, pose[None], eqs[j], k, pos_tol, angle_tol)[0] < 0:
+            if _match(part, pose[None], eqs[j], k, pos_tol, angle_tol, fixed)[0] < 0:
                 eqs[j] = np.vstack([eqs[j], pose])
                 outcomes[j].append([set() for _ in range(m)])
-        idx = _match(part, final, eqs[j], k, pos_tol, angle_tol)
+        idx = _match(part, final, eqs[j], k, pos_tol, angle_tol, fixed)
         for n, (i, e) in enumerate(owner):
             outcomes[i][e][j].update(int(t) for t in idx[3 * n : 3 * n + 3])
         done += 1
@@ -249,7 +260,7 @@ def _build_table(
                     op, part, eqs[i][e][None] + turns, dynamics, settle, margin, durations[j]
                 )
                 outcomes[i][e][j].update(
-                    int(t) for t in _match(part, final, eqs[j], k, pos_tol, angle_tol)
+                    int(t) for t in _match(part, final, eqs[j], k, pos_tol, angle_tol, fixed)
                 )
                 notes.append(
                     f"operator {operators[i].name}: equilibrium {e} found only as an outcome"

@@ -40,6 +40,11 @@ class PlanOptions:
     trials : int
         Random starts of the verification (>= 200 by default).
     seed : int
+    goal : {"pose", "orientation"}
+        A unique pose (default), or a unique orientation modulo symmetry with the
+        position free where the device cannot fix it.  On a row- or column-controlled
+        device both give the best reachable result (``metadata.complete`` says whether
+        the goal is met).
     """
 
     delta: float = 0.1
@@ -55,6 +60,7 @@ class PlanOptions:
     target_success: float | None = None  # with robustness: lengthen steps until reached
     robustness_runs: int = 200
     settle: SettleRule = dc_field(default_factory=lambda: PLANNING_SETTLE)
+    goal: str = "pose"  # "pose" or "orientation" (position free where it cannot be fixed)
 
 
 def plan_tolerances(part, opts):

@@ -123,6 +123,22 @@ def _plan_batch(part, ctx, opts, progress):
     return PlanResult(bp.strategy, None, notes)
 
 
+def _plan_partial(part, ctx, family, opts, progress):
+    """A one-axis (row- or column-controlled) device: the best partial-pose strategy
+    (:mod:`.partial`), verified, with each reachable pose's share."""
+    from .partial import plan_partial, reachable
+
+    strategy = plan_partial(part, ctx, opts, family, opts.goal, progress)
+    notes = list(strategy.metadata["notes"])
+    result = PlanResult(strategy, None, notes)
+    if opts.verify:
+        ver = verify(strategy, opts.trials, opts.seed, ctx.workspace, settle=opts.settle,
+                     progress=progress)
+        _verified(result, ver)
+        strategy.metadata["reachable"] = reachable(strategy, ver)
+    return result
+
+
 def _family_job(job):
     """One family, for an executor: ``(family, strategy or None, reason or None)``."""
     part, device, workspace, fam, opts, progress = job
@@ -188,8 +204,19 @@ def plan(
     ctx = device_context(device, workspace)
     if family != "auto" and family not in FAMILIES:
         raise PlanningError(f"unknown family {family!r} (choose auto, {', '.join(FAMILIES)})")
+    from .partial import GOALS, cannot_fix_reason, free_line_angle
+
+    if opts.goal not in GOALS:
+        raise PlanningError(f"unknown goal {opts.goal!r} (choose {', '.join(GOALS)})")
     if family == "batch":
         return _plan_batch(part, ctx, opts, progress)
+    if free_line_angle(ctx.device) is not None:
+        if family in ("auto", "squeeze", "grammar"):
+            return _plan_partial(part, ctx, family, opts, progress)
+        raise PlanningError(
+            f"{family}: not realisable on {ctx.name}; {cannot_fix_reason(ctx.device)}. "
+            "Use --family squeeze, grammar or auto for the best partial pose"
+        )
     auto = family == "auto"
     pool = executor if executor is not None else _InlineExecutor()
     here = progress if executor is None else None  # callbacks do not cross processes

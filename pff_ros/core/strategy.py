@@ -49,27 +49,53 @@ class Step:
         return {"field": self.field.to_json(), "duration": float(self.duration)}
 
 
+#: Coordinates a prediction may leave free (``predicted.free``).
+FREE_COORDINATES = ("x", "y", "along_line")
+
+
 @dataclass
 class Prediction:
     """Where a strategy leaves the part: equilibrium poses (body origin, world frame),
     the part's rotational symmetry order k (angles count modulo 2 pi / k) and the
-    tolerances within which a final pose counts as the predicted one."""
+    tolerances within which a final pose counts as the predicted one.
+
+    ``free`` names what the strategy does not fix (empty: the pose is unique up to the
+    listed poses): ``"x"``, ``"y"``, or ``"along_line"`` - translation along the last
+    squeeze line, whose direction is ``free_line_angle`` (rad, world frame).  Tolerances
+    apply to the rest."""
 
     poses: np.ndarray
     symmetry_order: int = 1
     position_tol: float = 1e-4
     angle_tol: float = 0.05
+    free: tuple = ()
+    free_line_angle: float | None = None
+
+    def __post_init__(self):
+        self.free = tuple(self.free)
+        bad = [f for f in self.free if f not in FREE_COORDINATES]
+        if bad:
+            raise ValueError(
+                f"predicted.free: {bad[0]!r} is not one of {', '.join(FREE_COORDINATES)}"
+            )
+        if "along_line" in self.free and self.free_line_angle is None:
+            raise ValueError("predicted.free_line_angle: needed with free 'along_line'")
 
     def to_json(self):
-        return {
+        out = {
             "poses": np.asarray(self.poses, dtype=float).tolist(),
             "symmetry_order": int(self.symmetry_order),
             "tolerance": {"position": float(self.position_tol), "angle": float(self.angle_tol)},
+            "free": list(self.free),
         }
+        if "along_line" in self.free:
+            out["free_line_angle"] = float(self.free_line_angle)
+        return out
 
     @classmethod
     def from_json(cls, obj, path="predicted"):
-        check_keys(obj, {"poses", "symmetry_order", "tolerance"}, path)
+        check_keys(obj, {"poses", "symmetry_order", "tolerance", "free", "free_line_angle"},
+                   path)
         poses = require(obj, "poses", path)
         if not isinstance(poses, list) or not poses:
             raise ValueError(f"{path}.poses: expected a non-empty list of [x, y, theta]")
@@ -79,6 +105,13 @@ class Prediction:
             raise ValueError(f"{path}.symmetry_order: expected an integer >= 1, got {k!r}")
         tol = require(obj, "tolerance", path)
         check_keys(tol, {"position", "angle"}, f"{path}.tolerance")
+        free = obj.get("free", [])
+        if not isinstance(free, list) or not all(isinstance(f, str) for f in free):
+            raise ValueError(f"{path}.free: expected a list drawn from "
+                             f"{', '.join(FREE_COORDINATES)}")
+        line = obj.get("free_line_angle")
+        if line is not None:
+            line = number(line, f"{path}.free_line_angle")
         return cls(
             arr,
             k,
@@ -92,6 +125,8 @@ class Prediction:
                 f"{path}.tolerance.angle",
                 positive=True,
             ),
+            tuple(free),
+            line,
         )
 
     def errors(self, part: Part, poses):
@@ -111,15 +146,27 @@ class Prediction:
         return (dpos <= self.position_tol) & (dang <= self.angle_tol)
 
     def describe(self):
-        """The outcome in words: one pose, or how many (and a half turn apart when so)."""
+        """The outcome in words: one pose, or how many (and a half turn apart when so),
+        and what is left free."""
         n = len(self.poses)
         if n == 1:
-            return "one pose"
-        if n == 2:
-            d = abs(math.remainder(float(self.poses[1][2] - self.poses[0][2]), 2.0 * math.pi))
-            if abs(d - math.pi) <= max(self.angle_tol, 1e-6):
-                return "2 poses, a half turn apart"
-        return f"{n} poses"
+            text = "one orientation" if self.free else "one pose"
+        else:
+            text = f"{n} orientations" if self.free else f"{n} poses"
+            if n == 2:
+                d = abs(math.remainder(float(self.poses[1][2] - self.poses[0][2]), 2.0 * math.pi))
+                if abs(d - math.pi) <= max(self.angle_tol, 1e-6):
+                    text += ", a half turn apart"
+        return text + self.describe_free()
+
+    def describe_free(self):
+        """``""`` or ``", position free along the line at 0 deg"`` and the like."""
+        if "along_line" in self.free:
+            deg = math.degrees(float(self.free_line_angle)) % 180.0
+            return f", position free along the line at {deg:.0f} deg"
+        if self.free:
+            return ", " + " and ".join(self.free) + " free"
+        return ""
 
 
 @dataclass
@@ -207,36 +254,61 @@ class Strategy:
         return cls.from_json(loads_untrusted(text, "strategy"))
 
 
-def pose_errors(part: Part, final, predicted: Prediction):
+def nearest_prediction(part: Part, final, predicted: Prediction):
     """Distance of final poses to the nearest predicted pose, up to symmetry.
 
-    Positions compare world centroids (m); angles compare modulo ``2 pi / k``.
+    Positions compare world centroids (m), only in the coordinates the prediction fixes
+    (``predicted.free``); angles compare modulo ``2 pi / k``.
 
     Returns
     -------
     position_error, angle_error : ndarray (P,)
+    index : ndarray (P,) of int
+        The predicted pose each final pose is nearest to (scaled by the tolerances).
     """
     final = np.atleast_2d(final)
     pred = np.atleast_2d(predicted.poses)
     cf = part.centroid_world(final)
     cp = part.centroid_world(pred)
     period = 2.0 * math.pi / predicted.symmetry_order
-    dpos = np.linalg.norm(cf[:, None, :] - cp[None, :, :], axis=-1)
+    gap = cf[:, None, :] - cp[None, :, :]
+    free = predicted.free
+    if "along_line" in free:  # only the offset across the line counts
+        a = float(predicted.free_line_angle)
+        dpos = np.abs(gap @ np.array([-math.sin(a), math.cos(a)]))
+    elif "x" in free and "y" in free:
+        dpos = np.zeros(gap.shape[:2])
+    elif "x" in free:
+        dpos = np.abs(gap[..., 1])
+    elif "y" in free:
+        dpos = np.abs(gap[..., 0])
+    else:
+        dpos = np.linalg.norm(gap, axis=-1)
     dang = np.mod(final[:, None, 2] - pred[None, :, 2] + 0.5 * period, period) - 0.5 * period
     dang = np.abs(dang)
     scale_pos = predicted.position_tol
     scale_ang = predicted.angle_tol
     best = np.argmin(np.maximum(dpos / scale_pos, dang / scale_ang), axis=1)
     rows = np.arange(len(final))
-    return dpos[rows, best], dang[rows, best]
+    return dpos[rows, best], dang[rows, best], best
+
+
+def pose_errors(part: Part, final, predicted: Prediction):
+    """Distance of final poses to the nearest predicted pose, up to symmetry and in the
+    coordinates the prediction fixes: ``(position_error, angle_error)``, each (P,); see
+    :func:`nearest_prediction`."""
+    dpos, dang, _ = nearest_prediction(part, final, predicted)
+    return dpos, dang
 
 
 __all__ = [
+    "FREE_COORDINATES",
     "MAX_STEPS",
     "MAX_STEP_DURATION",
     "SCHEMA",
     "Step",
     "Prediction",
     "Strategy",
+    "nearest_prediction",
     "pose_errors",
 ]

@@ -9,7 +9,7 @@ import numpy as np
 
 from .dynamics import PLANNING_SETTLE
 from .execution import execute, realised_fields, strategy_workspace
-from .strategy import Strategy
+from .strategy import Strategy, nearest_prediction
 
 
 @dataclass
@@ -21,6 +21,7 @@ class Verification:
     worst_position_error: float
     worst_angle_error: float
     seed: int
+    pose_shares: tuple = ()  # per predicted pose: fraction of the trials that ended there
 
     @property
     def success_rate(self):
@@ -34,6 +35,7 @@ class Verification:
             "worst_position_error": self.worst_position_error,
             "worst_angle_error": self.worst_angle_error,
             "seed": self.seed,
+            "pose_shares": [float(v) for v in self.pose_shares],
         }
 
 
@@ -66,6 +68,7 @@ def verify(
     starts = workspace.random_starts(strategy.part, trials, rng)
     size = chunk if stop_at_failure else trials
     done, good, worst_pos, worst_ang = 0, 0, 0.0, 0.0
+    counts = np.zeros(len(strategy.predicted.poses))
     for lo in range(0, trials, size):
         part_starts = starts[lo : lo + size]
         cb = (
@@ -74,11 +77,12 @@ def verify(
             else (lambda f, lo=lo: progress((lo + f * len(part_starts)) / trials))
         )
         final, _ = execute(strategy, part_starts, fields=fields, settle=settle, progress=cb)
-        dpos, dang = strategy.predicted.errors(strategy.part, final)
+        dpos, dang, nearest = nearest_prediction(strategy.part, final, strategy.predicted)
         ok = strategy.predicted.within(strategy.part, final)
+        np.add.at(counts, nearest[ok], 1)
         done += len(part_starts)
         good += int(ok.sum())
         worst_pos, worst_ang = max(worst_pos, float(dpos.max())), max(worst_ang, float(dang.max()))
         if stop_at_failure and not ok.all():
             break
-    return Verification(done, good, worst_pos, worst_ang, seed)
+    return Verification(done, good, worst_pos, worst_ang, seed, tuple(counts / max(done, 1)))

@@ -1,0 +1,147 @@
+"""Partial-pose strategies for devices that cannot fix the whole pose.
+
+A row-controlled array (the first-generation M-CHIP, §2.1, §6.2) gives every pixel of a
+row the same command, so its fields vary only across the rows: ``f = f(y)``.  It
+realises squeezes whose line runs along the rows (and skewed squeezes on the same line,
+Def. 5), never a field that fixes x.  What it can still do is what such chips were used
+for: align a part on a line - its orientation known (up to the part's symmetry, or up to
+a small set), its offset across the line known, its position along the line free.
+
+The planner here is the manipulation grammar of §6.2 (Prop. 14) on the fields the device
+realises, with equilibria compared modulo translation along the line
+(:func:`~pff_ros.core.grammar.build_table` with ``fixed``): the shortest operator
+sequence that leaves one orientation, or, when none does, the smallest reachable set.
+"""
+
+from __future__ import annotations
+
+import math
+
+from .fields import Squeeze
+from .grammar import Operator, build_table, search
+from .plan_context import DeviceContext, PlanningError, PlanOptions, plan_tolerances
+from .strategy import Prediction, Step, Strategy
+
+#: What a plan may aim for: a unique pose, or a unique orientation (position free where
+#: the device cannot fix it).
+GOALS = ("pose", "orientation")
+
+
+def free_line_angle(device):
+    """Direction (rad) of the squeeze lines a device with one-axis control realises, or
+    None when it controls every pixel.  Row control: fields vary only across rows (in y),
+    lines run along x (0); column control: along y (pi / 2)."""
+    return {"row": 0.0, "column": 0.5 * math.pi}.get(device.control)
+
+
+def cannot_fix_reason(device):
+    """One sentence: why the device cannot fix the whole pose."""
+    axis = {"row": ("rows", "x"), "column": ("columns", "y")}[device.control]
+    return (
+        f"{device.name} is {device.control}-controlled: every field varies only across the "
+        f"{axis[0]}, so no field can fix {axis[1]} (the position along the line is free)"
+    )
+
+
+def line_vocabulary(ctx: DeviceContext):
+    """Operators the device realises exactly on its one line direction: the squeeze
+    ``S`` through the device centre.  Returns (operators, refused).
+
+    Skewed squeezes on the same line (Def. 5; the pushes of two actuators of a pixel at
+    once) are realisable too, but were left out: they turn parts so slowly that sizing
+    them took over 300 s for the L-shape, and they reached no smaller set than ``S``."""
+    a = free_line_angle(ctx.device)
+    c, m = tuple(ctx.centre), ctx.magnitude
+    ops, refused = [], []
+    for op in [Operator("S", [Squeeze(a, c, m)])]:
+        try:
+            fields, real = ctx.realise(op.fields)
+        except PlanningError as exc:
+            refused.append(f"{op.name}: {exc}")
+            continue
+        ops.append(Operator(op.name, fields, real))
+    return ops, refused
+
+
+def plan_partial(part, ctx: DeviceContext, opts=PlanOptions(), family="auto", goal="pose",
+                 progress=None) -> Strategy:
+    """The best strategy a one-axis device can give: the shortest sequence of its line
+    operators that leaves one orientation (modulo symmetry) on the line, or the smallest
+    reachable set.  ``predicted.free`` is ``["along_line"]``; ``metadata.complete`` says
+    whether ``goal`` is met, ``metadata.reason`` why not.
+
+    Raises
+    ------
+    PlanningError
+        When the device realises no line operator under which the part settles.
+    """
+    if goal not in GOALS:
+        raise PlanningError(f"unknown goal {goal!r} (choose {', '.join(GOALS)})")
+    angle = free_line_angle(ctx.device)
+    if angle is None:
+        raise PlanningError(f"{ctx.name} controls every pixel: plan for a unique pose instead")
+    ops, refused = line_vocabulary(ctx)
+    if not ops:
+        raise PlanningError(
+            f"{family}: {ctx.name} realises no squeeze along its line ({'; '.join(refused)})"
+        )
+    pos_tol, ang_tol = plan_tolerances(part, opts)
+    fixed = (-math.sin(angle), math.cos(angle))
+    try:
+        table = build_table(
+            part,
+            ops,
+            ctx.workspace,
+            ctx.dynamics,
+            opts.settle,
+            opts.duration_samples,
+            opts.seed,
+            pos_tol,
+            ang_tol,
+            opts.duration_margin,
+            progress,
+            fixed=fixed,
+        )
+    except ValueError as exc:  # an operator under which some start does not settle
+        raise PlanningError(f"{family}: {exc}") from None
+    result = search(table)
+    names = [table.operators[i].name for i in result.sequence]
+    last = result.sequence[-1]
+    final = table.equilibria[last][list(result.final_set)]
+    steps = []
+    for i in result.sequence:
+        op = table.operators[i]
+        steps.extend(Step(f, d) for f, d in zip(op.fields, table.durations[i]))
+    k = part.symmetry_order()
+    predicted = Prediction(final, k, pos_tol, ang_tol, ("along_line",), angle)
+    complete = goal == "orientation" and result.unique
+    sizes = ", ".join(f"{op.name}: {n}" for op, n in zip(table.operators, table.sizes))
+    notes = [
+        f"{cannot_fix_reason(ctx.device)}; planned for a known orientation and offset across "
+        f"the line at {math.degrees(angle):.0f} deg",
+        f"line operators (orientations on the line {sizes}); shortest sequence "
+        f"{' * '.join(names)} leaves {predicted.describe()}",
+    ] + [f"not realisable: {r}" for r in refused]
+    meta = {"notes": notes + table.notes, "goal": goal, "complete": complete}
+    if not complete:
+        meta["reason"] = (
+            cannot_fix_reason(ctx.device) if goal == "pose" and result.unique
+            else f"no sequence of {', '.join(op.name for op in table.operators)} leaves one "
+                 f"orientation on {ctx.name}; the smallest reachable set has {len(final)}"
+            + ("" if goal == "orientation" else f", and {cannot_fix_reason(ctx.device)}")
+        )
+    return Strategy(part, steps, ctx.name, "squeeze", ctx.dynamics, predicted, meta)
+
+
+def reachable(strategy: Strategy, verification):
+    """``metadata.reachable``: the outcome in words and each predicted pose's share of
+    the verification's random starts."""
+    shares = verification.pose_shares
+    return {
+        "text": strategy.predicted.describe(),
+        "poses": [
+            {"pose": [float(v) for v in pose], "share": float(s)}
+            for pose, s in zip(strategy.predicted.poses, shares)
+        ],
+        "trials": verification.trials,
+    }
