@@ -6,6 +6,7 @@
 pff_planner:
   ros__parameters:
     family: auto                # auto | squeeze | radial | elliptic | ufo | grammar
+    goal: pose                  # pose | orientation (row-controlled arrays: the best partial pose)
     verify: true
     trials: 200
     seed: 0

@@ -374,7 +374,7 @@ def _run_strategy(args):
 
 def _plot_run(args, out):
     from .core.fields import field_label
-    from .viz import plot_run
+    from .viz import free_line_of, plot_run
 
     if not args.strategy:
         raise ValueError("pff plot run needs --strategy FILE")
@@ -392,6 +392,7 @@ def _plot_run(args, out):
         out,
         extent=(ws.xmin, ws.ymin, ws.xmax, ws.ymax),
         predicted=strategy.predicted.poses if strategy.predicted else None,
+        free_line=free_line_of(strategy.predicted),
         title=f"{strategy.family} strategy on {strategy.device}",
     )
     _emit(args, {"picture": out}, f"picture written to {out}")
@@ -483,7 +484,7 @@ def _batch_pictures(args, strategy, bp, out, ws):
     written = []
     extent = (ws.xmin, ws.ymin, ws.xmax, ws.ymax)
     if args.plot:
-        from .viz import plot_run
+        from .viz import free_line_of, plot_run
 
         labels = [(field_label(st.field), f) for st, f in zip(strategy.steps, bp.realised)]
         plot_run(
@@ -495,6 +496,7 @@ def _batch_pictures(args, strategy, bp, out, ws):
             args.plot,
             extent=extent,
             predicted=strategy.predicted.poses,
+            free_line=free_line_of(strategy.predicted),
             cells=bp.trap.field,
             title=f"{len(out.final)} x {strategy.part.name} on {strategy.device}: {out.summary()}",
         )

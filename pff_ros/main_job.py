@@ -66,7 +66,7 @@ def run_main_job(
         "all_within_tolerance": bool(ok.all()),
     }
     if picture:
-        from .viz import plot_run
+        from .viz import free_line_of, plot_run
 
         labels = [
             (field_label(st.field), fld if fld is not None else st.field)
@@ -85,6 +85,7 @@ def run_main_job(
             f"(dashed red: predicted, {strategy.predicted.describe()})",
             extent=(ws.xmin, ws.ymin, ws.xmax, ws.ymax),
             predicted=strategy.predicted.poses,
+            free_line=free_line_of(strategy.predicted),
         )
         out["picture"] = picture
         lines.append(f"picture written to {picture}")

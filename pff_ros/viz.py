@@ -63,6 +63,13 @@ def draw_cells(ax, tiled):
     ax.hlines(ys, xs[0], xs[-1], colors="0.75", lw=0.6, ls=":", zorder=0.5)
 
 
+def free_line_of(prediction):
+    """The free line's angle (rad) of a prediction that leaves it free, else None."""
+    if prediction is not None and "along_line" in prediction.free:
+        return float(prediction.free_line_angle)
+    return None
+
+
 def plot_run(
     part: Part,
     steps,
@@ -74,11 +81,15 @@ def plot_run(
     extent=None,
     predicted=None,
     cells=None,
+    free_line=None,
 ):
     """Snapshots of a strategy run: one panel per step with the step's field,
     the part at the step's start poses (light) and end poses (dark), and the
     centroid paths.  ``steps`` is a list of ``(label, field)``; ``trajectories``
-    a list per step of per-start ``[t, x, y, theta]`` arrays.  Writes ``path``."""
+    a list per step of per-start ``[t, x, y, theta]`` arrays.  ``predicted`` poses are
+    drawn dashed; with ``free_line`` (rad: the prediction leaves the position along a
+    line free) each predicted pose is drawn as that line through its centroid instead.
+    Writes ``path``."""
     n = len(steps)
     fig, axes = plt.subplots(1, n, figsize=(4.2 * n, 4.4), squeeze=False)
     colors = plt.cm.viridis(np.linspace(0, 0.9, len(starts)))
@@ -109,7 +120,17 @@ def plot_run(
             ax.plot(c[:, 0] * MM, c[:, 1] * MM, "-", color=colors[i], lw=1.0)
         if predicted is not None and k == n - 1:
             for pose in np.atleast_2d(predicted):
-                ax.add_patch(part_patch(part, pose, fill=False, edgecolor="red", lw=1.5, ls="--"))
+                if free_line is None:
+                    ax.add_patch(
+                        part_patch(part, pose, fill=False, edgecolor="red", lw=1.5, ls="--")
+                    )
+                    continue
+                c = part.centroid_world(pose[None])[0]
+                d = np.array([math.cos(free_line), math.sin(free_line)])
+                span = 2.0 * max(extent[2] - extent[0], extent[3] - extent[1])
+                ends = np.array([c - span * d, c + span * d]) * MM
+                ax.plot(ends[:, 0], ends[:, 1], "--", color="red", lw=1.2,
+                        label="predicted: free along this line")
         ax.set_xlim(extent[0] * MM, extent[2] * MM)
         ax.set_ylim(extent[1] * MM, extent[3] * MM)
         ax.set_aspect("equal")

@@ -222,7 +222,7 @@ def draw(strategy, device_name, starts, final, trajectory, path):
     """Per-step snapshots from the recorded parts/poses stream."""
     from ..core.execution import realised_fields
     from ..core.fields import field_label
-    from ..viz import plot_run
+    from ..viz import free_line_of, plot_run
 
     if not trajectory:
         return None
@@ -253,6 +253,7 @@ def draw(strategy, device_name, starts, final, trajectory, path):
         "predicted)",
         extent=(ws.xmin, ws.ymin, ws.xmax, ws.ymax),
         predicted=strategy.predicted.poses,
+        free_line=free_line_of(strategy.predicted),
         cells=cells,
     )
     return path

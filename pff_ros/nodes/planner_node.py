@@ -25,6 +25,7 @@ from std_srvs.srv import Trigger
 from ..core.devices import DEFAULT_DEVICE, device_names
 from ..core.library import default_part_name
 from ..core.part import Part
+from ..core.partial import GOALS
 from ..core.planner import FAMILIES
 from ..core.strategy import Strategy
 from .common import (
@@ -74,6 +75,15 @@ class PlannerNode(Node):
             "family",
             "auto",
             describe("planner family", constraints="auto or one of: " + ", ".join(FAMILIES)),
+        )
+        self.declare_parameter(
+            "goal",
+            "pose",
+            describe(
+                "pose: a unique pose; orientation: a unique orientation, position free where "
+                "the device cannot fix it (row-controlled arrays give their best either way)",
+                constraints="pose or orientation",
+            ),
         )
         self.declare_parameter(
             "verify", True, describe("verify every strategy by batch simulation")
@@ -170,6 +180,8 @@ class PlannerNode(Node):
             try:
                 if p.name == "device":
                     node_device(p.value)
+                elif p.name == "goal" and p.value not in GOALS:
+                    raise ValueError(f"unknown goal {p.value!r} (choose {', '.join(GOALS)})")
                 elif p.name == "family" and p.value != "auto" and p.value not in FAMILIES:
                     raise ValueError(
                         f"unknown family {p.value!r} (choose auto, {', '.join(FAMILIES)})"
@@ -210,6 +222,7 @@ class PlannerNode(Node):
             "seed": int(g("seed").value),
             "position_tol": g("position_tolerance").value or None,
             "angle_tol": g("angle_tolerance").value or None,
+            "goal": g("goal").value,
         }
 
     @guarded("plan request")
