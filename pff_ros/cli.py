@@ -11,6 +11,7 @@ import json
 import math
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -589,15 +590,19 @@ def cmd_robustness(args):
         stuck_fraction=args.stuck_fraction,
         command_loss=args.command_loss,
     )
+    from .core.distributed import work_executor
+
     bar = Progress("monte carlo", not args.json)
-    rep = monte_carlo(
-        strategy,
-        unc,
-        runs=args.runs,
-        groups=max(1, min(50, args.runs // 20)),
-        seed=args.seed,
-        progress=bar,
-    )
+    with work_executor(args.jobs, args.scheduler) as executor:
+        rep = monte_carlo(
+            strategy,
+            unc,
+            runs=args.runs,
+            groups=max(1, min(50, args.runs // 20)),
+            seed=args.seed,
+            progress=bar,
+            executor=executor,
+        )
     bar.done()
     _emit(
         args,
@@ -606,6 +611,57 @@ def cmd_robustness(args):
         f"over {rep.runs} runs; worst error {rep.worst_position_error * 1e3:.4f} mm, "
         f"{math.degrees(rep.worst_angle_error):.2f} deg",
     )
+    return 0
+
+
+def _add_cluster_options(s):
+    g = s.add_mutually_exclusive_group()
+    g.add_argument("--jobs", type=int, help="local worker processes (default: one per core; "
+                   "1: in this process)")
+    g.add_argument("--scheduler", help="address of a running Dask scheduler, tcp://HOST:PORT")
+
+
+def cmd_catalogue(args):
+    from tqdm import tqdm
+
+    from .core.catalogue import RESULTS, catalogue_entries, run_catalogue, summary
+    from .core.devices import DEFAULT_DEVICE
+    from .core.distributed import work_executor
+
+    entries = catalogue_entries(args.parts)
+    device = args.device or DEFAULT_DEVICE
+    options = {"trials": args.trials, "seed": args.seed}
+    bar = tqdm(total=len(entries), desc="catalogue", unit="part", disable=args.json)
+    from .core.catalogue import finished
+
+    bar.update(sum(e.name in finished(args.output) for e in entries))
+
+    def progress(line):
+        bar.update(1)
+        bar.set_postfix_str(f"{line['part']}: {line['status']}")
+
+    with work_executor(args.jobs, args.scheduler) as executor:
+        lines = run_catalogue(entries, args.output, device, args.family, options, executor,
+                              progress)
+    bar.close()
+    count = summary(lines)
+    results = str(Path(args.output) / RESULTS)
+    if args.json:
+        print(json.dumps({"parts": count["parts"], "planned": count["planned"],
+                          "refused": count["refused"] + count["failed"], "results": results}))
+        return 0
+    print(f"{'part':<16} {'status':<8} {'family':<9} {'steps':>5} {'duration s':>10} "
+          f"{'verified':>8} {'time s':>7}")
+    for line in lines:
+        rate = line.get("verification_rate")
+        print(f"{line['part']:<16} {line['status']:<8} {line.get('family', ''):<9} "
+              f"{line.get('steps', ''):>5} {line.get('total_duration', float('nan')):>10.2f} "
+              f"{'' if rate is None else f'{rate:.1%}':>8} "
+              f"{line.get('planning_time_s', float('nan')):>7.1f}")
+        if line["status"] != "planned":
+            print(f"  {line['reason'][:200]}")
+    print(f"{count['planned']} planned, {count['refused']} refused, {count['failed']} failed "
+          f"of {count['parts']}; results in {results}")
     return 0
 
 
@@ -806,8 +862,27 @@ def build_parser():
     s.add_argument("--dead-fraction", type=float, default=0.0)
     s.add_argument("--stuck-fraction", type=float, default=0.0)
     s.add_argument("--command-loss", type=float, default=0.0, help="probability a command is lost")
+    _add_cluster_options(s)
     s.add_argument("--json", action="store_true")
     s.set_defaults(func=cmd_robustness)
+
+    s = sub.add_parser(
+        "catalogue",
+        help="plan and verify a catalogue of parts (on Dask workers); resumable",
+        description="PARTS: 'library' (every library part), a folder of part files, or a "
+        "YAML catalogue like config/parts.yaml.  One strategy JSON per part and results.jsonl "
+        "(one line per part as it finishes) go to --output; a rerun skips finished parts.",
+    )
+    s.add_argument("parts")
+    s.add_argument("--device", default=None, help="device profile (default: the default device)")
+    s.add_argument("--family", default="auto",
+                   choices=["auto", "squeeze", "radial", "elliptic", "ufo", "grammar"])
+    s.add_argument("--trials", type=int, default=200, help="verification starts per part")
+    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--output", default="pff_catalogue", help="output folder")
+    _add_cluster_options(s)
+    s.add_argument("--json", action="store_true")
+    s.set_defaults(func=cmd_catalogue)
 
     s = sub.add_parser(
         "bench", help="run every benchmark and print one table (from a source checkout)"

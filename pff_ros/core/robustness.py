@@ -169,6 +169,29 @@ def _faulty_fields(strategy, fields, device, unc, rng):
     return out
 
 
+def _run_group(strategy, unc, device, ws, n, seed_seq, settle):
+    """One perturbation draw and ``n`` runs under it, from its own seed: the result does
+    not depend on which process runs it.  Returns (successes, worst_pos, worst_ang)."""
+    rng = np.random.default_rng(seed_seq)
+    part = jitter_part(strategy.part, unc.vertex_tol, rng)
+    fields = _faulty_fields(strategy, None, device, unc, rng)
+    poses = ws.random_starts(part, n, rng)
+    previous = None
+    for step, f in zip(strategy.steps, fields):
+        delay = 0.0
+        if unc.command_loss:
+            while rng.random() < unc.command_loss and delay < step.duration:
+                delay += unc.heartbeat
+        delay = min(delay, step.duration)
+        if delay > 0 and previous is not None:
+            poses = simulate(previous, part, poses, delay, strategy.dynamics, settle).final
+        poses = simulate(f, part, poses, step.duration - delay, strategy.dynamics, settle).final
+        previous = f
+    dpos, dang = strategy.predicted.errors(part, poses)
+    good = strategy.predicted.within(part, poses)
+    return int(good.sum()), float(dpos.max()), float(dang.max())
+
+
 def monte_carlo(
     strategy,
     uncertainty: Uncertainty = Uncertainty(),
@@ -178,9 +201,15 @@ def monte_carlo(
     device=None,
     settle=ANALYSIS_SETTLE,
     progress=None,
+    executor=None,
 ) -> RobustnessReport:
     """Success probability of ``strategy`` under ``uncertainty`` over ``runs`` simulated
-    executions (random starts over the device area), in ``groups`` perturbation draws."""
+    executions (random starts over the device area), in ``groups`` perturbation draws.
+
+    Each group draws from its own child of ``numpy.random.SeedSequence(seed)`` (``spawn``),
+    so the result for a seed is the same in this process or on any number of workers
+    (``executor``: a ``concurrent.futures``-style executor, e.g. from
+    :func:`~pff_ros.core.distributed.work_executor`)."""
     from .devices import load_device
     from .execution import strategy_workspace
 
@@ -194,40 +223,25 @@ def monte_carlo(
     ws = strategy_workspace(strategy, device)
     if device is not None and device.kind == "ideal":
         device = None
-    rng = np.random.default_rng(seed)
     per = max(1, runs // groups)
-    total, ok_count = 0, 0
-    worst_pos, worst_ang = 0.0, 0.0
-    unc = uncertainty
-    for g in range(groups):
-        n = per if g < groups - 1 else runs - per * (groups - 1)
-        if n <= 0:
-            break
-        part = jitter_part(strategy.part, unc.vertex_tol, rng)
-        fields = _faulty_fields(strategy, None, device, unc, rng)
-        poses = ws.random_starts(part, n, rng)
-        previous = None
-        for i, (step, f) in enumerate(zip(strategy.steps, fields)):
-            delay = 0.0
-            if unc.command_loss:
-                while rng.random() < unc.command_loss and delay < step.duration:
-                    delay += unc.heartbeat
-            delay = min(delay, step.duration)
-            if delay > 0 and previous is not None:
-                poses = simulate(previous, part, poses, delay, strategy.dynamics, settle).final
-            poses = simulate(
-                f, part, poses, step.duration - delay, strategy.dynamics, settle
-            ).final
-            previous = f
-        dpos, dang = strategy.predicted.errors(part, poses)
-        good = strategy.predicted.within(part, poses)
-        ok_count += int(good.sum())
-        total += n
-        worst_pos, worst_ang = max(worst_pos, float(dpos.max())), max(worst_ang, float(dang.max()))
+    sizes = [per if g < groups - 1 else runs - per * (groups - 1) for g in range(groups)]
+    sizes = [n for n in sizes if n > 0]
+    seeds = np.random.SeedSequence(seed).spawn(len(sizes))
+    args = [(strategy, uncertainty, device, ws, n, sq, settle) for n, sq in zip(sizes, seeds)]
+    if executor is None:
+        jobs = (_run_group(*a) for a in args)
+    else:
+        futures = [executor.submit(_run_group, *a) for a in args]
+        jobs = (f.result() for f in futures)
+    ok_count, worst_pos, worst_ang = 0, 0.0, 0.0
+    for g, (good, wp, wa) in enumerate(jobs):
+        ok_count += good
+        worst_pos, worst_ang = max(worst_pos, wp), max(worst_ang, wa)
         if progress is not None:
-            progress((g + 1) / groups)
+            progress((g + 1) / len(args))
+    total = sum(sizes)
     lo, hi = wilson_interval(ok_count, total)
-    return RobustnessReport(total, ok_count, lo, hi, worst_pos, worst_ang, unc)
+    return RobustnessReport(total, ok_count, lo, hi, worst_pos, worst_ang, uncertainty)
 
 
 def robustness_curve(

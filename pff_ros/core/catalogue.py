@@ -1,0 +1,169 @@
+"""Plan a catalogue of parts: every part planned and verified independently (on a Dask
+cluster when given one), one strategy file per part and a JSON-lines results file
+written as each part finishes, so a rerun resumes where the last one stopped."""
+
+from __future__ import annotations
+
+import json
+import re
+import time
+from concurrent.futures import as_completed
+from dataclasses import dataclass
+from pathlib import Path
+
+import yaml
+
+#: Name of the results file in the output folder.
+RESULTS = "results.jsonl"
+
+
+@dataclass
+class Entry:
+    """One part of a catalogue: its name, and how a worker loads it (a library name, a
+    file, or a part of a YAML catalogue)."""
+
+    name: str
+    spec: str
+    catalogue: str | None = None
+
+
+def catalogue_entries(spec) -> list[Entry]:
+    """The parts named by ``spec``: ``library`` (every library part), a folder of part
+    files (``*.json``, ``*.yaml``, ``*.yml``), or a YAML catalogue with a ``parts``
+    mapping like ``config/parts.yaml``."""
+    from .library import config_dir
+
+    if spec == "library":
+        spec = str(config_dir() / "parts.yaml")
+    p = Path(spec)
+    if p.is_dir():
+        files = sorted(f for f in p.iterdir() if f.suffix.lower() in (".json", ".yaml", ".yml"))
+        if not files:
+            raise ValueError(f"catalogue {spec}: no part files (*.json, *.yaml) in the folder")
+        return [Entry(f.stem, str(f)) for f in files]
+    if p.is_file() and p.suffix.lower() in (".yaml", ".yml"):
+        try:
+            data = yaml.safe_load(p.read_text(encoding="utf-8"))
+        except yaml.YAMLError as exc:
+            from .library import parse_error
+
+            raise ValueError(f"catalogue {spec}: cannot parse at {parse_error(exc)}") from None
+        if not isinstance(data, dict) or not isinstance(data.get("parts"), dict):
+            raise ValueError(f"catalogue {spec}: expected a mapping with 'parts'")
+        return [Entry(str(name), str(name), str(p.resolve())) for name in data["parts"]]
+    raise ValueError(
+        f"catalogue {spec!r}: not 'library', a folder of part files or a YAML catalogue"
+    )
+
+
+def _load(entry: Entry):
+    from .library import library_part, load_part
+
+    if entry.catalogue is not None:
+        return library_part(entry.spec, entry.catalogue)
+    return load_part(entry.spec)
+
+
+def plan_entry(entry: Entry, device, family, options):
+    """Plan and verify one part (runs on a worker).  Never raises: returns
+    ``(result line, strategy JSON or None)``; ``status`` is ``planned``, ``refused``
+    (the planner says why) or ``failed`` (anything else, with the error)."""
+    from .planner import PlanningError, PlanOptions, plan
+
+    t0 = time.perf_counter()
+    line = {"part": entry.name, "device": device, "family": family}
+    try:
+        part = _load(entry)
+        result = plan(part, device=device, family=family, options=PlanOptions(**options))
+    except PlanningError as exc:
+        line.update(status="refused", reason=str(exc))
+        text = None
+    except Exception as exc:  # noqa: BLE001 - one part never loses the others' results
+        line.update(status="failed", reason=f"{type(exc).__name__}: {exc}")
+        text = None
+    else:
+        s = result.strategy
+        ver = result.verification
+        line.update(
+            status="planned",
+            family=s.family,
+            steps=len(s.steps),
+            total_duration=s.total_duration,
+            verification_rate=None if ver is None else ver.success_rate,
+            clearance=s.metadata.get("clearance", {}).get("min")
+            if isinstance(s.metadata.get("clearance"), dict) else None,
+            outcome=s.predicted.describe() if s.predicted is not None else None,
+        )
+        text = s.dumps(indent=1)
+    line["planning_time_s"] = time.perf_counter() - t0
+    return line, text
+
+
+def strategy_file(out_dir, name):
+    """Where a part's strategy is written: ``<out>/<name>.strategy.json`` (the name made
+    safe for a file name)."""
+    safe = re.sub(r"[^A-Za-z0-9_.-]", "_", name) or "part"
+    return Path(out_dir) / f"{safe}.strategy.json"
+
+
+def finished(out_dir):
+    """Result lines already in the results file (a rerun skips these parts)."""
+    path = Path(out_dir) / RESULTS
+    if not path.is_file():
+        return {}
+    done = {}
+    for raw in path.read_text(encoding="utf-8").splitlines():
+        try:
+            line = json.loads(raw)
+        except json.JSONDecodeError:
+            continue  # a line cut short by an interrupted run: that part is planned again
+        if isinstance(line, dict) and "part" in line:
+            done[line["part"]] = line
+    return done
+
+
+def run_catalogue(entries, out_dir, device, family="auto", options=None, executor=None,
+                  progress=None):
+    """Plan every entry not yet in ``out_dir``'s results file; returns all result lines
+    (earlier and new) in catalogue order.  ``progress(line)`` after each part."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    done = finished(out)
+    todo = [e for e in entries if e.name not in done]
+    opts = dict(options or {})
+    results = dict(done)
+    with open(out / RESULTS, "a", encoding="utf-8") as fh:
+
+        def record(line, text):
+            if text is not None:
+                strategy_file(out, line["part"]).write_text(text, encoding="utf-8")
+                line["strategy"] = strategy_file(out, line["part"]).name
+            fh.write(json.dumps(line) + "\n")
+            fh.flush()
+            results[line["part"]] = line
+            if progress:
+                progress(line)
+
+        if executor is None:
+            for e in todo:
+                record(*plan_entry(e, device, family, opts))
+        else:
+            futures = {executor.submit(plan_entry, e, device, family, opts): e for e in todo}
+            for fut in as_completed(futures):
+                try:
+                    line, text = fut.result()
+                except Exception as exc:  # noqa: BLE001 - a worker died: that part failed
+                    e = futures[fut]
+                    line = {"part": e.name, "device": device, "family": family,
+                            "status": "failed", "reason": f"{type(exc).__name__}: {exc}"}
+                    text = None
+                record(line, text)
+    return [results[e.name] for e in entries if e.name in results]
+
+
+def summary(lines):
+    """``{"parts", "planned", "refused", "failed"}`` counts."""
+    count = {"planned": 0, "refused": 0, "failed": 0}
+    for line in lines:
+        count[line["status"]] = count.get(line["status"], 0) + 1
+    return {"parts": len(lines), **count}

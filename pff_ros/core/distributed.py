@@ -1,0 +1,61 @@
+"""Where work runs beyond one process: in this process, on a Dask ``LocalCluster``
+sized to the machine, or on an existing Dask cluster (``tcp://HOST:PORT`` of a
+``dask scheduler`` with ``dask worker`` processes).  Callers get a
+``concurrent.futures``-style executor (``submit``/``map``) or None (in process)."""
+
+from __future__ import annotations
+
+import contextlib
+import os
+
+
+def local_workers():
+    """Cores this process may use (at least 1)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # not on Linux
+        return max(1, os.cpu_count() or 1)
+
+
+@contextlib.contextmanager
+def work_executor(jobs=None, scheduler=None):
+    """An executor for independent jobs, closed on exit.
+
+    Parameters
+    ----------
+    jobs : int, optional
+        Local worker processes; 1 runs in this process (yields None); default: one per
+        core (:func:`local_workers`), in process when that is 1.
+    scheduler : str, optional
+        Address of a running Dask scheduler (``tcp://127.0.0.1:8786``); ``jobs`` is then
+        ignored: the cluster's workers do the work.
+    """
+    if jobs is not None and int(jobs) < 1:
+        raise ValueError(f"jobs must be a whole number >= 1, got {jobs}")
+    if scheduler is None and (jobs or local_workers()) == 1:
+        yield None
+        return
+    from distributed import Client, LocalCluster
+
+    if scheduler is not None:
+        try:
+            client = Client(scheduler, timeout="20s")
+        except (OSError, TimeoutError) as exc:
+            raise ValueError(f"cannot reach the Dask scheduler at {scheduler}: {exc}") from None
+        cluster = None
+    else:
+        # loopback only, no dashboard: nothing listens beyond this machine
+        cluster = LocalCluster(
+            n_workers=int(jobs or local_workers()),
+            threads_per_worker=1,
+            processes=True,
+            host="127.0.0.1",
+            dashboard_address=None,
+        )
+        client = Client(cluster)
+    try:
+        yield client.get_executor(pure=False)
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()

@@ -1,0 +1,132 @@
+"""Issue 15: catalogues and Monte Carlo beyond one process, on Dask (a LocalCluster and a
+real ``dask scheduler`` / ``dask worker`` pair on 127.0.0.1)."""
+
+import json
+import os
+import socket
+import subprocess
+import sys
+import time
+
+import pytest
+
+from pff_ros.core.catalogue import Entry, catalogue_entries, plan_entry, run_catalogue
+from pff_ros.core.distributed import work_executor
+from pff_ros.core.library import load_part
+from pff_ros.core.planner import PlanOptions, plan
+from pff_ros.core.robustness import Uncertainty, monte_carlo
+
+FIVE = ["chip_1x1mm", "die_3x3mm", "square", "rect_3x1", "chip_4x2mm"]
+OPTIONS = {"trials": 40, "seed": 1}
+
+
+def test_a_catalogue_on_two_workers_gives_the_strategies_of_planning_each_part_alone(tmp_path):
+    entries = [e for e in catalogue_entries("library") if e.name in FIVE]
+    assert sorted(e.name for e in entries) == sorted(FIVE)
+    broken = tmp_path / "broken.json"
+    broken.write_text('{"polygons": [[[0, 0], [1, 1], [1, 0], [0, 1]]]}')  # a bow tie
+    entries.append(Entry("broken", str(broken)))
+    out = tmp_path / "out"
+    with work_executor(jobs=2) as ex:
+        assert ex is not None
+        lines = run_catalogue(entries, out, "microcilia", "auto", OPTIONS, ex)
+    by = {line["part"]: line for line in lines}
+    assert by["broken"]["status"] == "failed" and "Self-intersection" in by["broken"]["reason"]
+    for name in FIVE:  # the others finished, and match planning alone in this process
+        assert by[name]["status"] == "planned", by[name]
+        alone = plan(load_part(name), device="microcilia", options=PlanOptions(**OPTIONS))
+        written = (out / by[name]["strategy"]).read_text()
+        assert json.loads(written) == json.loads(alone.strategy.dumps()), name
+        assert by[name]["verification_rate"] == alone.verification.success_rate
+    lines_before = (out / "results.jsonl").read_text().splitlines()
+    assert len(lines_before) == 6
+    # a rerun skips every finished part: nothing is planned again
+    again = run_catalogue(entries, out, "microcilia", "auto", OPTIONS, None,
+                          progress=lambda line: pytest.fail(f"re-planned {line['part']}"))
+    assert len(again) == 6
+    assert (out / "results.jsonl").read_text().splitlines() == lines_before
+
+
+def test_an_interrupted_results_line_is_planned_again(tmp_path):
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "results.jsonl").write_text('{"part": "chip_1x1mm", "status": "planned"}\n{"part": "sq')
+    entries = [e for e in catalogue_entries("library") if e.name in ("chip_1x1mm", "square")]
+    seen = []
+    run_catalogue(entries, out, "microcilia", "auto", {"trials": 20, "verify": False}, None,
+                  progress=lambda line: seen.append(line["part"]))
+    assert seen == ["square"]
+
+
+def test_monte_carlo_for_a_seed_is_identical_on_one_and_two_workers():
+    strategy = plan(load_part("chip_4x2mm"), device="microcilia",
+                    options=PlanOptions(verify=False)).strategy
+    unc = Uncertainty(vertex_tol=2e-5, magnitude_error=0.2, dead_fraction=0.05)
+    alone = monte_carlo(strategy, unc, runs=240, groups=12, seed=3)
+    with work_executor(jobs=2) as ex:
+        spread = monte_carlo(strategy, unc, runs=240, groups=12, seed=3, executor=ex)
+    assert spread.to_json() == alone.to_json()
+    other = monte_carlo(strategy, unc, runs=240, groups=12, seed=4)
+    assert other.runs == alone.runs == 240  # and a different seed draws differently:
+    assert (other.successes, other.worst_position_error) != (
+        alone.successes, alone.worst_position_error)
+
+
+def _free_port():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_a_catalogue_through_a_real_dask_scheduler_and_worker(tmp_path):
+    port = _free_port()
+    address = f"tcp://127.0.0.1:{port}"
+    bindir = os.path.dirname(sys.executable)
+    env = dict(os.environ)
+    sched = subprocess.Popen(
+        [os.path.join(bindir, "dask"), "scheduler", "--host", "127.0.0.1", "--port", str(port),
+         "--no-dashboard"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
+    worker = subprocess.Popen(
+        [os.path.join(bindir, "dask"), "worker", address, "--nworkers", "1", "--nthreads", "1",
+         "--host", "127.0.0.1", "--no-dashboard"],
+        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
+    try:
+        from distributed import Client
+
+        deadline = time.monotonic() + 60
+        while True:  # the condition: the scheduler answers and has a worker
+            try:
+                with Client(address, timeout="2s") as c:
+                    if c.scheduler_info()["workers"]:
+                        break
+            except (OSError, TimeoutError):
+                pass
+            assert time.monotonic() < deadline, "the Dask scheduler or worker did not start"
+            time.sleep(0.2)
+        out = tmp_path / "cat"
+        folder = tmp_path / "parts"
+        folder.mkdir()
+        (folder / "tri.json").write_text('{"polygons": [[[0, 0], [0.003, 0], [0, 0.002]]]}')
+        (folder / "sq.yaml").write_text("vertices: [[0, 0], [0.002, 0], [0.002, 0.002], "
+                                        "[0, 0.002]]\n")
+        run = subprocess.run(
+            [sys.executable, "-m", "pff_ros.cli", "catalogue", str(folder), "--scheduler",
+             address, "--output", str(out), "--trials", "20", "--json"],
+            capture_output=True, text=True, env=env, timeout=600)
+        assert run.returncode == 0, run.stderr
+        assert json.loads(run.stdout) == {"parts": 2, "planned": 2, "refused": 0,
+                                          "results": str(out / "results.jsonl")}
+        assert sorted(p.name for p in out.glob("*.strategy.json")) == [
+            "sq.strategy.json", "tri.strategy.json"]
+    finally:
+        for proc in (worker, sched):
+            proc.terminate()
+            try:
+                proc.wait(20)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+
+
+def test_plan_entry_never_raises():
+    line, text = plan_entry(Entry("nothing", "no_such_part"), "microcilia", "auto", {})
+    assert line["status"] == "failed" and "unknown part" in line["reason"] and text is None
