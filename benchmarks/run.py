@@ -19,6 +19,7 @@ MODULES = [
     "benchmarks.bench_nodes",
     "benchmarks.bench_robustness",
     "benchmarks.bench_batch",
+    "benchmarks.bench_distributed",
 ]
 
 
