@@ -21,6 +21,7 @@ from rclpy.parameter import Parameter
 from std_msgs.msg import String
 
 from pff_ros.nodes.common import STREAM_QOS
+from pff_ros.nodes.harness import wait_on
 
 MODULES = {
     "pff_planner": "pff_ros.nodes.planner_node",
@@ -112,14 +113,7 @@ class Probe(Node):
             self.cv.notify_all()
 
     def wait_for(self, predicate, timeout):
-        end = time.monotonic() + timeout
-        with self.cv:
-            while not predicate():
-                left = end - time.monotonic()
-                if left <= 0:
-                    return False
-                self.cv.wait(min(left, 0.5))
-        return True
+        return wait_on(self.cv, predicate, timeout)
 
     def wait_diag(self, name, text="", timeout=30.0, since=0.0):
         return self.wait_for(

@@ -14,7 +14,6 @@ import time
 import numpy as np
 import pytest
 from geometry_msgs.msg import Point32, PolygonStamped, Pose, PoseArray
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rosprobe import NodeProcess, ProbeRig
 from std_msgs.msg import Float32MultiArray, MultiArrayDimension, String
@@ -23,6 +22,7 @@ from std_srvs.srv import Trigger
 from pff_ros.nodes.array_sim_node import ArraySimNode
 from pff_ros.nodes.common import OK, STRATEGY_QOS
 from pff_ros.nodes.field_compiler_node import FieldCompilerNode
+from pff_ros.nodes.harness import NodeGroup
 from pff_ros.nodes.plan_worker import PlanWorker
 
 CHIP = {"polygons": [[[-0.002, -0.001], [0.002, -0.001], [0.002, 0.001], [-0.002, 0.001]]]}
@@ -50,29 +50,15 @@ def rig():
     r.close()
 
 
-class InProcess:
-    """Nodes of this process on the rig's context, one executor thread each."""
+class InProcess(NodeGroup):
+    """Nodes of this process on the rig's context, one executor thread each; the rig
+    shuts the context down."""
 
     def __init__(self, rig, *nodes):
-        self.nodes = nodes
-        self.executors = [SingleThreadedExecutor(context=rig.context) for _ in nodes]
-        self.threads = []
-        for ex, n in zip(self.executors, nodes):
-            ex.add_node(n)
-            t = threading.Thread(target=ex.spin, daemon=True)
-            t.start()
-            self.threads.append(t)
+        super().__init__(rig.context, nodes)
 
     def close(self):
-        for n in self.nodes:
-            for t in list(n.timers):
-                t.cancel()
-        for ex in self.executors:
-            ex.shutdown(timeout_sec=5.0)
-        for t in self.threads:
-            t.join(timeout=10.0)
-        for n in self.nodes:
-            n.destroy_node()
+        super().close(shutdown_context=False)
 
 
 def _children(pid):

@@ -17,6 +17,14 @@ def local_workers():
         return max(1, os.cpu_count() or 1)
 
 
+def _warm():
+    """Import the planner and simulator on a worker once, at start-up, in parallel (a
+    cold import of scipy, shapely and the core costs each worker about a second)."""
+    from . import catalogue, planner, robustness  # noqa: F401
+
+    return True
+
+
 @contextlib.contextmanager
 def work_executor(jobs=None, scheduler=None):
     """An executor for independent jobs, closed on exit.
@@ -35,6 +43,7 @@ def work_executor(jobs=None, scheduler=None):
     if scheduler is None and (jobs or local_workers()) == 1:
         yield None
         return
+    import dask
     from distributed import Client, LocalCluster
 
     if scheduler is not None:
@@ -44,15 +53,19 @@ def work_executor(jobs=None, scheduler=None):
             raise ValueError(f"cannot reach the Dask scheduler at {scheduler}: {exc}") from None
         cluster = None
     else:
-        # loopback only, no dashboard: nothing listens beyond this machine
-        cluster = LocalCluster(
-            n_workers=int(jobs or local_workers()),
-            threads_per_worker=1,
-            processes=True,
-            host="127.0.0.1",
-            dashboard_address=None,
-        )
+        # loopback only, no dashboard: nothing listens beyond this machine.  Without the
+        # workers' statistical profiler (a stack sample every 10 ms), which slowed planning
+        # by a fifth: a catalogue on 2 workers went from 23 s to 19 s
+        with dask.config.set({"distributed.worker.profile.enabled": False}):
+            cluster = LocalCluster(
+                n_workers=int(jobs or local_workers()),
+                threads_per_worker=1,
+                processes=True,
+                host="127.0.0.1",
+                dashboard_address=None,
+            )
         client = Client(cluster)
+    client.run(_warm)
     try:
         yield client.get_executor(pure=False)
     finally:

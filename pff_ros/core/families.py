@@ -400,8 +400,16 @@ def device_vocabulary(ctx: DeviceContext):
         cands.append(
             Operator("C45", [Squeeze(math.pi / 4, c, m) + Squeeze(3 * math.pi / 4, c, m)])
         )
+    return realise_operators(ctx, cands)
+
+
+def realise_operators(ctx: DeviceContext, candidates):
+    """The candidate operators with the fields the device realises exactly, and the
+    refusals (``"name: reason"``) of those it cannot: ``(operators, refused)``."""
+    from .grammar import Operator
+
     ops, refused = [], []
-    for op in cands:
+    for op in candidates:
         try:
             fields, real = ctx.realise(op.fields)
         except PlanningError as exc:
@@ -416,7 +424,7 @@ def grammar_family(
 ):
     """Shortest sequence of the device's finite field operators that leaves one
     equilibrium (Prop. 14); PlanningError with the smallest reachable set otherwise."""
-    from .grammar import build_table, search
+    from .grammar import plan_table, search
 
     refused = []
     if operators is None:
@@ -426,19 +434,7 @@ def grammar_family(
             f"grammar: {ctx.name} realises no finite field operator ({'; '.join(refused)})"
         )
     pos_tol, ang_tol = plan_tolerances(part, opts)
-    table = build_table(
-        part,
-        operators,
-        ctx.workspace,
-        ctx.dynamics,
-        opts.settle,
-        opts.duration_samples,
-        opts.seed,
-        pos_tol,
-        ang_tol,
-        opts.duration_margin,
-        progress,
-    )
+    table = plan_table(part, operators, ctx, opts, progress)
     result = search(table)
     names = [table.operators[i].name for i in result.sequence]
     sizes = ", ".join(f"{op.name}: {n}" for op, n in zip(table.operators, table.sizes))

@@ -178,6 +178,17 @@ def build_table(
     return table
 
 
+def plan_table(part, operators, ctx, opts, progress=None, fixed=None) -> TransitionTable:
+    """:func:`build_table` with the settings of planner options ``opts`` on device
+    context ``ctx`` (tolerances as :func:`~pff_ros.core.plan_context.plan_tolerances`)."""
+    from .plan_context import plan_tolerances
+
+    pos_tol, ang_tol = plan_tolerances(part, opts)
+    return build_table(part, operators, ctx.workspace, ctx.dynamics, opts.settle,
+                       opts.duration_samples, opts.seed, pos_tol, ang_tol,
+                       opts.duration_margin, progress, fixed=fixed)
+
+
 def _build_table(
     part: Part,
     operators,

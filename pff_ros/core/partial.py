@@ -18,7 +18,7 @@ from __future__ import annotations
 import math
 
 from .fields import Squeeze
-from .grammar import Operator, build_table, search
+from .grammar import Operator, plan_table, search
 from .plan_context import DeviceContext, PlanningError, PlanOptions, plan_tolerances
 from .strategy import Prediction, Step, Strategy
 
@@ -52,15 +52,9 @@ def line_vocabulary(ctx: DeviceContext):
     them took over 300 s for the L-shape, and they reached no smaller set than ``S``."""
     a = free_line_angle(ctx.device)
     c, m = tuple(ctx.centre), ctx.magnitude
-    ops, refused = [], []
-    for op in [Operator("S", [Squeeze(a, c, m)])]:
-        try:
-            fields, real = ctx.realise(op.fields)
-        except PlanningError as exc:
-            refused.append(f"{op.name}: {exc}")
-            continue
-        ops.append(Operator(op.name, fields, real))
-    return ops, refused
+    from .families import realise_operators
+
+    return realise_operators(ctx, [Operator("S", [Squeeze(a, c, m)])])
 
 
 def plan_partial(part, ctx: DeviceContext, opts=PlanOptions(), family="auto", goal="pose",
@@ -88,20 +82,7 @@ def plan_partial(part, ctx: DeviceContext, opts=PlanOptions(), family="auto", go
     pos_tol, ang_tol = plan_tolerances(part, opts)
     fixed = (-math.sin(angle), math.cos(angle))
     try:
-        table = build_table(
-            part,
-            ops,
-            ctx.workspace,
-            ctx.dynamics,
-            opts.settle,
-            opts.duration_samples,
-            opts.seed,
-            pos_tol,
-            ang_tol,
-            opts.duration_margin,
-            progress,
-            fixed=fixed,
-        )
+        table = plan_table(part, ops, ctx, opts, progress, fixed=fixed)
     except ValueError as exc:  # an operator under which some start does not settle
         raise PlanningError(f"{family}: {exc}") from None
     result = search(table)

@@ -28,7 +28,7 @@ from ..core.strategy import Strategy
 from .array_sim_node import MAX_TICK_SIM_S, MAX_TIME_SCALE, ArraySimNode
 from .common import STREAM_QOS, network_guard, poses_from_msg
 from .field_compiler_node import FieldCompilerNode
-from .harness import NodeGroup
+from .harness import NodeGroup, wait_on
 from .planner_node import PlannerNode
 
 
@@ -82,14 +82,7 @@ class Client(Node):
         return self.wait_for(lambda: self.pose_count >= target, timeout)
 
     def wait_for(self, predicate, timeout):
-        end = time.monotonic() + timeout
-        with self.cv:
-            while not predicate():
-                left = end - time.monotonic()
-                if left <= 0:
-                    return False
-                self.cv.wait(left)
-        return True
+        return wait_on(self.cv, predicate, timeout)
 
 
 class Bringup:
@@ -186,7 +179,10 @@ class Bringup:
         res = c.call(c.execute, 60.0)
         if not res.success:
             raise RuntimeError(f"execute failed: {res.message}")
-        if not c.wait_for(lambda: c.status.get("state") == "running", 60.0):
+        # a short strategy at a high time scale may be done before "running" is seen
+        if not c.wait_for(
+            lambda: c.status.get("state") in ("running", "done", "aborted", "failed"), 60.0
+        ):
             raise RuntimeError("execution did not start")
         run_wall = strategy.total_duration / float(self.array.time_scale)
         if not c.wait_for(lambda: c.status.get("state") in ("done", "aborted", "failed"),

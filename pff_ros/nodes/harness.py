@@ -13,6 +13,19 @@ import rclpy
 from rclpy.executors import SingleThreadedExecutor
 
 
+def wait_on(cv, predicate, timeout):
+    """Wait on condition ``cv`` until ``predicate()`` holds (True) or ``timeout`` s pass
+    (False); the caller's callbacks ``notify_all`` when their state changes."""
+    end = time.monotonic() + timeout
+    with cv:
+        while not predicate():
+            left = end - time.monotonic()
+            if left <= 0:
+                return False
+            cv.wait(min(left, 0.5))
+    return True
+
+
 class NodeGroup:
     """Spins ``nodes`` (created on ``context``) until :meth:`close`."""
 
