@@ -192,5 +192,6 @@ class PlanWorker:
 
 if __name__ == "__main__":
     serve()
-    if _POOL is not None:
-        _POOL.shutdown(wait=False, cancel_futures=True)
+    if _POOL is not None:  # stdin closed: no request is running; stop the pool cleanly
+        # (wait=False raced the interpreter's exit hook: "Bad file descriptor" on stderr)
+        _POOL.shutdown(wait=True, cancel_futures=True)
