@@ -7,6 +7,7 @@ exit code 2 (``--debug`` shows the traceback).
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import math
 import sys
@@ -90,7 +91,7 @@ def cmd_equilibria(args):
     from .core.equilibria import elliptic_equilibria, radial_squeeze_equilibria, squeeze_analysis
 
     part = load_part(args.part)
-    a = args.angle
+    a = args.angle_rad if args.angle_rad is not None else math.radians(args.angle)
     if args.field == "squeeze":
         an = squeeze_analysis(part)
         if an.neutral:
@@ -616,7 +617,7 @@ def cmd_robustness(args):
 
 def _add_cluster_options(s):
     g = s.add_mutually_exclusive_group()
-    g.add_argument("--jobs", type=int, help="local worker processes (default: one per core; "
+    g.add_argument("--jobs", type=COUNT, help="local worker processes (default: one per core; "
                    "1: in this process)")
     g.add_argument("--scheduler", help="address of a running Dask scheduler, tcp://HOST:PORT")
 
@@ -682,6 +683,42 @@ def cmd_bench(args):
 
 
 # ------------------------------------------------------------------ parser
+def _number(kind=float, low=None, high=None, low_open=False, high_open=False):
+    """An argparse ``type``: a finite number (``int`` or ``float``) in a range; anything
+    else is one line naming the option and the range, exit 2."""
+    word = "a whole number" if kind is int else "a number"
+    bounds = []
+    if low is not None:
+        bounds.append(f"{'>' if low_open else '>='} {low:g}")
+    if high is not None:
+        bounds.append(f"{'<' if high_open else '<='} {high:g}")
+    want = word + (" " + " and ".join(bounds) if bounds else "")
+
+    def parse(text):
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {want}, got {text!r}") from None
+        if not math.isfinite(value):
+            raise argparse.ArgumentTypeError(f"expected {want}, got {text!r} (not finite)")
+        if low is not None and (value <= low if low_open else value < low):
+            raise argparse.ArgumentTypeError(f"expected {want}, got {text}")
+        if high is not None and (value >= high if high_open else value > high):
+            raise argparse.ArgumentTypeError(f"expected {want}, got {text}")
+        return value
+
+    parse.__name__ = want  # argparse names the type in "invalid ... value" messages
+    return parse
+
+
+COUNT = _number(int, 1)          # trials, runs, starts, frames, parts
+SEED = _number(int, 0)
+FRACTION = _number(float, 0.0, 1.0)
+NONNEGATIVE = _number(float, 0.0)
+POSITIVE = _number(float, 0.0, low_open=True)
+FINITE = _number(float)
+
+
 def build_parser():
     p = argparse.ArgumentParser(
         prog="pff",
@@ -697,6 +734,10 @@ def build_parser():
     )
     p.add_argument("--debug", action="store_true", help="show tracebacks on errors")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    # every subcommand's help shows its defaults
+    sub.add_parser = functools.partial(
+        sub.add_parser, formatter_class=argparse.ArgumentDefaultsHelpFormatter
+    )
 
     s = sub.add_parser("parts", help="list the part library")
     s.add_argument("--json", action="store_true")
@@ -711,12 +752,13 @@ def build_parser():
     )
     s.add_argument("part")
     s.add_argument("--field", choices=["squeeze", "radial-squeeze", "elliptic"], default="squeeze")
+    g = s.add_mutually_exclusive_group()
+    g.add_argument("--angle", type=FINITE, default=0.0,
+                   help="squeeze line (or elliptic axis) angle, degrees (as in squeeze:DEG)")
+    g.add_argument("--angle-rad", type=FINITE, help="the same angle in radians")
+    s.add_argument("--delta", type=POSITIVE, help="squeeze weight of R + delta S (radial-squeeze)")
     s.add_argument(
-        "--angle", type=float, default=0.0, help="squeeze line (or elliptic axis) angle, rad"
-    )
-    s.add_argument("--delta", type=float, help="squeeze weight of R + delta S (radial-squeeze)")
-    s.add_argument(
-        "--gains", type=float, nargs=2, metavar=("A", "B"), help="elliptic gains (N/m^3)"
+        "--gains", type=POSITIVE, nargs=2, metavar=("A", "B"), help="elliptic gains (N/m^3)"
     )
     s.add_argument("--json", action="store_true")
     s.set_defaults(func=cmd_equilibria)
@@ -739,8 +781,8 @@ def build_parser():
         "cannot fix it (row-controlled arrays); out of reach: the best reachable result, "
         "metadata.complete false",
     )
-    s.add_argument("--trials", type=int, default=200, help="verification starts")
-    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--trials", type=COUNT, default=200, help="verification starts")
+    s.add_argument("--seed", type=SEED, default=0)
     s.add_argument("--no-verify", action="store_true", help="skip verification")
     s.add_argument("--output", help="also write the strategy JSON to this file")
     s.add_argument("--json", action="store_true")
@@ -748,14 +790,14 @@ def build_parser():
 
     s = sub.add_parser("simulate", help="simulate a strategy from given start poses")
     s.add_argument("strategy", help="strategy JSON file")
-    s.add_argument("--start", nargs=3, type=float, action="append", metavar=("X", "Y", "THETA"))
+    s.add_argument("--start", nargs=3, type=FINITE, action="append", metavar=("X", "Y", "THETA"))
     s.add_argument("--json", action="store_true")
     s.set_defaults(func=cmd_simulate)
 
     s = sub.add_parser("verify", help="verify a strategy from random starts")
     s.add_argument("strategy", help="strategy JSON file")
-    s.add_argument("--trials", type=int, default=200)
-    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--trials", type=COUNT, default=200)
+    s.add_argument("--seed", type=SEED, default=0)
     s.add_argument("--json", action="store_true")
     s.set_defaults(func=cmd_verify)
 
@@ -771,7 +813,7 @@ def build_parser():
     )
     s.add_argument("device")
     s.add_argument("--field", required=True)
-    s.add_argument("--s", type=float, help="step fraction for a morph field")
+    s.add_argument("--s", type=FRACTION, help="step fraction for a morph field")
     s.add_argument(
         "--nearest", action="store_true", help="approximate a field the device cannot realise"
     )
@@ -789,20 +831,20 @@ def build_parser():
     s.add_argument("--part")
     s.add_argument("--part2", help="the large part (plot sorting)")
     s.add_argument("--field", help="as for compile")
-    s.add_argument("--pose", type=float, nargs=3, metavar=("X", "Y", "THETA"))
+    s.add_argument("--pose", type=FINITE, nargs=3, metavar=("X", "Y", "THETA"))
     s.add_argument("--device")
     s.add_argument("--strategy", help="strategy JSON (plot run)")
-    s.add_argument("--starts", type=int, default=5)
-    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--starts", type=COUNT, default=5)
+    s.add_argument("--seed", type=SEED, default=0)
     s.add_argument("--output", help="PNG (default pff_KIND.png)")
     s.add_argument("--json", action="store_true")
     s.set_defaults(func=cmd_plot)
 
     s = sub.add_parser("animate", help="animated GIF of a strategy from random starts")
     s.add_argument("strategy")
-    s.add_argument("--starts", type=int, default=5)
-    s.add_argument("--seed", type=int, default=0)
-    s.add_argument("--frames", type=int, default=60)
+    s.add_argument("--starts", type=COUNT, default=5)
+    s.add_argument("--seed", type=SEED, default=0)
+    s.add_argument("--frames", type=COUNT, default=60)
     s.add_argument("--output", default="pff_run.gif")
     s.add_argument("--json", action="store_true")
     s.set_defaults(func=cmd_animate)
@@ -818,9 +860,9 @@ def build_parser():
         "cached), drops --parts parts at random and runs the strategy with contacts.",
     )
     s.add_argument("part")
-    s.add_argument("--parts", type=int, help="parts dropped (default: the capacity)")
+    s.add_argument("--parts", type=COUNT, help="parts dropped (default: the capacity)")
     s.add_argument("--device", help="device profile (default: microcilia)")
-    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--seed", type=SEED, default=0)
     s.add_argument("--output", help="write the batch strategy JSON here")
     s.add_argument("--plot", help="PNG of the run, one panel per step")
     s.add_argument("--gif", help="animated GIF of the run")
@@ -834,9 +876,9 @@ def build_parser():
     )
     s.add_argument("part")
     s.add_argument("--device", help="device profile (default: microcilia)")
-    s.add_argument("--rate", type=float, default=30.0, help="parts entering per minute")
-    s.add_argument("--duration", type=float, default=90.0, help="simulated seconds")
-    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--rate", type=POSITIVE, default=30.0, help="parts entering per minute")
+    s.add_argument("--duration", type=POSITIVE, default=90.0, help="simulated seconds")
+    s.add_argument("--seed", type=SEED, default=0)
     s.add_argument("--gif", help="animated GIF of the stream")
     s.add_argument("--json", action="store_true")
     s.set_defaults(func=cmd_feed)
@@ -846,7 +888,7 @@ def build_parser():
     )
     s.add_argument("--field", required=True, help="as for compile")
     s.add_argument("--device", help="its area is the region (default: the default device)")
-    s.add_argument("--radius", type=float, default=1e-3, help="part radius r (m)")
+    s.add_argument("--radius", type=POSITIVE, default=1e-3, help="part radius r (m)")
     s.add_argument("--json", action="store_true")
     s.set_defaults(func=cmd_analyse)
 
@@ -854,14 +896,16 @@ def build_parser():
         "robustness", help="Monte Carlo success probability of a strategy under uncertainty"
     )
     s.add_argument("strategy")
-    s.add_argument("--runs", type=int, default=1000)
-    s.add_argument("--seed", type=int, default=0)
-    s.add_argument("--vertex-tol", type=float, default=0.0, help="m")
-    s.add_argument("--magnitude-error", type=float, default=0.0, help="relative std")
-    s.add_argument("--direction-error", type=float, default=0.0, help="rad std")
-    s.add_argument("--dead-fraction", type=float, default=0.0)
-    s.add_argument("--stuck-fraction", type=float, default=0.0)
-    s.add_argument("--command-loss", type=float, default=0.0, help="probability a command is lost")
+    s.add_argument("--runs", type=COUNT, default=1000)
+    s.add_argument("--seed", type=SEED, default=0)
+    s.add_argument("--vertex-tol", type=NONNEGATIVE, default=0.0, help="m")
+    s.add_argument("--magnitude-error", type=NONNEGATIVE, default=0.0, help="relative std")
+    s.add_argument("--direction-error", type=NONNEGATIVE, default=0.0, help="rad std")
+    s.add_argument("--dead-fraction", type=FRACTION, default=0.0)
+    s.add_argument("--stuck-fraction", type=FRACTION, default=0.0)
+    s.add_argument(
+        "--command-loss", type=FRACTION, default=0.0, help="probability a command is lost"
+    )
     _add_cluster_options(s)
     s.add_argument("--json", action="store_true")
     s.set_defaults(func=cmd_robustness)
@@ -877,8 +921,8 @@ def build_parser():
     s.add_argument("--device", default=None, help="device profile (default: the default device)")
     s.add_argument("--family", default="auto",
                    choices=["auto", "squeeze", "radial", "elliptic", "ufo", "grammar"])
-    s.add_argument("--trials", type=int, default=200, help="verification starts per part")
-    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--trials", type=COUNT, default=200, help="verification starts per part")
+    s.add_argument("--seed", type=SEED, default=0)
     s.add_argument("--output", default="pff_catalogue", help="output folder")
     _add_cluster_options(s)
     s.add_argument("--json", action="store_true")
@@ -897,8 +941,8 @@ def build_parser():
     )
     s.add_argument("--part", help="library part or part file (default: library default)")
     s.add_argument("--device", help="device profile (default: the default device)")
-    s.add_argument("--starts", type=int, default=5, help="random start poses to execute from")
-    s.add_argument("--seed", type=int, default=1)
+    s.add_argument("--starts", type=COUNT, default=5, help="random start poses to execute from")
+    s.add_argument("--seed", type=SEED, default=1)
     s.add_argument("--output", default="pff_demo.png", help="PNG to write ('' for none)")
     s.add_argument("--json", action="store_true")
     s.set_defaults(func=cmd_demo)

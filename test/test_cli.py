@@ -24,7 +24,7 @@ def pff(*args, check=True):
 
 def test_equilibria_squeeze_contract():
     out = json.loads(
-        pff("equilibria", "l_shape", "--field", "squeeze", "--angle", "0.3", "--json").stdout
+        pff("equilibria", "l_shape", "--field", "squeeze", "--angle-rad", "0.3", "--json").stdout
     )
     assert list(out) == ["equilibria"]
     eqs = out["equilibria"]
@@ -182,3 +182,56 @@ def test_parts_lists_the_library():
         "star_1000",
     } <= names
     assert sum(r["default"] for r in rows) == 1
+
+
+def test_angle_is_in_degrees_as_in_the_shorthands():
+    deg = json.loads(pff("equilibria", "l_shape", "--angle", "45", "--json").stdout)
+    quarter = str(math.pi / 4)
+    rad = json.loads(pff("equilibria", "l_shape", "--angle-rad", quarter, "--json").stdout)
+    assert deg == rad
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["plan", "--trials", "-5"], "argument --trials: expected a whole number >= 1, got -5"),
+        (["plan", "--trials", "0"], "argument --trials: expected a whole number >= 1, got 0"),
+        (["verify", "x.json", "--trials", "2.5"], "expected a whole number >= 1, got '2.5'"),
+        (["robustness", "x.json", "--runs", "-3"], "argument --runs: expected a whole number"),
+        (["robustness", "x.json", "--dead-fraction", "1.5"],
+         "argument --dead-fraction: expected a number >= 0 and <= 1, got 1.5"),
+        (["robustness", "x.json", "--command-loss", "-0.2"],
+         "argument --command-loss: expected a number >= 0 and <= 1, got -0.2"),
+        (["analyse", "--field", "radial", "--radius", "-1"],
+         "argument --radius: expected a number > 0, got -1"),
+        (["animate", "x.json", "--frames", "0"], "argument --frames: expected a whole number"),
+        (["equilibria", "l_shape", "--angle", "nan"], "argument --angle: expected a number, got "
+                                                      "'nan' (not finite)"),
+        (["equilibria", "l_shape", "--angle", "inf"], "(not finite)"),
+        (["catalogue", "library", "--jobs", "0"], "argument --jobs: expected a whole number >= 1"),
+    ],
+)
+def test_out_of_range_options_are_one_argparse_line_and_exit_2(argv, message):
+    proc = pff(*argv, check=False)
+    assert proc.returncode == 2
+    last = proc.stderr.strip().splitlines()[-1]
+    assert message in last and "Traceback" not in proc.stderr, proc.stderr
+
+
+def test_a_part_in_millimetres_is_one_line_naming_both_sizes(tmp_path):
+    mm = tmp_path / "mm.json"
+    mm.write_text('{"polygons": [[[0, 0], [4, 0], [4, 2], [0, 2]]]}')  # a 4 x 2 mm die, in mm
+    proc = pff("plan", str(mm), "--device", "microcilia", check=False)
+    assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1
+    line = proc.stderr.strip()
+    assert "4.47 m across" in line and "20 mm x 20 mm" in line
+    assert "are the coordinates in millimetres? parts are in metres" in line
+
+
+def test_unknown_keys_in_a_part_file_are_refused_naming_the_key(tmp_path):
+    f = tmp_path / "holed.json"
+    f.write_text('{"polygons": [[[0, 0], [0.002, 0], [0, 0.002]]], "holes": []}')
+    proc = pff("equilibria", str(f), check=False)
+    assert proc.returncode == 2
+    assert "holed.json.holes: unknown key (allowed: description, name, polygons, vertices)" in (
+        proc.stderr)

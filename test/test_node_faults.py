@@ -336,8 +336,9 @@ def test_bringup_ctrl_c_exits_quietly_and_refuses_undocumented_time_scales(rig):
     assert bad.returncode == 2
     assert "--time-scale: 8000 is outside 1 to 100" in bad.stderr
     assert "Traceback" not in bad.stderr
+    # at time scale 1 the run lasts tens of seconds: the interrupt lands in the middle
     proc = subprocess.Popen([sys.executable, "-m", "pff_ros.nodes.bringup", "--parts", "1",
-                             "--family", "squeeze", "--output", ""],
+                             "--family", "squeeze", "--output", "", "--time-scale", "1"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
     try:
         assert rig.probe.wait_diag("pff_array", "", 60.0)
@@ -513,3 +514,19 @@ def test_the_fastest_documented_time_scale_still_ends_at_the_prediction():
         strategy, starts, final, _ = b.run_once(timeout=120.0)
     _, ok, dpos, dang = report(strategy, starts, final)
     assert ok.all(), (dpos, dang)
+
+
+def test_the_planner_refuses_a_part_in_millimetres_with_the_sizes(rig):
+    from pff_ros.nodes.planner_node import PlannerNode
+
+    planner = PlannerNode(context=rig.context)
+    try:
+        mm = [0.0, 0.0, 4.0, 0.0, 4.0, 2.0, 0.0, 2.0]
+        r = planner.set_parameters([Parameter("part.vertices", value=mm)])[0]
+        assert not r.successful
+        assert "are the coordinates in millimetres? parts are in metres" in r.reason
+        assert "20 mm x 20 mm" in r.reason and planner.part.name == "chip_4x2mm"
+        metres = [v * 1e-3 for v in mm]
+        assert planner.set_parameters([Parameter("part.vertices", value=metres)])[0].successful
+    finally:
+        planner.destroy_node()

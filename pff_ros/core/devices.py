@@ -31,6 +31,11 @@ KINDS = ("ideal", "array", "plate")
 DEFAULT_DEVICE = "microcilia"
 
 
+def _length(metres):
+    """A length for people: mm below a metre, m above."""
+    return f"{metres * 1e3:.3g} mm" if metres < 1.0 else f"{metres:.3g} m"
+
+
 @dataclass(frozen=True)
 class Workspace:
     """The device's active area (m): part centroids start inside it, shrunk by r_P."""
@@ -56,6 +61,22 @@ class Workspace:
         c = lo + (hi - lo) * rng.random((n, 2))
         th = rng.uniform(0.0, 2.0 * math.pi, n)
         return part.pose_from_centroid(c, th)
+
+    def fit_refusal(self, part, device_name="the device"):
+        """One line when ``part`` cannot fit this area (None when it can), with the sizes
+        and, for a part hundreds of times too large, the likely cause: coordinates in
+        millimetres where metres are expected."""
+        size = 2.0 * part.mass.radius
+        w, h = self.xmax - self.xmin, self.ymax - self.ymin
+        if size < min(w, h):
+            return None
+        text = (
+            f"part {part.name} is {_length(size)} across; {device_name} is "
+            f"{_length(w)} x {_length(h)}: it does not fit"
+        )
+        if size > 50.0 * min(w, h) or size > 1.0:
+            text += " - are the coordinates in millimetres? parts are in metres"
+        return text
 
     def contains(self, points):
         p = np.atleast_2d(points)

@@ -208,6 +208,9 @@ def plan(
 
     if opts.goal not in GOALS:
         raise PlanningError(f"unknown goal {opts.goal!r} (choose {', '.join(GOALS)})")
+    too_big = ctx.workspace.fit_refusal(part, ctx.name)
+    if too_big:
+        raise PlanningError(too_big)
     if family == "batch":
         return _plan_batch(part, ctx, opts, progress)
     if free_line_angle(ctx.device) is not None:

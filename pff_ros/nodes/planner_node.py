@@ -187,13 +187,22 @@ class PlannerNode(Node):
                         f"unknown family {p.value!r} (choose auto, {', '.join(FAMILIES)})"
                     )
                 elif p.name == "part.name":
-                    self._pending_part = node_part(p.value)
+                    self._pending_part = self._fitting(node_part(p.value))
                 elif p.name == "part.vertices" and p.type_ != Parameter.Type.NOT_SET:
-                    self._pending_part = part_from_vertices(p.value)
+                    self._pending_part = self._fitting(part_from_vertices(p.value))
             except ValueError as exc:
                 self._pending_part = None
                 return refuse(self.diag.reject(f"parameter {p.name}", exc))
         return accept()
+
+    def _fitting(self, part):
+        """``part`` if it fits the device (ValueError with both sizes otherwise: a part in
+        millimetres where metres are expected is refused here, not after planning)."""
+        device = self.get_parameter("device").value
+        reason = node_device(device).workspace.fit_refusal(part, device)
+        if reason:
+            raise ValueError(reason)
+        return part
 
     def _apply_parameters(self, params):
         if self._pending_part is not None:
@@ -206,7 +215,7 @@ class PlannerNode(Node):
             pts = [[p.x, p.y] for p in msg.polygon.points]
             if len(pts) < 3:
                 raise ValueError(f"a polygon needs at least 3 points, got {len(pts)}")
-            part = Part([pts], name=(msg.header.frame_id or "shape")[:64])
+            part = self._fitting(Part([pts], name=(msg.header.frame_id or "shape")[:64]))
         except ValueError as exc:
             self.diag.reject("part/shape", exc)
             return
