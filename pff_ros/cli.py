@@ -187,6 +187,17 @@ def cmd_simulate(args):
     starts = np.array(args.start, dtype=float)
     if not np.all(np.isfinite(starts)):
         raise ValueError("--start values must be finite numbers")
+    from .core.execution import strategy_workspace
+
+    ws = strategy_workspace(strategy)
+    inside = ws.contains(strategy.part.centroid_world(starts))
+    if not inside.all():
+        k = int(np.flatnonzero(~inside)[0])
+        raise ValueError(
+            f"--start {' '.join(f'{v:g}' for v in starts[k])} puts the part's centroid outside "
+            f"{strategy.device}'s area (x {ws.xmin * 1e3:g} to {ws.xmax * 1e3:g} mm, y "
+            f"{ws.ymin * 1e3:g} to {ws.ymax * 1e3:g} mm; --start is in metres and radians)"
+        )
     final, results = execute(strategy, starts)
     before = sum(s.duration for s in strategy.steps[:-1])
     last = results[-1]
@@ -300,11 +311,17 @@ def cmd_compile(args):
 
         plot_command_map(compiled, args.plot)
         out["picture"] = args.plot
+    err = compiled.errors
+    # what is exact is the decomposition into actuator commands; the realised (pixel)
+    # field still differs from the ideal one, by the vector error
     text = (
-        f"{field.type_name} field on {device.name}: "
-        f"{'exact' if compiled.exact else 'approximated'}, "
-        f"scale {compiled.scale:.4g}, command {list(compiled.command.shape)} "
-        f"{list(compiled.labels)}\n" + "\n".join(f"  {k}: {v}" for k, v in compiled.errors.items())
+        f"{field.type_name} field on {device.name}: command decomposition "
+        f"{'exact' if compiled.exact else 'approximated'} (realisation rms "
+        f"{err.get('realisation_rms', float('nan')):.3g}); realised field vs the ideal field: "
+        f"rms vector error {err.get('rms_vector_error', float('nan')):.3g} "
+        f"({100 * err.get('relative_rms', float('nan')):.3g} % relative); scale "
+        f"{compiled.scale:.4g}, command {list(compiled.command.shape)} {list(compiled.labels)}\n"
+        + "\n".join(f"  {k}: {v}" for k, v in err.items())
     )
     _emit(args, out, text)
     return 0

@@ -235,3 +235,25 @@ def test_unknown_keys_in_a_part_file_are_refused_naming_the_key(tmp_path):
     assert proc.returncode == 2
     assert "holed.json.holes: unknown key (allowed: description, name, polygons, vertices)" in (
         proc.stderr)
+
+
+def test_a_start_off_the_device_is_refused(tmp_path):
+    out = tmp_path / "c.json"
+    pff("plan", "chip_4x2mm", "--device", "microcilia", "--no-verify", "--output", str(out))
+    proc = pff("simulate", str(out), "--start", "3", "2", "1.0", check=False)
+    assert proc.returncode == 2
+    assert "outside microcilia's area (x -10 to 10 mm" in proc.stderr.strip().splitlines()[-1]
+
+
+def test_compile_says_what_is_exact_and_what_is_not():
+    out = pff("compile", "microcilia", "--field", "squeeze:45").stdout.splitlines()[0]
+    assert "command decomposition exact" in out
+    assert "rms vector error 0.354 (35.4 % relative)" in out  # the pixel field is not the ideal
+
+
+def test_malformed_yaml_part_files_name_line_and_column(tmp_path):
+    f = tmp_path / "bad.yaml"
+    f.write_text("polygons:\n  - [[0, 0], [0.001, 0]\n  - x: [\n")
+    proc = pff("equilibria", str(f), check=False)
+    assert proc.returncode == 2
+    assert "cannot parse at line" in proc.stderr and "column" in proc.stderr

@@ -85,7 +85,10 @@ def _build(name, spec):
 @lru_cache(maxsize=4)
 def _library(path: str):
     with open(path, encoding="utf-8") as fh:
-        data = yaml.safe_load(fh)
+        try:
+            data = yaml.safe_load(fh)
+        except yaml.YAMLError as exc:
+            raise ValueError(f"{path}: invalid YAML at {parse_error(exc)}") from None
     if not isinstance(data, dict) or not isinstance(data.get("parts"), dict):
         raise ValueError(f"{path}: expected a mapping with 'parts'")
     return data

@@ -307,11 +307,20 @@ def _main(argv=None):
     network_guard()
     os.environ.setdefault("ROS_DOMAIN_ID", str(20 + os.getpid() % 80))
     try:
-        load_part(args.part or default_part_name())
-        load_device(args.device or DEFAULT_DEVICE)
+        part = load_part(args.part or default_part_name())
+        device = load_device(args.device or DEFAULT_DEVICE)
+        too_big = device.workspace.fit_refusal(part, device.name)
+        if too_big:
+            raise ValueError(too_big)
     except ValueError as exc:
         print(f"pff_bringup: error: {exc}", file=sys.stderr)
         return 2
+    if args.part and os.path.isfile(args.part):
+        # a part file named on the command line: its folder is a part folder of the nodes
+        folder = os.path.dirname(os.path.abspath(args.part))
+        os.environ["PFF_PART_DIRS"] = os.pathsep.join(
+            [d for d in (os.environ.get("PFF_PART_DIRS", ""), folder) if d]
+        )
     t0 = time.monotonic()
     with Bringup(
         args.part,
