@@ -11,37 +11,13 @@ import functools
 import json
 import math
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 
+from .core.devices import DEFAULT_DEVICE
 from .core.library import default_part_name, load_part, part_library
-
-
-class Progress:
-    """A one-line progress bar on a terminal's stderr; silent otherwise."""
-
-    def __init__(self, label, enabled=True):
-        self.label = label
-        self.enabled = enabled and sys.stderr.isatty()
-        self.last = 0.0
-
-    def __call__(self, fraction):
-        if not self.enabled:
-            return
-        now = time.monotonic()
-        if now - self.last < 0.1 and fraction < 1.0:
-            return
-        self.last = now
-        n = int(30 * min(max(fraction, 0.0), 1.0))
-        sys.stderr.write(f"\r{self.label} [{'#' * n}{'.' * (30 - n)}] {100 * fraction:5.1f}%")
-        sys.stderr.flush()
-
-    def done(self):
-        if self.enabled:
-            sys.stderr.write("\r" + " " * (len(self.label) + 42) + "\r")
-            sys.stderr.flush()
+from .progress import Progress
 
 
 def _emit(args, obj, text):
@@ -789,7 +765,8 @@ def build_parser():
         default="auto",
         choices=["auto", "squeeze", "radial", "elliptic", "ufo", "grammar", "batch"],
     )
-    s.add_argument("--device", default="ideal", help="device profile (see msg_docs/devices.md)")
+    s.add_argument("--device", default=DEFAULT_DEVICE,
+                   help="device profile (see msg_docs/devices.md); the same default as pff demo")
     s.add_argument(
         "--goal",
         default="pose",

@@ -25,6 +25,7 @@ from ..core.devices import DEFAULT_DEVICE, load_device
 from ..core.execution import run_report, step_starts
 from ..core.library import default_part_name, load_part
 from ..core.strategy import Strategy
+from ..progress import Progress
 from .array_sim_node import MAX_TICK_SIM_S, MAX_TIME_SCALE, ArraySimNode
 from .common import STREAM_QOS, network_guard, poses_from_msg
 from .field_compiler_node import FieldCompilerNode
@@ -159,12 +160,16 @@ class Bringup:
     def __exit__(self, *exc):
         self.close()
 
-    def run_once(self, timeout=600.0):
+    def run_once(self, timeout=600.0, progress=None):
         """Plan, execute, and return (strategy, start poses, final poses, trajectory).
         The execution may take ``timeout`` s of wall time beyond its simulated length at
-        the array's time scale."""
+        the array's time scale.  ``progress(fraction)``: planning is the first tenth,
+        execution the rest (from ``strategy/status``)."""
         c = self.client
+        report = progress or (lambda fraction: None)
+        report(0.0)
         res = c.call(c.plan, timeout)
+        report(0.1)
         if not res.success:
             raise RuntimeError(f"planning failed: {res.message}")
         strategy = Strategy.loads(res.message)
@@ -185,8 +190,15 @@ class Bringup:
         ):
             raise RuntimeError("execution did not start")
         run_wall = strategy.total_duration / float(self.array.time_scale)
-        if not c.wait_for(lambda: c.status.get("state") in ("done", "aborted", "failed"),
-                          timeout + 1.5 * run_wall):
+        total = max(strategy.total_duration, 1e-9)
+
+        def finished():
+            left = c.status.get("total_time_left")
+            if left is not None:
+                report(0.1 + 0.9 * (1.0 - float(left) / total))
+            return c.status.get("state") in ("done", "aborted", "failed")
+
+        if not c.wait_for(finished, timeout + 1.5 * run_wall):
             raise RuntimeError(f"execution did not finish in {timeout:.0f} s (status {c.status})")
         if c.status.get("state") == "failed":
             raise RuntimeError(f"execution failed: {c.status.get('message')}")
@@ -331,11 +343,14 @@ def _main(argv=None):
         verbose=args.verbose,
         family=args.family,
     ) as b:
+        bar = Progress("pff_bringup: plan and execute", not args.json)
         try:
-            strategy, starts, final, traj = b.run_once()
+            strategy, starts, final, traj = b.run_once(progress=bar)
         except RuntimeError as exc:
+            bar.done()
             print(f"pff_bringup: error: {exc}", file=sys.stderr)
             return 1
+        bar.done()
     text, ok, dpos, dang = report(strategy, starts, final, args.part or default_part_name())
     picture = (
         draw(strategy, strategy.device, starts, final, traj, args.output) if args.output else None
