@@ -27,6 +27,7 @@
   <exec_depend>python3-dask</exec_depend>
   <exec_depend>python3-distributed</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
+  <exec_depend>python3-jsonschema</exec_depend>
   <!-- pymunk (Chipmunk2D) has no rosdep key: pip install pymunk (requirements.txt) -->
 
   <test_depend>python3-pytest</test_depend>

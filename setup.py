@@ -28,6 +28,7 @@ setup(
         ("share/" + package_name, ["package.xml"]),
         ("share/" + package_name + "/launch", sorted(glob("launch/*.launch.py"))),
         *config_files(),
+        ("share/" + package_name + "/msg_docs", sorted(glob("msg_docs/*.json"))),
     ],
     install_requires=["setuptools"],
     zip_safe=True,

@@ -99,5 +99,5 @@ def test_json_round_trip_keeps_holes():
     back = Part.from_json(part.to_json())
     assert back.mass.area == pytest.approx(8.0)
     assert Part.from_json({"vertices": [[0, 0], [1, 0], [0, 1]]}).mass.area == pytest.approx(0.5)
-    with pytest.raises(ValueError, match=r"part.polygons\[0\]: expected a list of at least 3"):
+    with pytest.raises(ValueError, match=r"part.polygons\[0\]: expected a ring"):
         Part.from_json({"polygons": [[[0, 0], [1, 0]]]})

@@ -66,7 +66,7 @@ def test_round_trip_is_exact(l_part):
         (lambda d: d.update(steps=[]), "steps: expected a non-empty list"),
         (
             lambda d: d["part"].update(polygons=[[[0, 0], [1, 1]]]),
-            "part.polygons[0]: expected a list of at least 3",
+            "part.polygons[0]: expected a ring [[x, y], ...] of at least 3 points",
         ),
         (
             lambda d: d["steps"][0]["field"].update(magnitud=1),

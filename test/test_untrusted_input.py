@@ -106,7 +106,7 @@ def _sample():
         (lambda s: s["part"].update(polygons=[[1, 2, 3]]), "part.polygons[0]"),
         (lambda s: s["part"].update(holes=[]), "part.holes: unknown key"),
         (lambda s: s.update(predicted=5), "predicted: expected an object"),
-        (lambda s: s["steps"][0].update(duration=1e10), "longer than the 1e+06 s allowed"),
+        (lambda s: s["steps"][0].update(duration=1e10), "steps[0].duration: must be <= 1e+06"),
         (lambda s: s.update(steps=s["steps"] * (MAX_STEPS + 1)), "more than the 1000 allowed"),
     ],
 )

@@ -22,7 +22,7 @@ from typing import NamedTuple
 import numpy as np
 
 from . import integrals
-from .jsonpath import check_keys, number, require, vector
+from .jsonpath import number, vector
 from .jsonpath import points as json_points
 from .part import Part, cross2
 
@@ -777,12 +777,14 @@ _SCHEMA = {
 }
 
 FIELD_TYPES = tuple(_SCHEMA)
-#: Most cells along each side of a ``tiled`` field.
-MAX_TILES = 10_000
 
 
-def field_from_json(obj, path="field") -> Field:
+def field_from_json(obj, path="field", validated=False) -> Field:
     """Parse a field object of the ``pff_ros/strategy/1`` schema.
+
+    The structure (type, keys, shapes) is checked against the published JSON Schema
+    (``#/$defs/field`` of ``msg_docs/strategy.schema.json``) unless the caller
+    ``validated`` it already; numbers are then checked for finiteness.
 
     Raises
     ------
@@ -790,17 +792,18 @@ def field_from_json(obj, path="field") -> Field:
         Unknown type, missing or unknown key, wrong shape or non-finite number; the
         message starts with the JSON path (e.g. ``steps[2].field.terms[0].angle``).
     """
-    kind = require(obj, "type", path)
-    if not isinstance(kind, str) or kind not in _SCHEMA:
-        raise ValueError(
-            f"{path}.type: unknown field type {kind!r} (known: {', '.join(FIELD_TYPES)})"
-        )
-    keys = _SCHEMA[kind]
-    check_keys(obj, keys | {"type"}, path)
-    get = {k: require(obj, k, path) for k in keys}
+    if not validated:
+        from .schema import check
+
+        check(obj, "field", path)
+    kind = obj["type"]
+    get = obj
 
     def p(k):
         return f"{path}.{k}"
+
+    def sub(o, where):
+        return field_from_json(o, where, validated=True)
 
     if kind == "constant":
         return Constant(vector(get["force"], p("force")))
@@ -812,8 +815,6 @@ def field_from_json(obj, path="field") -> Field:
         )
     if kind == "skewed":
         eps = number(get["epsilon"], p("epsilon"))
-        if eps == 0.0:
-            raise ValueError(f"{p('epsilon')}: must be nonzero")
         return Skewed(
             number(get["angle"], p("angle")),
             vector(get["through"], p("through")),
@@ -840,49 +841,34 @@ def field_from_json(obj, path="field") -> Field:
         )
     if kind == "sum":
         terms = get["terms"]
-        if not isinstance(terms, list) or not terms:
-            raise ValueError(f"{p('terms')}: expected a non-empty list of fields")
-        return Sum([field_from_json(t, f"{path}.terms[{i}]") for i, t in enumerate(terms)])
+        return Sum([sub(t, f"{path}.terms[{i}]") for i, t in enumerate(terms)])
     if kind == "scaled":
         return Scaled(
-            number(get["factor"], p("factor")), field_from_json(get["field"], p("field"))
+            number(get["factor"], p("factor")), sub(get["field"], p("field"))
         )
     if kind == "tiled":
         shape = get["shape"]
-        if (
-            not isinstance(shape, list)
-            or len(shape) != 2
-            or not all(
-                isinstance(v, int) and not isinstance(v, bool) and 1 <= v <= MAX_TILES
-                for v in shape
-            )
-        ):
-            raise ValueError(
-                f"{p('shape')}: expected [rows, cols], whole numbers 1 to {MAX_TILES}"
-            )
         return Tiled(
-            field_from_json(get["field"], p("field")),
+            sub(get["field"], p("field")),
             vector(get["origin"], p("origin")),
             vector(get["cell"], p("cell")),
             shape,
         )
     if kind == "zoned":
         zones = get["fields"]
-        if not isinstance(zones, list) or not zones:
-            raise ValueError(f"{p('fields')}: expected a non-empty list of fields")
         edges = get["edges"]
-        if not isinstance(edges, list) or len(edges) != len(zones) + 1:
+        if len(edges) != len(zones) + 1:
             raise ValueError(
                 f"{p('edges')}: expected {len(zones) + 1} numbers (one more than the fields)"
             )
         y_range = vector(get["y_range"], p("y_range"))
         return Zoned(
             [number(e, f"{path}.edges[{i}]") for i, e in enumerate(edges)],
-            [field_from_json(f, f"{path}.fields[{i}]") for i, f in enumerate(zones)],
+            [sub(f, f"{path}.fields[{i}]") for i, f in enumerate(zones)],
             y_range[0],
             y_range[1],
         )
-    return Morph(field_from_json(get["from"], p("from")), field_from_json(get["to"], p("to")))
+    return Morph(sub(get["from"], p("from")), sub(get["to"], p("to")))
 
 
 def field_label(field):

@@ -20,7 +20,7 @@ from shapely.geometry import MultiPolygon, Polygon
 from shapely.geometry.polygon import orient
 from shapely.validation import explain_validity
 
-from .jsonpath import check_keys, points
+from .jsonpath import points
 
 DEFAULT_MAX_VERTICES = 10_000
 
@@ -218,28 +218,25 @@ class Part:
         return {"polygons": out}
 
     @classmethod
-    def from_json(cls, obj, name=None, path="part"):
+    def from_json(cls, obj, name=None, path="part", validated=False):
         """Parse ``{"polygons": [...]}`` or ``{"vertices": [[x, y], ...]}`` (metres).
 
-        The structure is checked before use, as for any untrusted input: each polygon is
-        a ring ``[[x, y], ...]`` or a list of rings ``[exterior, hole, ...]`` of finite
-        numbers; other keys than ``polygons``/``vertices``, ``name`` and ``description``
-        are refused.  ValueError messages start with the JSON path."""
-        if not isinstance(obj, dict):
-            raise ValueError(f"{path}: expected an object with 'polygons' or 'vertices'")
-        check_keys(obj, {"polygons", "vertices", "name", "description"}, path)
+        The structure is checked against the published JSON Schema (``#/$defs/part`` of
+        ``msg_docs/strategy.schema.json``: keys ``polygons``/``vertices``, ``name``,
+        ``description``; rings of at least 3 ``[x, y]`` points) unless the caller
+        ``validated`` it already; then numbers for finiteness and the geometry.
+        ValueError messages start with the JSON path."""
+        if not validated:
+            from .schema import check
+
+            check(obj, "part", path)
         if "polygons" in obj:
             polys, where = obj["polygons"], f"{path}.polygons"
-        elif "vertices" in obj:
-            polys, where = [obj["vertices"]], f"{path}.vertices"
         else:
-            raise ValueError(f"{path}: missing key 'polygons' (or 'vertices')")
-        label = name or obj.get("name")
-        if label is not None and not isinstance(label, str):
-            raise ValueError(f"{path}.name: expected a string, got {type(label).__name__}")
+            polys, where = [obj["vertices"]], f"{path}.vertices"
         rings = json_polygons(polys, where)
         try:
-            return cls(rings, name=label)
+            return cls(rings, name=name or obj.get("name"))
         except ValueError as exc:
             raise ValueError(f"{where}: {exc}") from None
 

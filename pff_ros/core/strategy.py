@@ -15,12 +15,11 @@ import numpy as np
 
 from .dynamics import Dynamics
 from .fields import Field, field_from_json
-from .jsonpath import check_keys, loads_untrusted, number, require, vector
+from .jsonpath import loads_untrusted, number, vector
 from .part import Part
+from .schema import check
 
 SCHEMA = "pff_ros/strategy/1"
-_TOP_KEYS = {"schema", "part", "device", "family", "dynamics", "steps", "predicted"}
-_OPTIONAL_TOP_KEYS = {"metadata"}
 #: Most steps a strategy may hold (planned strategies hold a handful).
 MAX_STEPS = 1000
 #: Longest step, s of model time (about 11.6 days; planned steps last seconds to minutes).
@@ -93,40 +92,20 @@ class Prediction:
         return out
 
     @classmethod
-    def from_json(cls, obj, path="predicted"):
-        check_keys(obj, {"poses", "symmetry_order", "tolerance", "free", "free_line_angle"},
-                   path)
-        poses = require(obj, "poses", path)
-        if not isinstance(poses, list) or not poses:
-            raise ValueError(f"{path}.poses: expected a non-empty list of [x, y, theta]")
-        arr = np.array([vector(p, f"{path}.poses[{i}]", 3) for i, p in enumerate(poses)])
-        k = require(obj, "symmetry_order", path)
-        if isinstance(k, bool) or not isinstance(k, int) or k < 1:
-            raise ValueError(f"{path}.symmetry_order: expected an integer >= 1, got {k!r}")
-        tol = require(obj, "tolerance", path)
-        check_keys(tol, {"position", "angle"}, f"{path}.tolerance")
-        free = obj.get("free", [])
-        if not isinstance(free, list) or not all(isinstance(f, str) for f in free):
-            raise ValueError(f"{path}.free: expected a list drawn from "
-                             f"{', '.join(FREE_COORDINATES)}")
+    def from_json(cls, obj, path="predicted", validated=False):
+        """Parse ``predicted``; the structure is checked against the JSON Schema
+        (``#/$defs/prediction``) unless the caller ``validated`` it already."""
+        if not validated:
+            check(obj, "prediction", path)
+        tol = obj["tolerance"]
         line = obj.get("free_line_angle")
-        if line is not None:
-            line = number(line, f"{path}.free_line_angle")
         return cls(
-            arr,
-            k,
-            number(
-                require(tol, "position", f"{path}.tolerance"),
-                f"{path}.tolerance.position",
-                positive=True,
-            ),
-            number(
-                require(tol, "angle", f"{path}.tolerance"),
-                f"{path}.tolerance.angle",
-                positive=True,
-            ),
-            tuple(free),
-            line,
+            np.array([vector(p, f"{path}.poses[{i}]", 3) for i, p in enumerate(obj["poses"])]),
+            int(obj["symmetry_order"]),
+            number(tol["position"], f"{path}.tolerance.position", positive=True),
+            number(tol["angle"], f"{path}.tolerance.angle", positive=True),
+            tuple(obj.get("free", [])),
+            None if line is None else number(line, f"{path}.free_line_angle"),
         )
 
     def errors(self, part: Part, poses):
@@ -204,48 +183,21 @@ class Strategy:
 
     @classmethod
     def from_json(cls, obj):
-        """Parse a strategy object; ValueError messages start with the JSON path."""
-        if not isinstance(obj, dict):
-            raise ValueError(f"strategy: expected a JSON object, got {type(obj).__name__}")
-        check_keys(obj, _TOP_KEYS | _OPTIONAL_TOP_KEYS, "strategy")
-        schema = require(obj, "schema", "strategy")
-        if schema != SCHEMA:
-            raise ValueError(f"schema: expected {SCHEMA!r}, got {schema!r}")
-        part = Part.from_json(require(obj, "part", "strategy"), path="part")
-        device = require(obj, "device", "strategy")
-        family = require(obj, "family", "strategy")
-        for key, val in (("device", device), ("family", family)):
-            if not isinstance(val, str) or not val:
-                raise ValueError(f"{key}: expected a non-empty string")
-        dyn = require(obj, "dynamics", "strategy")
-        if not isinstance(dyn, dict):
-            raise ValueError("dynamics: expected an object")
-        dynamics = Dynamics.from_json(dyn)
-        steps_json = require(obj, "steps", "strategy")
-        if not isinstance(steps_json, list) or not steps_json:
-            raise ValueError("steps: expected a non-empty list of {field, duration}")
-        if len(steps_json) > MAX_STEPS:
-            raise ValueError(f"steps: {len(steps_json)} steps, more than the {MAX_STEPS} allowed")
+        """Parse a strategy object: its structure is checked against the published JSON
+        Schema (``msg_docs/strategy.schema.json``, :mod:`.schema`), then numbers for
+        finiteness and the part's geometry; ValueError messages start with the JSON path."""
+        check(obj)
+        part = Part.from_json(obj["part"], path="part", validated=True)
+        dynamics = Dynamics.from_json(obj["dynamics"])
         steps = []
-        for i, st in enumerate(steps_json):
+        for i, st in enumerate(obj["steps"]):
             p = f"steps[{i}]"
-            if not isinstance(st, dict):
-                raise ValueError(f"{p}: expected an object with 'field' and 'duration'")
-            check_keys(st, {"field", "duration"}, p)
-            fld = field_from_json(require(st, "field", p), f"{p}.field")
-            duration = number(require(st, "duration", p), f"{p}.duration", positive=True)
-            if duration > MAX_STEP_DURATION:
-                raise ValueError(
-                    f"{p}.duration: {duration:g} s, longer than the "
-                    f"{MAX_STEP_DURATION:g} s allowed"
-                )
-            steps.append(Step(fld, duration))
-        pred = require(obj, "predicted", "strategy")
-        predicted = None if pred is None else Prediction.from_json(pred)
-        meta = obj.get("metadata", {})
-        if not isinstance(meta, dict):
-            raise ValueError("metadata: expected an object")
-        return cls(part, steps, device, family, dynamics, predicted, meta)
+            fld = field_from_json(st["field"], f"{p}.field", validated=True)
+            steps.append(Step(fld, number(st["duration"], f"{p}.duration", positive=True)))
+        pred = obj["predicted"]
+        predicted = None if pred is None else Prediction.from_json(pred, validated=True)
+        return cls(part, steps, obj["device"], obj["family"], dynamics, predicted,
+                   obj.get("metadata", {}))
 
     @classmethod
     def loads(cls, text):

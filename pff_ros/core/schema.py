@@ -1,0 +1,116 @@
+"""The published JSON Schema of strategies and part files (``msg_docs/strategy.schema.json``)
+and its validator (jsonschema, draft 2020-12).  Errors become one-line ValueErrors that
+start with the JSON path of the defect, e.g. ``steps[0].field.magnitud: unknown key``."""
+
+from __future__ import annotations
+
+import json
+from functools import lru_cache
+from pathlib import Path
+
+SCHEMA_FILE = "strategy.schema.json"
+
+
+def schema_path() -> Path:
+    """``msg_docs/strategy.schema.json`` of the source tree, or of the installed share."""
+    here = Path(__file__).resolve().parents[2] / "msg_docs" / SCHEMA_FILE
+    if here.is_file():
+        return here
+    from .library import config_dir
+
+    return config_dir().parent / "msg_docs" / SCHEMA_FILE
+
+
+@lru_cache(maxsize=1)
+def _schema():
+    with open(schema_path(), encoding="utf-8") as fh:
+        return json.load(fh)
+
+
+@lru_cache(maxsize=8)
+def validator(ref=None):
+    """A validator of the whole strategy, or of one definition (``ref``: ``"part"``,
+    ``"field"``)."""
+    from jsonschema import Draft202012Validator
+
+    schema = _schema()
+    if ref is not None:
+        schema = {"$ref": f"#/$defs/{ref}", "$defs": schema["$defs"]}
+    return Draft202012Validator(schema)
+
+
+def _path(root, parts):
+    out = root
+    for p in parts:
+        out += f"[{p}]" if isinstance(p, int) else (f".{p}" if out else str(p))
+    return out
+
+
+_TYPES = {"object": "an object", "array": "a list", "number": "a number",
+          "integer": "a whole number", "string": "a string", "null": "null"}
+
+
+def _describe(error, root):
+    path = _path(root, error.absolute_path) or "strategy"
+    kind, value, inst = error.validator, error.validator_value, error.instance
+    if kind == "additionalProperties":
+        allowed = sorted(error.schema.get("properties", {}))
+        extra = sorted(set(inst) - set(allowed))[0]
+        return f"{path}.{extra}: unknown key (allowed: {', '.join(allowed)})"
+    if kind == "required":
+        missing = [k for k in value if k not in inst][0]
+        return f"{path}.{missing}: missing"
+    if kind == "type":
+        want = value if isinstance(value, list) else [value]
+        return (f"{path}: expected {' or '.join(_TYPES.get(w, w) for w in want)}, got "
+                f"{type(inst).__name__}")
+    if kind == "enum" and str(path).endswith(".type"):
+        return f"{path}: unknown field type {inst!r} (known: {', '.join(value)})"
+    if kind == "enum":
+        return f"{path}: {inst!r} is not one of {', '.join(map(str, value))}"
+    if kind == "const":
+        return f"{path}: expected {value!r}, got {inst!r}"
+    if kind in ("minItems", "maxItems"):
+        lo, hi = error.schema.get("minItems"), error.schema.get("maxItems")
+        items = error.schema.get("items", {})
+        noun = ("numbers" if items.get("type") == "number"
+                else "[x, y] points" if items.get("$ref") == "#/$defs/point" else "items")
+        if lo == hi:
+            return f"{path}: expected a list of {lo} {noun}, got {len(inst)}"
+        if kind == "maxItems":
+            return f"{path}: {len(inst)} items, more than the {value} allowed"
+        if value == 1:
+            return f"{path}: expected a non-empty list"
+        return f"{path}: expected a list of at least {value} {noun}, got {len(inst)}"
+    if kind == "exclusiveMinimum":
+        return f"{path}: must be > {value:g}, got {inst!r}"
+    if kind in ("minimum", "maximum"):
+        return f"{path}: must be {'>=' if kind == 'minimum' else '<='} {value:g}, got {inst!r}"
+    if kind in ("anyOf", "oneOf"):
+        what = error.schema.get("description")
+        if what:
+            return f"{path}: expected {what}"
+        options = [o.get("type") for o in value]
+        if "null" in options:
+            return f"{path}: expected an object or null, got {type(inst).__name__}"
+    if kind == "not":
+        return f"{path}: must be nonzero"
+    return f"{path}: {error.message}"
+
+
+def check(obj, ref=None, root=""):
+    """Validate ``obj`` against the schema (or its definition ``ref``); ValueError with
+    the JSON path (prefixed by ``root``) and the defect, in one line."""
+    from jsonschema.exceptions import best_match
+
+    error = best_match(validator(ref).iter_errors(obj))
+    if error is None:
+        return
+    # inside a described alternative (a polygon: a ring or a list of rings), say what
+    # was expected there rather than where the deepest alternative failed
+    up = error
+    while up.parent is not None:
+        up = up.parent
+        if up.validator in ("anyOf", "oneOf") and up.schema.get("description"):
+            error = up
+    raise ValueError(_describe(error, root))

@@ -1,0 +1,68 @@
+"""The published JSON Schema (msg_docs/strategy.schema.json), checked with jsonschema
+itself (an independent validator): every strategy the planner produces is valid, each
+malformed example in msg_docs is rejected, and pff_ros refuses the same files."""
+
+import json
+import re
+from pathlib import Path
+
+import jsonschema
+import pytest
+
+from pff_ros.core.library import load_part
+from pff_ros.core.planner import PlanOptions, plan
+from pff_ros.core.strategy import Strategy
+
+DOCS = Path(__file__).resolve().parents[1] / "msg_docs"
+SCHEMA = json.loads((DOCS / "strategy.schema.json").read_text())
+VALIDATOR = jsonschema.Draft202012Validator(SCHEMA)
+
+
+def test_the_schema_is_a_valid_draft_2020_12_schema():
+    jsonschema.Draft202012Validator.check_schema(SCHEMA)
+
+
+@pytest.mark.parametrize(
+    "part, device, family",
+    [
+        ("chip_4x2mm", "microcilia", "auto"),
+        ("l_shape", "ideal", "radial"),
+        ("l_shape", "ideal", "elliptic"),
+        ("rect_3x1", "m_chip_gen1", "auto"),  # predicted.free, metadata.reachable
+        ("chip_4x2mm", "microcilia", "batch"),  # tiled fields
+    ],
+)
+def test_every_planned_strategy_is_valid(part, device, family):
+    s = plan(load_part(part), device=device, family=family, options=PlanOptions(trials=20))
+    obj = json.loads(s.strategy.dumps())
+    errors = list(VALIDATOR.iter_errors(obj))
+    assert not errors, [e.message for e in errors]
+
+
+def _malformed_examples():
+    text = (DOCS / "strategy.md").read_text()
+    return re.findall(r"```json malformed\n(.*?)\n```", text, flags=re.S)
+
+
+def test_the_docs_hold_malformed_examples():
+    assert len(_malformed_examples()) >= 7
+
+
+@pytest.mark.parametrize("example", _malformed_examples())
+def test_each_malformed_example_is_rejected_by_the_schema_and_by_pff_ros(example):
+    obj = json.loads(example)
+    assert not VALIDATOR.is_valid(obj)
+    with pytest.raises(ValueError):
+        Strategy.loads(example)
+
+
+def test_part_files_are_checked_against_the_part_definition(tmp_path):
+    part_validator = jsonschema.Draft202012Validator(
+        {"$ref": "#/$defs/part", "$defs": SCHEMA["$defs"]})
+    good = {"polygons": [[[0, 0], [0.002, 0], [0, 0.002]]], "name": "tri"}
+    bad = {"polygons": [[[0, 0], [0.002, 0], [0, 0.002]]], "holes": []}
+    assert part_validator.is_valid(good) and not part_validator.is_valid(bad)
+    f = tmp_path / "bad.json"
+    f.write_text(json.dumps(bad))
+    with pytest.raises(ValueError, match="bad.json.holes: unknown key"):
+        load_part(str(f))
