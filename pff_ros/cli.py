@@ -28,13 +28,37 @@ def _emit(args, obj, text):
 
 
 def _load_strategy(path):
+    """A strategy file, refused in one line when its part cannot fit its device (a part
+    in millimetres where metres are expected)."""
+    from .core.execution import strategy_workspace
     from .core.strategy import Strategy
 
     try:
         with open(path, encoding="utf-8") as fh:
-            return Strategy.loads(fh.read())
+            strategy = Strategy.loads(fh.read())
     except OSError as exc:
         raise ValueError(f"cannot read strategy {path}: {exc.strerror}") from None
+    too_big = strategy_workspace(strategy).fit_refusal(strategy.part, strategy.device)
+    if too_big:
+        raise ValueError(too_big)
+    return strategy
+
+
+#: A part larger than this (m) is taken for one given in millimetres.
+MAX_PART_SIZE = 1.0
+
+
+def _load_sized_part(spec):
+    """A part for the commands without a device (``equilibria``): refused in one line
+    when it is over a metre across - coordinates in millimetres, most likely."""
+    part = load_part(spec)
+    size = 2.0 * part.mass.radius
+    if size > MAX_PART_SIZE:
+        raise ValueError(
+            f"part {part.name} is {size:.3g} m across: are the coordinates in millimetres? "
+            "parts are in metres"
+        )
+    return part
 
 
 # ------------------------------------------------------------------ subcommands
@@ -66,7 +90,7 @@ def cmd_parts(args):
 def cmd_equilibria(args):
     from .core.equilibria import elliptic_equilibria, radial_squeeze_equilibria, squeeze_analysis
 
-    part = load_part(args.part)
+    part = _load_sized_part(args.part)
     a = args.angle_rad if args.angle_rad is not None else math.radians(args.angle)
     if args.field == "squeeze":
         an = squeeze_analysis(part)

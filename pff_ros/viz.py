@@ -31,10 +31,23 @@ def part_patch(part: Part, pose, **kw):
     return PathPatch(MplPath(verts, codes), **kw)
 
 
-def draw_field(ax, field: Field, extent, n=21, s=None, **kw):
-    """Quiver of ``field`` over ``extent = (xmin, ymin, xmax, ymax)`` (m)."""
-    xs = np.linspace(extent[0], extent[2], n)
-    ys = np.linspace(extent[1], extent[3], n)
+def sample_grid(extent, n, centres=False):
+    """Quiver sample positions (m) over ``extent``: ``n`` per side on the edges, or with
+    ``centres`` at the middles of ``n`` equal cells (never on the edges, and for even
+    ``n`` never on the centre lines, where squeeze fields change sign)."""
+    if centres:
+        xs = extent[0] + (np.arange(n) + 0.5) * (extent[2] - extent[0]) / n
+        ys = extent[1] + (np.arange(n) + 0.5) * (extent[3] - extent[1]) / n
+    else:
+        xs = np.linspace(extent[0], extent[2], n)
+        ys = np.linspace(extent[1], extent[3], n)
+    return xs, ys
+
+
+def draw_field(ax, field: Field, extent, n=21, s=None, centres=False, reach=0.83, **kw):
+    """Quiver of ``field`` over ``extent = (xmin, ymin, xmax, ymax)`` (m).  The longest
+    arrow spans ``reach`` sample spacings (below 0.5, arrows of neighbours never meet)."""
+    xs, ys = sample_grid(extent, n, centres)
     gx, gy = np.meshgrid(xs, ys)
     f = field(np.stack([gx, gy], -1), s)
     norm = np.hypot(f[..., 0], f[..., 1])
@@ -47,7 +60,7 @@ def draw_field(ax, field: Field, extent, n=21, s=None, **kw):
         color=kw.get("color", "0.6"),
         angles="xy",
         scale_units="xy",
-        scale=kw.get("arrow_scale", 1.2 / ((xs[1] - xs[0]) * MM)),
+        scale=kw.get("arrow_scale", 1.0 / (reach * (xs[1] - xs[0]) * MM)),
         width=0.003,
         zorder=1,
     )
@@ -312,9 +325,11 @@ def plot_command_map(compiled, path):
             interpolation="nearest",
         )
         axes[d].set_title(f"actuators {dev.direction_names[d]}", fontsize=9)
-    draw_field(
-        axes[-1], compiled.realised, (ws.xmin, ws.ymin, ws.xmax, ws.ymax), n=min(dev.cols, 24)
-    )
+    # arrows at cell middles (no empty edge row or column, none on the squeeze lines)
+    # and short enough never to meet across a line where the field changes sign
+    n = min(dev.cols, 24) // 2 * 2
+    draw_field(axes[-1], compiled.realised, (ws.xmin, ws.ymin, ws.xmax, ws.ymax), n=n,
+               centres=True, reach=0.45)
     axes[-1].set_title("realised field", fontsize=9)
     for ax in axes:
         ax.set_aspect("equal")
@@ -326,6 +341,41 @@ def plot_command_map(compiled, path):
     )
     fig.tight_layout()
     return _save(fig, path)
+
+
+def trajectory_sampler(bounds, trajectories):
+    """``pose_at(t) -> (step index, poses (P, 3))`` at model time ``t`` from per-step,
+    per-start ``[t, x, y, theta]`` trajectories (step ``i`` starts at ``bounds[i]``)."""
+
+    def pose_at(t):
+        i = min(int(np.searchsorted(bounds, t, side="right") - 1), len(trajectories) - 1)
+        out = []
+        for tr in trajectories[i]:
+            tt = tr[:, 0] - tr[0, 0] + bounds[i]
+            out.append([np.interp(t, tt, tr[:, j]) for j in (1, 2, 3)])
+        return i, np.array(out)
+
+    return pose_at
+
+
+def motion_frame_times(part, bounds, pose_at, frames, samples=2000, rest_share=0.1):
+    """Model times (s) of ``frames`` animation frames spaced by motion, not by time: the
+    cumulative motion (centroid travel in part radii plus turning in radians, summed over
+    the parts) is split evenly, with ``rest_share`` of the frames spread over time so a
+    long rest still shows.  A strategy whose one step
+    lasts 500 s while parts move for 5 s then gets its frames where the parts move."""
+    total = float(bounds[-1])
+    t = np.linspace(0.0, total, samples)
+    poses = np.array([pose_at(tt)[1] for tt in t])  # (T, P, 3)
+    c = np.stack([part.centroid_world(p) for p in poses])  # (T, P, 2)
+    step = np.linalg.norm(np.diff(c, axis=0), axis=-1) / part.mass.radius
+    step = step + np.abs(np.diff(poses[..., 2], axis=0))
+    motion = np.concatenate([[0.0], np.cumsum(step.sum(axis=1))])
+    if motion[-1] <= 0:
+        return np.linspace(0.0, total, frames)
+    warped = (1.0 - rest_share) * motion / motion[-1] + rest_share * t / total
+    times = np.interp(np.linspace(0.0, 1.0, frames), warped, t)
+    return times
 
 
 def animate_run(
@@ -346,7 +396,6 @@ def animate_run(
     from .core.execution import step_starts
 
     bounds = step_starts([s.duration for s in strategy.steps])
-    total = bounds[-1]
     fields = fields or [s.field for s in strategy.steps]
     if extent is None:
         pts = np.vstack([t[:, 1:3] for tr in trajectories for t in tr])
@@ -361,18 +410,12 @@ def animate_run(
     colors = plt.cm.viridis(np.linspace(0, 0.9, n_starts))
     fig, ax = plt.subplots(figsize=(5, 5))
 
-    def pose_at(t):
-        i = min(int(np.searchsorted(bounds, t, side="right") - 1), len(trajectories) - 1)
-        out = []
-        for k in range(n_starts):
-            tr = trajectories[i][k]
-            tt = tr[:, 0] - tr[0, 0] + bounds[i]
-            out.append([np.interp(t, tt, tr[:, j]) for j in (1, 2, 3)])
-        return i, np.array(out)
+    pose_at = trajectory_sampler(bounds, trajectories)
+    times = motion_frame_times(part, bounds, pose_at, frames)
 
     def draw(frame):
         ax.clear()
-        t = total * frame / max(frames - 1, 1)
+        t = times[frame]
         i, poses = pose_at(t)
         draw_field(ax, fields[i], extent, n=17)
         if cells is not None:
@@ -384,7 +427,7 @@ def animate_run(
         ax.set_xlim(extent[0] * MM, extent[2] * MM)
         ax.set_ylim(extent[1] * MM, extent[3] * MM)
         ax.set_aspect("equal")
-        ax.set_title(f"step {i + 1}/{len(fields)}  t = {t:.1f} s", fontsize=9)
+        ax.set_title(f"step {i + 1}/{len(fields)}  model time t = {t:.2f} s", fontsize=9)
 
     anim = FuncAnimation(fig, draw, frames=frames)
     anim.save(path, writer=PillowWriter(fps=fps))
@@ -505,12 +548,18 @@ def plot_sorting(
     for k, (ax, (label, f), state) in enumerate(zip(axes[0], stages, states)):
         if f is not None:
             draw_field(ax, f, ext, n=21)
+            band = getattr(f, "band", None)
+            if band is not None:  # the separating strip: small parts rise inside it
+                ax.axvspan(band[0] * MM, band[1] * MM, color="#fdb863", alpha=0.35, lw=0,
+                           zorder=0.5, label="separating strip")
+                ax.legend(loc="lower right", fontsize=7)
         ax.axhline(workspace.centre[1] * MM, color="0.5", lw=0.8, ls="--")
-        for part, poses, col in zip(parts, state, colors):
-            for pose in poses:
-                ax.add_patch(
-                    part_patch(part, pose, facecolor=col, alpha=0.55, edgecolor="k", lw=0.4)
-                )
+        # large parts first, small ones on top of them (a small part is never hidden)
+        order = sorted(range(len(parts)), key=lambda i: -parts[i].mass.area)
+        for z, i in enumerate(order):
+            for pose in state[i]:
+                ax.add_patch(part_patch(parts[i], pose, facecolor=colors[i], alpha=0.75,
+                                        edgecolor="k", lw=0.4, zorder=2 + z))
         ax.set_xlim(ext[0] * MM, ext[2] * MM)
         ax.set_ylim(ext[1] * MM, ext[3] * MM)
         ax.set_aspect("equal")

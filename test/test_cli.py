@@ -257,3 +257,25 @@ def test_malformed_yaml_part_files_name_line_and_column(tmp_path):
     proc = pff("equilibria", str(f), check=False)
     assert proc.returncode == 2
     assert "cannot parse at line" in proc.stderr and "column" in proc.stderr
+
+
+def test_a_part_in_millimetres_is_refused_by_equilibria_and_simulate(tmp_path):
+    mm = tmp_path / "mm.json"
+    mm.write_text('{"polygons": [[[0, 0], [4, 0], [4, 2], [0, 2]]]}')
+    proc = pff("equilibria", str(mm), check=False)
+    assert proc.returncode == 2
+    assert "4.47 m across: are the coordinates in millimetres?" in proc.stderr
+    good = tmp_path / "c.json"
+    pff("plan", "chip_4x2mm", "--no-verify", "--output", str(good))
+    strategy = json.loads(good.read_text())
+    strategy["part"] = {"polygons": [[[0, 0], [4, 0], [4, 2], [0, 2]]]}
+    bad = tmp_path / "mm_strategy.json"
+    bad.write_text(json.dumps(strategy))
+    proc = pff("simulate", str(bad), "--start", "0", "0", "0", check=False)
+    assert proc.returncode == 2 and "are the coordinates in millimetres?" in proc.stderr
+
+
+def test_a_row_device_plan_is_the_best_partial_pose_not_an_error():
+    proc = pff("plan", "l_shape", "--device", "m_chip_gen1", "--trials", "40")
+    assert "position free along the line at 0 deg" in proc.stdout
+    assert "incomplete: " in proc.stdout and "row-controlled" in proc.stdout

@@ -132,3 +132,66 @@ def test_architecture_picture_has_the_three_nodes(tmp_path):
     viz.plot_architecture(path)
     boxes = ndimage.label(color_mask(pixels(path), "#08519c", tol=60))[1]
     assert boxes == 3
+
+
+def test_animation_frames_are_spaced_by_motion_not_by_time():
+    """The L-shape's squeeze strategy rests for most of its 1,700 s of model time: frames
+    spaced by time show parts at rest; spaced by motion, most frames show them moving."""
+    from pff_ros.core.execution import execute, realised_fields, step_starts, strategy_workspace
+    from pff_ros.core.library import load_part
+    from pff_ros.core.planner import PlanOptions, plan
+    from pff_ros.viz import motion_frame_times, trajectory_sampler
+
+    s = plan(load_part("l_shape"), device="ideal", family="squeeze",
+             options=PlanOptions(verify=False)).strategy
+    starts = strategy_workspace(s).random_starts(s.part, 4, np.random.default_rng(1))
+    _, runs = execute(s, starts, fields=realised_fields(s), record=True)
+    bounds = step_starts([st.duration for st in s.steps])
+    pose_at = trajectory_sampler(bounds, [r.trajectories for r in runs])
+
+    def moves(times):
+        """How far the parts move between consecutive frames: centroid travel in radii
+        plus turning in radians, summed over the parts."""
+        poses = np.array([pose_at(t)[1] for t in times])
+        c = np.stack([s.part.centroid_world(p) for p in poses])
+        return (np.linalg.norm(np.diff(c, axis=0), axis=-1) / s.part.mass.radius
+                + np.abs(np.diff(poses[..., 2], axis=0))).sum(axis=1)
+
+    uniform = np.linspace(0.0, bounds[-1], 60)
+    warped = motion_frame_times(s.part, bounds, pose_at, 60)
+    assert len(warped) == 60 and np.all(np.diff(warped) >= 0)
+    assert warped[0] == 0.0 and warped[-1] == pytest.approx(bounds[-1])
+    # a frame "at rest": the parts move less than a tenth of an even share of all motion
+    still = 0.1 * moves(uniform).sum() / 59
+    assert np.mean(moves(uniform) < still) > 0.8  # the problem: time-spaced frames rest
+    assert np.mean(moves(warped) < still) < 0.25
+
+
+def test_command_map_arrows_sit_at_cell_middles_off_the_squeeze_lines(monkeypatch, tmp_path):
+    figures = []
+    monkeypatch.setattr(viz, "_save", lambda fig, path: figures.append(fig) or path)
+    dev = load_device("microcilia")
+    viz.plot_command_map(compile_field(Squeeze(0.0), dev, nearest=True), str(tmp_path / "c.png"))
+    quiver = figures[0].axes[-1].collections[0]
+    xy = quiver.get_offsets()  # mm
+    spacing = np.diff(np.unique(xy[:, 0]))[0]
+    ws = dev.workspace
+    assert xy[:, 0].min() > ws.xmin * 1e3 and xy[:, 0].max() < ws.xmax * 1e3  # no edge row
+    assert xy[:, 1].min() > ws.ymin * 1e3 and xy[:, 1].max() < ws.ymax * 1e3
+    assert np.abs(xy[:, 1]).min() >= 0.4 * spacing  # none on the squeeze line y = 0
+    longest = np.hypot(quiver.U, quiver.V).max() / quiver.scale  # mm
+    assert longest < 0.5 * spacing  # arrows from both sides of the line never meet
+
+
+def test_the_sorting_picture_shows_the_strip_and_small_parts_on_top(tmp_path):
+    from pff_ros.core.sorting import separating_field
+
+    f = separating_field(0.5e-3, (0.0, 0.0))
+    assert f.band == (-0.5e-3, 0.5e-3)
+    small, large = library_part("chip_1x1mm"), library_part("die_3x3mm")
+    ws = load_device("ideal").workspace
+    rng = np.random.default_rng(0)
+    starts = [ws.random_starts(small, 3, rng), ws.random_starts(large, 3, rng)]
+    out = viz.plot_sorting([small, large], [("separate", f, 1.0)], starts,
+                           str(tmp_path / "s.png"), ws)
+    assert Image.open(out).size[0] > 0

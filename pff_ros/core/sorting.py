@@ -34,13 +34,15 @@ def separating_field(half_width, centre=(0.0, 0.0), magnitude=1.0):
     centred on the band goes up if it is narrower than about twice the band, down if
     wider: a size filter.  It has no potential."""
     cx = centre[0]
-    return Sum(
+    field = Sum(
         [
             Constant((0.0, -magnitude)),
             band_push(cx - half_width, magnitude),
             Scaled(-1.0, band_push(cx + half_width, magnitude)),
         ]
     )
+    field.band = (cx - half_width, cx + half_width)  # the strip, x (m), for pictures
+    return field
 
 
 def two_line_holder(offset, centre=(0.0, 0.0), magnitude=1.0):
