@@ -55,7 +55,7 @@ def test_tiled_field_is_the_cell_field_about_each_centre_and_round_trips():
     assert np.all(tiled(np.array([[0.02, 0.0], [0.0, -0.5]])) == 0.0)  # nothing outside the cells
     again = field_from_json(tiled.to_json())
     np.testing.assert_allclose(again(pts), tiled(pts))
-    with pytest.raises(ValueError, match=r"field.shape: expected \[rows, cols\]"):
+    with pytest.raises(ValueError, match=r"field.shape\[0\]: expected a whole number"):
         field_from_json(dict(tiled.to_json(), shape=[2.5, 3]))
 
 

@@ -279,3 +279,12 @@ def test_a_row_device_plan_is_the_best_partial_pose_not_an_error():
     proc = pff("plan", "l_shape", "--device", "m_chip_gen1", "--trials", "40")
     assert "position free along the line at 0 deg" in proc.stdout
     assert "incomplete: " in proc.stdout and "row-controlled" in proc.stdout
+
+
+def test_the_demo_refuses_a_part_in_millimetres_in_one_line(tmp_path):
+    mm = tmp_path / "mm.json"
+    mm.write_text('{"polygons": [[[0, 0], [4, 0], [4, 2], [0, 2]]]}')
+    proc = subprocess.run([sys.executable, "-m", "pff_ros.nodes.bringup", "--part", str(mm)],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    assert proc.stderr.strip().splitlines()[-1].startswith("pff_bringup: error: part mm is 4.47 m")

@@ -101,7 +101,7 @@ def test_free_in_json_round_trips_and_bad_values_are_refused(rect_plan):
         Strategy.loads(json.dumps(obj))
     obj["predicted"]["free"] = ["along_line"]
     del obj["predicted"]["free_line_angle"]
-    with pytest.raises(ValueError, match="free_line_angle: needed"):
+    with pytest.raises(ValueError, match="predicted.free_line_angle: missing"):
         Strategy.loads(json.dumps(obj))
     unique = Prediction(np.zeros((1, 3)))
     assert unique.to_json()["free"] == [] and unique.describe() == "one pose"

@@ -92,6 +92,13 @@ def _describe(error, root):
             return f"{path}: expected {what}"
         options = [o.get("type") for o in value]
         if "null" in options:
+            if inst is not None and isinstance(inst, dict):  # the object branch failed
+                from jsonschema.exceptions import best_match
+
+                null = options.index("null")
+                sub = best_match(e for e in error.context if e.relative_schema_path[0] != null)
+                if sub is not None:
+                    return _describe(sub, root)
             return f"{path}: expected an object or null, got {type(inst).__name__}"
     if kind == "not":
         return f"{path}: must be nonzero"
