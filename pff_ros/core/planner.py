@@ -225,13 +225,23 @@ def plan(
     here = progress if executor is None else None  # callbacks do not cross processes
     families = list(AUTO_FAMILIES) if auto else [family]
     results, reasons = [], []
-    for fam, strat, reason in pool.map(
+    # progress: the families are the first half (a step as each one is done), the
+    # verification the second
+    split = 0.5 if opts.verify else 1.0
+
+    def verifying(fraction):
+        if progress is not None:
+            progress(split + (1.0 - split) * fraction)
+
+    for k, (fam, strat, reason) in enumerate(pool.map(
         _family_job, [(part, ctx.device, ctx.workspace, fam, opts, here) for fam in families]
-    ):
+    )):
         if strat is None:
             reasons.append(reason)
         else:
             results.append(PlanResult(strat, None, list(strat.metadata.get("notes", []))))
+        if progress is not None:
+            progress(split * (k + 1) / len(families))
 
     def check(result, stop_at_failure):
         return _verified(
@@ -243,7 +253,7 @@ def plan(
                 ctx.workspace,
                 settle=opts.settle,
                 stop_at_failure=stop_at_failure,
-                progress=progress,
+                progress=verifying,
             ),
         )
 
@@ -267,7 +277,7 @@ def plan(
                 ctx.workspace,
                 None,
                 opts.settle,
-                here,
+                verifying if here is not None else None,
                 None,
                 True,
             )
