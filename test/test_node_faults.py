@@ -341,7 +341,8 @@ def test_bringup_ctrl_c_exits_quietly_and_refuses_undocumented_time_scales(rig):
                              "--family", "squeeze", "--output", "", "--time-scale", "1"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
     try:
-        assert rig.probe.wait_diag("pff_array", "", 60.0)
+        # interrupt in the middle of the execution (it lasts ~20 s at time scale 1)
+        assert rig.probe.wait_for(lambda: rig.probe.status.get("state") == "running", 120.0)
         proc.send_signal(signal.SIGINT)
         out, err = proc.communicate(timeout=30)
     finally:

@@ -349,8 +349,10 @@ def run_node(node_class, args=None):
     rclpy.init(args=args)
     node = None
     try:
-        node = node_class()
+        # the executor first: a Ctrl-C right after the node announces itself must not
+        # land inside the executor's constructor (a half-built executor warns at exit)
         executor = SingleThreadedExecutor()
+        node = node_class()
         executor.add_node(node)
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
