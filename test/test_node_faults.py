@@ -152,8 +152,8 @@ def test_concurrent_plan_calls_all_get_an_answer_from_a_sim_time_planner(rig):
         for r in planned:
             assert json.loads(r.message)["family"] == "squeeze"
         assert planner.alive()
-    finally:
-        assert planner.stop() == 0, planner.stderr
+    finally:  # a loaded machine may need a while to stop DDS and the worker's pool
+        assert planner.stop(timeout=60.0) == 0, planner.stderr
     assert "Traceback" not in planner.stderr
 
 

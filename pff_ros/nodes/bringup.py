@@ -18,6 +18,7 @@ import rclpy
 from geometry_msgs.msg import PoseArray
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.signals import SignalHandlerOptions
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
@@ -104,7 +105,9 @@ class Bringup:
     ):
         network_guard()
         self.context = rclpy.Context()
-        rclpy.init(context=self.context)
+        # no rclpy signal handlers: Ctrl-C is Python's KeyboardInterrupt in the main thread,
+        # and close() shuts the nodes down (under load rclpy's handler could swallow it)
+        rclpy.init(context=self.context, signal_handler_options=SignalHandlerOptions.NO)
         sim = [Parameter("use_sim_time", value=True)]
         part = part or default_part_name()
         device = device or DEFAULT_DEVICE
@@ -122,7 +125,12 @@ class Bringup:
         self.compiler = FieldCompilerNode(
             context=self.context,
             parameter_overrides=sim
-            + [Parameter("device", value=device), Parameter("heartbeat_hz", value=2.0)],
+            + [
+                Parameter("device", value=device),
+                Parameter("heartbeat_hz", value=2.0),
+                # all nodes share this process: allow for a stall of the array's thread
+                Parameter("array_timeout", value=10.0),
+            ],
         )
         array_params = [
             Parameter("device", value=device),

@@ -183,7 +183,7 @@ class PlanWorker:
         if self.proc and self.proc.poll() is None:
             try:
                 self.proc.stdin.close()
-                self.proc.wait(timeout=5)
+                self.proc.wait(timeout=2)
             except (OSError, subprocess.TimeoutExpired):
                 pass
         if self.proc:
