@@ -33,6 +33,12 @@ MODULES = {
 _RUNNING = []
 
 
+def interruptible():
+    """``preexec_fn``: the child takes Ctrl-C as a terminal user's program does, even when
+    this test runs in a background job (whose SIGINT is ignored, and inherited so)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def stop_all():
     """Kill every node process a test left running (a failed assertion must not leave
     nodes talking in the domain of later tests)."""
@@ -49,7 +55,8 @@ class NodeProcess:
             args += ["-p", f"{k}:={json.dumps(v) if isinstance(v, (list, bool)) else v}"]
         self.name = name
         self.proc = subprocess.Popen(
-            args, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=os.environ
+            args, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=os.environ,
+            preexec_fn=interruptible,
         )
         self._err = []
         self._reader = threading.Thread(target=self._read, daemon=True)
@@ -174,4 +181,4 @@ class ProbeRig:
         rclpy.shutdown(context=self.context)
 
 
-__all__ = ["NodeProcess", "Probe", "ProbeRig", "ParameterMsg", "stop_all"]
+__all__ = ["NodeProcess", "Probe", "ProbeRig", "ParameterMsg", "interruptible", "stop_all"]

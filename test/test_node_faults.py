@@ -15,7 +15,8 @@ import numpy as np
 import pytest
 from geometry_msgs.msg import Point32, PolygonStamped, Pose, PoseArray
 from rclpy.parameter import Parameter
-from rosprobe import NodeProcess, ProbeRig
+from rclpy.qos import QoSProfile
+from rosprobe import NodeProcess, ProbeRig, interruptible
 from std_msgs.msg import Float32MultiArray, MultiArrayDimension, String
 from std_srvs.srv import Trigger
 
@@ -138,7 +139,9 @@ def test_concurrent_plan_calls_all_get_an_answer_from_a_sim_time_planner(rig):
     planner = NodeProcess("pff_planner", use_sim_time=True, verify=False, family="squeeze")
     try:
         p = rig.probe
-        client = p.create_client(Trigger, "/pff_planner/plan")
+        # a client that sends 16 requests at once needs a response history that holds 16
+        # (the default depth 10 drops replies when this process is slow to take them)
+        client = p.create_client(Trigger, "/pff_planner/plan", qos_profile=QoSProfile(depth=100))
         assert client.wait_for_service(timeout_sec=60.0)
         futures = [client.call_async(Trigger.Request()) for _ in range(16)]
         assert p.wait_for(lambda: all(f.done() for f in futures), 240.0), (
@@ -339,7 +342,8 @@ def test_bringup_ctrl_c_exits_quietly_and_refuses_undocumented_time_scales(rig):
     # at time scale 1 the run lasts tens of seconds: the interrupt lands in the middle
     proc = subprocess.Popen([sys.executable, "-m", "pff_ros.nodes.bringup", "--parts", "1",
                              "--family", "squeeze", "--output", "", "--time-scale", "1"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
+                            preexec_fn=interruptible)
     try:
         # interrupt in the middle of the execution (it lasts ~20 s at time scale 1)
         assert rig.probe.wait_for(lambda: rig.probe.status.get("state") == "running", 120.0)
