@@ -446,21 +446,16 @@ def grammar_family(
         + [f"not realisable: {r}" for r in refused]
         + table.notes
     )
-    last = result.sequence[-1]
-    final_poses = table.equilibria[last][list(result.final_set)]
+    final_poses = table.final_poses(result)
     if not result.unique:
         raise PlanningError(
             f"grammar: no operator sequence leaves one equilibrium; the smallest reachable set "
             f"has {len(result.final_set)} ({' * '.join(names)})"
         )
-    steps = []
-    for i in result.sequence:
-        op = table.operators[i]
-        steps.extend(Step(f, d) for f, d in zip(op.fields, table.durations[i]))
     k = part.symmetry_order()
     strategy = Strategy(
         part,
-        steps,
+        table.steps(result.sequence),
         ctx.name,
         "grammar",
         ctx.dynamics,

@@ -51,6 +51,21 @@ class TransitionTable:
     def sizes(self):
         return [len(e) for e in self.equilibria]
 
+    def steps(self, sequence):
+        """The strategy steps of an operator sequence: each operator's fields with the
+        durations that cover every simulated transition."""
+        from .strategy import Step
+
+        return [
+            Step(f, d)
+            for i in sequence
+            for f, d in zip(self.operators[i].fields, self.durations[i])
+        ]
+
+    def final_poses(self, plan):
+        """The equilibria a :class:`GrammarPlan` can end in, ``(E, 3)``."""
+        return self.equilibria[plan.sequence[-1]][list(plan.final_set)]
+
 
 def _match(part, poses, reps, k, pos_tol, ang_tol, fixed=None):
     """Index of the representative each pose matches (-1 if none).  ``fixed``: a unit

@@ -148,11 +148,11 @@ def parse_error(exc):
 
 def read_part_file(p: Path, spec):
     """Parse a part file (JSON or YAML); errors name the place, never echo the file."""
-    from .jsonpath import loads_untrusted, nesting_depth
+    from .jsonpath import MAX_JSON_BYTES, MAX_JSON_DEPTH, loads_untrusted, nesting_depth
 
     try:
-        if p.stat().st_size > 2_000_000:
-            raise ValueError(f"part file {spec}: larger than 2 MB")
+        if p.stat().st_size > MAX_JSON_BYTES:
+            raise ValueError(f"part file {spec}: larger than {MAX_JSON_BYTES} bytes")
         text = p.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:
         raise ValueError(f"part file {spec}: cannot read ({type(exc).__name__})") from None
@@ -163,9 +163,9 @@ def read_part_file(p: Path, spec):
     except yaml.YAMLError as exc:
         raise ValueError(f"part file {spec}: cannot parse at {parse_error(exc)}") from None
     except RecursionError:
-        raise ValueError(f"part file {spec}: nested too deeply") from None
-    if nesting_depth(obj) > 40:
-        raise ValueError(f"part file {spec}: nested too deeply")
+        raise ValueError(f"part file {spec}: nested deeper than {MAX_JSON_DEPTH} levels") from None
+    if nesting_depth(obj) > MAX_JSON_DEPTH:
+        raise ValueError(f"part file {spec}: nested deeper than {MAX_JSON_DEPTH} levels")
     return obj
 
 

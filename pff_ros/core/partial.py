@@ -20,11 +20,18 @@ import math
 from .fields import Squeeze
 from .grammar import Operator, plan_table, search
 from .plan_context import DeviceContext, PlanningError, PlanOptions, plan_tolerances
-from .strategy import Prediction, Step, Strategy
+from .strategy import Prediction, Strategy
 
 #: What a plan may aim for: a unique pose, or a unique orientation (position free where
 #: the device cannot fix it).
 GOALS = ("pose", "orientation")
+
+
+def check_goal(goal):
+    """``goal`` if it is one of :data:`GOALS`; PlanningError (a ValueError) otherwise."""
+    if goal not in GOALS:
+        raise PlanningError(f"unknown goal {goal!r} (choose {', '.join(GOALS)})")
+    return goal
 
 
 def free_line_angle(device):
@@ -69,8 +76,7 @@ def plan_partial(part, ctx: DeviceContext, opts=PlanOptions(), family="auto", go
     PlanningError
         When the device realises no line operator under which the part settles.
     """
-    if goal not in GOALS:
-        raise PlanningError(f"unknown goal {goal!r} (choose {', '.join(GOALS)})")
+    check_goal(goal)
     angle = free_line_angle(ctx.device)
     if angle is None:
         raise PlanningError(f"{ctx.name} controls every pixel: plan for a unique pose instead")
@@ -87,12 +93,8 @@ def plan_partial(part, ctx: DeviceContext, opts=PlanOptions(), family="auto", go
         raise PlanningError(f"{family}: {exc}") from None
     result = search(table)
     names = [table.operators[i].name for i in result.sequence]
-    last = result.sequence[-1]
-    final = table.equilibria[last][list(result.final_set)]
-    steps = []
-    for i in result.sequence:
-        op = table.operators[i]
-        steps.extend(Step(f, d) for f, d in zip(op.fields, table.durations[i]))
+    final = table.final_poses(result)
+    steps = table.steps(result.sequence)
     k = part.symmetry_order()
     predicted = Prediction(final, k, pos_tol, ang_tol, ("along_line",), angle)
     complete = goal == "orientation" and result.unique

@@ -204,10 +204,9 @@ def plan(
     ctx = device_context(device, workspace)
     if family != "auto" and family not in FAMILIES:
         raise PlanningError(f"unknown family {family!r} (choose auto, {', '.join(FAMILIES)})")
-    from .partial import GOALS, cannot_fix_reason, free_line_angle
+    from .partial import cannot_fix_reason, check_goal, free_line_angle
 
-    if opts.goal not in GOALS:
-        raise PlanningError(f"unknown goal {opts.goal!r} (choose {', '.join(GOALS)})")
+    check_goal(opts.goal)
     too_big = ctx.workspace.fit_refusal(part, ctx.name)
     if too_big:
         raise PlanningError(too_big)

@@ -83,12 +83,6 @@ def describe(
     return d
 
 
-def declare_parameters(node, table):
-    """Declare ``(name, default, description, describe-options)`` rows on ``node``."""
-    for name, default, text, options in table:
-        node.declare_parameter(name, default, describe(text, **options))
-
-
 def optional_parameter(node, name):
     """Value of a parameter declared without a default, or None while unset."""
     from rclpy.exceptions import ParameterUninitializedException

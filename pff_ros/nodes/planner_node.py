@@ -25,7 +25,7 @@ from std_srvs.srv import Trigger
 from ..core.devices import DEFAULT_DEVICE, device_names
 from ..core.library import default_part_name
 from ..core.part import Part
-from ..core.partial import GOALS
+from ..core.partial import check_goal
 from ..core.planner import FAMILIES
 from ..core.strategy import Strategy
 from .common import (
@@ -180,8 +180,8 @@ class PlannerNode(Node):
             try:
                 if p.name == "device":
                     node_device(p.value)
-                elif p.name == "goal" and p.value not in GOALS:
-                    raise ValueError(f"unknown goal {p.value!r} (choose {', '.join(GOALS)})")
+                elif p.name == "goal":
+                    check_goal(p.value)
                 elif p.name == "family" and p.value != "auto" and p.value not in FAMILIES:
                     raise ValueError(
                         f"unknown family {p.value!r} (choose auto, {', '.join(FAMILIES)})"
