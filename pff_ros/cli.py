@@ -642,7 +642,7 @@ def _add_cluster_options(s):
 def cmd_catalogue(args):
     from tqdm import tqdm
 
-    from .core.catalogue import RESULTS, catalogue_entries, run_catalogue, summary
+    from .core.catalogue import RESULTS, catalogue_entries, finished, run_catalogue, summary
     from .core.devices import DEFAULT_DEVICE
     from .core.distributed import work_executor
 
@@ -650,9 +650,8 @@ def cmd_catalogue(args):
     device = args.device or DEFAULT_DEVICE
     options = {"trials": args.trials, "seed": args.seed}
     bar = tqdm(total=len(entries), desc="catalogue", unit="part", disable=args.json)
-    from .core.catalogue import finished
-
-    bar.update(sum(e.name in finished(args.output) for e in entries))
+    done = finished(args.output)  # read the results file once, not once per part
+    bar.update(sum(e.name in done for e in entries))
 
     def progress(line):
         bar.update(1)

@@ -797,7 +797,6 @@ def field_from_json(obj, path="field", validated=False) -> Field:
 
         check(obj, "field", path)
     kind = obj["type"]
-    get = obj
 
     def p(k):
         return f"{path}.{k}"
@@ -806,69 +805,69 @@ def field_from_json(obj, path="field", validated=False) -> Field:
         return field_from_json(o, where, validated=True)
 
     if kind == "constant":
-        return Constant(vector(get["force"], p("force")))
+        return Constant(vector(obj["force"], p("force")))
     if kind == "squeeze":
         return Squeeze(
-            number(get["angle"], p("angle")),
-            vector(get["through"], p("through")),
-            number(get["magnitude"], p("magnitude")),
+            number(obj["angle"], p("angle")),
+            vector(obj["through"], p("through")),
+            number(obj["magnitude"], p("magnitude")),
         )
     if kind == "skewed":
-        eps = number(get["epsilon"], p("epsilon"))
+        eps = number(obj["epsilon"], p("epsilon"))
         return Skewed(
-            number(get["angle"], p("angle")),
-            vector(get["through"], p("through")),
+            number(obj["angle"], p("angle")),
+            vector(obj["through"], p("through")),
             eps,
-            number(get["magnitude"], p("magnitude")),
+            number(obj["magnitude"], p("magnitude")),
         )
     if kind == "radial":
-        return Radial(vector(get["center"], p("center")), number(get["magnitude"], p("magnitude")))
+        return Radial(vector(obj["center"], p("center")), number(obj["magnitude"], p("magnitude")))
     if kind == "coarse_radial":
         return CoarseRadial(
-            vector(get["center"], p("center")), number(get["magnitude"], p("magnitude"))
+            vector(obj["center"], p("center")), number(obj["magnitude"], p("magnitude"))
         )
     if kind == "linear_radial":
-        return LinearRadial(vector(get["center"], p("center")), number(get["gain"], p("gain")))
+        return LinearRadial(vector(obj["center"], p("center")), number(obj["gain"], p("gain")))
     if kind == "elliptic":
         return Elliptic(
-            vector(get["center"], p("center")),
-            vector(get["gains"], p("gains")),
-            number(get["angle"], p("angle")),
+            vector(obj["center"], p("center")),
+            vector(obj["gains"], p("gains")),
+            number(obj["angle"], p("angle")),
         )
     if kind == "nodal":
         return Nodal(
-            json_points(get["curve"], p("curve")), number(get["magnitude"], p("magnitude"))
+            json_points(obj["curve"], p("curve")), number(obj["magnitude"], p("magnitude"))
         )
     if kind == "sum":
-        terms = get["terms"]
+        terms = obj["terms"]
         return Sum([sub(t, f"{path}.terms[{i}]") for i, t in enumerate(terms)])
     if kind == "scaled":
         return Scaled(
-            number(get["factor"], p("factor")), sub(get["field"], p("field"))
+            number(obj["factor"], p("factor")), sub(obj["field"], p("field"))
         )
     if kind == "tiled":
-        shape = get["shape"]
+        shape = obj["shape"]
         return Tiled(
-            sub(get["field"], p("field")),
-            vector(get["origin"], p("origin")),
-            vector(get["cell"], p("cell")),
+            sub(obj["field"], p("field")),
+            vector(obj["origin"], p("origin")),
+            vector(obj["cell"], p("cell")),
             shape,
         )
     if kind == "zoned":
-        zones = get["fields"]
-        edges = get["edges"]
+        zones = obj["fields"]
+        edges = obj["edges"]
         if len(edges) != len(zones) + 1:
             raise ValueError(
                 f"{p('edges')}: expected {len(zones) + 1} numbers (one more than the fields)"
             )
-        y_range = vector(get["y_range"], p("y_range"))
+        y_range = vector(obj["y_range"], p("y_range"))
         return Zoned(
             [number(e, f"{path}.edges[{i}]") for i, e in enumerate(edges)],
             [sub(f, f"{path}.fields[{i}]") for i, f in enumerate(zones)],
             y_range[0],
             y_range[1],
         )
-    return Morph(sub(get["from"], p("from")), sub(get["to"], p("to")))
+    return Morph(sub(obj["from"], p("from")), sub(obj["to"], p("to")))
 
 
 def field_label(field):

@@ -100,16 +100,12 @@ class MassProperties:
 
 
 def json_polygons(value, path):
-    """Check the structure of a JSON ``polygons`` list before any use: a non-empty list
-    whose entries are rings ``[[x, y], ...]`` or lists of rings; numbers finite."""
-    if not isinstance(value, list) or not value:
-        raise ValueError(f"{path}: expected a non-empty list of polygons")
+    """Rings of finite ``[x, y]`` points from a ``polygons`` list whose structure the JSON
+    Schema has checked (each entry a ring, or a list of rings ``[exterior, hole, ...]``)."""
     out = []
     for i, entry in enumerate(value):
         p = f"{path}[{i}]"
-        if not isinstance(entry, list) or not entry:
-            raise ValueError(f"{p}: expected a ring [[x, y], ...] or a list of rings")
-        if isinstance(entry[0], list) and entry[0] and isinstance(entry[0][0], list):
+        if isinstance(entry[0][0], list):  # a list of rings
             out.append([points(r, f"{p}[{k}]", minimum=3) for k, r in enumerate(entry)])
         else:
             out.append(points(entry, p, minimum=3))

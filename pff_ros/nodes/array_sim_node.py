@@ -198,7 +198,7 @@ class ArraySimNode(Node):
         self.watchdog_tripped = False
         self.rejected = 0
         self.world = self._world(self._place(self.types))
-        self._previous = self.world.poses
+        self._previous, self._previous_time = self.world.poses, 0.0
         self._pending = {}
         self.add_on_set_parameters_callback(self._check_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
@@ -465,7 +465,7 @@ class ArraySimNode(Node):
         pairs = touching_pairs([world.parts[i] for i in active], poses[active], world.contact_gap)
         touching = sorted({int(active[i]) for pair in pairs for i in pair})
         prev = self._previous if len(self._previous) == len(poses) else poses
-        elapsed = max(world.time - getattr(self, "_previous_time", 0.0), 1e-9)  # simulated s
+        elapsed = max(world.time - self._previous_time, 1e-9)  # simulated s
         self._previous, self._previous_time = poses, world.time
         radius = np.array([p.mass.radius for p in world.parts])
         # not moving: slower than a thousandth of its radius per simulated second
