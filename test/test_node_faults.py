@@ -533,5 +533,27 @@ def test_the_planner_refuses_a_part_in_millimetres_with_the_sizes(rig):
         assert "20 mm x 20 mm" in r.reason and planner.part.name == "chip_4x2mm"
         metres = [v * 1e-3 for v in mm]
         assert planner.set_parameters([Parameter("part.vertices", value=metres)])[0].successful
+        r = planner.set_parameters([Parameter("goal", value="everything")])[0]
+        assert not r.successful and "unknown goal 'everything' (choose pose, orientation)" in (
+            r.reason)
     finally:
         planner.destroy_node()
+
+
+def test_the_planner_node_stops_a_plan_at_plan_timeout_and_plans_again(rig):
+    from pff_ros.nodes.planner_node import PlannerNode
+
+    planner = PlannerNode(context=rig.context, parameter_overrides=[
+        Parameter("plan_timeout", value=2.0), Parameter("trials", value=100000)])
+    nodes = InProcess(rig, planner)
+    try:
+        t0 = time.monotonic()
+        reply = rig.probe.call(Trigger, "/pff_planner/plan", timeout=60.0)
+        assert reply is not None and not reply.success
+        assert "planning took longer than 2 s (plan_timeout) and was stopped" in reply.message
+        assert time.monotonic() - t0 < 2.0 + 20.0
+        planner.set_parameters([Parameter("verify", value=False)])
+        again = rig.probe.call(Trigger, "/pff_planner/plan", timeout=120.0)
+        assert again is not None and again.success, again
+    finally:
+        nodes.close()

@@ -9,6 +9,7 @@ from pathlib import Path
 import jsonschema
 import pytest
 
+from pff_ros.core.fields import Field
 from pff_ros.core.library import load_part
 from pff_ros.core.planner import PlanOptions, plan
 from pff_ros.core.strategy import Strategy
@@ -66,3 +67,18 @@ def test_part_files_are_checked_against_the_part_definition(tmp_path):
     f.write_text(json.dumps(bad))
     with pytest.raises(ValueError, match="bad.json.holes: unknown key"):
         load_part(str(f))
+
+
+def test_the_schema_bounds_are_the_ones_the_code_enforces():
+    from pff_ros.core.strategy import MAX_STEP_DURATION, MAX_STEPS
+
+    assert SCHEMA["properties"]["steps"]["maxItems"] == MAX_STEPS
+    assert SCHEMA["$defs"]["step"]["properties"]["duration"]["maximum"] == MAX_STEP_DURATION
+    # every field type of the code, and no other, is in the schema
+    def leaves(cls):
+        return {c for sub in cls.__subclasses__() for c in {sub} | leaves(sub)}
+
+    names = {c.type_name for c in leaves(Field) if isinstance(getattr(c, "type_name", None), str)}
+    # less the base class and the realised actuator grid, which no strategy holds
+    assert set(SCHEMA["$defs"]["field"]["properties"]["type"]["enum"]) == names - {
+        "field", "grid"}

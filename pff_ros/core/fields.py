@@ -759,26 +759,7 @@ class Zoned(Field):
         }
 
 
-# ---------------------------------------------------------------- JSON schema
-_SCHEMA = {
-    "constant": {"force"},
-    "squeeze": {"angle", "through", "magnitude"},
-    "radial": {"center", "magnitude"},
-    "linear_radial": {"center", "gain"},
-    "elliptic": {"center", "gains", "angle"},
-    "skewed": {"angle", "through", "epsilon", "magnitude"},
-    "coarse_radial": {"center", "magnitude"},
-    "nodal": {"curve", "magnitude"},
-    "sum": {"terms"},
-    "scaled": {"factor", "field"},
-    "morph": {"from", "to"},
-    "tiled": {"field", "origin", "cell", "shape"},
-    "zoned": {"edges", "fields", "y_range"},
-}
-
-FIELD_TYPES = tuple(_SCHEMA)
-
-
+# ---------------------------------------------------------------- JSON form
 def field_from_json(obj, path="field", validated=False) -> Field:
     """Parse a field object of the ``pff_ros/strategy/1`` schema.
 
