@@ -70,6 +70,19 @@ def _children(pid):
         return []
 
 
+def _cpu_ticks(pids):
+    """CPU time (clock ticks, user + system) the processes have used so far."""
+    total = 0
+    for pid in pids:
+        try:
+            with open(f"/proc/{pid}/stat") as fh:
+                fields = fh.read().rsplit(")", 1)[1].split()
+            total += int(fields[11]) + int(fields[12])
+        except (FileNotFoundError, IndexError):
+            pass
+    return total
+
+
 def _wait(predicate, timeout, step=0.05):
     end = time.monotonic() + timeout
     while time.monotonic() < end:
@@ -98,8 +111,10 @@ def test_a_worker_killed_mid_plan_fails_the_request_in_bounded_time_and_is_resta
         # the worker's pool is up when it has children
         assert _wait(lambda: len(_children(pid)) >= 1, 60.0)
         pool = _children(pid)
+        busy = _cpu_ticks(pool)
         t, box = _plan_in_thread(worker, SLOW)
-        time.sleep(0.5)  # let the request reach the worker (the kill is the condition here)
+        # the request has reached the worker when its pool starts computing
+        assert _wait(lambda: _cpu_ticks(pool) > busy + 20, 60.0), "the plan never started"
         os.kill(pid, signal.SIGKILL)  # only the worker: its pool still holds the pipe
         killed = time.monotonic()
         t.join(timeout=15.0)
@@ -266,7 +281,7 @@ def test_a_burst_of_invalid_commands_is_throttled_and_good_commands_clear_the_er
 def test_the_compiler_fails_a_run_when_the_array_process_dies(rig):
     array = NodeProcess("pff_array", parts=1)
     compiler = FieldCompilerNode(context=rig.context, parameter_overrides=[
-        Parameter("array_timeout", value=1.0)])
+        Parameter("array_timeout", value=2.0)])
     nodes = InProcess(rig, compiler)
     try:
         p = rig.probe
@@ -276,13 +291,15 @@ def test_the_compiler_fails_a_run_when_the_array_process_dies(rig):
         assert p.wait_for(lambda: p.status.get("state") == "ready", 30.0), p.status
         assert p.call(Trigger, "/pff_field_compiler/execute").success
         assert p.wait_for(lambda: p.status.get("state") == "running", 10.0)
-        time.sleep(1.5)  # running with the array alive: not failed (the condition below)
+        # the array's poses keep arriving during the run, and the run goes on
+        started = compiler._run_started
+        assert _wait(lambda: (compiler._last_poses or 0.0) > started + 1.0, 20.0)
         assert p.status.get("state") == "running"
         array.stop(signal.SIGKILL)
         killed = time.monotonic()
         assert p.wait_for(lambda: p.status.get("state") == "failed", 10.0), p.status
         assert "the array is gone" in p.status["message"]
-        assert time.monotonic() - killed < 1.0 + 2.0
+        assert time.monotonic() - killed < 2.0 + 2.0
         assert p.wait_diag("pff_field_compiler", "the array is gone", 5.0)
     finally:
         nodes.close()
