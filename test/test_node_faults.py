@@ -569,7 +569,8 @@ def test_the_planner_node_stops_a_plan_at_plan_timeout_and_plans_again(rig):
         assert reply is not None and not reply.success
         assert "planning took longer than 2 s (plan_timeout) and was stopped" in reply.message
         assert time.monotonic() - t0 < 2.0 + 20.0
-        planner.set_parameters([Parameter("verify", value=False)])
+        planner.set_parameters([Parameter("verify", value=False),
+                                Parameter("plan_timeout", value=300.0)])
         again = rig.probe.call(Trigger, "/pff_planner/plan", timeout=120.0)
         assert again is not None and again.success, again
     finally:

@@ -74,11 +74,11 @@ def test_the_schema_bounds_are_the_ones_the_code_enforces():
 
     assert SCHEMA["properties"]["steps"]["maxItems"] == MAX_STEPS
     assert SCHEMA["$defs"]["step"]["properties"]["duration"]["maximum"] == MAX_STEP_DURATION
-    # every field type of the code, and no other, is in the schema
+    # every field type pff_ros.core.fields names (its classes are what a strategy holds;
+    # abstract helpers name none), and no other, is in the schema
     def leaves(cls):
         return {c for sub in cls.__subclasses__() for c in {sub} | leaves(sub)}
 
-    names = {c.type_name for c in leaves(Field) if isinstance(getattr(c, "type_name", None), str)}
-    # less the base class and the realised actuator grid, which no strategy holds
-    assert set(SCHEMA["$defs"]["field"]["properties"]["type"]["enum"]) == names - {
-        "field", "grid"}
+    names = {c.type_name for c in leaves(Field)
+             if c.__module__ == "pff_ros.core.fields" and "type_name" in vars(c)}
+    assert set(SCHEMA["$defs"]["field"]["properties"]["type"]["enum"]) == names
