@@ -35,27 +35,54 @@ def bisector_offsets(part: Part, psi, guess=None, rtol=1e-13, max_iter=80):
     -------
     offset, chord : ndarray (P,)
     """
+    offset, chord, _ = _bisect(part, psi, guess, rtol, max_iter, qu=False)
+    return offset, chord
+
+
+def _bisect(part, psi, guess, rtol, max_iter, qu):
+    """Bisector offsets and chords, and ``qu`` at the bisector when asked, computed in
+    blocks of poses that keep the heights of every edge in cache."""
     psi = np.atleast_1d(np.asarray(psi, dtype=float))
-    a, b = part.centered_edges
-    phi = -psi
+    guess = None if guess is None else np.broadcast_to(np.asarray(guess, dtype=float), psi.shape)
+    clip = part.line_clip
+    s = np.empty_like(psi)
+    chord = np.empty_like(psi)
+    q = np.empty_like(psi) if qu else None
+    for blk in integrals.pose_blocks(len(psi), len(clip.ax)):
+        lines = clip.heights(-psi[blk])
+        s[blk], chord[blk] = _newton_bisector(
+            part, clip, lines, None if guess is None else guess[blk], rtol, max_iter
+        )
+        if qu:
+            q[blk] = clip.moments(lines, s[blk], qu=True)[3]
+    return s, chord, q
+
+
+def _newton_bisector(part, clip, lines, guess, rtol, max_iter):
+    v0 = lines[2]
     area = part.mass.area
-    v_body = np.cos(phi)[:, None] * a[None, :, 1] - np.sin(phi)[:, None] * a[None, :, 0]
-    lo = -v_body.max(axis=1)
-    hi = -v_body.min(axis=1)
-    s = np.zeros_like(psi) if guess is None else np.clip(np.asarray(guess, dtype=float), lo, hi)
-    chord = np.zeros_like(psi)
-    active = np.arange(len(psi))
+    lo = -v0.max(axis=1)
+    hi = -v0.min(axis=1)
+    s = np.zeros(len(lo)) if guess is None else np.clip(guess, lo, hi)
+    chord = np.zeros(len(lo))
+    active = np.arange(len(lo))
     for _ in range(max_iter):
         if active.size == 0:
             break
-        ap, _, _, length = integrals.halfplane_moments(a, b, phi[active], s[active], chord=True)
+        ap, length, bend = clip.moments(lines, s[active], rows=active)
         g = ap - 0.5 * area
         chord[active] = length
         done = np.abs(g) <= rtol * area
         pos = g > 0
         hi[active] = np.where(pos, s[active], hi[active])
         lo[active] = np.where(~pos, s[active], lo[active])
-        newton = s[active] - g / np.where(length > 0, length, np.inf)
+        # the area is quadratic in the offset until the line meets a vertex: solve
+        # g + L d + bend d^2 / 2 = 0 for the root next to Newton's
+        disc = length * length - 2.0 * g * bend
+        root = length + np.sqrt(np.maximum(disc, 0.0))
+        step = np.where((disc >= 0) & (root > 0), -2.0 * g / np.where(root > 0, root, 1.0), 0.0)
+        step = np.where((disc >= 0) & (root > 0), step, -g / np.where(length > 0, length, np.inf))
+        newton = s[active] + step
         inside = (length > 0) & (newton > lo[active]) & (newton < hi[active])
         s[active] = np.where(
             done, s[active], np.where(inside, newton, 0.5 * (lo[active] + hi[active]))
@@ -68,10 +95,7 @@ def bisector_offsets(part: Part, psi, guess=None, rtol=1e-13, max_iter=80):
 def squeeze_moment(part: Part, psi, magnitude=1.0, guess=None):
     """Moment (N m) about the centroid at the bisector offset, for orientations ``psi``:
     the turn function is its sign (Def. 4).  Returns ``(moment, offset)``."""
-    psi = np.atleast_1d(np.asarray(psi, dtype=float))
-    offset, _ = bisector_offsets(part, psi, guess)
-    a, b = part.centered_edges
-    _, qu, _ = integrals.halfplane_moments(a, b, -psi, offset)
+    offset, _, qu = _bisect(part, psi, guess, 1e-13, 80, qu=True)
     return -2.0 * magnitude * qu, offset
 
 
@@ -289,18 +313,20 @@ class SqueezeAnalysis:
 
 
 def _vertex_break_detector(part, offsets_of):
-    a, _ = part.centered_edges
+    clip = part.line_clip
 
     def breaks(xw):
+        # a vertex changes side of the bisector between consecutive samples
         off = offsets_of(xw)
-        phi = -xw
-        v = (
-            np.cos(phi)[:, None] * a[None, :, 1]
-            - np.sin(phi)[:, None] * a[None, :, 0]
-            + off[:, None]
-        )
-        side = v >= 0
-        return np.any(side[:-1] != side[1:], axis=1)
+        out = np.zeros(len(xw) - 1, dtype=bool)
+        n = len(xw)
+        step = max(2, integrals.BLOCK_ELEMENTS // max(1, len(clip.ax)))
+        for start in range(0, n - 1, step - 1):
+            stop = min(n, start + step)
+            v = clip.heights(-xw[start:stop])[2]
+            side = v >= -off[start:stop, None]
+            out[start : stop - 1] = np.any(side[:-1] != side[1:], axis=1)
+        return out
 
     return breaks
 
@@ -382,31 +408,48 @@ def gripper_width(part: Part, psi):
 
 def gripper_squeeze_function(part: Part) -> SqueezeFunction:
     """Squeeze function of a frictionless parallel-jaw gripper (Goldberg 1993): the part
-    turns to decrease its width.  Between two consecutive edge-flush orientations the
-    width is one concave sinusoid, so minima (stable) sit at flush orientations and each
-    interval holds at most one interior maximum (unstable), found by golden section."""
+    turns to decrease its width, in O(m log m) for a hull of m vertices.
+
+    The width is ``(h_top - h_bottom) . (sin psi, cos psi)`` for the antipodal pair of
+    hull vertices touching the jaws (rotating calipers: each found by binary search over
+    the hull's sorted edge normals).  The pair changes only where a hull edge lies flush
+    with a jaw; between two such orientations the width is the concave sinusoid
+    ``|d| cos(psi - atan2(d_x, d_y))``, so its one interior maximum (unstable) is in
+    closed form, and the minima (stable) are the flush orientations where the width
+    falls on the left and rises on the right."""
     hull = np.asarray(part.geometry.convex_hull.exterior.coords)[:-1] - part.mass.centroid
+    if np.sum(cross2(hull, np.roll(hull, -1, axis=0))) < 0:
+        hull = hull[::-1]
     e = np.roll(hull, -1, axis=0) - hull
-    flush = np.unique(np.round(np.mod(-np.arctan2(e[:, 1], e[:, 0]), math.pi), 12))
-    eps = 1e-7
-    w0 = gripper_width(part, flush)
-    wl, wr = gripper_width(part, flush - eps), gripper_width(part, flush + eps)
-    stable = flush[(w0 < wl) & (w0 < wr)]
+    # outward normal angle of edge i (from hull[i] to hull[i+1]), unwrapped increasing
+    beta = np.unwrap(np.arctan2(-e[:, 0], e[:, 1]))
+    flush = np.unique(np.mod(-np.arctan2(e[:, 1], e[:, 0]), math.pi))
+    keep = np.append(np.diff(flush) > 1e-12, True)
+    if len(flush) > 1 and flush[0] + math.pi - flush[-1] <= 1e-12:
+        keep[-1] = False
+    flush = flush[keep]
     ends = np.append(flush[1:], flush[0] + math.pi)
-    unstable = []
-    golden = 0.5 * (math.sqrt(5.0) - 1.0)
-    for lo, hi in zip(flush, ends):
-        a, b = lo, hi
-        for _ in range(80):
-            c1, c2 = b - golden * (b - a), a + golden * (b - a)
-            if gripper_width(part, c1)[0] > gripper_width(part, c2)[0]:
-                b = c2
-            else:
-                a = c1
-        m = 0.5 * (a + b)
-        if lo + 1e-9 < m < hi - 1e-9:
-            unstable.append(m)
-    roots = np.concatenate([stable, np.mod(unstable, math.pi)])
+    mid = 0.5 * (flush + ends)
+
+    def support_vertex(phi):
+        # hull[i + 1] is extreme for normal directions between beta[i] and beta[i + 1]
+        rel = beta[0] + np.mod(phi - beta[0], TWO_PI)
+        i = np.searchsorted(beta, rel, side="right") - 1
+        return hull[(i + 1) % len(hull)]
+
+    phi = 0.5 * math.pi - mid  # the jaw normal (sin psi, cos psi) at angle phi
+    d = support_vertex(phi) - support_vertex(phi + math.pi)
+    peak = np.arctan2(d[:, 0], d[:, 1])  # width maximum of this piece's sinusoid
+    offset = np.mod(peak - mid + math.pi, TWO_PI) - math.pi  # in [-pi, pi)
+    half = 0.5 * (ends - flush)
+    inside = np.abs(offset) < half
+    unstable = np.mod(mid[inside] + offset[inside], math.pi)
+    # a piece falls at its right end when its peak is left of it, and rises at its left
+    # end when its peak is right of it; a flush orientation is stable between the two
+    falls_at_end = offset < half
+    rises_at_start = offset > -half
+    stable = flush[np.roll(falls_at_end, 1) & rises_at_start]
+    roots = np.concatenate([stable, unstable])
     slopes = np.concatenate([-np.ones(len(stable)), np.ones(len(unstable))])
     return SqueezeFunction.from_roots(roots, slopes, math.pi)
 

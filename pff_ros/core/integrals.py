@@ -89,6 +89,108 @@ def halfplane_moments(a, b, phi, offset, chord=False):
     return area, qu, qv
 
 
+class LineClip:
+    """:func:`halfplane_moments` (area, ``qu`` and chord) for many lines against one
+    boundary, at a few elementwise operations per pose-edge.
+
+    An edge wholly on the positive side contributes a trigonometric polynomial of the
+    line angle that does not depend on the offset: ``0.5 (u_a + u_b)(v_b - v_a)`` is a
+    quadratic and ``(u_a^2 + u_a u_b + u_b^2)(v_b - v_a) / 6`` a cubic form in
+    ``(cos phi, sin phi)``, whose coefficients are fixed per edge.  The sum over the edges
+    above the line is then one matrix product of the (poses x edges) mask with these
+    coefficients; only the few edges the line crosses are clipped one by one.
+    """
+
+    def __init__(self, a, b):
+        self.ax, self.ay = a[:, 0].copy(), a[:, 1].copy()
+        ax, ay, bx, by = self.ax, self.ay, b[:, 0], b[:, 1]
+        # the boundary is closed: every edge ends where another starts (rings)
+        order = np.lexsort((ay, ax))
+        key_a = ax[order] + 1j * ay[order]
+        pos = np.searchsorted(key_a.real, bx)  # candidates with equal x, then equal y
+        nxt = np.full(len(ax), -1)
+        for i in range(len(ax)):
+            j = pos[i]
+            while j < len(order) and key_a[j].real == bx[i]:
+                if key_a[j].imag == by[i]:
+                    nxt[i] = order[j]
+                    break
+                j += 1
+        if np.any(nxt < 0):
+            raise ValueError("LineClip needs a closed boundary (each edge ends where one starts)")
+        self.nxt = nxt
+        # columns whose next edge is not the next column (ring ends)
+        self.jumps = np.flatnonzero(nxt != np.arange(len(nxt)) + 1)
+        dx, dy = bx - ax, by - ay
+        sx, sy = ax + bx, ay + by
+        # 2 * area term: c^2 sx dy + c s (sy dy - sx dx) - s^2 sy dx
+        self.area_coef = 0.5 * np.column_stack([sx * dy, sy * dy - sx * dx, -sy * dx])
+        al = ax * ax + ax * bx + bx * bx
+        be = 2.0 * ax * ay + ax * by + ay * bx + 2.0 * bx * by
+        ga = ay * ay + ay * by + by * by
+        self.qu_coef = (
+            np.column_stack([al * dy, be * dy - al * dx, ga * dy - be * dx, -ga * dx]) / 6.0
+        )
+
+    def heights(self, phi):
+        """Per pose, ``(cos, sin, v)``: ``v`` (P, E) is the height of each edge's start
+        above the line at zero offset."""
+        c, s = np.cos(phi), np.sin(phi)
+        return c, s, c[:, None] * self.ay - s[:, None] * self.ax
+
+    def moments(self, lines, offset, rows=None, qu=False):
+        """Area above the line, chord length ``L = d area / d offset``, its derivative
+        ``d L / d offset`` and (``qu=True``) ``qu``, per pose.
+
+        ``lines`` is :meth:`heights`' result; ``rows`` selects poses of it (default all),
+        and ``offset`` is given per selected pose.  The dense part sums the coefficients
+        of every edge whose start is above the line; the edges the line crosses are then
+        corrected (their full term removed where they start above, the clipped term
+        added).
+        """
+        c, s, v0 = lines
+        if rows is not None:
+            c, s, v0 = c[rows], s[rows], v0[rows]
+        offset = np.asarray(offset, dtype=float)
+        n = len(c)
+        ina = v0 >= -offset[:, None]
+        cross = np.empty_like(ina)
+        np.not_equal(ina[:, :-1], ina[:, 1:], out=cross[:, :-1])
+        j = self.jumps
+        cross[:, j] = ina[:, j] != ina[:, self.nxt[j]]
+        above = ina.astype(float)
+        cc, cs, ss = c * c, c * s, s * s
+        fa = above @ self.area_coef
+        area = fa[:, 0] * cc + fa[:, 1] * cs + fa[:, 2] * ss
+        k, e = np.nonzero(cross)
+        ck, sk, ok = c[k], s[k], offset[k]
+        en = self.nxt[e]
+        ua = ck * self.ax[e] + sk * self.ay[e]
+        ub = ck * self.ax[en] + sk * self.ay[en]
+        va = v0[k, e] + ok
+        vb = v0[k, en] + ok
+        slope = (ub - ua) / (va - vb)
+        ux = ua + va * slope
+        a_in = ina[k, e]
+        u1 = np.where(a_in, ua, ux)
+        v1 = np.where(a_in, va, 0.0)
+        u2 = np.where(a_in, ux, ub)
+        v2 = np.where(a_in, 0.0, vb)
+        dvc = v2 - v1
+        whole = np.where(a_in, vb - va, 0.0)  # the full term counted by the dense part
+        area += np.bincount(k, 0.5 * ((u1 + u2) * dvc - (ua + ub) * whole), minlength=n)
+        sign = np.where(a_in, -1.0, 1.0)
+        length = np.bincount(k, sign * ux, minlength=n)
+        bend = np.bincount(k, sign * slope, minlength=n)
+        if not qu:
+            return area, length, bend
+        fq = above @ self.qu_coef
+        q = fq[:, 0] * cc * c + fq[:, 1] * cc * s + fq[:, 2] * c * ss + fq[:, 3] * ss * s
+        clipped = (u1 * u1 + u1 * u2 + u2 * u2) * dvc - (ua * ua + ua * ub + ub * ub) * whole
+        q += np.bincount(k, clipped / 6.0, minlength=n)
+        return area, length, bend, q
+
+
 def distance_edge_integrals(ax, ay, bx, by):
     """For edges from ``a`` to ``b`` (coordinates relative to a centre c, any equal
     shapes), the exact integrals ``I = int_0^1 |p(t) - c| dt`` and the constant

@@ -197,6 +197,13 @@ class Part:
         return self._edge_a, self._edge_b
 
     @cached_property
+    def line_clip(self):
+        """The boundary prepared for clipping by many lines (:class:`LineClip`)."""
+        from .integrals import LineClip
+
+        return LineClip(*self.centered_edges)
+
+    @cached_property
     def centered_edges(self):
         """Boundary edges relative to the centroid, body axes, ``(a, b)`` each ``(E, 2)``."""
         c = self.mass.centroid
@@ -305,13 +312,13 @@ class Part:
     # ------------------------------------------------------------------ symmetry
     def symmetry_order(self, tol=1e-3, max_order=360):
         """Largest k such that rotating the part by 2*pi/k about its centroid maps it
-        onto itself up to a symmetric-difference area of ``tol * area``.
+        onto itself, every vertex landing within ``tol * r_P`` of a vertex.
 
-        Complex moments ``mu_d = int (z - z_c)^d conj(z - z_c) dA`` (z scaled by r_P)
-        rule out k quickly: a rotation by 2 pi / k multiplies mu_d by
-        ``exp(i (d - 1) 2 pi / k)`` and changes it by at most the symmetric-difference
-        area, so ``|mu_d| * 2 |sin(pi (d - 1) / k)| <= 2 tol A`` must hold; survivors
-        are confirmed with shapely, largest k first.
+        A rotation symmetry permutes the corners (collinear vertices dropped) in orbits
+        of k, so k divides their number N and only the divisors of N are tried, largest
+        first.  For each, the rotated corners are matched to their nearest corners (a
+        k-d tree), and the match must be one-to-one and carry every edge to an edge:
+        O(N log N) per divisor, O(N log N d(N)) in all.
         """
         cached = self.__dict__.setdefault("_sym_cache", {})
         key = (tol, max_order)
@@ -320,93 +327,49 @@ class Part:
         return cached[key]
 
     def _symmetry_order(self, tol, max_order):
+        from scipy.spatial import cKDTree
+
         mp = self.mass
-        r = mp.radius
-        kmax = int(
-            min(
-                max_order,
-                max(len(np.asarray(p.exterior.coords)) - 1 for p in self.pads) * len(self.pads),
-            )
-        )
-        dmax = min(kmax, 64)
-        mu = _complex_moments(
-            (self._edge_a - mp.centroid) / r, (self._edge_b - mp.centroid) / r, dmax
-        )
-        area_n = mp.area / r**2
-        budget = 2.0 * tol * area_n  # slack 2 over the rigorous bound
-        target = mp.area * tol
-        orders = np.arange(dmax)  # mu[d-1] turns by exp(i (d-1) beta) under a rotation by beta
-        raster = None
-        for k in range(kmax, 1, -1):
-            # a rotation by 2 pi / k turns mu_d by d 2 pi / k: |mu_d| |2 sin(pi d / k)| <= S
-            off = (orders % k) != 0
-            factor = 2.0 * np.abs(np.sin(math.pi * orders[off] / k))
-            if np.any(np.abs(mu[off]) * factor > budget):
+        eps = tol * mp.radius
+        corners, following = _corners(self.pads, eps)
+        n = len(corners)
+        rel = corners - mp.centroid
+        tree = cKDTree(rel)
+        divisors = [k for k in range(min(n, max_order), 1, -1) if n % k == 0]
+        probe = np.linspace(0, n - 1, min(n, 8)).astype(int)
+        for k in divisors:
+            c, s = math.cos(2.0 * math.pi / k), math.sin(2.0 * math.pi / k)
+            rot = np.array([[c, -s], [s, c]])
+            if tree.query(rel[probe] @ rot.T)[0].max() > eps:
+                continue  # a few corners rule most orders out
+            dist, mate = tree.query(rel @ rot.T)
+            if dist.max() > eps or len(np.unique(mate)) != n:
                 continue
-            if raster is None:
-                raster = _PolarRaster(
-                    self.geometry, mp.centroid, r, angles=max(2880, 8 * self.n_vertices)
-                )
-            if raster.rotation_difference(k) > target + raster.slack:
-                continue
-            rotated = affinity.rotate(
-                self.geometry, 2.0 * math.pi / k, origin=tuple(mp.centroid), use_radians=True
-            )
-            if self.geometry.symmetric_difference(rotated).area <= target:
+            if np.array_equal(mate[following], following[mate]):
                 return k
         return 1
 
 
-class _PolarRaster:
-    """The part sampled on a polar grid about its centroid (48 radii x ``angles``).
-    ``rotation_difference(k)`` estimates the symmetric-difference area between the part
-    and its rotation by 2 pi / k.  Both images share the radial sampling, so the only
-    sampling error is the linear interpolation of a fractional angular shift, at most one
-    angular cell along the boundary: ``slack = perimeter * r_P * dphi``.  The test then
-    only rejects rotations that are clearly not symmetries."""
-
-    def __init__(self, geometry, centre, radius, radii=48, angles=2880):
-        self.dr = radius / radii
-        self.dphi = 2.0 * math.pi / angles
-        r = (np.arange(radii) + 0.5) * self.dr
-        phi = np.arange(angles) * self.dphi
-        x = centre[0] + r[:, None] * np.cos(phi)[None, :]
-        y = centre[1] + r[:, None] * np.sin(phi)[None, :]
-        self.inside = shapely.contains_xy(geometry, x, y).astype(float)
-        self.weight = (r * self.dr * self.dphi)[:, None]
-        self.slack = geometry.length * radius * self.dphi
-
-    def rotation_difference(self, k):
-        shift = self.inside.shape[1] / k
-        whole = int(math.floor(shift))
-        frac = shift - whole
-        rolled = (1.0 - frac) * np.roll(self.inside, whole, axis=1) + frac * np.roll(
-            self.inside, whole + 1, axis=1
-        )
-        return float((np.abs(rolled - self.inside) * self.weight).sum())
-
-
-def _complex_moments(a, b, dmax):
-    """mu_d = int z^d conj(z) dA for d = 1..dmax over the region bounded by edges a->b.
-
-    Green's theorem: int f dA = (1/2i) oint F dz with dF/dzbar = f; here
-    F = z^d zbar^2 / 2.  Gauss-Legendre on each straight edge is exact (degree d+2).
-    """
-    npts = dmax // 2 + 3
-    t, w = np.polynomial.legendre.leggauss(npts)
-    t = 0.5 * (t + 1.0)
-    w = 0.5 * w
-    za = a[:, 0] + 1j * a[:, 1]
-    zb = b[:, 0] + 1j * b[:, 1]
-    z = za[:, None] + (zb - za)[:, None] * t[None, :]
-    dz = (zb - za)[:, None] * w[None, :]
-    base = (np.conj(z) ** 2 / 2.0) * dz / 2j
-    out = np.empty(dmax, dtype=complex)
-    zp = z.copy()
-    for d in range(1, dmax + 1):
-        out[d - 1] = (zp * base).sum()
-        zp *= z
-    return out
+def _corners(pads, eps):
+    """The corners of every ring of ``pads`` (vertices further than ``eps`` from the
+    chord of their neighbours) and, for each, the index of the next corner on its ring."""
+    points, following = [], []
+    total = 0
+    for poly in pads:
+        for ring in [poly.exterior, *poly.interiors]:
+            xy = np.asarray(ring.coords)[:-1]
+            prev, nxt = np.roll(xy, 1, axis=0), np.roll(xy, -1, axis=0)
+            chord = nxt - prev
+            length = np.hypot(chord[:, 0], chord[:, 1])
+            off = np.abs(cross2(chord, xy - prev)) / np.where(length > 0, length, 1.0)
+            keep = xy[(off > eps) | (length == 0)]
+            if len(keep) < 3:
+                keep = xy
+            m = len(keep)
+            points.append(keep)
+            following.append(total + (np.arange(m) + 1) % m)
+            total += m
+    return np.concatenate(points), np.concatenate(following)
 
 
 def _rings_from_shapely(geom):
