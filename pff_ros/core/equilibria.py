@@ -35,43 +35,48 @@ def bisector_offsets(part: Part, psi, guess=None, rtol=1e-13, max_iter=80):
     -------
     offset, chord : ndarray (P,)
     """
-    offset, chord, _ = _bisect(part, psi, guess, rtol, max_iter, qu=False)
+    offset, chord, _ = _bisect(part, psi, guess, rtol, max_iter)
     return offset, chord
 
 
-def _bisect(part, psi, guess, rtol, max_iter, qu):
-    """Bisector offsets and chords, and ``qu`` at the bisector when asked, computed in
-    blocks of poses that keep the heights of every edge in cache."""
+def _bisect(part, psi, guess, rtol, max_iter):
+    """Bisector offsets and chords, and ``qu`` at the bisector, computed in blocks of
+    poses that keep the heights of every edge in cache."""
     psi = np.atleast_1d(np.asarray(psi, dtype=float))
     guess = None if guess is None else np.broadcast_to(np.asarray(guess, dtype=float), psi.shape)
     clip = part.line_clip
     s = np.empty_like(psi)
     chord = np.empty_like(psi)
-    q = np.empty_like(psi) if qu else None
+    q = np.empty_like(psi)
     for blk in integrals.pose_blocks(len(psi), len(clip.ax)):
-        lines = clip.heights(-psi[blk])
-        s[blk], chord[blk] = _newton_bisector(
-            part, clip, lines, None if guess is None else guess[blk], rtol, max_iter
+        s[blk], chord[blk], q[blk] = _newton_bisector(
+            part, clip, clip.heights(-psi[blk]), None if guess is None else guess[blk],
+            rtol, max_iter,
         )
-        if qu:
-            q[blk] = clip.moments(lines, s[blk], qu=True)[3]
     return s, chord, q
 
 
 def _newton_bisector(part, clip, lines, guess, rtol, max_iter):
+    """Safeguarded Newton on the piecewise quadratic area.  A step that meets no vertex
+    (the count of vertices above the line is unchanged) lands on the bisector exactly, and
+    the chord and ``qu`` there follow from the crossed edges without another clip."""
     v0 = lines[2]
     area = part.mass.area
     lo = -v0.max(axis=1)
     hi = -v0.min(axis=1)
     s = np.zeros(len(lo)) if guess is None else np.clip(guess, lo, hi)
     chord = np.zeros(len(lo))
+    q = np.zeros(len(lo))
     active = np.arange(len(lo))
     for _ in range(max_iter):
         if active.size == 0:
             break
-        ap, length, bend = clip.moments(lines, s[active], rows=active)
+        everyone = active.size == len(lo)  # no copies of the heights while all are open
+        ap, length, bend, qu, cross = clip.moments(
+            lines, s[active], rows=None if everyone else active, qu=True, detail=True
+        )
         g = ap - 0.5 * area
-        chord[active] = length
+        chord[active], q[active] = length, qu
         done = np.abs(g) <= rtol * area
         pos = g > 0
         hi[active] = np.where(pos, s[active], hi[active])
@@ -80,22 +85,35 @@ def _newton_bisector(part, clip, lines, guess, rtol, max_iter):
         # g + L d + bend d^2 / 2 = 0 for the root next to Newton's
         disc = length * length - 2.0 * g * bend
         root = length + np.sqrt(np.maximum(disc, 0.0))
-        step = np.where((disc >= 0) & (root > 0), -2.0 * g / np.where(root > 0, root, 1.0), 0.0)
-        step = np.where((disc >= 0) & (root > 0), step, -g / np.where(length > 0, length, np.inf))
+        quadratic = (disc >= 0) & (root > 0)
+        step = np.where(quadratic, -2.0 * g / np.where(root > 0, root, 1.0), 0.0)
+        step = np.where(quadratic, step, -g / np.where(length > 0, length, np.inf))
         newton = s[active] + step
         inside = (length > 0) & (newton > lo[active]) & (newton < hi[active])
+        exact = inside & quadratic & ~done
+        if exact.any():
+            if everyone:
+                above = np.count_nonzero(v0 >= -newton[:, None], axis=1)
+                exact &= above == cross.above
+            else:
+                rows = active[exact]
+                above = np.count_nonzero(v0[rows] >= -newton[exact][:, None], axis=1)
+                exact[exact] = above == cross.above[exact]
+            d = np.where(exact, step, 0.0)
+            q[active[exact]] = (qu + cross.qu_change(d))[exact]
+            chord[active[exact]] = (length + bend * d)[exact]
         s[active] = np.where(
             done, s[active], np.where(inside, newton, 0.5 * (lo[active] + hi[active]))
         )
         narrow = (hi[active] - lo[active]) <= 1e-15 * part.mass.radius
-        active = active[~(done | narrow)]
-    return s, chord
+        active = active[~(done | narrow | exact)]
+    return s, chord, q
 
 
 def squeeze_moment(part: Part, psi, magnitude=1.0, guess=None):
     """Moment (N m) about the centroid at the bisector offset, for orientations ``psi``:
     the turn function is its sign (Def. 4).  Returns ``(moment, offset)``."""
-    offset, _, qu = _bisect(part, psi, guess, 1e-13, 80, qu=True)
+    offset, _, qu = _bisect(part, psi, guess, 1e-13, 80)
     return -2.0 * magnitude * qu, offset
 
 

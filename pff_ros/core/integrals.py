@@ -119,12 +119,16 @@ class LineClip:
         if np.any(nxt < 0):
             raise ValueError("LineClip needs a closed boundary (each edge ends where one starts)")
         self.nxt = nxt
+        self.basis = np.vstack([ay, ax])  # heights are [cos, -sin] @ basis
         # columns whose next edge is not the next column (ring ends)
         self.jumps = np.flatnonzero(nxt != np.arange(len(nxt)) + 1)
         dx, dy = bx - ax, by - ay
         sx, sy = ax + bx, ay + by
         # 2 * area term: c^2 sx dy + c s (sy dy - sx dx) - s^2 sy dx
-        self.area_coef = 0.5 * np.column_stack([sx * dy, sy * dy - sx * dx, -sy * dx])
+        # the last column counts the edges (vertices) above the line
+        self.area_coef = np.column_stack(
+            [0.5 * sx * dy, 0.5 * (sy * dy - sx * dx), -0.5 * sy * dx, np.ones(len(ax))]
+        )
         al = ax * ax + ax * bx + bx * bx
         be = 2.0 * ax * ay + ax * by + ay * bx + 2.0 * bx * by
         ga = ay * ay + ay * by + by * by
@@ -136,9 +140,9 @@ class LineClip:
         """Per pose, ``(cos, sin, v)``: ``v`` (P, E) is the height of each edge's start
         above the line at zero offset."""
         c, s = np.cos(phi), np.sin(phi)
-        return c, s, c[:, None] * self.ay - s[:, None] * self.ax
+        return c, s, np.column_stack([c, -s]) @ self.basis
 
-    def moments(self, lines, offset, rows=None, qu=False):
+    def moments(self, lines, offset, rows=None, qu=False, detail=False):
         """Area above the line, chord length ``L = d area / d offset``, its derivative
         ``d L / d offset`` and (``qu=True``) ``qu``, per pose.
 
@@ -146,7 +150,8 @@ class LineClip:
         and ``offset`` is given per selected pose.  The dense part sums the coefficients
         of every edge whose start is above the line; the edges the line crosses are then
         corrected (their full term removed where they start above, the clipped term
-        added).
+        added).  ``detail=True`` appends a :class:`Crossings` (with ``qu``), from which
+        the moments at a nearby offset follow while the line meets no vertex.
         """
         c, s, v0 = lines
         if rows is not None:
@@ -188,7 +193,26 @@ class LineClip:
         q = fq[:, 0] * cc * c + fq[:, 1] * cc * s + fq[:, 2] * c * ss + fq[:, 3] * ss * s
         clipped = (u1 * u1 + u1 * u2 + u2 * u2) * dvc - (ua * ua + ua * ub + ub * ub) * whole
         q += np.bincount(k, clipped / 6.0, minlength=n)
-        return area, length, bend, q
+        if not detail:
+            return area, length, bend, q
+        return area, length, bend, q, Crossings(k, sign, ux, slope, fa[:, 3], n)
+
+
+class Crossings:
+    """The edges a line crosses (pose index ``k``, ``sign`` +1 going up, the crossing
+    abscissa ``u`` and its rate ``slope`` per unit offset) and the number of vertices
+    above it per pose: enough to move the line by ``delta`` without meeting a vertex."""
+
+    def __init__(self, k, sign, u, slope, above, n):
+        self.k, self.sign, self.u, self.slope, self.above, self.n = k, sign, u, slope, above, n
+
+    def qu_change(self, delta):
+        """Change of ``qu`` when each pose's line moves by ``delta`` (m), exact while no
+        vertex is met: ``d qu / d offset = sum sign u^2 / 2`` with ``u`` linear."""
+        d = delta[self.k]
+        u, m = self.u, self.slope
+        terms = 0.5 * self.sign * (u * u * d + u * m * d * d + m * m * d * d * d / 3.0)
+        return np.bincount(self.k, terms, minlength=self.n)
 
 
 def distance_edge_integrals(ax, ay, bx, by):
