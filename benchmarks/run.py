@@ -15,6 +15,7 @@ from benchmarks.common import machine
 MODULES = [
     "benchmarks.bench_core",
     "benchmarks.bench_planning",
+    "benchmarks.bench_orienting",
     "benchmarks.bench_devices",
     "benchmarks.bench_nodes",
     "benchmarks.bench_robustness",

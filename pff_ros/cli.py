@@ -128,6 +128,44 @@ def cmd_equilibria(args):
     return 0
 
 
+def cmd_orient(args):
+    import time
+
+    from .core.orienting import orient
+
+    results = []
+    for spec in args.parts:
+        start = time.perf_counter()
+        part = _load_sized_part(spec)
+        o = orient(
+            part,
+            args.model,
+            None if args.min_clearance is None else math.radians(args.min_clearance),
+        )
+        results.append(
+            {
+                "part": spec,
+                "model": o.model,
+                "symmetry_order": o.symmetry_order,
+                "angles": [float(a) for a in o.plan.angles],
+                "final": o.plan.final_theta,
+                "clearance": o.plan.clearance,
+                "time_s": time.perf_counter() - start,
+            }
+        )
+    lines = []
+    for r in results:
+        angles = ", ".join(f"{math.degrees(a):.3f}" for a in r["angles"])
+        lines.append(
+            f"{r['part']} ({r['model']}, symmetry {r['symmetry_order']}): squeeze at "
+            f"[{angles}] deg -> {math.degrees(r['final']):.3f} deg mod "
+            f"{360 / math.lcm(r['symmetry_order'], 2):g}, clearance "
+            f"{math.degrees(r['clearance']):.3f} deg, {r['time_s'] * 1e3:.1f} ms"
+        )
+    _emit(args, {"results": results}, "\n".join(lines))
+    return 0
+
+
 def cmd_plan(args):
     from .core.devices import load_device
     from .core.planner import PlanOptions, plan
@@ -135,7 +173,11 @@ def cmd_plan(args):
     part = load_part(args.part or default_part_name())
     device = load_device(args.device)
     opts = PlanOptions(
-        verify=not args.no_verify, trials=args.trials, seed=args.seed, goal=args.goal
+        verify=not args.no_verify,
+        trials=args.trials,
+        seed=args.seed,
+        goal=args.goal,
+        min_clearance=None if args.min_clearance is None else math.radians(args.min_clearance),
     )
     bar = Progress("plan", not args.json)
     result = plan(part, device=device, family=args.family, options=opts, progress=bar)
@@ -162,6 +204,12 @@ def cmd_plan(args):
             f"  predicted pose x {pose[0] * 1e3:+.4f} mm  y {pose[1] * 1e3:+.4f} mm  "
             f"theta {math.degrees(pose[2]):.3f} deg (mod {360 / s.predicted.symmetry_order:g})"
             + ("" if share is None else f"  share {share:.1%}")
+        )
+    clearance = s.metadata.get("clearance")
+    if clearance:
+        print(
+            f"  clearance: {math.degrees(clearance['min']):.3f} deg of orientation error "
+            "before every squeeze"
         )
     if s.metadata.get("complete") is False:
         print(f"  incomplete: {s.metadata.get('reason')}")
@@ -733,6 +781,7 @@ FRACTION = _number(float, 0.0, 1.0)
 NONNEGATIVE = _number(float, 0.0)
 POSITIVE = _number(float, 0.0, low_open=True)
 FINITE = _number(float)
+CLEARANCE = _number(float, 0.0, 90.0, high_open=True)  # degrees: below half a turn of pi
 
 
 def build_parser():
@@ -798,12 +847,40 @@ def build_parser():
         "cannot fix it (row-controlled arrays); out of reach: the best reachable result, "
         "metadata.complete false",
     )
+    s.add_argument(
+        "--min-clearance",
+        type=CLEARANCE,
+        metavar="DEG",
+        help="orientation error (degrees) squeeze plans must tolerate before every squeeze; "
+        "up to two extra squeezes may be spent on it (default: the largest clearance of the "
+        "shortest plans)",
+    )
     s.add_argument("--trials", type=COUNT, default=200, help="verification starts")
     s.add_argument("--seed", type=SEED, default=0)
     s.add_argument("--no-verify", action="store_true", help="skip verification")
     s.add_argument("--output", help="also write the strategy JSON to this file")
     s.add_argument("--json", action="store_true")
     s.set_defaults(func=cmd_plan)
+
+    s = sub.add_parser(
+        "orient",
+        help="squeeze plans that orient parts (field or gripper model), no positioning",
+        description="Goldberg's sensorless orienting plans of greatest clearance.  angles: "
+        "squeeze-line (jaw) directions in the world frame (rad), in order; final: the body "
+        "orientation after the last squeeze, in [0, 2 pi / lcm(k, 2)); clearance: the "
+        "orientation error (rad) tolerated before every squeeze.  The gripper model sees "
+        "the convex hull, so k is the hull's symmetry there.",
+    )
+    s.add_argument("parts", nargs="+", metavar="PART")
+    s.add_argument("--model", choices=["field", "gripper"], default="field")
+    s.add_argument(
+        "--min-clearance",
+        type=CLEARANCE,
+        metavar="DEG",
+        help="clearance (degrees) to keep, with up to two extra squeezes",
+    )
+    s.add_argument("--json", action="store_true")
+    s.set_defaults(func=cmd_orient)
 
     s = sub.add_parser("simulate", help="simulate a strategy from given start poses")
     s.add_argument("strategy", help="strategy JSON file")

@@ -226,8 +226,13 @@ def test_bad_part_inputs_and_parameters(rig):
         [Parameter("family", value="squeeze"), Parameter("part.name", value="rect_3x1")]
     )
     assert all(x.successful for x in r)
+    r = b.planner.set_parameters([Parameter("min_clearance", value=95.0)])[0]
+    assert not r.successful  # degrees, below 90
+    r = b.planner.set_parameters([Parameter("min_clearance", value=30.0)])[0]
+    assert r.successful
     res = w.call(Trigger, "/pff_planner/plan")
     assert res.success and json.loads(res.message)["family"] == "squeeze"
+    assert json.loads(res.message)["metadata"]["clearance"]["min"] >= math.radians(30.0)
     poly = json.loads(res.message)["part"]["polygons"][0]
     assert np.ptp(np.array(poly)[:, 0]) == pytest.approx(0.003)
 

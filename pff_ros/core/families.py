@@ -31,21 +31,32 @@ from .plan_context import DeviceContext, PlanningError, PlanOptions, plan_tolera
 from .strategy import Prediction, Step, Strategy
 
 
-def orienting_plan(part, analysis, family):
-    """Goldberg's plan on an analysis' squeeze function, reduced by the part's symmetry:
+def orienting_plan(part, analysis, family, opts=PlanOptions()):
+    """Goldberg's maximum-clearance plan on an analysis' squeeze function, reduced by the
+    part's symmetry (keeping ``opts.min_clearance`` if set):
     ``(period, k, reduced function, plan)``."""
     if analysis.neutral:
         raise PlanningError(f"{family}: the part has no isolated orientation equilibria (neutral)")
     period, k = symmetry_period(part)
     func = analysis.function.reduced(period)
-    return period, k, func, plan_orienting(func)
+    try:
+        return period, k, func, plan_orienting(func, opts.min_clearance)
+    except ValueError as exc:
+        raise PlanningError(f"{family}: {exc}") from None
+
+
+def _clearance_note(plan_):
+    return (
+        f"clearance {np.degrees(plan_.clearance):.3g} deg: orientation errors up to it "
+        "before every squeeze leave the outcome unchanged"
+    )
 
 
 def squeeze_family(part: Part, ctx: DeviceContext, opts=PlanOptions()):
     """Goldberg's plan on the field squeeze function (2Phase), plus the orthogonal squeeze
     of §6.2 footnote 6 so that the position is unique too."""
     analysis = squeeze_analysis(part)
-    period, k, func, plan_ = orienting_plan(part, analysis, "squeeze")
+    period, k, func, plan_ = orienting_plan(part, analysis, "squeeze", opts)
     c, m = tuple(ctx.centre), ctx.magnitude
     fields = [Squeeze(a, c, m) for a in plan_.angles]
     extra = near_unstable_starts(
@@ -58,9 +69,12 @@ def squeeze_family(part: Part, ctx: DeviceContext, opts=PlanOptions()):
         f"Goldberg plan of {len(plan_.angles)} squeeze(s) on a squeeze function with "
         f"{analysis.function.n} "
         f"stable orientations per pi; orientation known modulo {math.degrees(period):.1f} deg",
+        _clearance_note(plan_),
         how,
     ]
-    return size_strategy(part, fields, "squeeze", ctx, opts, notes, first_extra=extra)
+    strategy = size_strategy(part, fields, "squeeze", ctx, opts, notes, first_extra=extra)
+    strategy.metadata["clearance"] = plan_.clearance_json()
+    return strategy
 
 
 MIN_MARGIN = math.radians(5.0)
@@ -226,7 +240,7 @@ def radial_family(part: Part, ctx: DeviceContext, opts=PlanOptions(), morph=Fals
     off the centroid), aimed across the pivot arm, then picks one, and a last R centres
     the pivot.  ``morph``: each step morphs continuously into the next (§6.1)."""
     analysis = radial_squeeze_analysis(part)
-    period, k, func, plan_ = orienting_plan(part, analysis, "radial")
+    period, k, func, plan_ = orienting_plan(part, analysis, "radial", opts)
     c, m, d = tuple(ctx.centre), ctx.magnitude, opts.delta
     steps = [Radial(c, m) + d * Squeeze(a, c, m) for a in plan_.angles]
     extra = near_unstable_starts(
@@ -237,7 +251,8 @@ def radial_family(part: Part, ctx: DeviceContext, opts=PlanOptions(), morph=Fals
         f"Goldberg plan of {len(plan_.angles)} R + {d:g} S step(s); pivot at body point "
         f"{np.round(analysis.pivot * 1e3, 4).tolist()} mm, kept within {eps * 1e3:.4f} mm of "
         "the centre "
-        f"(delta * A / stiffness)"
+        f"(delta * A / stiffness)",
+        _clearance_note(plan_),
     ]
     offset = np.linalg.norm(analysis.pivot - part.mass.centroid)
     if k % 2 == 1:
@@ -268,6 +283,7 @@ def radial_family(part: Part, ctx: DeviceContext, opts=PlanOptions(), morph=Fals
             )
     steps.append(Radial(c, m))
     strategy = size_strategy(part, steps, "radial", ctx, opts, notes, first_extra=extra)
+    strategy.metadata["clearance"] = plan_.clearance_json()
     if not morph:
         return strategy
     morphed = [

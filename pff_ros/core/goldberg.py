@@ -1,10 +1,20 @@
-"""Goldberg's sensorless orienting planner for monotone step squeeze functions (1993).
+"""Goldberg's sensorless orienting planner for monotone step squeeze functions (1993),
+with the clearance of a plan against orientation error.
 
-Backward chaining over pre-image intervals: ``Theta_1`` is the widest interval a single
-squeeze collapses to one orientation; ``Theta_(i+1)`` is the widest interval whose image
-spreads over strictly less than ``|Theta_i|``; the plan ends when an interval covers a
-whole period.  Each step's angle is then chosen so that the previous image lands in the
-middle of the next interval (the largest margin against orientation error).
+Backward chaining over pre-image intervals: ``Theta_1`` is the widest run of steps a
+single squeeze collapses to one orientation; ``Theta_(i+1)`` is the widest run whose image
+spreads over less than ``|Theta_i| - 2 eps``; the plan ends when a run covers a whole
+period.  For a fixed margin ``eps`` this greedy chain is the shortest (a wider target
+admits more predecessors), so the largest margin a plan of a given length can keep is
+found by bisection on ``eps``.  Each step's angle puts the previous image in the middle
+of the next run.
+
+The *clearance* of a plan is the largest orientation error ``eps`` such that, whatever
+the part's orientation is off by (up to ``eps``) before every step, the plan still ends
+in its one final orientation modulo the period.  :func:`plan_clearance` computes it
+from the squeeze function's step intervals: the set of orientations that still lead to
+the final one before step i is a union of step intervals, eroded by ``eps`` for the
+error at step i.
 """
 
 from __future__ import annotations
@@ -15,30 +25,44 @@ import numpy as np
 
 from .equilibria import SqueezeFunction
 
+BISECTION_STEPS = 60
+
 
 @dataclass
 class OrientingPlan:
     """Squeeze-line angles (rad, absolute) and the final relative orientation.
 
     After squeezing at ``angles[0], ..., angles[-1]`` a part that started anywhere has
-    body rotation ``angles[-1] + final_psi`` modulo ``period``.  ``margins[i]`` is the
-    smallest angular clearance (rad) between step i's image and the edge of the next
-    step's interval; orientation errors below it cannot change the outcome.
+    body rotation ``angles[-1] + final_psi`` modulo ``period``.
+
+    Attributes
+    ----------
+    clearance : float
+        The plan's clearance (rad): orientation errors up to it before every step do not
+        change the outcome.  ``period / 2`` (every error) for a one-step plan.
+    step_clearance : list of float
+        Per step, the largest error (rad) before that step alone that leaves the outcome
+        unchanged; the first squeeze accepts any orientation (``period / 2``).
     """
 
     angles: list
     final_psi: float
     period: float
-    margins: list
+    clearance: float
+    step_clearance: list
 
     @property
     def final_theta(self):
         return float(np.mod(self.angles[-1] + self.final_psi, self.period))
 
+    def clearance_json(self):
+        """``{"min": clearance, "steps": [per step]}`` (rad), as strategies carry it."""
+        return {"min": self.clearance, "steps": list(self.step_clearance)}
+
 
 def _spans(func: SqueezeFunction):
     """All runs of consecutive steps: start index j, count c, domain width, image spread."""
-    u, width, s = func.intervals()
+    u, _, s = func.intervals()
     n, period = func.n, func.period
     j = np.repeat(np.arange(n), n)
     c = np.tile(np.arange(1, n + 1), n)
@@ -50,59 +74,204 @@ def _spans(func: SqueezeFunction):
     return j, c, domain, spread, u_ext, s_ext
 
 
-def plan_orienting(func: SqueezeFunction, min_margin=1e-6, max_steps=None) -> OrientingPlan:
-    """Shortest squeeze sequence that orients the part up to ``func.period``.
+def _chain(spans, period, eps, limit):
+    """Greedy backward chain of runs keeping margin ``eps`` (rad) at every step, first
+    step first; None when it needs more than ``limit`` steps or cannot progress."""
+    _, c, domain, spread, _, _ = spans
+    chain, width = [], None
+    while len(chain) < limit:
+        ok = c == 1 if width is None else spread + 2.0 * eps < width - 1e-12
+        if not ok.any():
+            return None
+        cand = np.flatnonzero(ok)
+        best = cand[np.argmax(domain[cand])]
+        if width is not None and domain[best] <= width + 1e-12:
+            return None  # widths stopped growing
+        chain.append(best)
+        width = domain[best]
+        if width >= period - 1e-12:
+            return chain[::-1]
+    return None
+
+
+def _angles(spans, chain, period):
+    """Absolute squeeze angles that centre each image in the next run, and final_psi."""
+    j, _, domain, spread, u_ext, s_ext = spans
+    angles = [0.0]
+    for prev, nxt in zip(chain, chain[1:]):
+        slack = domain[nxt] - spread[prev]
+        alpha = angles[-1] + s_ext[j[prev]] - u_ext[j[nxt]] - 0.5 * slack
+        angles.append(float(np.mod(alpha, period)))
+    return angles, float(np.mod(s_ext[j[chain[-1]]], period))
+
+
+def plan_orienting(func: SqueezeFunction, min_clearance=None, max_extra_steps=2, max_steps=None):
+    """The squeeze sequence that orients the part up to ``func.period`` with the largest
+    clearance among the shortest plans.
 
     Parameters
     ----------
     func : SqueezeFunction
         Step map in relative orientation (already reduced by the part's symmetry).
-    min_margin : float
-        An image must fit into the next interval with at least this clearance (rad).
+    min_clearance : float, optional
+        Required clearance (rad).  The plan may then take up to ``max_extra_steps``
+        more squeezes than the shortest plan; among plans of the length that first
+        reaches it, the clearance is again the largest.
+    max_steps : int, optional
+        Longest plan considered (default ``4 n + 4``).
 
     Raises
     ------
     ValueError
-        If no progress is possible (a degenerate squeeze function).
+        If no progress is possible (a degenerate squeeze function), or no plan within
+        ``max_extra_steps`` extra squeezes keeps ``min_clearance`` (the message gives the
+        largest clearance that can be kept).
     """
     period = func.period
-    j, c, domain, spread, u_ext, s_ext = _spans(func)
-    chain = []
-    width = None
+    spans = _spans(func)
     limit = max_steps or 4 * func.n + 4
-    while True:
-        if width is None:
-            ok = c == 1
-        else:
-            ok = spread < width - 2 * min_margin
-        if not ok.any():
+    shortest = _chain(spans, period, 0.0, limit)
+    if shortest is None:
+        raise ValueError(
+            "Goldberg planner: no interval can make progress (degenerate squeeze function)"
+        )
+    length, lo = len(shortest), 0.0
+    if min_clearance is not None and min_clearance > 0:
+        allowed = len(shortest) + max_extra_steps
+        need = _chain(spans, period, min_clearance, min(allowed, limit))
+        if need is None:
+            best = _largest_margin(spans, period, allowed, 0.0)
             raise ValueError(
-                "Goldberg planner: no interval can make progress (degenerate squeeze function)"
+                f"no orienting plan of at most {allowed} squeezes keeps a clearance of "
+                f"{np.degrees(min_clearance):.3g} deg; the largest is "
+                f"{np.degrees(best):.3g} deg"
             )
-        cand = np.flatnonzero(ok)
-        best = cand[np.argmax(domain[cand])]
-        new_width = domain[best]
-        if width is not None and new_width <= width + 1e-12:
-            raise ValueError("Goldberg planner: interval widths stopped growing; cannot orient")
-        chain.append(best)
-        width = new_width
-        if width >= period - 1e-12 or len(chain) > limit:
-            break
-    chain = chain[::-1]  # first step covers the whole period
-    angles = [0.0]
-    margins = []
-    prev = chain[0]
-    for nxt in chain[1:]:
-        img_lo = s_ext[j[prev]]
-        img_spread = spread[prev]
-        a_next = u_ext[j[nxt]]
-        slack = domain[nxt] - img_spread
-        alpha = angles[-1] + img_lo - a_next - 0.5 * slack
-        angles.append(float(np.mod(alpha, period)))
-        margins.append(float(0.5 * slack))
-        prev = nxt
-    final_psi = float(np.mod(s_ext[j[chain[-1]]], period))
-    return OrientingPlan(angles, final_psi, period, margins)
+        length, lo = len(need), min_clearance
+    eps = _largest_margin(spans, period, length, lo)
+    chain = _chain(spans, period, eps, length)
+    candidates = [chain]
+    if min_clearance is None and shortest != chain:
+        candidates.append(shortest)  # the plain shortest chain, should it clear more
+    plans = []
+    for ch in candidates:
+        angles, final_psi = _angles(spans, ch, period)
+        total, steps = plan_clearance(func, angles, final_psi)
+        plans.append(OrientingPlan(angles, final_psi, period, total, steps))
+    return max(plans, key=lambda p: p.clearance)
+
+
+def _largest_margin(spans, period, length, lo):
+    """Largest margin (rad) that a chain of at most ``length`` runs keeps, >= ``lo``."""
+    hi = 0.5 * period
+    if _chain(spans, period, hi, length) is not None:
+        return hi
+    for _ in range(BISECTION_STEPS):
+        mid = 0.5 * (lo + hi)
+        if _chain(spans, period, mid, length) is not None:
+            lo = mid
+        else:
+            hi = mid
+    return lo
+
+
+# ------------------------------------------------------------------ clearance
+def _merge(starts, widths, period):
+    """Maximal arcs of a union of half-open arcs ``[start, start + width)`` on a circle
+    of ``period``: ``(starts, widths)``, or the whole circle as ``([0], [period])``."""
+    if len(starts) == 0:
+        return np.array([]), np.array([])
+    order = np.argsort(np.mod(starts, period))
+    s = np.mod(np.asarray(starts)[order], period)
+    e = s + np.asarray(widths)[order]
+    out_s, out_e = [s[0]], [e[0]]
+    for a, b in zip(s[1:], e[1:]):
+        if a <= out_e[-1] + 1e-15:
+            out_e[-1] = max(out_e[-1], b)
+        else:
+            out_s.append(a)
+            out_e.append(b)
+    if len(out_s) > 1 and out_e[-1] >= out_s[0] + period - 1e-15:
+        last_s, last_e = out_s.pop() - period, out_e.pop() - period
+        out_s[0], out_e[0] = last_s, max(out_e[0], last_e)
+    out_s, out_e = np.array(out_s), np.array(out_e)
+    if (out_e - out_s).max() >= period - 1e-15:
+        return np.array([0.0]), np.array([period])
+    return out_s, out_e - out_s
+
+
+def _depth(points, arcs, period):
+    """Distance (rad) of each point from the outside of the union of ``arcs``: 0 where
+    it is outside, ``period / 2`` where the arcs cover the circle."""
+    starts, widths = arcs
+    points = np.atleast_1d(points)
+    if len(starts) == 0:
+        return np.zeros(len(points))
+    if widths[0] >= period:
+        return np.full(len(points), 0.5 * period)
+    rel = np.mod(points[:, None] - starts[None, :], period)
+    inside = rel < widths[None, :]
+    depth = np.where(inside, np.minimum(rel, widths[None, :] - rel), 0.0)
+    return depth.max(axis=1)
+
+
+def _good_sets(func, angles, final_psi, eps):
+    """For each step i, the arcs of orientations before it that end in the final
+    orientation when every later step's input may be off by up to ``eps`` (rad)."""
+    period = func.period
+    u, width, s = func.intervals()
+    target = np.mod(angles[-1] + final_psi, period)
+    last = np.abs(np.mod(angles[-1] + s - target + 0.5 * period, period) - 0.5 * period)
+    keep = last < 1e-9
+    sets = [None] * len(angles)
+    sets[-1] = _merge(angles[-1] + u[keep], width[keep], period)
+    for i in range(len(angles) - 2, -1, -1):
+        nxt = sets[i + 1]
+        images = angles[i] + s
+        # an image leads to the final orientation if its eps-neighbourhood does
+        keep = _depth(images, nxt, period) > eps
+        sets[i] = _merge(angles[i] + u[keep], width[keep], period)
+    return sets
+
+
+def _survives(func, angles, final_psi, eps):
+    if len(angles) == 1:
+        return True
+    good = _good_sets(func, angles, final_psi, eps)
+    images = angles[0] + func.intervals()[2]
+    return bool(np.all(_depth(images, good[1], func.period) > eps))
+
+
+def plan_clearance(func: SqueezeFunction, angles, final_psi):
+    """Clearance of a squeeze plan (rad): the largest orientation error before every step
+    that still ends every start in the final orientation, by bisection on the exact
+    interval test (60 halvings of ``period / 2``), and the clearance of each step alone.
+
+    Returns
+    -------
+    clearance : float
+    step_clearance : list of float
+        ``period / 2`` for the first step (it accepts any orientation).
+    """
+    period = func.period
+    half = 0.5 * period
+    if len(angles) == 1:
+        return half, [half]
+    if not _survives(func, angles, final_psi, 0.0):
+        raise ValueError("the plan does not orient the part: it has no clearance")
+    lo, hi = 0.0, half
+    for _ in range(BISECTION_STEPS):
+        mid = 0.5 * (lo + hi)
+        if _survives(func, angles, final_psi, mid):
+            lo = mid
+        else:
+            hi = mid
+    good = _good_sets(func, angles, final_psi, 0.0)
+    steps = [half]
+    expected = np.mod(angles[0] + func.intervals()[2], period)
+    for i in range(1, len(angles)):
+        steps.append(float(_depth(expected, good[i], period).min()))
+        expected = np.unique(np.mod(angles[i] + func(expected - angles[i]), period))
+    return float(lo), steps
 
 
 def apply_plan(func: SqueezeFunction, plan: OrientingPlan, theta0):

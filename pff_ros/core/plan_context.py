@@ -40,6 +40,10 @@ class PlanOptions:
     trials : int
         Random starts of the verification (>= 200 by default).
     seed : int
+    min_clearance : float or None
+        Clearance (rad) that squeeze-based plans must keep against orientation error
+        before every squeeze; they may take up to two more squeezes for it.  None:
+        the largest clearance of the shortest plans.
     goal : {"pose", "orientation"}
         A unique pose (default), or a unique orientation modulo symmetry with the
         position free where the device cannot fix it.  On a row- or column-controlled
@@ -61,6 +65,7 @@ class PlanOptions:
     robustness_runs: int = 200
     settle: SettleRule = dc_field(default_factory=lambda: PLANNING_SETTLE)
     goal: str = "pose"  # "pose" or "orientation" (position free where it cannot be fixed)
+    min_clearance: float | None = None  # rad
 
 
 def plan_tolerances(part, opts):

@@ -113,6 +113,17 @@ class PlannerNode(Node):
             ),
         )
         self.declare_parameter(
+            "min_clearance",
+            0.0,
+            describe(
+                "orientation error, degrees, that squeeze plans must tolerate before every "
+                "squeeze (up to two extra squeezes may be spent on it); 0: the largest "
+                "clearance of the shortest plans",
+                minimum=0.0,
+                maximum=89.0,
+            ),
+        )
+        self.declare_parameter(
             "plan_timeout",
             300.0,
             describe(
@@ -232,6 +243,7 @@ class PlannerNode(Node):
             "position_tol": g("position_tolerance").value or None,
             "angle_tol": g("angle_tolerance").value or None,
             "goal": g("goal").value,
+            "min_clearance": math.radians(g("min_clearance").value) or None,
         }
 
     @guarded("plan request")
