@@ -205,3 +205,34 @@ def test_part_with_a_hole_keeps_the_symmetry_of_both_rings():
     outer = regular_polygon(6, 2e-3)
     assert Part([[outer, regular_polygon(3, 0.5e-3)[::-1]]]).symmetry_order() == 3
     assert Part([[outer, regular_polygon(6, 0.5e-3, 0.2)[::-1]]]).symmetry_order() == 6
+
+
+@pytest.mark.parametrize("name", ["star", "washer", "s_part_5"])
+def test_line_clip_agrees_with_the_edge_by_edge_clip(name, rng):
+    """The line clip (whole edges by one matrix product, crossed edges one by one) against
+    :func:`halfplane_moments`, for a nonconvex star, a pad with a hole and four pads; and
+    moving the line without meeting a vertex against clipping it again."""
+    from pff_ros.core.integrals import halfplane_moments
+    from pff_ros.core.library import library_part
+
+    part = Part(random_star(300, 0.4e-3, 1e-3, 5)) if name == "star" else library_part(name)
+    a, b = part.centered_edges
+    clip = part.line_clip
+    r = part.mass.radius
+    phi = rng.uniform(0, 2 * math.pi, 500)
+    off = rng.uniform(-1.2 * r, 1.2 * r, 500)
+    area, qu, _, chord = halfplane_moments(a, b, phi, off, chord=True)
+    lines = clip.heights(phi)
+    got_area, got_chord, bend, got_qu, cross = clip.moments(lines, off, qu=True, detail=True)
+    np.testing.assert_allclose(got_area, area, atol=1e-13 * part.mass.area)
+    np.testing.assert_allclose(got_chord, chord, atol=1e-13 * r)
+    np.testing.assert_allclose(got_qu, qu, atol=1e-13 * part.mass.area * r)
+    # a small move: where no vertex is met, the update equals a new clip
+    delta = rng.uniform(-1e-3, 1e-3, 500) * r
+    moved_area, moved_chord, _, moved_qu = clip.moments(lines, off + delta, qu=True)
+    same = np.count_nonzero(lines[2] >= -(off + delta)[:, None], axis=1) == cross.above
+    assert same.mean() > 0.5
+    np.testing.assert_allclose(
+        (got_qu + cross.qu_change(delta))[same], moved_qu[same], atol=1e-13 * part.mass.area * r
+    )
+    np.testing.assert_allclose((got_chord + bend * delta)[same], moved_chord[same], atol=1e-12 * r)

@@ -101,23 +101,14 @@ class LineClip:
     coefficients; only the few edges the line crosses are clipped one by one.
     """
 
-    def __init__(self, a, b):
+    def __init__(self, a, b, nxt):
+        """``a, b`` (E, 2): edges; ``nxt`` (E,): the index of the edge that starts where
+        each ends (the boundary is closed rings)."""
         self.ax, self.ay = a[:, 0].copy(), a[:, 1].copy()
         ax, ay, bx, by = self.ax, self.ay, b[:, 0], b[:, 1]
-        # the boundary is closed: every edge ends where another starts (rings)
-        order = np.lexsort((ay, ax))
-        key_a = ax[order] + 1j * ay[order]
-        pos = np.searchsorted(key_a.real, bx)  # candidates with equal x, then equal y
-        nxt = np.full(len(ax), -1)
-        for i in range(len(ax)):
-            j = pos[i]
-            while j < len(order) and key_a[j].real == bx[i]:
-                if key_a[j].imag == by[i]:
-                    nxt[i] = order[j]
-                    break
-                j += 1
-        if np.any(nxt < 0):
-            raise ValueError("LineClip needs a closed boundary (each edge ends where one starts)")
+        nxt = np.asarray(nxt)
+        if not np.array_equal(a[nxt], b):
+            raise ValueError("LineClip: edge nxt[e] must start where edge e ends")
         self.nxt = nxt
         self.basis = np.vstack([ay, ax])  # heights are [cos, -sin] @ basis
         # columns whose next edge is not the next column (ring ends)

@@ -177,12 +177,15 @@ class Part:
                         )
         self.pads = tuple(pads)
         self.geometry = pads[0] if len(pads) == 1 else MultiPolygon(pads)
-        starts, ends = [], []
+        starts, ends, following = [], [], []
         for poly in pads:
             for ring in [poly.exterior, *poly.interiors]:
                 xy = np.asarray(ring.coords)[:-1]
+                first = sum(len(x) for x in starts)
+                following.append(first + (np.arange(len(xy)) + 1) % len(xy))
                 starts.append(xy)
                 ends.append(np.roll(xy, -1, axis=0))
+        self._next_edge = np.concatenate(following)
         self._edge_a = np.concatenate(starts)
         self._edge_b = np.concatenate(ends)
 
@@ -201,7 +204,7 @@ class Part:
         """The boundary prepared for clipping by many lines (:class:`LineClip`)."""
         from .integrals import LineClip
 
-        return LineClip(*self.centered_edges)
+        return LineClip(*self.centered_edges, self._next_edge)
 
     @cached_property
     def centered_edges(self):
