@@ -11,7 +11,9 @@ their terms do.
 Exactness: constant, squeeze, skewed, coarse radial (half-plane clipping, Green's
 theorem), linear radial, elliptic (closed-form polygon moments) and unit radial
 (closed-form boundary integrals of ``|p - c|``) are exact to rounding.  The nodal
-attractor uses adaptive quadrature and reports its error bound.
+attractor's force and moment are closed forms over the curve's nearest-feature regions
+(:mod:`pff_ros.core.nodal`), with adaptive quadrature (and its error bound) only where a
+strongly bent curve's regions meet in a parabola; its potential is by quadrature.
 """
 
 from __future__ import annotations
@@ -422,11 +424,13 @@ class Nodal(Field):
     """Nodal-line attractor of a vibratory plate (§2.2): unit force ``m`` toward the
     nearest point of a polyline; potential ``U = m dist(p, curve)``.
 
-    Lifted by quadrature: force and moment from boundary integrals of the potential
-    (``F = -oint U n ds``, ``M = -oint U (p - p_c) x n ds``, exact identities for a
-    Lipschitz potential) with adaptive Gauss-Legendre panels; ``U_P`` by adaptive
-    triangle quadrature.  ``rtol`` bounds the error relative to ``m * area``
-    (and ``m * area * r_P`` for moment and potential)."""
+    Force and moment are boundary integrals of the potential (``F = -oint U n ds``,
+    ``M = -oint U (p - p_c) x n ds``, exact identities for a Lipschitz potential), in
+    closed form piece by piece over the curve's nearest-feature regions
+    (:class:`~pff_ros.core.nodal.NodalGeometry`).  Where a part reaches the overlap zone
+    of a strongly bent curve they fall back to adaptive Gauss-Legendre panels, and
+    ``U_P`` is always by adaptive triangle quadrature; ``rtol`` bounds those errors
+    relative to ``m * area`` (and ``m * area * r_P`` for moment and potential)."""
 
     type_name = "nodal"
 
@@ -444,8 +448,34 @@ class Nodal(Field):
     def potential(self, points, s=None):
         return self.magnitude * integrals.polyline_distance(_points(points), self.curve)[0]
 
+    @property
+    def geometry(self):
+        """The curve's nearest-feature regions (:class:`~pff_ros.core.nodal.NodalGeometry`)."""
+        if "_geometry" not in self.__dict__:
+            from .nodal import NodalGeometry
+
+            self._geometry = NodalGeometry(self.curve)
+        return self._geometry
+
     def lift(self, part, poses, s=None):
+        """Exact (closed-form boundary integrals over the curve's nearest-feature regions,
+        :mod:`pff_ros.core.nodal`) wherever the part stays clear of the overlap zone of a
+        strongly bent curve; adaptive quadrature with its error bound there."""
         poses = _poses(poses)
+        n = len(poses)
+        force, moment, error = np.empty((n, 2)), np.empty(n), np.zeros(n)
+        exact = self.geometry.exact_for(part, poses)
+        block = max(1, integrals.BLOCK_ELEMENTS // (8 * max(1, part.n_vertices)))
+        idx = np.flatnonzero(exact)
+        for start in range(0, len(idx), block):
+            rows = idx[start : start + block]
+            force[rows], moment[rows] = self.geometry.lift(part, poses[rows], self.magnitude)
+        rest = np.flatnonzero(~exact)
+        if rest.size:
+            force[rest], moment[rest], error[rest] = self._quadrature_lift(part, poses[rest])
+        return Wrench(force, moment, error)
+
+    def _quadrature_lift(self, part, poses):
         a, b = part.edges
         r = part.mass.radius
         m = self.magnitude
@@ -466,7 +496,7 @@ class Nodal(Field):
             force[blk] = total[:, :2]
             moment[blk] = total[:, 2] * r
             error[blk] = err
-        return Wrench(force, moment, error)
+        return force, moment, error
 
     def lifted_potential(self, part, poses, s=None):
         poses = _poses(poses)
