@@ -61,6 +61,22 @@ parts:
     description: 3 mm square washer with a 1 mm off-centre square hole (a pad with a hole)
     polygons: [[[[-0.0015, -0.0015], [0.0015, -0.0015], [0.0015, 0.0015], [-0.0015, 0.0015]],
                 [[0.0001, 0.0001], [0.0011, 0.0001], [0.0011, 0.0011], [0.0001, 0.0011]]]]
+  plate_triangle:
+    description: vibratory plate (Fig. 6) - scalene triangle, 6 cm base, 4 cm high
+    polygons: [[[0.0, 0.0], [0.06, 0.0], [0.02, 0.04]]]
+  plate_trapezoid:
+    description: vibratory plate (Fig. 6) - trapezoid, 6 cm base, 3 cm top, 3 cm high
+    polygons: [[[0.0, 0.0], [0.06, 0.0], [0.04, 0.03], [0.01, 0.03]]]
+  plate_bar:
+    description: vibratory plate - 8 cm x 2 cm bar (symmetry 2)
+    polygons: [[[-0.04, -0.01], [0.04, -0.01], [0.04, 0.01], [-0.04, 0.01]]]
+  plate_l_bracket:
+    description: vibratory plate - L bracket, 6 cm x 4 cm, 2 cm arms (asymmetric)
+    polygons: [[[0.0, 0.0], [0.06, 0.0], [0.06, 0.02], [0.02, 0.02], [0.02, 0.04], [0.0, 0.04]]]
+  plate_hex_nut:
+    description: vibratory plate - hexagon nut, 3 cm across flats, 1.6 cm hole (symmetry 6)
+    polygons: [[[[0.015, 0.0086602], [0.0, 0.0173205], [-0.015, 0.0086603], [-0.015, -0.0086602], [-0.0, -0.0173205], [0.015, -0.0086602]],
+                [[0.008, 0.0], [0.0069282, -0.004], [0.004, -0.0069282], [0.0, -0.008], [-0.004, -0.0069282], [-0.0069282, -0.004], [-0.008, -0.0], [-0.0069282, 0.004], [-0.004, 0.0069282], [-0.0, 0.008], [0.004, 0.0069282], [0.0069282, 0.004]]]]
   star_1000:
     description: 1,000-vertex random star (seeded), radius 0.5-1.5 mm, for scale tests
     generator: random_star

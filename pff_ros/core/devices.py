@@ -44,6 +44,8 @@ class Workspace:
     ymin: float = -0.01
     xmax: float = 0.01
     ymax: float = 0.01
+    min_part_size: float = 0.0  # m: smaller parts are of another scale (the profile's)
+    scale_hint: str = ""  # what to use instead, for the refusal
 
     @property
     def centre(self):
@@ -68,6 +70,13 @@ class Workspace:
         millimetres where metres are expected."""
         size = 2.0 * part.mass.radius
         w, h = self.xmax - self.xmin, self.ymax - self.ymin
+        if size < self.min_part_size:
+            return (
+                f"part {part.name} is {_length(size)} across, 1/{min(w, h) / size:.0f} of "
+                f"{device_name} ({_length(w)} x {_length(h)}), which moves parts of "
+                f"{_length(self.min_part_size)} and more: another scale"
+                + (f" ({self.scale_hint})" if self.scale_hint else "")
+            )
         if size < min(w, h):
             return None
         text = (
@@ -118,11 +127,20 @@ class DeviceProfile:
     levels: int = 2
     vocabulary: tuple = dc_field(default_factory=tuple)
     boundary: str = "open"
+    min_part_size: float = 0.0
+    scale_hint: str = ""
 
     @property
     def workspace(self) -> Workspace:
         x0, y0 = self.origin
-        return Workspace(float(x0), float(y0), float(x0 + self.size[0]), float(y0 + self.size[1]))
+        return Workspace(
+            float(x0),
+            float(y0),
+            float(x0 + self.size[0]),
+            float(y0 + self.size[1]),
+            self.min_part_size,
+            self.scale_hint,
+        )
 
     @property
     def is_array(self):
@@ -238,7 +256,17 @@ def parse_device(data, where="device") -> DeviceProfile:
             f"{where}.boundary: {boundary!r} is not one of {', '.join(BOUNDARIES)} (wall: the rim "
             "stops parts; open: a part whose centroid leaves the active area is lost)"
         )
+    scale = data.get("part_scale", {})
+    if not isinstance(scale, dict):
+        raise ValueError(f"{where}.part_scale: expected a mapping {{min_size: m, hint: text}}")
+    min_part_size = (
+        number(scale["min_size"], f"{where}.part_scale.min_size", positive=True)
+        if "min_size" in scale
+        else 0.0
+    )
     common = dict(
+        min_part_size=min_part_size,
+        scale_hint=str(scale.get("hint", "")),
         name=str(name),
         description=str(data.get("description", "")),
         kind=kind,

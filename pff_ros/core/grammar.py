@@ -144,7 +144,7 @@ def _table_key(
         position_tol,
         angle_tol,
         jitter_deg,
-        None if fixed is None else tuple(float(v) for v in fixed),
+        None if fixed is None else repr(np.round(np.asarray(fixed, dtype=float), 15).tolist()),
     )
 
 
@@ -226,10 +226,12 @@ def _build_table(
     each field, and every transition is tried from the exact equilibrium and from turns of
     -jitter and +jitter: a transition whose outcome depends on that is recorded as the
     set of its outcomes (so the search never relies on a knife-edge hand-over).
-    ``fixed`` (a unit vector) compares positions only along it: equilibria that differ by
-    a translation across it are one (a row device's free x).
+    ``fixed`` (a unit vector, or one per operator) compares positions only along it:
+    equilibria that differ by a translation across it are one (a row device's free x, the
+    position along a plate's nodal line).
     """
     rng = np.random.default_rng(seed)
+    per_op = _per_operator(fixed, len(operators))
     k = part.symmetry_order()
     pos_tol = position_tol if position_tol is not None else 0.02 * part.mass.radius
     starts = workspace.random_starts(part, samples, rng)
@@ -244,13 +246,13 @@ def _build_table(
             [rng.uniform(-0.1, 0.1, (n, 2)) * pos_tol, rng.uniform(-j_ang, j_ang, n)]
         )
 
-    for op in operators:
+    for j, op in enumerate(operators):
         final, needed = _run_operator(
             op, part, starts, dynamics, settle, margin, jitter=shake(len(starts))
         )
         reps = np.zeros((0, 3))
         for pose in final:
-            if _match(part, pose[None], reps, k, pos_tol, angle_tol, fixed)[0] < 0:
+            if _match(part, pose[None], reps, k, pos_tol, angle_tol, per_op[j])[0] < 0:
                 reps = np.vstack([reps, pose])
         eqs.append(reps)
         durations.append(needed)
@@ -264,12 +266,12 @@ def _build_table(
         batch = np.vstack([eqs[i][e][None] + turns for i, e in owner])
         final, needed = _run_operator(op, part, batch, dynamics, settle, margin)
         durations[j] = [max(a, b) for a, b in zip(durations[j], needed)]
-        idx = _match(part, final, eqs[j], k, pos_tol, angle_tol, fixed)
+        idx = _match(part, final, eqs[j], k, pos_tol, angle_tol, per_op[j])
         for pose in final[idx < 0]:  # an equilibrium the random sample missed: add it
-            if _match(part, pose[None], eqs[j], k, pos_tol, angle_tol, fixed)[0] < 0:
+            if _match(part, pose[None], eqs[j], k, pos_tol, angle_tol, per_op[j])[0] < 0:
                 eqs[j] = np.vstack([eqs[j], pose])
                 outcomes[j].append([set() for _ in range(m)])
-        idx = _match(part, final, eqs[j], k, pos_tol, angle_tol, fixed)
+        idx = _match(part, final, eqs[j], k, pos_tol, angle_tol, per_op[j])
         for n, (i, e) in enumerate(owner):
             outcomes[i][e][j].update(int(t) for t in idx[3 * n : 3 * n + 3])
         done += 1
@@ -286,7 +288,8 @@ def _build_table(
                     op, part, eqs[i][e][None] + turns, dynamics, settle, margin, durations[j]
                 )
                 outcomes[i][e][j].update(
-                    int(t) for t in _match(part, final, eqs[j], k, pos_tol, angle_tol, fixed)
+                    int(t)
+                    for t in _match(part, final, eqs[j], k, pos_tol, angle_tol, per_op[j])
                 )
                 notes.append(
                     f"operator {operators[i].name}: equilibrium {e} found only as an outcome"
@@ -301,6 +304,14 @@ def _build_table(
         [[tuple(sorted(o - {-1})) or (0,) for o in eqrow] for eqrow in row] for row in outcomes
     ]
     return TransitionTable(part, list(operators), eqs, table, durations, k, notes)
+
+
+def _per_operator(fixed, m):
+    """``fixed`` as one entry (None or a unit vector) per operator."""
+    if fixed is None:
+        return [None] * m
+    arr = np.asarray(fixed, dtype=float)
+    return [arr] * m if arr.ndim == 1 else [row for row in arr]
 
 
 @dataclass

@@ -17,6 +17,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from .fields import Squeeze
 from .grammar import Operator, plan_table, search
 from .plan_context import DeviceContext, PlanningError, PlanOptions, plan_tolerances
@@ -41,8 +43,19 @@ def free_line_angle(device):
     return {"row": 0.0, "column": 0.5 * math.pi}.get(device.control)
 
 
+def partial_device(device):
+    """Whether the device can fix only part of the pose: one-axis arrays, and plates (a
+    nodal line leaves the part free along it)."""
+    return free_line_angle(device) is not None or device.kind == "plate"
+
+
 def cannot_fix_reason(device):
     """One sentence: why the device cannot fix the whole pose."""
+    if device.kind == "plate":
+        return (
+            f"{device.name}'s nodal lines attract a part onto a line and leave it free along "
+            "it, so no field of its vocabulary fixes the position along the line"
+        )
     axis = {"row": ("rows", "x"), "column": ("columns", "y")}[device.control]
     return (
         f"{device.name} is {device.control}-controlled: every field varies only across the "
@@ -64,6 +77,39 @@ def line_vocabulary(ctx: DeviceContext):
     return realise_operators(ctx, [Operator("S", [Squeeze(a, c, m)])])
 
 
+def node_vocabulary(ctx: DeviceContext, part, pos_tol):
+    """A plate's operators: each vocabulary field on its own (a part settles on its nodal
+    line, free along it), the direction (rad) of each line (its chord), and notes on
+    nodes that bend by more than the position tolerance (a part's orientation on such a
+    node depends on where along it it rests).  Returns (operators, refused, angles,
+    notes)."""
+    from .families import realise_operators
+    from .fields import Nodal
+
+    cands, angles, notes, refused = [], [], [], []
+    for entry in ctx.device.vocabulary:
+        if not isinstance(entry.field, Nodal):
+            refused.append(f"{entry.name}: not a nodal-line field")
+            continue
+        curve = entry.field.curve
+        chord = curve[-1] - curve[0]
+        angle = math.atan2(chord[1], chord[0])
+        normal = np.array([-math.sin(angle), math.cos(angle)])
+        bend = float(np.ptp((curve - curve[0]) @ normal))
+        if bend > pos_tol:
+            notes.append(
+                f"node {entry.name} bends {bend * 1e3:.3g} mm off its chord (more than the "
+                f"position tolerance {pos_tol * 1e3:.3g} mm): the orientation a part takes on "
+                "it depends on where along it it rests"
+            )
+        cands.append(Operator(entry.name, [entry.field]))
+        angles.append(angle)
+    ops, more = realise_operators(ctx, cands)
+    kept = {op.name for op in ops}
+    angles = [a for c, a in zip(cands, angles) if c.name in kept]
+    return ops, refused + more, angles, notes
+
+
 def plan_partial(part, ctx: DeviceContext, opts=PlanOptions(), family="auto", goal="pose",
                  progress=None) -> Strategy:
     """The best strategy a one-axis device can give: the shortest sequence of its line
@@ -77,22 +123,29 @@ def plan_partial(part, ctx: DeviceContext, opts=PlanOptions(), family="auto", go
         When the device realises no line operator under which the part settles.
     """
     check_goal(goal)
-    angle = free_line_angle(ctx.device)
-    if angle is None:
+    if not partial_device(ctx.device):
         raise PlanningError(f"{ctx.name} controls every pixel: plan for a unique pose instead")
-    ops, refused = line_vocabulary(ctx)
+    pos_tol, ang_tol = plan_tolerances(part, opts)
+    bends = []
+    if ctx.device.kind == "plate":
+        ops, refused, angles, bends = node_vocabulary(ctx, part, pos_tol)
+        what = "nodal-line"
+    else:
+        ops, refused = line_vocabulary(ctx)
+        angles = [free_line_angle(ctx.device)] * len(ops)
+        what = "squeeze"
     if not ops:
         raise PlanningError(
-            f"{family}: {ctx.name} realises no squeeze along its line ({'; '.join(refused)})"
+            f"{family}: {ctx.name} realises no {what} operator ({'; '.join(refused)})"
         )
-    pos_tol, ang_tol = plan_tolerances(part, opts)
-    fixed = (-math.sin(angle), math.cos(angle))
+    fixed = [(-math.sin(a), math.cos(a)) for a in angles]
     try:
         table = plan_table(part, ops, ctx, opts, progress, fixed=fixed)
     except ValueError as exc:  # an operator under which some start does not settle
         raise PlanningError(f"{family}: {exc}") from None
     result = search(table)
     names = [table.operators[i].name for i in result.sequence]
+    angle = angles[result.sequence[-1]]
     final = table.final_poses(result)
     steps = table.steps(result.sequence)
     k = part.symmetry_order()
@@ -104,7 +157,13 @@ def plan_partial(part, ctx: DeviceContext, opts=PlanOptions(), family="auto", go
         f"the line at {math.degrees(angle):.0f} deg",
         f"line operators (orientations on the line {sizes}); shortest sequence "
         f"{' * '.join(names)} leaves {predicted.describe()}",
-    ] + [f"not realisable: {r}" for r in refused]
+    ] + [f"not realisable: {r}" for r in refused] + bends
+    if not result.unique and k % 2 == 1 and ctx.device.kind == "plate":
+        notes.append(
+            "every nodal field is symmetric under a half turn about its line, so no sequence "
+            "of them tells an orientation from its half turn: a part without 2-fold symmetry "
+            "ends in one of two orientations"
+        )
     meta = {"notes": notes + table.notes, "goal": goal, "complete": complete}
     if not complete:
         meta["reason"] = (
@@ -113,7 +172,8 @@ def plan_partial(part, ctx: DeviceContext, opts=PlanOptions(), family="auto", go
                  f"orientation on {ctx.name}; the smallest reachable set has {len(final)}"
             + ("" if goal == "orientation" else f", and {cannot_fix_reason(ctx.device)}")
         )
-    return Strategy(part, steps, ctx.name, "squeeze", ctx.dynamics, predicted, meta)
+    family_name = "grammar" if ctx.device.kind == "plate" else "squeeze"
+    return Strategy(part, steps, ctx.name, family_name, ctx.dynamics, predicted, meta)
 
 
 def reachable(strategy: Strategy, verification):

@@ -204,7 +204,7 @@ def plan(
     ctx = device_context(device, workspace)
     if family != "auto" and family not in FAMILIES:
         raise PlanningError(f"unknown family {family!r} (choose auto, {', '.join(FAMILIES)})")
-    from .partial import cannot_fix_reason, check_goal, free_line_angle
+    from .partial import cannot_fix_reason, check_goal, partial_device
 
     check_goal(opts.goal)
     too_big = ctx.workspace.fit_refusal(part, ctx.name)
@@ -212,12 +212,14 @@ def plan(
         raise PlanningError(too_big)
     if family == "batch":
         return _plan_batch(part, ctx, opts, progress)
-    if free_line_angle(ctx.device) is not None:
-        if family in ("auto", "squeeze", "grammar"):
+    if partial_device(ctx.device):
+        allowed = ("auto", "grammar") if ctx.device.kind == "plate" else (
+            "auto", "squeeze", "grammar")
+        if family in allowed:
             return _plan_partial(part, ctx, family, opts, progress)
         raise PlanningError(
             f"{family}: not realisable on {ctx.name}; {cannot_fix_reason(ctx.device)}. "
-            "Use --family squeeze, grammar or auto for the best partial pose"
+            f"Use --family {' or '.join(allowed[1:])} or auto for the best partial pose"
         )
     auto = family == "auto"
     pool = executor if executor is not None else _InlineExecutor()
