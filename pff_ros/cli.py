@@ -401,6 +401,19 @@ def cmd_plot(args):
         )
     elif kind == "run":
         return _plot_run(args, out)
+    elif kind == "vocabulary":
+        from .core.devices import load_device
+        from .core.partial import vocabulary_equilibria
+        from .core.plan_context import DeviceContext
+
+        dev = load_device(args.device or "vibratory_plate")
+        part = load_part(args.part or "plate_trapezoid")
+        refusal = dev.workspace.fit_refusal(part, dev.name)
+        if refusal:
+            raise ValueError(refusal)
+        nodes = vocabulary_equilibria(part, DeviceContext(dev), starts=args.starts,
+                                      seed=args.seed)
+        viz.plot_vocabulary(part, dev, nodes, out)
     elif kind == "sorting":
         from .core.devices import load_device
         from .core.sorting import fig1_sorter, plan_sorting
@@ -916,11 +929,13 @@ def build_parser():
     s.set_defaults(func=cmd_compile)
 
     s = sub.add_parser(
-        "plot", help="pictures: field, squeeze, potential, command, run, sorting, architecture"
+        "plot", help="pictures: field, squeeze, potential, command, run, sorting, architecture, "
+        "vocabulary (a plate's nodal fields and their equilibria, Fig. 22)"
     )
     s.add_argument(
         "kind",
-        choices=["field", "squeeze", "potential", "command", "run", "sorting", "architecture"],
+        choices=["field", "squeeze", "potential", "command", "run", "sorting", "architecture",
+                 "vocabulary"],
     )
     s.add_argument("--part")
     s.add_argument("--part2", help="the large part (plot sorting)")

@@ -473,6 +473,49 @@ def animate_feed(plan, outcome, path, fps=12, max_frames=90):
     return path
 
 
+def plot_vocabulary(part: Part, device, nodes, path):
+    """Fig. 22: one panel per field of a plate's vocabulary - the plate, the field, its
+    nodal line, the part at its random starts (outlines) and where the field brings it
+    (filled, one colour per equilibrium: orientation and offset across the line; the
+    position along the line is free)."""
+    ws = device.workspace
+    extent = (ws.xmin, ws.ymin, ws.xmax, ws.ymax)
+    fig, axes = plt.subplots(1, len(nodes), figsize=(4.6 * len(nodes), 4.4), squeeze=False)
+    colors = plt.get_cmap("tab10")
+    for ax, node in zip(axes[0], nodes):
+        draw_field(ax, node["field"], extent, n=14, centres=True, reach=0.45)
+        curve = node["field"].curve * MM
+        ax.plot(curve[:, 0], curve[:, 1], "-", color="#7b3294", lw=2.0, zorder=2,
+                label="nodal line")
+        for pose in node["starts"]:
+            ax.add_patch(part_patch(part, pose, facecolor="none", edgecolor="0.55", lw=0.8,
+                                    ls="--", zorder=2))
+        for pose, k in zip(node["final"], node["which"]):
+            ax.add_patch(part_patch(part, pose, facecolor=colors(int(k) % 10), alpha=0.8,
+                                    edgecolor="k", lw=0.8, zorder=3))
+        thetas = ", ".join(
+            f"{math.degrees(t) % 360:.0f}" for t in node["equilibria"][:, 2]
+        )
+        ax.set_title(
+            f"{node['name']}: {len(node['equilibria'])} equilibria, theta {thetas} deg\n"
+            f"(free along the line at {math.degrees(node['line_angle']):.0f} deg)",
+            fontsize=9,
+        )
+        ax.set_xlim(extent[0] * MM, extent[2] * MM)
+        ax.set_ylim(extent[1] * MM, extent[3] * MM)
+        ax.set_aspect("equal")
+        ax.set_xlabel("x (mm)")
+        ax.add_patch(plt.Rectangle((extent[0] * MM, extent[1] * MM),
+                                   (extent[2] - extent[0]) * MM, (extent[3] - extent[1]) * MM,
+                                   fill=False, lw=1.5, color="k"))
+    axes[0][0].set_ylabel("y (mm)")
+    axes[0][0].legend(loc="lower left", fontsize=8)
+    fig.suptitle(f"{part.name} on {device.name}: the vocabulary's equilibria (Fig. 22)",
+                 fontsize=11)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
 def plot_architecture(path):
     """The three nodes and their topics (the README's architecture picture)."""
     fig, ax = plt.subplots(figsize=(11, 4.2))

@@ -188,3 +188,32 @@ def reachable(strategy: Strategy, verification):
         ],
         "trials": verification.trials,
     }
+
+
+def vocabulary_equilibria(part, ctx: DeviceContext, opts=PlanOptions(), starts=8, seed=0):
+    """Fig. 22: where each field of a plate's vocabulary brings the part.  For every node:
+    its name, the equilibria of the transition table (orientation and offset across the
+    line; the position along it is free), and the final poses of ``starts`` random starts
+    with the equilibrium each one is in.  Returns a list of dicts."""
+    from .dynamics import simulate
+    from .grammar import _match
+
+    if ctx.device.kind != "plate":
+        raise PlanningError(f"{ctx.name} is not a plate: it has no vocabulary of nodal fields")
+    pos_tol, ang_tol = plan_tolerances(part, opts)
+    ops, _, angles, _ = node_vocabulary(ctx, part, pos_tol)
+    fixed = [(-math.sin(a), math.cos(a)) for a in angles]
+    table = plan_table(part, ops, ctx, opts, fixed=fixed)
+    rng = np.random.default_rng(seed)
+    start_poses = ctx.workspace.random_starts(part, starts, rng)
+    out = []
+    for j, op in enumerate(ops):
+        res = simulate(op.sim_fields()[0], part, start_poses, table.durations[j][0],
+                       ctx.dynamics, opts.settle)
+        eqs = table.equilibria[j]
+        which = _match(part, res.final, eqs, part.symmetry_order(), pos_tol, ang_tol,
+                       np.asarray(fixed[j]))
+        out.append({"name": op.name, "field": op.fields[0], "line_angle": angles[j],
+                    "equilibria": eqs, "starts": start_poses, "final": res.final,
+                    "which": which})
+    return out
