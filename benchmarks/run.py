@@ -17,6 +17,7 @@ MODULES = [
     "benchmarks.bench_planning",
     "benchmarks.bench_orienting",
     "benchmarks.bench_devices",
+    "benchmarks.bench_plate",
     "benchmarks.bench_nodes",
     "benchmarks.bench_robustness",
     "benchmarks.bench_batch",
