@@ -78,8 +78,9 @@ def cmd_parts(args):
                 "default": name == default,
             }
         )
+    width = max(len(r["name"]) for r in rows)
     text = "\n".join(
-        f"{'*' if r['default'] else ' '} {r['name']:<12} {r['vertices']:>5} vertices  "
+        f"{'*' if r['default'] else ' '} {r['name']:<{width}} {r['vertices']:>5} vertices  "
         f"r_P {r['radius_m'] * 1e3:6.3f} mm  k={r['symmetry_order']:<3} {r['description']}"
         for r in rows
     )

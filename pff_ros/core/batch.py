@@ -249,6 +249,8 @@ def plan_batch(
         "cell_grid": [trap.field.rows, trap.field.cols],
         "single_strategy_family": single.family,
     }
+    if "clearance" in single.metadata:  # the cells' squeeze plan tolerates what it did alone
+        meta["clearance"] = single.metadata["clearance"]
     strategy = Strategy(part, steps, dev.name, "batch", dev.dynamics, predicted, meta)
     bp = BatchPlan(strategy, trap, single, realised, notes)
     if capacity:

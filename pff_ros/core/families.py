@@ -391,31 +391,24 @@ def ufo_family(part: Part, ctx: DeviceContext, opts=PlanOptions()):
 
 
 def device_vocabulary(ctx: DeviceContext):
-    """Finite field operators a device realises exactly: orthogonal squeeze pairs at
-    multiples of 45 deg and coarse radial fields (Claim 1) on arrays; ordered pairs of
-    vocabulary fields on plates."""
+    """Finite field operators an array realises exactly: orthogonal squeeze pairs at
+    multiples of 45 deg and coarse radial fields (Claim 1).  (A plate's nodes leave the
+    position along their lines free: :func:`~pff_ros.core.partial.node_vocabulary`.)"""
     from .grammar import Operator
 
     c, m = tuple(ctx.centre), ctx.magnitude
     cands = []
-    if ctx.device.kind == "plate":
-        voc = ctx.device.vocabulary
-        for a in voc:
-            for b in voc:
-                if a is not b:
-                    cands.append(Operator(f"{a.name}*{b.name}", [a.field, b.field]))
-    else:
-        for deg in (0, 45, 90, 135):
-            a = math.radians(deg)
-            cands.append(
-                Operator(
-                    f"S{deg}*S{deg + 90}", [Squeeze(a, c, m), Squeeze(a + 0.5 * math.pi, c, m)]
-                )
-            )
-        cands.append(Operator("C0", [CoarseRadial(c, m)]))
+    for deg in (0, 45, 90, 135):
+        a = math.radians(deg)
         cands.append(
-            Operator("C45", [Squeeze(math.pi / 4, c, m) + Squeeze(3 * math.pi / 4, c, m)])
+            Operator(
+                f"S{deg}*S{deg + 90}", [Squeeze(a, c, m), Squeeze(a + 0.5 * math.pi, c, m)]
+            )
         )
+    cands.append(Operator("C0", [CoarseRadial(c, m)]))
+    cands.append(
+        Operator("C45", [Squeeze(math.pi / 4, c, m) + Squeeze(3 * math.pi / 4, c, m)])
+    )
     return realise_operators(ctx, cands)
 
 
