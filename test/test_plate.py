@@ -70,8 +70,11 @@ def test_plate_strategy_is_verified_and_rests_on_the_squeeze_equilibria(name):
 
 
 def test_a_two_fold_part_gets_a_unique_orientation_on_the_plate():
+    seen = []  # progress: the transition table, then the verification, never backwards
     res = plan(library_part("plate_bar"), device="vibratory_plate",
-               options=PlanOptions(trials=200, goal="orientation"))
+               options=PlanOptions(trials=200, goal="orientation"), progress=seen.append)
+    assert seen and seen[-1] == pytest.approx(1.0) and np.all(np.diff(seen) >= -1e-12)
+    assert any(0.0 < f < 0.5 for f in seen)  # the table reports as it goes
     assert res.strategy.metadata["complete"] is True
     assert len(res.strategy.predicted.poses) == 1 and res.verification.success_rate == 1.0
 

@@ -128,12 +128,19 @@ def _plan_partial(part, ctx, family, opts, progress):
     (:mod:`.partial`), verified, with each reachable pose's share."""
     from .partial import plan_partial, reachable
 
-    strategy = plan_partial(part, ctx, opts, family, opts.goal, progress)
+    split = 0.5 if opts.verify else 1.0  # the transition table first, then verification
+
+    def phase(start, share):
+        if progress is None:
+            return None
+        return lambda fraction: progress(start + share * fraction)
+
+    strategy = plan_partial(part, ctx, opts, family, opts.goal, phase(0.0, split))
     notes = list(strategy.metadata["notes"])
     result = PlanResult(strategy, None, notes)
     if opts.verify:
         ver = verify(strategy, opts.trials, opts.seed, ctx.workspace, settle=opts.settle,
-                     progress=progress)
+                     progress=phase(split, 1.0 - split))
         _verified(result, ver)
         strategy.metadata["reachable"] = reachable(strategy, ver)
     return result
