@@ -7,6 +7,7 @@ import sys
 
 import numpy as np
 import pytest
+from runpff import pff as run_pff
 
 from pff_ros.core.equilibria import squeeze_analysis
 from pff_ros.core.library import library_part
@@ -14,12 +15,7 @@ from pff_ros.core.strategy import Strategy
 
 
 def pff(*args, check=True):
-    proc = subprocess.run(
-        [sys.executable, "-m", "pff_ros.cli", *args], capture_output=True, text=True, timeout=900
-    )
-    if check:
-        assert proc.returncode == 0, proc.stderr
-    return proc
+    return run_pff(*args, check=check)
 
 
 def test_equilibria_squeeze_contract():

@@ -1,11 +1,10 @@
 """`pff batch` and `pff feed`: JSON contracts (keep exactly), refusals, pictures."""
 
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
+from runpff import pff
 
 from pff_ros.core.contact import max_overlap_fraction
 from pff_ros.core.strategy import Strategy
@@ -32,10 +31,6 @@ FEED_KEYS = [
 ]
 
 
-def pff(*args):
-    return subprocess.run(
-        [sys.executable, "-m", "pff_ros.cli", *args], capture_output=True, text=True, timeout=900
-    )
 
 
 @pytest.fixture(scope="module")

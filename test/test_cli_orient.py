@@ -4,11 +4,10 @@ squeeze fields, the gripper model by walking down a shapely-sampled hull width."
 
 import json
 import math
-import subprocess
-import sys
 
 import numpy as np
 import pytest
+from runpff import pff as run_pff
 from shapely import affinity
 
 from pff_ros.core.dynamics import simulate
@@ -16,16 +15,13 @@ from pff_ros.core.fields import Squeeze
 from pff_ros.core.library import library_part, random_star
 from pff_ros.core.part import Part
 
-KEYS = ["part", "model", "symmetry_order", "angles", "final", "clearance", "time_s"]
-
 
 def pff(*args, check=True):
-    proc = subprocess.run(
-        [sys.executable, "-m", "pff_ros.cli", *args], capture_output=True, text=True, timeout=900
-    )
-    if check:
-        assert proc.returncode == 0, proc.stderr
-    return proc
+    return run_pff(*args, check=check)
+
+
+KEYS = ["part", "model", "symmetry_order", "angles", "final", "clearance", "time_s"]
+
 
 
 @pytest.fixture

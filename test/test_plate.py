@@ -4,11 +4,10 @@ and a plate strategy executed over DDS by the three nodes, with one part and wit
 
 import json
 import math
-import subprocess
-import sys
 
 import numpy as np
 import pytest
+from runpff import pff
 
 from pff_ros.core.devices import load_device
 from pff_ros.core.equilibria import squeeze_analysis
@@ -17,12 +16,6 @@ from pff_ros.core.partial import vocabulary_equilibria
 from pff_ros.core.plan_context import DeviceContext
 from pff_ros.core.planner import PlanOptions, plan
 from pff_ros.core.strategy import pose_errors
-
-
-def pff(*args):
-    return subprocess.run(
-        [sys.executable, "-m", "pff_ros.cli", *args], capture_output=True, text=True, timeout=600
-    )
 
 
 def _stable_orientations(part, line_angle):
