@@ -45,7 +45,14 @@ def lift_figures(poses=2000, quadrature_poses=40):
     quad = (time.perf_counter() - t) / quadrature_poses
     err = np.abs(w.force[:quadrature_poses] - f_q).max() / part.mass.area
     exact = float(field.geometry.exact_for(part, p).mean())
-    return best / poses, quad, err, exact
+    t = time.perf_counter()
+    u = field.lifted_potential(part, p)
+    pot = (time.perf_counter() - t) / poses
+    t = time.perf_counter()
+    u_q = field._quadrature_potential(part, p[:3])
+    pot_quad = (time.perf_counter() - t) / 3
+    pot_err = np.abs(u[:3] - u_q).max() / (part.mass.area * part.mass.radius)
+    return best / poses, quad, err, exact, (pot, pot_quad, pot_err)
 
 
 def plate_rate(duration=3.0, parts=10):
@@ -96,11 +103,14 @@ def plate_rate(duration=3.0, parts=10):
 
 def run(quick=False):
     rows = []
-    per_pose, quad, err, exact = lift_figures()
+    per_pose, quad, err, exact, (pot, pot_quad, pot_err) = lift_figures()
     rows.append(Row(16, "nodal lift, 10-vertex part on a 5-segment curve, per pose", "us", 50.0,
                     per_pose * 1e6, quad * 1e6, "adaptive boundary quadrature (rtol 1e-7)",
                     note=f"largest force difference {err:.1e} of m*area; {exact:.0%} of the "
                     "poses exact (the rest by quadrature)"))
+    rows.append(Row(16, "nodal lifted potential, same part and curve, per pose", "us", 0.0,
+                    pot * 1e6, pot_quad * 1e6, "adaptive triangle quadrature (rtol 1e-7)",
+                    report_only=True, note=f"largest difference {pot_err:.1e} of m*area*r_P"))
     for name in ("plate_triangle", "plate_trapezoid"):
         part = library_part(name)
         t = time.perf_counter()

@@ -55,6 +55,10 @@ def _check(part, poses, curve, rtol=1e-6):
     f_q, m_q, _ = field._quadrature_lift(part, poses)
     np.testing.assert_allclose(w.force, f_q, rtol=0, atol=rtol * scale)
     np.testing.assert_allclose(w.moment, m_q, rtol=0, atol=rtol * scale * part.mass.radius)
+    few = poses[[0, -1]]  # the triangle quadrature takes most of a second a pose
+    np.testing.assert_allclose(field.lifted_potential(part, few),
+                               field._quadrature_potential(part, few), rtol=0,
+                               atol=rtol * scale * part.mass.radius)
     return field
 
 
@@ -109,8 +113,24 @@ def test_straight_curve_is_a_squeeze_and_a_far_part_feels_a_pull():
     ref = Squeeze(0.0).lift(part, poses)
     np.testing.assert_allclose(w.force, ref.force, atol=1e-12 * part.mass.area)
     np.testing.assert_allclose(w.moment, ref.moment, atol=1e-12 * part.mass.area * 0.01)
+    scale = part.mass.area * part.mass.radius
+    np.testing.assert_allclose(Nodal(curve).lifted_potential(part, poses),
+                               Squeeze(0.0).lifted_potential(part, poses), atol=1e-12 * scale)
     beyond = part.pose_from_centroid([[1.5, 0.1]], [0.7])
     w = Nodal(curve).lift(part, beyond)
     ref = Radial((1.0, 0.0)).lift(part, beyond)
     np.testing.assert_allclose(w.force, ref.force, atol=1e-12 * part.mass.area)
     np.testing.assert_allclose(w.moment, ref.moment, atol=1e-12 * part.mass.area * 0.01)
+    np.testing.assert_allclose(Nodal(curve).lifted_potential(part, beyond),
+                               Radial((1.0, 0.0)).lifted_potential(part, beyond),
+                               atol=1e-12 * scale)
+
+
+def test_the_potential_counts_the_ties_inside_the_part():
+    """A part across the inner corner of a bend holds the bisector of the two segments:
+    the divergence theorem needs the flux of the jump there (without it, 15 % off)."""
+    curve = np.array([[0.0, 0.0], [0.1, 0.0], [0.18, 0.06]])
+    part = Part(random_star(12, 0.005, 0.015, 3))
+    poses = part.pose_from_centroid([[0.1, 0.004], [0.1, 0.012], [0.05, -0.01]], [1.0, 2.0, 3])
+    field = _check(part, poses, curve)
+    assert field.geometry.exact_for(part, poses).all()

@@ -11,9 +11,9 @@ their terms do.
 Exactness: constant, squeeze, skewed, coarse radial (half-plane clipping, Green's
 theorem), linear radial, elliptic (closed-form polygon moments) and unit radial
 (closed-form boundary integrals of ``|p - c|``) are exact to rounding.  The nodal
-attractor's force and moment are closed forms over the curve's nearest-feature regions
-(:mod:`pff_ros.core.nodal`), with adaptive quadrature (and its error bound) only where a
-strongly bent curve's regions meet in a parabola; its potential is by quadrature.
+attractor's force, moment and potential are closed forms over the curve's nearest-feature
+regions (:mod:`pff_ros.core.nodal`), with adaptive quadrature (and its error bound) only
+where a strongly bent curve's regions meet in a parabola.
 """
 
 from __future__ import annotations
@@ -427,10 +427,10 @@ class Nodal(Field):
     Force and moment are boundary integrals of the potential (``F = -oint U n ds``,
     ``M = -oint U (p - p_c) x n ds``, exact identities for a Lipschitz potential), in
     closed form piece by piece over the curve's nearest-feature regions
-    (:class:`~pff_ros.core.nodal.NodalGeometry`).  Where a part reaches the overlap zone
-    of a strongly bent curve they fall back to adaptive Gauss-Legendre panels, and
-    ``U_P`` is always by adaptive triangle quadrature; ``rtol`` bounds those errors
-    relative to ``m * area`` (and ``m * area * r_P`` for moment and potential)."""
+    (:class:`~pff_ros.core.nodal.NodalGeometry`), and so is ``U_P``.  Where a part
+    reaches the overlap zone of a strongly bent curve they fall back to adaptive
+    Gauss-Legendre panels (``U_P``: adaptive triangle quadrature); ``rtol`` bounds those
+    errors relative to ``m * area`` (and ``m * area * r_P`` for moment and potential)."""
 
     type_name = "nodal"
 
@@ -499,7 +499,18 @@ class Nodal(Field):
         return force, moment, error
 
     def lifted_potential(self, part, poses, s=None):
+        """Closed form (:meth:`~pff_ros.core.nodal.NodalGeometry.potential`) where the lift
+        is exact; adaptive triangle quadrature elsewhere."""
         poses = _poses(poses)
+        out = np.empty(len(poses))
+        exact = self.geometry.exact_for(part, poses)
+        if exact.any():
+            out[exact] = self.geometry.potential(part, poses[exact], self.magnitude)
+        if (~exact).any():
+            out[~exact] = self._quadrature_potential(part, poses[~exact])
+        return out
+
+    def _quadrature_potential(self, part, poses):
         tris = self.__dict__.setdefault("_tris", {})
         key = id(part)
         if key not in tris:

@@ -18,6 +18,8 @@ into that zone are reported so the caller can integrate them otherwise.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import shapely
 from shapely.geometry import Polygon
@@ -53,9 +55,11 @@ class NodalGeometry:
             normals.append(self.n[i])  # the segment's line: the side changes
             offsets.append(self.n[i] @ c[i])
         self.zone = []
-        for nu, kappa in self._ties():
+        self.ties = []  # (normal, offset, feature a, feature b): feature = (kind, index, side)
+        for nu, kappa, fa, fb in self._ties():
             normals.append(nu)
             offsets.append(kappa)
+            self.ties.append((nu, kappa, fa, fb))
         self.line_normals = np.array(normals)
         self.line_offsets = np.array(offsets)
         self.zone = np.array(self.zone, dtype=object)  # convex pieces (they may overlap)
@@ -91,10 +95,11 @@ class NodalGeometry:
                 if ka == kb == "seg":  # sa n_a . (p - c_a) = sb n_b . (p - c_b)
                     nu = sa * n[ia] - sb * n[ib]
                     if np.linalg.norm(nu) > 1e-12:
-                        yield nu, sa * n[ia] @ c[ia] - sb * n[ib] @ c[ib]
+                        yield (nu, sa * n[ia] @ c[ia] - sb * n[ib] @ c[ib],
+                               (ka, ia, sa), (kb, ib, sb))
                 elif ka == kb == "vertex":  # |p - v_a| = |p - v_b|
                     va, vb = c[ia], c[ib]
-                    yield 2.0 * (vb - va), vb @ vb - va @ va
+                    yield 2.0 * (vb - va), vb @ vb - va @ va, (ka, ia, sa), (kb, ib, sb)
                 else:
                     self.zone.append(Polygon(overlap))
 
@@ -111,10 +116,9 @@ class NodalGeometry:
         return inside & (gap > r)
 
     # ------------------------------------------------------------ the lift
-    def lift(self, part: Part, poses, magnitude=1.0):
-        """Force (P, 2) and moment (P,) of the unit-force nodal field times ``magnitude``,
-        exact for the poses :meth:`exact_for` accepts."""
-        poses = np.atleast_2d(np.asarray(poses, dtype=float))
+    def _pieces(self, part, poses):
+        """The part's boundary edges cut at every region boundary: per piece the pose
+        index, the edge's start and vector (world), ``[t0, t1]`` and the nearest feature."""
         n_poses = len(poses)
         a, b = part.edges
         wa = part.world_points(a, poses)  # (P, E, 2)
@@ -138,8 +142,15 @@ class NodalGeometry:
         e_f = e.reshape(-1, 2)[k]
         mid = wa_f + (0.5 * (t0 + t1))[:, None] * e_f
         kind, index = self._nearest(mid)
+        return k // n_edges, wa_f, e_f, t0, t1, kind, index
+
+    def lift(self, part: Part, poses, magnitude=1.0):
+        """Force (P, 2) and moment (P,) of the unit-force nodal field times ``magnitude``,
+        exact for the poses :meth:`exact_for` accepts."""
+        poses = np.atleast_2d(np.asarray(poses, dtype=float))
+        n_poses = len(poses)
+        p_idx, wa_f, e_f, t0, t1, kind, index = self._pieces(part, poses)
         i0, i1 = self._integrals(wa_f, e_f, t0, t1, kind, index)
-        p_idx = k // n_edges
         pc = part.centroid_world(poses)[p_idx]
         alpha = ((wa_f - pc) * e_f).sum(-1)
         beta = (e_f * e_f).sum(-1)
@@ -147,6 +158,114 @@ class NodalGeometry:
         fy = np.bincount(p_idx, i0 * e_f[:, 0], minlength=n_poses)
         mz = np.bincount(p_idx, alpha * i0 + beta * i1, minlength=n_poses)
         return magnitude * np.column_stack([fx, fy]), magnitude * mz
+
+    def potential(self, part: Part, poses, magnitude=1.0):
+        """Lifted potential ``U_P = m int_P dist dA`` (J per unit magnitude area), exact
+        for the poses :meth:`exact_for` accepts.
+
+        Divergence theorem with ``V = U w / 2`` on a segment's side and ``V = U w / 3`` in
+        a vertex's wedge (``w = p - nearest point``, so ``div V = U``): V is continuous
+        across the perpendiculars (w runs along them) and the segments' lines (U = 0), so
+        ``int_P U dA`` is the flux of V through the boundary plus, where two features tie
+        inside the part (a bisector of two lines, the perpendicular bisector of two
+        vertices), the flux of its jump: ``U^2 |mu| / 2`` or ``U |v_b - v_a| / 3`` per
+        unit length of the tie."""
+        poses = np.atleast_2d(np.asarray(poses, dtype=float))
+        n_poses = len(poses)
+        p_idx, wa, e, t0, t1, kind, index = self._pieces(part, poses)
+        nrm = np.column_stack([e[:, 1], -e[:, 0]])  # outward normal times |e|
+        flux = np.zeros(len(t0))
+        seg = kind < 2
+        if seg.any():
+            j = index[seg]
+            sign = np.where(kind[seg] == 0, 1.0, -1.0)
+            s0 = ((wa[seg] - self.vertices[j]) * self.n[j]).sum(-1)
+            s1 = (e[seg] * self.n[j]).sum(-1)
+            u, v = t0[seg], t1[seg]
+            sq = s0 * s0 * (v - u) + s0 * s1 * (v * v - u * u) + s1 * s1 * (v**3 - u**3) / 3.0
+            flux[seg] = 0.5 * sign * sq * (self.n[j] * nrm[seg]).sum(-1)
+        vert = ~seg
+        if vert.any():
+            i0, _ = self._integrals(wa[vert], e[vert], t0[vert], t1[vert], kind[vert],
+                                    index[vert])
+            kappa = ((wa[vert] - self.vertices[index[vert]]) * nrm[vert]).sum(-1)
+            flux[vert] = kappa * i0 / 3.0
+        total = np.bincount(p_idx, flux, minlength=n_poses)
+        for tie in self.ties:
+            total += self._tie_flux(part, poses, tie)
+        return magnitude * total
+
+    def _tie_flux(self, part, poses, tie):
+        """Per pose, the flux of V's jump through the part's chords of a tie line."""
+        nu, kappa, fa, fb = tie
+        norm = float(np.hypot(*nu))
+        unit = nu / norm
+        along = np.array([-unit[1], unit[0]])
+        base = unit * (kappa / norm)
+        a, b = part.edges
+        wa = part.world_points(a, poses)
+        e = part.world_points(b, poses) - wa
+        ha = wa @ unit - kappa / norm
+        hb = ha + e @ unit
+        cross = (ha >= 0) != (hb >= 0)
+        pi, ei = np.nonzero(cross)
+        if pi.size == 0:
+            return np.zeros(len(poses))
+        t = ha[pi, ei] / (ha[pi, ei] - hb[pi, ei])
+        s = ((wa[pi, ei] + t[:, None] * e[pi, ei]) - base) @ along
+        order = np.lexsort((s, pi))
+        pi, s = pi[order], s[order]
+        first = np.r_[0, np.flatnonzero(np.diff(pi)) + 1]
+        rank = np.arange(len(pi)) - np.repeat(first, np.diff(np.r_[first, len(pi)]))
+        start = np.flatnonzero((rank % 2 == 0) & (np.r_[pi[1:], -1] == pi))
+        lo, hi, owner = s[start], s[start + 1], pi[start]  # inside the part between
+        # cut the chords where other region boundaries cross the tie line
+        den = self.line_normals @ along
+        with np.errstate(divide="ignore", invalid="ignore"):
+            marks = (self.line_offsets - self.line_normals @ base) / den
+        marks = np.sort(marks[np.isfinite(marks)])
+        inner = (marks[None, :] > lo[:, None]) & (marks[None, :] < hi[:, None])
+        ci, mi = np.nonzero(inner)
+        val = np.concatenate([lo, hi, marks[mi]])
+        grp = np.concatenate([np.arange(len(lo)), np.arange(len(lo)), ci])
+        order = np.lexsort((val, grp))
+        val, grp = val[order], grp[order]
+        keep = np.flatnonzero(grp[:-1] == grp[1:])
+        s0, s1, chord = val[keep], val[keep + 1], grp[keep]
+        mid = base + (0.5 * (s0 + s1))[:, None] * along
+        active = self._tie_active(mid, fa, fb)
+        s0, s1, chord = s0[active], s1[active], chord[active]
+        if fa[0] == "seg":  # U = side * n_a . (p - c_a), linear in s
+            na, ca = fa[2] * self.n[fa[1]], self.vertices[fa[1]]
+            u0 = na @ (base - ca)
+            u1 = na @ along
+            sq = u0 * u0 * (s1 - s0) + u0 * u1 * (s1**2 - s0**2) + u1 * u1 * (s1**3 - s0**3) / 3
+            mu = float(np.hypot(*(fa[2] * self.n[fa[1]] - fb[2] * self.n[fb[1]])))
+            flux = 0.5 * mu * sq
+        else:  # U = |p - v_a|
+            va, vb = self.vertices[fa[1]], self.vertices[fb[1]]
+            w = base - va
+            centre = w @ along
+            k2 = max(float(w @ w - centre * centre), 0.0)
+            flux = float(np.hypot(*(vb - va))) / 3.0 * (
+                _root_integral(s1 + centre, k2) - _root_integral(s0 + centre, k2)
+            )
+        return np.bincount(owner[chord], flux, minlength=len(poses))
+
+    def _tie_active(self, q, fa, fb):
+        """Whether the tie of features ``fa`` and ``fb`` is where the distance is taken at
+        points ``q`` on its line: both candidate regions hold q, and nothing is nearer."""
+        dist = _polyline_distance(q, self.vertices, self.d, self.length)
+        ok = np.ones(len(q), dtype=bool)
+        for kind, i, side in (fa, fb):
+            if kind == "seg":
+                along = (q - self.vertices[i]) @ self.d[i]
+                across = side * ((q - self.vertices[i]) @ self.n[i])
+                ok &= (along >= 0) & (along <= self.length[i]) & (across >= 0)
+                own = across
+            else:
+                own = np.hypot(*(q - self.vertices[i]).T)
+        return ok & (own <= dist * (1.0 + 1e-9) + 1e-15)
 
     def _nearest(self, q):
         """Nearest feature of points ``q`` (N, 2): kind 0 a segment's left side, 1 its
@@ -201,6 +320,21 @@ class NodalGeometry:
             i0[vert] = length * (g1 - g0)
             i1[vert] = length * ((h1 - h0) - centre * (g1 - g0))
         return i0, i1
+
+
+def _root_integral(tau, k2):
+    """``int sqrt(tau^2 + k^2) d tau`` (an antiderivative)."""
+    root = np.sqrt(tau * tau + k2)
+    k = math.sqrt(k2)
+    log = k2 * np.arcsinh(tau / k) if k > 0 else 0.0
+    return 0.5 * (tau * root + log)
+
+
+def _polyline_distance(q, vertices, d, length):
+    rel = q[:, None, :] - vertices[None, :-1, :]
+    lam = np.clip((rel * d[None]).sum(-1), 0.0, length[None])
+    near = vertices[None, :-1, :] + lam[..., None] * d[None]
+    return np.sqrt(((q[:, None, :] - near) ** 2).sum(-1).min(axis=1))
 
 
 def _clip_convex(poly, halfplanes):
