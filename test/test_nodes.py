@@ -134,7 +134,9 @@ def test_client_node_uses_every_service_and_topic(rig):
     assert b.client.wait_for(lambda: b.array.command is not None and np.any(b.array.command), 10.0)
     assert b.client.wait_poses(10)  # ... for ten ticks of the array
     np.testing.assert_allclose(b.client.last_poses, before)  # disabled: nothing moves
-    assert w.call(Trigger, "/pff_field_compiler/abort").success
+    # stop the run (on a loaded machine it may have ended already, at 40x sim time)
+    stop = w.call(Trigger, "/pff_field_compiler/abort")
+    assert stop.success or "nothing to abort (state done)" in stop.message, stop.message
     assert w.call(SetBool, "/pff_array/set_enabled", SetBool.Request(data=True)).success
     assert w.call(Trigger, "/pff_field_compiler/execute").success
     # enabled: the field moves them
