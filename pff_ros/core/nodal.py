@@ -257,14 +257,14 @@ class NodalGeometry:
         points ``q`` on its line: both candidate regions hold q, and nothing is nearer."""
         dist = _polyline_distance(q, self.vertices, self.d, self.length)
         ok = np.ones(len(q), dtype=bool)
-        for kind, i, side in (fa, fb):
+        for kind, i, side in (fa, fb):  # on the tie line both are equally far
             if kind == "seg":
                 along = (q - self.vertices[i]) @ self.d[i]
                 across = side * ((q - self.vertices[i]) @ self.n[i])
                 ok &= (along >= 0) & (along <= self.length[i]) & (across >= 0)
-                own = across
-            else:
-                own = np.hypot(*(q - self.vertices[i]).T)
+        kind, i, side = fa
+        own = (side * ((q - self.vertices[i]) @ self.n[i]) if kind == "seg"
+               else np.hypot(*(q - self.vertices[i]).T))
         return ok & (own <= dist * (1.0 + 1e-9) + 1e-15)
 
     def _nearest(self, q):
