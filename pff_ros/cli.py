@@ -132,6 +132,8 @@ def cmd_equilibria(args):
 def cmd_orient(args):
     import time
 
+    import scipy.spatial  # noqa: F401 - loaded once here, not inside the first part's time
+
     from .core.orienting import orient
 
     results = []
