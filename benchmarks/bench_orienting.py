@@ -111,7 +111,9 @@ def run(quick=False):
                 f"{n}: {t * 1e3:.2f} ms" for n, t in zip(ns, times)
             ),
         ))
-    names = list(part_library()[0])
+    # the millimetre library (star_1000 included) and random stars, 16 in all
+    names = [n for n in part_library()[0] if not n.startswith("plate_")][:16]
+    library = len(names)
     with tempfile.TemporaryDirectory() as tmp:
         while len(names) < 16:
             path = os.path.join(tmp, f"star{len(names)}.json")
@@ -120,10 +122,11 @@ def run(quick=False):
             names.append(path)
         for model in ("field", "gripper"):
             wall, results = orient_in_one_process(names, model)
+            assert len(results) == 16
             rows.append(Row(
                 13, f"pff orient of 16 parts ({model} model), one process, startup included",
                 "s", 1.5, wall,
-                note=f"library {len(part_library()[0])} parts incl. star_1000 + random stars; "
+                note=f"{library} library parts incl. star_1000 + {16 - library} random star(s); "
                 f"planning {sum(r['time_s'] for r in results):.2f} s of it",
             ))
     gains = []
