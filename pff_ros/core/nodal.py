@@ -138,8 +138,10 @@ class NodalGeometry:
         t_all, pe_all = t_all[order], pe_all[order]
         piece = np.flatnonzero(pe_all[:-1] == pe_all[1:])
         t0, t1, k = t_all[piece], t_all[piece + 1], pe_all[piece]
-        wa_f = wa.reshape(-1, 2)[k]
         e_f = e.reshape(-1, 2)[k]
+        real = np.any(e_f != 0.0, axis=1)  # a repeated vertex makes an edge of no length
+        t0, t1, k, e_f = t0[real], t1[real], k[real], e_f[real]
+        wa_f = wa.reshape(-1, 2)[k]
         mid = wa_f + (0.5 * (t0 + t1))[:, None] * e_f
         kind, index = self._nearest(mid)
         return k // n_edges, wa_f, e_f, t0, t1, kind, index
