@@ -236,3 +236,50 @@ def test_line_clip_agrees_with_the_edge_by_edge_clip(name, rng):
         (got_qu + cross.qu_change(delta))[same], moved_qu[same], atol=1e-13 * part.mass.area * r
     )
     np.testing.assert_allclose((got_chord + bend * delta)[same], moved_chord[same], atol=1e-12 * r)
+
+
+GRID = np.radians([0.0, 45.0, 90.0, 135.0])  # what a binary four-direction array commands
+
+
+@pytest.mark.parametrize("model,seed,func", FUNCTIONS, ids=[f"{m}{s}" for m, s, _ in FUNCTIONS])
+def test_plans_on_a_devices_angles_orient_and_keep_their_clearance(model, seed, func):
+    """Squeezes only at multiples of 45 deg: the plan orients every start in the 2Phase
+    map, uses only those angles, is never shorter than the unrestricted Goldberg plan
+    (which is shortest over all angles), and its clearance passes the brute-force test."""
+    from pff_ros.core.goldberg import apply_plan, plan_orienting_on
+
+    try:
+        plan = plan_orienting_on(func, GRID)
+    except ValueError as exc:
+        assert "the smallest set reached has" in str(exc)
+        return
+    gap = np.abs(np.mod(np.asarray(plan.angles)[:, None] - GRID[None, :] + 0.5 * func.period,
+                        func.period) - 0.5 * func.period).min(axis=1)
+    assert gap.max() < 1e-9
+    rng = np.random.default_rng(seed)
+    out = apply_plan(func, plan, rng.uniform(0, 2 * math.pi, 3000))
+    dist = np.abs(np.mod(out - plan.final_theta + 0.5 * func.period, func.period)
+                  - 0.5 * func.period)
+    assert dist.max() < 1e-9
+    assert len(plan.angles) >= len(plan_orienting(func).angles)
+    if len(plan.angles) > 1:
+        eps = plan.clearance
+        assert not _outcomes(func, plan.angles, plan.final_theta, 0.99 * eps, rng).any()
+        assert _outcomes(func, plan.angles, plan.final_theta, 1.5 * eps, rng).any()
+
+
+def test_too_few_angles_name_the_smallest_set():
+    """Two stable orientations per half turn and squeezes only at 0 and 90 deg: the two
+    orientations swap places for ever (checked by hand on the squeeze function)."""
+    from pff_ros.core.goldberg import plan_orienting_on
+
+    part = Part(random_star(16, 0.3e-3, 1.4e-3, 102))
+    period, _ = symmetry_period(part)
+    func = squeeze_analysis(part).function.reduced(period)
+    theta = np.mod(func.intervals()[2], period)
+    for alpha in (0.0, 0.5 * math.pi, 0.0):
+        theta = np.unique(np.round(np.mod(alpha + func(theta - alpha), period), 9))
+        assert len(theta) == 2
+    with pytest.raises(ValueError, match="the smallest set reached has 2"):
+        plan_orienting_on(func, [0.0, 0.5 * math.pi])
+    assert len(plan_orienting_on(func, GRID).angles) == 2

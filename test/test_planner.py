@@ -140,3 +140,25 @@ def test_durations_cover_an_independent_sample_and_shorter_ones_fail():
 def test_unknown_family_is_refused():
     with pytest.raises(PlanningError, match="unknown family 'spiral'"):
         plan(library_part("square"), family="spiral")
+
+
+def test_binary_array_squeezes_only_at_the_angles_it_commands(tmp_path):
+    """A part whose Goldberg plan needs a diagonal squeeze on microcilia (binary, four
+    directions): the squeeze family plans on 0/45/90/135 deg, says the diagonal is
+    realised with a field error, and the verification on the realised grid holds."""
+    from pff_ros.core.library import random_star
+
+    pts = np.asarray(random_star(16, 0.3e-3, 1.4e-3, 102)[0]) * 3.0
+    part = Part([pts], name="star102x3")
+    res = plan(part, device="microcilia", family="squeeze", options=PlanOptions(trials=200))
+    s = res.strategy
+    angles = [st.field.to_json() for st in s.steps]
+    deg = []
+    for a in angles:
+        inner = a["field"] if a["type"] == "scaled" else a
+        if inner["type"] == "squeeze":
+            deg.append(math.degrees(inner["angle"]) % 180)
+    assert deg and all(min(d % 45, 45 - d % 45) < 1e-6 for d in deg)
+    assert res.verification.success_rate == 1.0
+    assert any("45 deg (realised with" in n for n in s.metadata["notes"])
+    assert s.metadata["clearance"]["min"] > math.radians(5)

@@ -25,24 +25,91 @@ from .equilibria import (
     symmetry_period,
 )
 from .fields import CoarseRadial, Constant, Elliptic, Morph, Radial, Squeeze
-from .goldberg import plan_orienting
+from .goldberg import plan_orienting, plan_orienting_on
 from .part import Part
 from .plan_context import DeviceContext, PlanningError, PlanOptions, plan_tolerances
 from .strategy import Prediction, Step, Strategy
 
 
-def orienting_plan(part, analysis, family, opts=PlanOptions()):
+def orienting_plan(part, analysis, family, opts=PlanOptions(), allowed=None):
     """Goldberg's maximum-clearance plan on an analysis' squeeze function, reduced by the
-    part's symmetry (keeping ``opts.min_clearance`` if set):
-    ``(period, k, reduced function, plan)``."""
+    part's symmetry (keeping ``opts.min_clearance`` if set), with squeeze lines at any
+    angle or, given ``allowed`` (rad), only at those: ``(period, k, reduced function,
+    plan)``."""
     if analysis.neutral:
         raise PlanningError(f"{family}: the part has no isolated orientation equilibria (neutral)")
     period, k = symmetry_period(part)
     func = analysis.function.reduced(period)
     try:
-        return period, k, func, plan_orienting(func, opts.min_clearance)
+        if allowed is None:
+            return period, k, func, plan_orienting(func, opts.min_clearance)
+        return period, k, func, plan_orienting_on(func, allowed, opts.min_clearance)
     except ValueError as exc:
         raise PlanningError(f"{family}: {exc}") from None
+
+
+#: Squeeze-line angles tried on a device (deg): a device that realises all of them
+#: faithfully is taken to realise any angle.
+CANDIDATE_ANGLES_DEG = tuple(range(0, 180, 15))
+
+
+def exact_squeeze_angles(ctx: DeviceContext):
+    """The squeeze-line angles (rad) a device commands exactly, or None when it realises
+    every candidate faithfully (any angle: the ideal device, continuous arrays).
+
+    Returns ``(faithful, approximate)``: angles whose realised field is the ideal one
+    (lines along pixel edges), and angles commanded exactly up to a scale whose realised
+    field still departs from the ideal, with that field's relative rms error (a diagonal
+    line through binary pixels leaves a band of pixels with no force)."""
+    from .compiler import compile_field
+
+    cache = ctx.__dict__.setdefault("_exact_angles", {})
+    if "angles" not in cache:
+        c, m = tuple(ctx.centre), ctx.magnitude
+        faithful, approximate = [], []
+        for deg in CANDIDATE_ANGLES_DEG:
+            try:
+                ctx.realise([Squeeze(math.radians(deg), c, m)])
+            except PlanningError:
+                continue
+            rel = compile_field(Squeeze(math.radians(deg), c, m), ctx.device).errors.get(
+                "relative_rms", 0.0)
+            if rel <= 1e-9:
+                faithful.append(math.radians(deg))
+            else:
+                approximate.append((math.radians(deg), float(rel)))
+        cache["angles"] = (
+            None if len(faithful) == len(CANDIDATE_ANGLES_DEG) else (faithful, approximate)
+        )
+    return cache["angles"]
+
+
+def _discrete_plan(part, analysis, opts, ctx, angles):
+    """Goldberg on the angles a device commands: the faithful ones first, then with the
+    approximate ones too (noted: the verification on the realised grid says what they
+    do).  ``(period, k, func, plan, notes)``."""
+    faithful, approximate = angles
+    notes = []
+    try:
+        if not faithful:
+            raise PlanningError("squeeze: no faithful angle")
+        return (*orienting_plan(part, analysis, "squeeze", opts, faithful), notes)
+    except PlanningError as exc:
+        if not approximate:
+            raise
+        first = str(exc)
+    every = sorted(faithful + [a for a, _ in approximate])
+    out = orienting_plan(part, analysis, "squeeze", opts, every)
+    used = {round(a, 9) for a in out[3].angles}
+    rough = [(a, r) for a, r in approximate if round(a, 9) in used]
+    if rough:
+        notes.append(
+            f"{first.removeprefix('squeeze: ')}; the plan also squeezes at "
+            + ", ".join(f"{math.degrees(a):g} deg (realised with {r:.0%} rms field error)"
+                        for a, r in rough)
+            + ": the verification on the realised grid gives the outcome"
+        )
+    return (*out, notes)
 
 
 def _clearance_note(plan_):
@@ -56,7 +123,14 @@ def squeeze_family(part: Part, ctx: DeviceContext, opts=PlanOptions()):
     """Goldberg's plan on the field squeeze function (2Phase), plus the orthogonal squeeze
     of §6.2 footnote 6 so that the position is unique too."""
     analysis = squeeze_analysis(part)
-    period, k, func, plan_ = orienting_plan(part, analysis, "squeeze", opts)
+    angles = exact_squeeze_angles(ctx)
+    extra_notes = []
+    if angles is None:
+        period, k, func, plan_ = orienting_plan(part, analysis, "squeeze", opts)
+    elif not angles[0] and not angles[1]:
+        raise PlanningError(f"squeeze: {ctx.name} realises no squeeze field exactly")
+    else:
+        period, k, func, plan_, extra_notes = _discrete_plan(part, analysis, opts, ctx, angles)
     c, m = tuple(ctx.centre), ctx.magnitude
     fields = [Squeeze(a, c, m) for a in plan_.angles]
     extra = near_unstable_starts(
@@ -72,6 +146,12 @@ def squeeze_family(part: Part, ctx: DeviceContext, opts=PlanOptions()):
         _clearance_note(plan_),
         how,
     ]
+    if angles is not None:
+        every = sorted(angles[0] + [a for a, _ in angles[1]])
+        notes[1:1] = [
+            f"squeeze lines only at the angles {ctx.name} commands exactly: "
+            f"{', '.join(f'{math.degrees(a):g}' for a in every)} deg"
+        ] + extra_notes
     strategy = size_strategy(part, fields, "squeeze", ctx, opts, notes, first_extra=extra)
     strategy.metadata["clearance"] = plan_.clearance_json()
     return strategy

@@ -19,6 +19,7 @@ error at step i.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -172,6 +173,87 @@ def _largest_margin(spans, period, length, lo):
         else:
             hi = mid
     return lo
+
+
+def plan_orienting_on(func: SqueezeFunction, allowed, min_clearance=None, max_steps=8,
+                      max_candidates=256):
+    """The shortest squeeze sequence using only the squeeze-line angles ``allowed`` (rad,
+    absolute: what a device realises exactly, e.g. multiples of 45 deg on a binary
+    four-direction array) that orients the part up to ``func.period``; among the shortest,
+    the one of largest clearance (:func:`plan_clearance`).
+
+    Breadth-first search over the sets of orientations the part may have: the first
+    squeeze leaves the stable orientations of its angle, each further one maps the set
+    through the step function.  ``min_clearance`` (rad) may lengthen the plan by up to two
+    squeezes.  Raises ValueError when no sequence of at most ``max_steps`` squeezes leaves
+    one orientation (naming the smallest set reached), or none keeps ``min_clearance``.
+    """
+    period = func.period
+    angles = np.unique(np.round(np.mod(np.asarray(allowed, dtype=float), period), 12))
+    if angles.size == 0:
+        raise ValueError("no squeeze angle to plan with")
+
+    def key(theta):
+        return tuple(np.unique(np.round(np.mod(theta, period), 9)))
+
+    stable = func.intervals()[2]
+    level = {}
+    for a in angles:
+        level.setdefault(key(a + stable), []).append([float(a)])
+    best_size = min(len(k) for k in level)
+    seen = set(level)
+    found = []  # per depth that reaches one orientation: its sequences
+    for depth in range(1, max_steps + 1):
+        done = [seq for state, seqs in level.items() if len(state) == 1 for seq in seqs]
+        if done:
+            found.append(done[:max_candidates])
+            if min_clearance is None or len(found) == 3:
+                break
+        nxt = {}
+        for state, seqs in level.items():
+            if len(state) == 1 or depth == max_steps:
+                continue
+            theta = np.array(state)
+            for a in angles:
+                new = key(a + func(theta - a))
+                if new in seen and new not in nxt:
+                    continue  # reached sooner by another sequence
+                best_size = min(best_size, len(new))
+                room = nxt.setdefault(new, [])
+                room.extend(seq + [float(a)] for seq in seqs[: max(0, max_candidates - len(room))])
+        seen.update(nxt)
+        level = nxt
+        if not level:
+            break
+    if not found:
+        raise ValueError(
+            f"no sequence of at most {max_steps} squeezes at "
+            f"{', '.join(f'{math.degrees(a):g}' for a in angles)} deg leaves one orientation "
+            f"(the smallest set reached has {best_size})"
+        )
+    largest = 0.0
+    for seqs in found:
+        plans = []
+        for seq in seqs:
+            psi = float(np.mod(_final_after(func, seq) - seq[-1], period))
+            total, steps = plan_clearance(func, seq, psi)
+            plans.append(OrientingPlan(list(seq), psi, period, total, steps))
+        best = max(plans, key=lambda p: p.clearance)
+        largest = max(largest, best.clearance)
+        if min_clearance is None or best.clearance >= min_clearance:
+            return best
+    raise ValueError(
+        f"no orienting plan of at most {len(found[-1][0])} squeezes at the device's angles "
+        f"keeps a clearance of {np.degrees(min_clearance):.3g} deg; the largest is "
+        f"{np.degrees(largest):.3g} deg"
+    )
+
+
+def _final_after(func, seq):
+    theta = seq[0] + func.intervals()[2]
+    for a in seq[1:]:
+        theta = a + func(theta - a)
+    return float(np.mod(theta[0], func.period))
 
 
 # ------------------------------------------------------------------ clearance
