@@ -179,10 +179,7 @@ class NodalGeometry:
         flux = np.zeros(len(t0))
         seg = kind < 2
         if seg.any():
-            j = index[seg]
-            sign = np.where(kind[seg] == 0, 1.0, -1.0)
-            s0 = ((wa[seg] - self.vertices[j]) * self.n[j]).sum(-1)
-            s1 = (e[seg] * self.n[j]).sum(-1)
+            sign, s0, s1, j = self._side_distance(wa, e, kind, index, seg)
             u, v = t0[seg], t1[seg]
             sq = s0 * s0 * (v - u) + s0 * s1 * (v * v - u * u) + s1 * s1 * (v**3 - u**3) / 3.0
             flux[seg] = 0.5 * sign * sq * (self.n[j] * nrm[seg]).sum(-1)
@@ -287,16 +284,22 @@ class NodalGeometry:
         index = np.where(at_start, seg, np.where(at_end, seg + 1, seg))
         return kind, index
 
+    def _side_distance(self, a, e, kind, index, seg):
+        """For the pieces ``seg`` beside a segment: the side (+1 left), and the signed
+        distance to the segment's line along ``p = a + t e`` as ``s0 + s1 t``."""
+        j = index[seg]
+        sign = np.where(kind[seg] == 0, 1.0, -1.0)
+        s0 = ((a[seg] - self.vertices[j]) * self.n[j]).sum(-1)
+        s1 = (e[seg] * self.n[j]).sum(-1)
+        return sign, s0, s1, j
+
     def _integrals(self, a, e, t0, t1, kind, index):
         """``int U dt`` and ``int t U dt`` over [t0, t1] of ``p = a + t e`` (U without m)."""
         i0 = np.zeros(len(t0))
         i1 = np.zeros(len(t0))
         seg = kind < 2
         if seg.any():
-            j = index[seg]
-            sign = np.where(kind[seg] == 0, 1.0, -1.0)
-            s0 = ((a[seg] - self.vertices[j]) * self.n[j]).sum(-1)
-            s1 = (e[seg] * self.n[j]).sum(-1)
+            sign, s0, s1, _ = self._side_distance(a, e, kind, index, seg)
             u, v = t0[seg], t1[seg]
             d1, d2, d3 = v - u, v * v - u * u, v**3 - u**3
             i0[seg] = sign * (s0 * d1 + 0.5 * s1 * d2)
