@@ -1,4 +1,4 @@
-"""Exact lifted force and moment of a vibratory plate's nodal-line field (§2.2).
+"""Exact lifted force, moment and potential of a vibratory plate's nodal-line field (§2.2).
 
 The field pulls with unit force toward the nearest point of a polyline, so its potential
 is ``U = m dist(p, curve)`` and, for any part, ``F = -oint U n ds`` and
@@ -8,22 +8,22 @@ The plane splits into the polyline's nearest-feature regions: a half-slab on eac
 of every segment (U is the distance to the segment's line, linear) and a wedge at every
 vertex (U is the distance to the vertex).  Each boundary edge of the part is cut where it
 crosses a region boundary - the perpendiculars at the segments' ends, the segments' lines
-and the bisectors between adjacent segments - and on each piece the integrals of U and
-t U are closed forms (polynomials; for a vertex, ``int sqrt(tau^2 + k^2)``).  That is
-exact wherever the regions of adjacent features are all that meet: outside the *overlap
-zone*, where candidate regions of non-adjacent features overlap (far on the inner side of
-a strongly bent curve, computed once per curve with shapely).  Poses whose part reaches
-into that zone are reported so the caller can integrate them otherwise.
+and the lines where two overlapping candidate regions are equally far (a bisector of two
+segments' lines, the perpendicular bisector of two vertices) - and on each piece the
+integrals of U and t U are closed forms (polynomials; for a vertex,
+``int sqrt(tau^2 + k^2)``).  That is exact outside the *overlap zone*, where a vertex's
+candidate region overlaps a segment's and they tie on a parabola (far on the inner side
+of a strongly bent curve; found once per curve by clipping convex regions).  Poses whose
+part reaches into that zone are reported so the caller can integrate them otherwise.
 """
 
 from __future__ import annotations
-
-import math
 
 import numpy as np
 import shapely
 from shapely.geometry import Polygon
 
+from . import integrals
 from .part import Part
 
 
@@ -54,25 +54,24 @@ class NodalGeometry:
                 offsets.append(self.d[i] @ point)
             normals.append(self.n[i])  # the segment's line: the side changes
             offsets.append(self.n[i] @ c[i])
-        self.zone = []
-        self.ties = []  # (normal, offset, feature a, feature b): feature = (kind, index, side)
-        for nu, kappa, fa, fb in self._ties():
+        self.box, self.ties, zone = self._ties()
+        for nu, kappa, _, _ in self.ties:
             normals.append(nu)
             offsets.append(kappa)
-            self.ties.append((nu, kappa, fa, fb))
         self.line_normals = np.array(normals)
         self.line_offsets = np.array(offsets)
-        self.zone = np.array(self.zone, dtype=object)  # convex pieces (they may overlap)
+        self.zone = np.array(zone, dtype=object)  # convex pieces (they may overlap)
 
     def _ties(self):
-        """Lines where two features whose candidate regions overlap are equally far
-        (two segments: a bisector of their lines; two vertices: the perpendicular
-        bisector).  A vertex region overlapping a segment region (a parabolic tie) goes
-        into the overlap zone instead."""
+        """``(frame, ties, zone)``: the frame (lo, hi) the analysis covers; the lines where
+        two features whose candidate regions overlap are equally far, as ``(normal, offset,
+        feature a, feature b)`` with ``feature = (kind, index, side)`` (two segments: a
+        bisector of their lines; two vertices: the perpendicular bisector); and the
+        overlaps of a vertex's region with a segment's (parabolic ties) as polygons."""
         c, d, n = self.vertices, self.d, self.n
         extent = float(np.ptp(c, axis=0).max())
         lo, hi = c.min(axis=0) - 2.0 * extent, c.max(axis=0) + 2.0 * extent
-        self.box = (lo, hi)
+        ties, zone = [], []
         # candidate regions as half-planes (normal, point): {p : normal . (p - point) >= 0}
         regions = []  # (kind, index, side, half-planes)
         for i in range(len(d)):
@@ -95,13 +94,14 @@ class NodalGeometry:
                 if ka == kb == "seg":  # sa n_a . (p - c_a) = sb n_b . (p - c_b)
                     nu = sa * n[ia] - sb * n[ib]
                     if np.linalg.norm(nu) > 1e-12:
-                        yield (nu, sa * n[ia] @ c[ia] - sb * n[ib] @ c[ib],
-                               (ka, ia, sa), (kb, ib, sb))
+                        ties.append((nu, sa * n[ia] @ c[ia] - sb * n[ib] @ c[ib],
+                                     (ka, ia, sa), (kb, ib, sb)))
                 elif ka == kb == "vertex":  # |p - v_a| = |p - v_b|
                     va, vb = c[ia], c[ib]
-                    yield 2.0 * (vb - va), vb @ vb - va @ va, (ka, ia, sa), (kb, ib, sb)
+                    ties.append((2.0 * (vb - va), vb @ vb - va @ va, (ka, ia, sa), (kb, ib, sb)))
                 else:
-                    self.zone.append(Polygon(overlap))
+                    zone.append(Polygon(overlap))
+        return (lo, hi), ties, zone
 
     def exact_for(self, part: Part, poses):
         """Boolean (P,): the part at each pose stays outside the overlap zone and inside
@@ -116,14 +116,11 @@ class NodalGeometry:
         return inside & (gap > r)
 
     # ------------------------------------------------------------ the lift
-    def _pieces(self, part, poses):
-        """The part's boundary edges cut at every region boundary: per piece the pose
-        index, the edge's start and vector (world), ``[t0, t1]`` and the nearest feature."""
-        n_poses = len(poses)
-        a, b = part.edges
-        wa = part.world_points(a, poses)  # (P, E, 2)
-        e = part.world_points(b, poses) - wa
-        n_edges = wa.shape[1]
+    def _pieces(self, wa, e):
+        """The boundary edges (world starts ``wa`` and vectors ``e``, (P, E, 2)) cut at
+        every region boundary: per piece the pose index, the edge's start and vector,
+        ``[t0, t1]`` and the nearest feature."""
+        n_poses, n_edges = wa.shape[:2]
         # where each edge crosses each region boundary
         num = self.line_offsets[None, None, :] - wa @ self.line_normals.T
         den = e @ self.line_normals.T
@@ -131,13 +128,8 @@ class NodalGeometry:
             t = num / den
         cut = (t > 0.0) & (t < 1.0)
         pe = np.arange(n_poses * n_edges).reshape(n_poses, n_edges)
-        t_all = np.concatenate([np.zeros(pe.size), np.ones(pe.size), t[cut]])
         crossed = np.broadcast_to(pe[..., None], t.shape)[cut]
-        pe_all = np.concatenate([pe.ravel(), pe.ravel(), crossed])
-        order = np.lexsort((t_all, pe_all))
-        t_all, pe_all = t_all[order], pe_all[order]
-        piece = np.flatnonzero(pe_all[:-1] == pe_all[1:])
-        t0, t1, k = t_all[piece], t_all[piece + 1], pe_all[piece]
+        t0, t1, k = _split(np.zeros(pe.size), np.ones(pe.size), crossed, t[cut])
         e_f = e.reshape(-1, 2)[k]
         real = np.any(e_f != 0.0, axis=1)  # a repeated vertex makes an edge of no length
         t0, t1, k, e_f = t0[real], t1[real], k[real], e_f[real]
@@ -151,7 +143,7 @@ class NodalGeometry:
         exact for the poses :meth:`exact_for` accepts."""
         poses = np.atleast_2d(np.asarray(poses, dtype=float))
         n_poses = len(poses)
-        p_idx, wa_f, e_f, t0, t1, kind, index = self._pieces(part, poses)
+        p_idx, wa_f, e_f, t0, t1, kind, index = self._pieces(*_world_edges(part, poses))
         i0, i1 = self._integrals(wa_f, e_f, t0, t1, kind, index)
         pc = part.centroid_world(poses)[p_idx]
         alpha = ((wa_f - pc) * e_f).sum(-1)
@@ -174,7 +166,8 @@ class NodalGeometry:
         unit length of the tie."""
         poses = np.atleast_2d(np.asarray(poses, dtype=float))
         n_poses = len(poses)
-        p_idx, wa, e, t0, t1, kind, index = self._pieces(part, poses)
+        edges = _world_edges(part, poses)
+        p_idx, wa, e, t0, t1, kind, index = self._pieces(*edges)
         nrm = np.column_stack([e[:, 1], -e[:, 0]])  # outward normal times |e|
         flux = np.zeros(len(t0))
         seg = kind < 2
@@ -191,25 +184,24 @@ class NodalGeometry:
             flux[vert] = kappa * i0 / 3.0
         total = np.bincount(p_idx, flux, minlength=n_poses)
         for tie in self.ties:
-            total += self._tie_flux(part, poses, tie)
+            total += self._tie_flux(*edges, tie)
         return magnitude * total
 
-    def _tie_flux(self, part, poses, tie):
-        """Per pose, the flux of V's jump through the part's chords of a tie line."""
+    def _tie_flux(self, wa, e, tie):
+        """Per pose, the flux of V's jump through the part's chords of a tie line (the
+        part's world edges: starts ``wa`` and vectors ``e``, (P, E, 2))."""
         nu, kappa, fa, fb = tie
         norm = float(np.hypot(*nu))
         unit = nu / norm
         along = np.array([-unit[1], unit[0]])
         base = unit * (kappa / norm)
-        a, b = part.edges
-        wa = part.world_points(a, poses)
-        e = part.world_points(b, poses) - wa
+        n_poses = len(wa)
         ha = wa @ unit - kappa / norm
         hb = ha + e @ unit
         cross = (ha >= 0) != (hb >= 0)
         pi, ei = np.nonzero(cross)
         if pi.size == 0:
-            return np.zeros(len(poses))
+            return np.zeros(n_poses)
         t = ha[pi, ei] / (ha[pi, ei] - hb[pi, ei])
         s = ((wa[pi, ei] + t[:, None] * e[pi, ei]) - base) @ along
         order = np.lexsort((s, pi))
@@ -225,12 +217,7 @@ class NodalGeometry:
         marks = np.sort(marks[np.isfinite(marks)])
         inner = (marks[None, :] > lo[:, None]) & (marks[None, :] < hi[:, None])
         ci, mi = np.nonzero(inner)
-        val = np.concatenate([lo, hi, marks[mi]])
-        grp = np.concatenate([np.arange(len(lo)), np.arange(len(lo)), ci])
-        order = np.lexsort((val, grp))
-        val, grp = val[order], grp[order]
-        keep = np.flatnonzero(grp[:-1] == grp[1:])
-        s0, s1, chord = val[keep], val[keep + 1], grp[keep]
+        s0, s1, chord = _split(lo, hi, ci, marks[mi])
         mid = base + (0.5 * (s0 + s1))[:, None] * along
         active = self._tie_active(mid, fa, fb)
         s0, s1, chord = s0[active], s1[active], chord[active]
@@ -249,12 +236,12 @@ class NodalGeometry:
             flux = float(np.hypot(*(vb - va))) / 3.0 * (
                 _root_integral(s1 + centre, k2) - _root_integral(s0 + centre, k2)
             )
-        return np.bincount(owner[chord], flux, minlength=len(poses))
+        return np.bincount(owner[chord], flux, minlength=n_poses)
 
     def _tie_active(self, q, fa, fb):
         """Whether the tie of features ``fa`` and ``fb`` is where the distance is taken at
         points ``q`` on its line: both candidate regions hold q, and nothing is nearer."""
-        dist = _polyline_distance(q, self.vertices, self.d, self.length)
+        dist = integrals.polyline_distance(q, self.vertices)[0]
         ok = np.ones(len(q), dtype=bool)
         for kind, i, side in (fa, fb):  # on the tie line both are equally far
             if kind == "seg":
@@ -312,34 +299,41 @@ class NodalGeometry:
             length = np.sqrt(ll)
             centre = (w * ev).sum(-1) / ll
             k2 = np.maximum((w * w).sum(-1) / ll - centre * centre, 0.0)
-            k = np.sqrt(k2)
-            safe_k = np.where(k > 0, k, 1.0)
-
-            def g(tau):
-                root = np.sqrt(tau * tau + k2)
-                log = np.where(k > 0, k2 * np.arcsinh(tau / safe_k), 0.0)
-                return 0.5 * (tau * root + log), (tau * tau + k2) * root / 3.0
-
-            g0, h0 = g(t0[vert] + centre)
-            g1, h1 = g(t1[vert] + centre)
-            i0[vert] = length * (g1 - g0)
-            i1[vert] = length * ((h1 - h0) - centre * (g1 - g0))
+            tau0, tau1 = t0[vert] + centre, t1[vert] + centre
+            g = _root_integral(tau1, k2) - _root_integral(tau0, k2)
+            r0, r1 = tau0 * tau0 + k2, tau1 * tau1 + k2
+            h = r1 * np.sqrt(r1) / 3.0 - r0 * np.sqrt(r0) / 3.0
+            i0[vert] = length * g
+            i1[vert] = length * (h - centre * g)
         return i0, i1
 
 
 def _root_integral(tau, k2):
-    """``int sqrt(tau^2 + k^2) d tau`` (an antiderivative)."""
+    """``int sqrt(tau^2 + k^2) d tau`` (an antiderivative; arrays broadcast)."""
     root = np.sqrt(tau * tau + k2)
-    k = math.sqrt(k2)
-    log = k2 * np.arcsinh(tau / k) if k > 0 else 0.0
+    k = np.sqrt(k2)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        log = np.where(k > 0, k2 * np.arcsinh(tau / np.where(k > 0, k, 1.0)), 0.0)
     return 0.5 * (tau * root + log)
 
 
-def _polyline_distance(q, vertices, d, length):
-    rel = q[:, None, :] - vertices[None, :-1, :]
-    lam = np.clip((rel * d[None]).sum(-1), 0.0, length[None])
-    near = vertices[None, :-1, :] + lam[..., None] * d[None]
-    return np.sqrt(((q[:, None, :] - near) ** 2).sum(-1).min(axis=1))
+def _world_edges(part, poses):
+    """The part's boundary edges at each pose: world starts and vectors, (P, E, 2)."""
+    a, b = part.edges
+    wa = part.world_points(a, poses)
+    return wa, part.world_points(b, poses) - wa
+
+
+def _split(lo, hi, owner, marks):
+    """Intervals ``[lo_i, hi_i]`` cut at ``marks`` (each inside interval ``owner``):
+    ``(start, end, interval)`` of every piece, in order."""
+    n = len(lo)
+    val = np.concatenate([lo, hi, marks])
+    grp = np.concatenate([np.arange(n), np.arange(n), owner])
+    order = np.lexsort((val, grp))
+    val, grp = val[order], grp[order]
+    piece = np.flatnonzero(grp[:-1] == grp[1:])
+    return val[piece], val[piece + 1], grp[piece]
 
 
 def _clip_convex(poly, halfplanes):
