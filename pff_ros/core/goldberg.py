@@ -202,13 +202,16 @@ def plan_orienting_on(func: SqueezeFunction, allowed, min_clearance=None, max_st
         level.setdefault(key(a + stable), []).append([float(a)])
     best_size = min(len(k) for k in level)
     seen = set(level)
-    found = []  # per depth that reaches one orientation: its sequences
+    found = []  # per depth that reaches one orientation: (sequence, final orientation)
+    shortest = None
     for depth in range(1, max_steps + 1):
-        done = [seq for state, seqs in level.items() if len(state) == 1 for seq in seqs]
+        done = [(seq, state[0]) for state, seqs in level.items() if len(state) == 1
+                for seq in seqs]
         if done:
             found.append(done[:max_candidates])
-            if min_clearance is None or len(found) == 3:
-                break
+            shortest = shortest or depth
+        if shortest and (min_clearance is None or depth == shortest + 2):
+            break
         nxt = {}
         for state, seqs in level.items():
             if len(state) == 1 or depth == max_steps:
@@ -234,8 +237,8 @@ def plan_orienting_on(func: SqueezeFunction, allowed, min_clearance=None, max_st
     largest = 0.0
     for seqs in found:
         plans = []
-        for seq in seqs:
-            psi = float(np.mod(_final_after(func, seq) - seq[-1], period))
+        for seq, final in seqs:
+            psi = float(np.mod(final - seq[-1], period))
             total, steps = plan_clearance(func, seq, psi)
             plans.append(OrientingPlan(list(seq), psi, period, total, steps))
         best = max(plans, key=lambda p: p.clearance)
@@ -243,17 +246,10 @@ def plan_orienting_on(func: SqueezeFunction, allowed, min_clearance=None, max_st
         if min_clearance is None or best.clearance >= min_clearance:
             return best
     raise ValueError(
-        f"no orienting plan of at most {len(found[-1][0])} squeezes at the device's angles "
+        f"no orienting plan of at most {len(found[-1][0][0])} squeezes at the device's angles "
         f"keeps a clearance of {np.degrees(min_clearance):.3g} deg; the largest is "
         f"{np.degrees(largest):.3g} deg"
     )
-
-
-def _final_after(func, seq):
-    theta = seq[0] + func.intervals()[2]
-    for a in seq[1:]:
-        theta = a + func(theta - a)
-    return float(np.mod(theta[0], func.period))
 
 
 # ------------------------------------------------------------------ clearance

@@ -8,10 +8,9 @@ angles of greatest clearance.  No positioning steps: that is the planner's job
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
-from .equilibria import gripper_squeeze_function, squeeze_analysis
+from .equilibria import gripper_squeeze_function, squeeze_analysis, symmetry_period
 from .goldberg import OrientingPlan, plan_orienting
 from .part import Part
 
@@ -38,13 +37,13 @@ def squeeze_function(part: Part, model: str):
             raise ValueError(
                 f"{part.name}: no isolated equilibria in a squeeze field (neutral part)"
             )
-        func, k = analysis.function, part.symmetry_order()
+        func, seen = analysis.function, part
     elif model == "gripper":
         func = gripper_squeeze_function(part)
-        k = Part(part.geometry.convex_hull, name=part.name).symmetry_order()
+        seen = Part(part.geometry.convex_hull, name=part.name)
     else:
         raise ValueError(f"unknown model {model!r} (models: {', '.join(MODELS)})")
-    period = 2.0 * math.pi / math.lcm(k, 2)
+    period, k = symmetry_period(seen)
     return func.reduced(period), k
 
 
