@@ -61,19 +61,20 @@ def exact_squeeze_angles(ctx: DeviceContext):
     (lines along pixel edges), and angles commanded exactly up to a scale whose realised
     field still departs from the ideal, with that field's relative rms error (a diagonal
     line through binary pixels leaves a band of pixels with no force)."""
-    from .compiler import compile_field
+    from .compiler import NotRealisableError, compile_field
 
+    if ctx.device.kind == "ideal":
+        return None
     cache = ctx.__dict__.setdefault("_exact_angles", {})
     if "angles" not in cache:
         c, m = tuple(ctx.centre), ctx.magnitude
         faithful, approximate = [], []
         for deg in CANDIDATE_ANGLES_DEG:
             try:
-                ctx.realise([Squeeze(math.radians(deg), c, m)])
-            except PlanningError:
+                compiled = compile_field(Squeeze(math.radians(deg), c, m), ctx.device)
+            except NotRealisableError:
                 continue
-            rel = compile_field(Squeeze(math.radians(deg), c, m), ctx.device).errors.get(
-                "relative_rms", 0.0)
+            rel = compiled.errors.get("relative_rms", 0.0)
             if rel <= 1e-9:
                 faithful.append(math.radians(deg))
             else:
