@@ -235,9 +235,7 @@ def cmd_simulate(args):
     strategy = _load_strategy(args.strategy)
     if not args.start:
         raise ValueError("give at least one --start x y theta")
-    starts = np.array(args.start, dtype=float)
-    if not np.all(np.isfinite(starts)):
-        raise ValueError("--start values must be finite numbers")
+    starts = np.array(args.start, dtype=float)  # finite: argparse checked each value
     from .core.execution import strategy_workspace
 
     ws = strategy_workspace(strategy)
@@ -411,9 +409,6 @@ def cmd_plot(args):
 
         dev = load_device(args.device or "vibratory_plate")
         part = load_part(args.part or "plate_trapezoid")
-        refusal = dev.workspace.fit_refusal(part, dev.name)
-        if refusal:
-            raise ValueError(refusal)
         nodes = vocabulary_equilibria(part, DeviceContext(dev), starts=args.starts,
                                       seed=args.seed)
         viz.plot_vocabulary(part, dev, nodes, out)
@@ -707,11 +702,10 @@ def cmd_catalogue(args):
     from tqdm import tqdm
 
     from .core.catalogue import RESULTS, catalogue_entries, finished, run_catalogue, summary
-    from .core.devices import DEFAULT_DEVICE
     from .core.distributed import work_executor
 
     entries = catalogue_entries(args.parts)
-    device = args.device or DEFAULT_DEVICE
+    device = args.device
     options = {"trials": args.trials, "seed": args.seed}
     bar = tqdm(total=len(entries), desc="catalogue", unit="part", disable=args.json)
     done = finished(args.output)  # read the results file once, not once per part
@@ -1030,7 +1024,7 @@ def build_parser():
         "(one line per part as it finishes) go to --output; a rerun skips finished parts.",
     )
     s.add_argument("parts")
-    s.add_argument("--device", default=None, help="device profile (default: the default device)")
+    s.add_argument("--device", default=DEFAULT_DEVICE, help="device profile")
     s.add_argument("--family", default="auto",
                    choices=["auto", "squeeze", "radial", "elliptic", "ufo", "grammar"])
     s.add_argument("--trials", type=COUNT, default=200, help="verification starts per part")

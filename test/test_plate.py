@@ -90,6 +90,8 @@ def test_vocabulary_equilibria_are_the_squeeze_equilibria_of_each_node(tmp_path)
     assert json.loads(out.stdout) == {"picture": str(png)} and png.stat().st_size > 20000
     bad = pff("plot", "vocabulary", "--device", "microcilia", "--part", "square")
     assert bad.returncode == 2 and "not a plate" in bad.stderr
+    small = pff("plot", "vocabulary", "--part", "chip_4x2mm")
+    assert small.returncode == 2 and "another scale" in small.stderr
 
 
 @pytest.mark.parametrize("part, parts", [("plate_trapezoid", 1), ("plate_hex_nut", 10)])

@@ -77,7 +77,7 @@ def line_vocabulary(ctx: DeviceContext):
     return realise_operators(ctx, [Operator("S", [Squeeze(a, c, m)])])
 
 
-def node_vocabulary(ctx: DeviceContext, part, pos_tol):
+def node_vocabulary(ctx: DeviceContext, pos_tol):
     """A plate's operators: each vocabulary field on its own (a part settles on its nodal
     line, free along it), the direction (rad) of each line (its chord), and notes on
     nodes that bend by more than the position tolerance (a part's orientation on such a
@@ -126,23 +126,7 @@ def plan_partial(part, ctx: DeviceContext, opts=PlanOptions(), family="auto", go
     if not partial_device(ctx.device):
         raise PlanningError(f"{ctx.name} controls every pixel: plan for a unique pose instead")
     pos_tol, ang_tol = plan_tolerances(part, opts)
-    bends = []
-    if ctx.device.kind == "plate":
-        ops, refused, angles, bends = node_vocabulary(ctx, part, pos_tol)
-        what = "nodal-line"
-    else:
-        ops, refused = line_vocabulary(ctx)
-        angles = [free_line_angle(ctx.device)] * len(ops)
-        what = "squeeze"
-    if not ops:
-        raise PlanningError(
-            f"{family}: {ctx.name} realises no {what} operator ({'; '.join(refused)})"
-        )
-    fixed = [(-math.sin(a), math.cos(a)) for a in angles]
-    try:
-        table = plan_table(part, ops, ctx, opts, progress, fixed=fixed)
-    except ValueError as exc:  # an operator under which some start does not settle
-        raise PlanningError(f"{family}: {exc}") from None
+    table, angles, refused, bends = _line_table(part, ctx, opts, family, progress)
     result = search(table)
     names = [table.operators[i].name for i in result.sequence]
     angle = angles[result.sequence[-1]]
@@ -176,6 +160,37 @@ def plan_partial(part, ctx: DeviceContext, opts=PlanOptions(), family="auto", go
     return Strategy(part, steps, ctx.name, family_name, ctx.dynamics, predicted, meta)
 
 
+def _line_table(part, ctx, opts, family, progress=None):
+    """The transition table of a partial device's line operators, equilibria compared
+    modulo the position along each operator's own line: ``(table, line angles (rad),
+    refusals, notes on bent nodes)``."""
+    pos_tol, _ = plan_tolerances(part, opts)
+    bends = []
+    if ctx.device.kind == "plate":
+        ops, refused, angles, bends = node_vocabulary(ctx, pos_tol)
+        what = "nodal-line"
+    else:
+        ops, refused = line_vocabulary(ctx)
+        angles = [free_line_angle(ctx.device)] * len(ops)
+        what = "squeeze"
+    if not ops:
+        raise PlanningError(
+            f"{family}: {ctx.name} realises no {what} operator ({'; '.join(refused)})"
+        )
+    try:
+        table = plan_table(part, ops, ctx, opts, progress, fixed=line_normals(angles))
+    except ValueError as exc:  # an operator under which some start does not settle
+        raise PlanningError(f"{family}: {exc}") from None
+    return table, angles, refused, bends
+
+
+def line_normals(angles):
+    """Unit normals (N, 2) of lines at ``angles`` (rad): the direction positions are
+    compared along when the position along the line is free."""
+    angles = np.asarray(angles, dtype=float)
+    return np.column_stack([-np.sin(angles), np.cos(angles)])
+
+
 def reachable(strategy: Strategy, verification):
     """``metadata.reachable``: the outcome in words and each predicted pose's share of
     the verification's random starts."""
@@ -200,19 +215,21 @@ def vocabulary_equilibria(part, ctx: DeviceContext, opts=PlanOptions(), starts=8
 
     if ctx.device.kind != "plate":
         raise PlanningError(f"{ctx.name} is not a plate: it has no vocabulary of nodal fields")
+    refusal = ctx.workspace.fit_refusal(part, ctx.name)
+    if refusal:
+        raise PlanningError(refusal)
     pos_tol, ang_tol = plan_tolerances(part, opts)
-    ops, _, angles, _ = node_vocabulary(ctx, part, pos_tol)
-    fixed = [(-math.sin(a), math.cos(a)) for a in angles]
-    table = plan_table(part, ops, ctx, opts, fixed=fixed)
+    table, angles, _, _ = _line_table(part, ctx, opts, "vocabulary")
+    normals = line_normals(angles)
     rng = np.random.default_rng(seed)
     start_poses = ctx.workspace.random_starts(part, starts, rng)
     out = []
-    for j, op in enumerate(ops):
+    for j, op in enumerate(table.operators):
         res = simulate(op.sim_fields()[0], part, start_poses, table.durations[j][0],
                        ctx.dynamics, opts.settle)
         eqs = table.equilibria[j]
         which = _match(part, res.final, eqs, part.symmetry_order(), pos_tol, ang_tol,
-                       np.asarray(fixed[j]))
+                       normals[j])
         out.append({"name": op.name, "field": op.fields[0], "line_angle": angles[j],
                     "equilibria": eqs, "starts": start_poses, "final": res.final,
                     "which": which})
