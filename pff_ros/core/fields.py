@@ -19,6 +19,7 @@ where a strongly bent curve's regions meet in a parabola.
 from __future__ import annotations
 
 import math
+from functools import cached_property
 from typing import NamedTuple
 
 import numpy as np
@@ -448,14 +449,12 @@ class Nodal(Field):
     def potential(self, points, s=None):
         return self.magnitude * integrals.polyline_distance(_points(points), self.curve)[0]
 
-    @property
+    @cached_property
     def geometry(self):
         """The curve's nearest-feature regions (:class:`~pff_ros.core.nodal.NodalGeometry`)."""
-        if "_geometry" not in self.__dict__:
-            from .nodal import NodalGeometry
+        from .nodal import NodalGeometry
 
-            self._geometry = NodalGeometry(self.curve)
-        return self._geometry
+        return NodalGeometry(self.curve)
 
     def lift(self, part, poses, s=None):
         """Exact (closed-form boundary integrals over the curve's nearest-feature regions,

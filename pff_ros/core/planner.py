@@ -129,21 +129,23 @@ def _plan_partial(part, ctx, family, opts, progress):
     from .partial import plan_partial, reachable
 
     split = 0.5 if opts.verify else 1.0  # the transition table first, then verification
-
-    def phase(start, share):
-        if progress is None:
-            return None
-        return lambda fraction: progress(start + share * fraction)
-
-    strategy = plan_partial(part, ctx, opts, family, opts.goal, phase(0.0, split))
+    strategy = plan_partial(part, ctx, opts, family, opts.goal, _phase(progress, 0.0, split))
     notes = list(strategy.metadata["notes"])
     result = PlanResult(strategy, None, notes)
     if opts.verify:
         ver = verify(strategy, opts.trials, opts.seed, ctx.workspace, settle=opts.settle,
-                     progress=phase(split, 1.0 - split))
+                     progress=_phase(progress, split, 1.0 - split))
         _verified(result, ver)
         strategy.metadata["reachable"] = reachable(strategy, ver)
     return result
+
+
+def _phase(progress, start, share):
+    """``progress`` for one phase of the work: its fractions land in
+    ``[start, start + share]`` of the whole (None without a progress callback)."""
+    if progress is None:
+        return None
+    return lambda fraction: progress(start + share * fraction)
 
 
 def _family_job(job):
@@ -236,10 +238,7 @@ def plan(
     # progress: the families are the first half (a step as each one is done), the
     # verification the second
     split = 0.5 if opts.verify else 1.0
-
-    def verifying(fraction):
-        if progress is not None:
-            progress(split + (1.0 - split) * fraction)
+    verifying = _phase(progress, split, 1.0 - split)
 
     for k, (fam, strat, reason) in enumerate(pool.map(
         _family_job, [(part, ctx.device, ctx.workspace, fam, opts, here) for fam in families]
