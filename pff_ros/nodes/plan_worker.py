@@ -15,6 +15,7 @@ import sys
 import threading
 import time
 
+from ..core.distributed import local_workers
 from ..core.part import Part
 from ..core.planner import PlanningError, PlanOptions, plan
 
@@ -30,10 +31,7 @@ def pool_size():
         if n < 1:
             raise ValueError(f"PFF_PLAN_WORKERS must be a whole number >= 1, got {env!r}")
         return n
-    try:
-        return max(1, len(os.sched_getaffinity(0)))
-    except AttributeError:  # not on Linux
-        return max(1, os.cpu_count() or 1)
+    return local_workers()
 
 
 def pool():
