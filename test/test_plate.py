@@ -114,6 +114,12 @@ def test_plate_strategy_over_dds(part, parts):
             STREAM_QOS,
         )
         strategy, starts, final, trajectory = b.run_once()
+        if parts == 1:  # a part of another scale is refused by the node, the plan kept
+            from rclpy.parameter import Parameter
+
+            r = b.planner.set_parameters([Parameter("part.name", value="chip_4x2mm")])[0]
+            assert not r.successful and "another scale" in r.reason
+            assert b.planner.part.name == part
     assert strategy.device == "vibratory_plate" and strategy.family == "grammar"
     # one-hot mode commands: one vocabulary entry at a time (or all off)
     assert commands and all(labels == ["mode"] and len(v) == 3 for labels, v in commands)
