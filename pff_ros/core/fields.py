@@ -89,6 +89,17 @@ class Field:
     def to_json(self) -> dict:
         raise NotImplementedError
 
+    @property
+    def children(self):
+        """The fields this one is built of (none for a basic field)."""
+        return ()
+
+    def sample_count(self) -> int:
+        """Samples of the grid this field's own lift samples it on (0: lifted in closed
+        form or through its children).  What a strategy costs to compile or simulate is
+        bounded with it before any grid is made."""
+        return 0
+
     # composition ------------------------------------------------------------
     def __add__(self, other):
         if isinstance(other, (int, float)) and other == 0:
@@ -114,6 +125,38 @@ class Field:
 
     def __repr__(self):
         return f"{type(self).__name__}({self.to_json()})"
+
+
+#: Most samples of sampled-lift grids (tiled and zoned fields) one strategy may ask for:
+#: 2^22 samples are 64 MB of forces.  A batch strategy asks for a few thousand; a 2 kB
+#: message with micrometre cells would ask for gigabytes.
+MAX_STRATEGY_SAMPLES = 1 << 22
+
+
+def field_samples(field: Field) -> int:
+    """Samples of every sampled-lift grid in ``field`` and the fields it is built of."""
+    todo, total = [field], 0
+    while todo:
+        f = todo.pop()
+        total += f.sample_count()
+        todo.extend(f.children)
+    return total
+
+
+def samples_refusal(fields, limit=MAX_STRATEGY_SAMPLES):
+    """Why ``fields`` (one per step) would cost too much to lift, simulate or compile,
+    before any grid is made (None when they would not): the sampled-lift grids of all
+    steps together must stay within ``limit`` samples."""
+    per_step = [field_samples(f) for f in fields]
+    total = sum(per_step)
+    if total <= limit:
+        return None
+    worst = int(np.argmax(per_step))
+    return (
+        f"the steps ask for {total:,} field samples ({per_step[worst]:,} in step "
+        f"{worst + 1}, a {fields[worst].type_name} field), more than the {limit:,} allowed: "
+        "tiled or zoned fields with cells or zones this fine are no device's fields"
+    )
 
 
 class Constant(Field):
@@ -413,6 +456,10 @@ class CoarseRadial(Field):
     def magnitude_scale(self, part):
         return abs(self.magnitude) * math.sqrt(2.0)
 
+    @property
+    def children(self):
+        return self._parts
+
     def to_json(self):
         return {
             "type": "coarse_radial",
@@ -560,6 +607,10 @@ class Sum(Field):
     def magnitude_scale(self, part):
         return sum(t.magnitude_scale(part) for t in self.terms)
 
+    @property
+    def children(self):
+        return tuple(self.terms)
+
     def to_json(self):
         return {"type": "sum", "terms": [t.to_json() for t in self.terms]}
 
@@ -590,6 +641,10 @@ class Scaled(Field):
 
     def magnitude_scale(self, part):
         return abs(self.factor) * self.field.magnitude_scale(part)
+
+    @property
+    def children(self):
+        return (self.field,)
 
     def to_json(self):
         return {"type": "scaled", "factor": self.factor, "field": self.field.to_json()}
@@ -638,6 +693,10 @@ class Morph(Field):
 
     def magnitude_scale(self, part):
         return max(self.start.magnitude_scale(part), self.end.magnitude_scale(part))
+
+    @property
+    def children(self):
+        return (self.start, self.end)
 
     def to_json(self):
         return {"type": "morph", "from": self.start.to_json(), "to": self.end.to_json()}
@@ -715,11 +774,14 @@ class Tiled(Field):
         local = pts - (self.origin + (ij + 0.5) * self.cell)
         return np.where(inside[..., None], self.field(local), 0.0)
 
+    #: Samples per cell side of the lift's grid.
+    SAMPLES_PER_CELL = 16
+
     def _sampled(self):
         if self._grid is None:
             from .grid import GridField
 
-            n = 16
+            n = self.SAMPLES_PER_CELL
             self._grid = GridField.sample(
                 self, self.origin, self.cell / n, (self.rows * n, self.cols * n)
             )
@@ -730,6 +792,13 @@ class Tiled(Field):
 
     def magnitude_scale(self, part):
         return self.field.magnitude_scale(part)
+
+    @property
+    def children(self):
+        return (self.field,)
+
+    def sample_count(self):
+        return self.rows * self.cols * self.SAMPLES_PER_CELL**2
 
     def to_json(self):
         return {
@@ -772,17 +841,27 @@ class Zoned(Field):
                 out[sel] = f(pts[sel])
         return out
 
+    def _columns(self):
+        """Columns of the lift's grid (square samples across the zones' height)."""
+        pitch = (self.ymax - self.ymin) / self.samples
+        return int(math.ceil((self.edges[-1] - self.edges[0]) / pitch))
+
     def _sampled(self):
         if self._grid is None:
             from .grid import GridField
 
-            height = self.ymax - self.ymin
-            pitch = height / self.samples
-            cols = int(math.ceil((self.edges[-1] - self.edges[0]) / pitch))
+            pitch = (self.ymax - self.ymin) / self.samples
             self._grid = GridField.sample(
-                self, (self.edges[0], self.ymin), pitch, (self.samples, cols)
+                self, (self.edges[0], self.ymin), pitch, (self.samples, self._columns())
             )
         return self._grid
+
+    @property
+    def children(self):
+        return tuple(self.fields)
+
+    def sample_count(self):
+        return self.samples * self._columns()
 
     def lift(self, part, poses, s=None):
         return self._sampled().lift(part, poses)

@@ -6,6 +6,7 @@ other nodes and external tools read and write it.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 from dataclasses import dataclass
@@ -14,7 +15,7 @@ from dataclasses import field as dc_field
 import numpy as np
 
 from .dynamics import Dynamics
-from .fields import Field, field_from_json
+from .fields import Field, field_from_json, samples_refusal
 from .jsonpath import loads_untrusted, number, vector
 from .part import Part
 from .schema import check
@@ -194,6 +195,9 @@ class Strategy:
             p = f"steps[{i}]"
             fld = field_from_json(st["field"], f"{p}.field", validated=True)
             steps.append(Step(fld, number(st["duration"], f"{p}.duration", positive=True)))
+        too_costly = samples_refusal([s.field for s in steps])
+        if too_costly:
+            raise ValueError(f"steps: {too_costly}")
         pred = obj["predicted"]
         predicted = None if pred is None else Prediction.from_json(pred, validated=True)
         return cls(part, steps, obj["device"], obj["family"], dynamics, predicted,
@@ -204,6 +208,12 @@ class Strategy:
         """Parse strategy JSON text as untrusted input (size, depth and number limits of
         :func:`~pff_ros.core.jsonpath.loads_untrusted`); ValueError names what is wrong."""
         return cls.from_json(loads_untrusted(text, "strategy"))
+
+
+def strategy_id(text):
+    """The id of a strategy message: the first 16 hex digits of the SHA-256 of its text
+    (UTF-8), as the planner and the field compilers name it in acknowledgements."""
+    return hashlib.sha256(str(text).encode("utf-8", "surrogatepass")).hexdigest()[:16]
 
 
 def nearest_prediction(part: Part, final, predicted: Prediction):
@@ -263,4 +273,5 @@ __all__ = [
     "Strategy",
     "nearest_prediction",
     "pose_errors",
+    "strategy_id",
 ]
