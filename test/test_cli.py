@@ -190,9 +190,23 @@ def test_angle_is_in_degrees_as_in_the_shorthands():
 @pytest.mark.parametrize(
     "argv, message",
     [
-        (["plan", "--trials", "-5"], "argument --trials: expected a whole number >= 1, got -5"),
-        (["plan", "--trials", "0"], "argument --trials: expected a whole number >= 1, got 0"),
-        (["verify", "x.json", "--trials", "2.5"], "expected a whole number >= 1, got '2.5'"),
+        (["plan", "--trials", "-5"],
+         "argument --trials: expected a whole number >= 1 and <= 100000, got -5"),
+        (["plan", "--trials", "0"], "argument --trials: expected a whole number >= 1 and <= "),
+        (["verify", "x.json", "--trials", "2.5"], "expected a whole number >= 1 and <= 100000, "
+                                                  "got '2.5'"),
+        # upper bounds: work no command may be asked for (issue 22)
+        (["verify", "x.json", "--trials", "1e10"], "argument --trials: expected a whole number"),
+        (["verify", "x.json", "--trials", "10000000000"],
+         "argument --trials: expected a whole number >= 1 and <= 100000, got 10000000000"),
+        (["feed", "chip_4x2mm", "--rate", "1e9"],
+         "argument --rate: expected a number > 0 and <= 600, got 1e9"),
+        (["feed", "chip_4x2mm", "--duration", "1e9"],
+         "argument --duration: expected a number > 0 and <= 3600, got 1e9"),
+        (["robustness", "x.json", "--runs", "1000001"], "<= 100000, got 1000001"),
+        (["batch", "chip_4x2mm", "--parts", "100000"], "argument --parts: expected a whole "
+                                                       "number >= 1 and <= 200"),
+        (["animate", "x.json", "--frames", "100000"], "<= 2000, got 100000"),
         (["robustness", "x.json", "--runs", "-3"], "argument --runs: expected a whole number"),
         (["robustness", "x.json", "--dead-fraction", "1.5"],
          "argument --dead-fraction: expected a number >= 0 and <= 1, got 1.5"),
@@ -252,7 +266,7 @@ def test_malformed_yaml_part_files_name_line_and_column(tmp_path):
     f.write_text("polygons:\n  - [[0, 0], [0.001, 0]\n  - x: [\n")
     proc = pff("equilibria", str(f), check=False)
     assert proc.returncode == 2
-    assert "cannot parse at line" in proc.stderr and "column" in proc.stderr
+    assert "cannot parse YAML at line" in proc.stderr and "column" in proc.stderr
 
 
 def test_a_part_in_millimetres_is_refused_by_equilibria_and_simulate(tmp_path):

@@ -4,6 +4,7 @@ written as each part finishes, so a rerun resumes where the last one stopped."""
 
 from __future__ import annotations
 
+import hashlib
 import json
 import re
 import time
@@ -11,7 +12,7 @@ from concurrent.futures import as_completed
 from dataclasses import dataclass
 from pathlib import Path
 
-import yaml
+from .jsonpath import load_yaml
 
 #: Name of the results file in the output folder.
 RESULTS = "results.jsonl"
@@ -42,12 +43,7 @@ def catalogue_entries(spec) -> list[Entry]:
             raise ValueError(f"catalogue {spec}: no part files (*.json, *.yaml) in the folder")
         return [Entry(f.stem, str(f)) for f in files]
     if p.is_file() and p.suffix.lower() in (".yaml", ".yml"):
-        try:
-            data = yaml.safe_load(p.read_text(encoding="utf-8"))
-        except yaml.YAMLError as exc:
-            from .library import parse_error
-
-            raise ValueError(f"catalogue {spec}: cannot parse at {parse_error(exc)}") from None
+        data = load_yaml(p.read_text(encoding="utf-8"), f"catalogue {spec}")
         if not isinstance(data, dict) or not isinstance(data.get("parts"), dict):
             raise ValueError(f"catalogue {spec}: expected a mapping with 'parts'")
         return [Entry(str(name), str(name), str(p.resolve())) for name in data["parts"]]
@@ -99,39 +95,99 @@ def plan_entry(entry: Entry, device, family, options):
 
 
 def strategy_file(out_dir, name):
-    """Where a part's strategy is written: ``<out>/<name>.strategy.json`` (the name made
-    safe for a file name)."""
+    """Where a part's strategy is written: ``<out>/<name>.strategy.json``, the name made
+    safe for a file name; a name that had to change gets 8 hex digits of its hash too, so
+    that two names never share a file (``a b`` and ``a_b``)."""
     safe = re.sub(r"[^A-Za-z0-9_.-]", "_", name) or "part"
+    if safe != name:
+        safe += "-" + hashlib.sha256(name.encode("utf-8", "surrogatepass")).hexdigest()[:8]
     return Path(out_dir) / f"{safe}.strategy.json"
 
 
+#: Keys of every result line (a planned one also names its ``strategy`` file).
+LINE_KEYS = ("part", "device", "family", "status")
+
+
+def _line_defect(line, out_dir):
+    """Why a parsed result line cannot be trusted on a rerun (None when it can)."""
+    from .strategy import Strategy
+
+    if not isinstance(line, dict):
+        return "not a JSON object"
+    missing = [k for k in LINE_KEYS if k not in line]
+    if missing:
+        return f"missing {', '.join(missing)}"
+    if not isinstance(line["part"], str) or line["status"] not in ("planned", "refused",
+                                                                      "failed"):
+        return "part is not a name or status is not planned, refused or failed"
+    if line["status"] != "planned":
+        return None
+    path = strategy_file(out_dir, line["part"])
+    if line.get("strategy") != path.name:
+        return f"its strategy file should be {path.name}, the line says {line.get('strategy')!r}"
+    try:
+        Strategy.loads(path.read_text(encoding="utf-8"))
+    except OSError:
+        return f"strategy file {path.name} is missing or unreadable"
+    except (ValueError, UnicodeDecodeError) as exc:
+        return f"strategy file {path.name} is garbled ({str(exc)[:120]})"
+    return None
+
+
 def finished(out_dir):
-    """Result lines already in the results file (a rerun skips these parts)."""
+    """``(done, warnings)``: the result lines of the results file that a rerun can trust,
+    by part, and one warning for each line it cannot (cut short, garbled, missing keys, or
+    a planned part whose strategy file is gone or garbled, each naming the line): those
+    parts are planned again."""
     path = Path(out_dir) / RESULTS
     if not path.is_file():
-        return {}
-    done = {}
-    for raw in path.read_text(encoding="utf-8").splitlines():
+        return {}, []
+    done, warnings = {}, []
+    text = path.read_text(encoding="utf-8", errors="replace")
+    for n, raw in enumerate(text.splitlines(), 1):
+        if not raw.strip():
+            continue
         try:
             line = json.loads(raw)
-        except json.JSONDecodeError:
-            continue  # a line cut short by an interrupted run: that part is planned again
-        if isinstance(line, dict) and "part" in line:
+        except json.JSONDecodeError as exc:
+            line, defect = None, f"not JSON ({exc.msg}; cut short by an interrupted run?)"
+        else:
+            defect = _line_defect(line, out_dir)
+        if defect is None:
             done[line["part"]] = line
-    return done
+        else:
+            warnings.append(f"{path.name} line {n}: {defect}; that part is planned again")
+            if isinstance(line, dict) and isinstance(line.get("part"), str):
+                done.pop(line["part"], None)
+    return done, warnings
+
+
+def _append_from_new_line(path):
+    """Open the results file for appending, on a line of its own (a cut-off last line
+    must not swallow the next record)."""
+    fh = open(path, "a+b")
+    fh.seek(0, 2)
+    if fh.tell() > 0:
+        fh.seek(-1, 2)
+        if fh.read(1) != b"\n":
+            fh.write(b"\n")
+    fh.close()
+    return open(path, "a", encoding="utf-8")
 
 
 def run_catalogue(entries, out_dir, device, family="auto", options=None, executor=None,
-                  progress=None):
+                  progress=None, done=None):
     """Plan every entry not yet in ``out_dir``'s results file; returns all result lines
-    (earlier and new) in catalogue order.  ``progress(line)`` after each part."""
+    (earlier and new) in catalogue order.  ``progress(line)`` after each part; ``done``:
+    what :func:`finished` found (read again when not given)."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    done = finished(out)
+    if done is None:
+        done, _ = finished(out)
     todo = [e for e in entries if e.name not in done]
     opts = dict(options or {})
     results = dict(done)
-    with open(out / RESULTS, "a", encoding="utf-8") as fh:
+    with _append_from_new_line(out / RESULTS) as fh:
 
         def record(line, text):
             if text is not None:

@@ -17,11 +17,10 @@ from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 from .dynamics import Dynamics
 from .fields import Field, field_from_json
-from .jsonpath import number
+from .jsonpath import load_yaml, number
 from .library import config_dir
 
 CONTROLS = ("field", "global", "row", "column", "pixel")
@@ -307,6 +306,11 @@ def parse_device(data, where="device") -> DeviceProfile:
             raise ValueError(
                 f"{where}.control: an array is controlled by pixel, row, column or global"
             )
+        if "min_size" not in scale:
+            # a part within one pixel feels one force: no field turns or centres it
+            common.update(min_part_size=float(pitch.max()), scale_hint=(
+                f"an array moves parts that span at least one pixel, "
+                f"{_length(float(pitch.max()))}; the parts are in metres"))
         return DeviceProfile(
             size=pitch * [cols, rows],
             pitch=pitch,
@@ -347,12 +351,7 @@ def devices_dir() -> Path:
 @lru_cache(maxsize=32)
 def _load(path: str) -> DeviceProfile:
     with open(path, encoding="utf-8") as fh:
-        try:
-            data = yaml.safe_load(fh)
-        except yaml.YAMLError as exc:
-            from .library import parse_error
-
-            raise ValueError(f"{Path(path).name}: invalid YAML at {parse_error(exc)}") from None
+        data = load_yaml(fh, Path(path).name)
     return parse_device(data, Path(path).name)
 
 

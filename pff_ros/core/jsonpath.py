@@ -1,9 +1,12 @@
-"""Small helpers that read JSON values and name the JSON path of anything wrong."""
+"""Small helpers that read JSON values (from JSON or YAML text that anyone could have
+written) and name the JSON path of anything wrong."""
 
 from __future__ import annotations
 
 import json
 import math
+
+import yaml
 
 
 def require(obj, key, path):
@@ -115,4 +118,44 @@ def loads_untrusted(text, what, max_bytes=MAX_JSON_BYTES, max_depth=MAX_JSON_DEP
         raise ValueError(f"{what}: {exc}") from None
     if nesting_depth(obj) > max_depth:
         raise ValueError(f"{what}: nested deeper than {max_depth} levels")
+    return obj
+
+
+def parse_error(exc):
+    """Where a JSON or YAML text is malformed (line, column, problem), never its content."""
+    if isinstance(exc, json.JSONDecodeError):
+        return f"line {exc.lineno} column {exc.colno}: {exc.msg}"
+    mark = getattr(exc, "problem_mark", None)
+    problem = getattr(exc, "problem", None) or "malformed YAML"
+    if mark is not None:
+        return f"line {mark.line + 1} column {mark.column + 1}: {problem}"
+    return str(problem)
+
+
+class _PlainYamlLoader(yaml.SafeLoader):
+    """PyYAML's safe loader without anchors and aliases: an alias makes a document a graph
+    that a walk expands exponentially (an "alias bomb" of 500 bytes holds 10^9 nodes), and
+    none of our files needs one.  Refused where the parser meets the first."""
+
+    def compose_node(self, parent, index):
+        event = self.peek_event()
+        if isinstance(event, yaml.AliasEvent) or getattr(event, "anchor", None) is not None:
+            raise yaml.composer.ComposerError(
+                None, None, "YAML anchors and aliases (& and *) are not allowed",
+                event.start_mark)
+        return super().compose_node(parent, index)
+
+
+def load_yaml(text, what):
+    """Parse YAML text (a str or an open text file) as untrusted input: anchors and
+    aliases are refused, and so is nesting deeper than :data:`MAX_JSON_DEPTH`.  ValueError
+    starts with ``what`` and names the line and column, never the content."""
+    try:
+        obj = yaml.load(text, Loader=_PlainYamlLoader)  # noqa: S506 - a safe loader
+    except yaml.YAMLError as exc:
+        raise ValueError(f"{what}: cannot parse YAML at {parse_error(exc)}") from None
+    except RecursionError:
+        raise ValueError(f"{what}: nested deeper than {MAX_JSON_DEPTH} levels") from None
+    if nesting_depth(obj) > MAX_JSON_DEPTH:
+        raise ValueError(f"{what}: nested deeper than {MAX_JSON_DEPTH} levels")
     return obj

@@ -2,15 +2,14 @@
 
 from __future__ import annotations
 
-import json
 import math
 import os
 from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
-import yaml
 
+from .jsonpath import load_yaml
 from .part import Part
 
 
@@ -85,10 +84,7 @@ def _build(name, spec):
 @lru_cache(maxsize=4)
 def _library(path: str):
     with open(path, encoding="utf-8") as fh:
-        try:
-            data = yaml.safe_load(fh)
-        except yaml.YAMLError as exc:
-            raise ValueError(f"{path}: invalid YAML at {parse_error(exc)}") from None
+        data = load_yaml(fh, path)
     if not isinstance(data, dict) or not isinstance(data.get("parts"), dict):
         raise ValueError(f"{path}: expected a mapping with 'parts'")
     return data
@@ -135,20 +131,9 @@ def check_name(spec, what):
     return spec
 
 
-def parse_error(exc):
-    """Where a JSON or YAML text is malformed (line, column, problem), never its content."""
-    if isinstance(exc, json.JSONDecodeError):
-        return f"line {exc.lineno} column {exc.colno}: {exc.msg}"
-    mark = getattr(exc, "problem_mark", None)
-    problem = getattr(exc, "problem", None) or "malformed YAML"
-    if mark is not None:
-        return f"line {mark.line + 1} column {mark.column + 1}: {problem}"
-    return str(problem)
-
-
 def read_part_file(p: Path, spec):
     """Parse a part file (JSON or YAML); errors name the place, never echo the file."""
-    from .jsonpath import MAX_JSON_BYTES, MAX_JSON_DEPTH, loads_untrusted, nesting_depth
+    from .jsonpath import MAX_JSON_BYTES, loads_untrusted
 
     try:
         if p.stat().st_size > MAX_JSON_BYTES:
@@ -158,15 +143,7 @@ def read_part_file(p: Path, spec):
         raise ValueError(f"part file {spec}: cannot read ({type(exc).__name__})") from None
     if p.suffix.lower() == ".json":
         return loads_untrusted(text, f"part file {spec}")
-    try:
-        obj = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise ValueError(f"part file {spec}: cannot parse at {parse_error(exc)}") from None
-    except RecursionError:
-        raise ValueError(f"part file {spec}: nested deeper than {MAX_JSON_DEPTH} levels") from None
-    if nesting_depth(obj) > MAX_JSON_DEPTH:
-        raise ValueError(f"part file {spec}: nested deeper than {MAX_JSON_DEPTH} levels")
-    return obj
+    return load_yaml(text, f"part file {spec}")
 
 
 def load_part(spec, *, folders=None) -> Part:
