@@ -161,7 +161,12 @@ def test_bad_strategies_are_rejected_and_the_compiler_keeps_serving(rig):
     assert w.wait_diag(
         "pff_field_compiler", "radial field needs finer magnitude control; microcilia is binary"
     )
-    assert b.client.status["family"] == family  # the previous good strategy stays in force
+    assert b.client.status["family"] == family  # the previous good strategy stays loaded
+    # ... but execute never runs it in place of the newest, which was refused
+    ex = w.call(Trigger, "/pff_field_compiler/execute")
+    assert not ex.success and "the newest strategy was refused: " in ex.message
+    assert "finer magnitude control" in ex.message
+    w.strategy_pub.publish(String(data=good.message))  # sent again, it runs
     assert w.call(Trigger, "/pff_field_compiler/execute").success
 
 

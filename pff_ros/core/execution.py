@@ -113,10 +113,13 @@ class CompiledStrategy:
         Naming the step the device cannot realise (or whose morph it cannot stream).
     """
 
-    def __init__(self, strategy: Strategy, device: DeviceProfile, nearest=False):
+    def __init__(self, strategy: Strategy, device: DeviceProfile, nearest=False,
+                 strategy_id=None):
         self.strategy = strategy
         self.device = device
         self.nearest = nearest
+        #: the id of the message it came in (:func:`~pff_ros.core.strategy.strategy_id`)
+        self.strategy_id = strategy_id
         self.steps = []
         for i, step in enumerate(strategy.steps):
             try:
@@ -360,13 +363,15 @@ class StrategyRun:
 
 
 def status_record(state, message, device_name, compiled: CompiledStrategy | None = None, t=None,
-                  step=None):
+                  step=None, checked=None):
     """The ``strategy/status`` JSON object (msg_docs/nodes.md): state, step, steps, time
-    left in the step and in the strategy (s; None when not running), message, device and
-    family."""
+    left in the step and in the strategy (s; None when not running), message, device,
+    family, the strategy's id, and ``checked``: whether the monitor checked the end of the
+    last run against the prediction (None: no monitor; False: it observed nothing)."""
     st = {"state": state, "step": step, "steps": len(compiled.steps) if compiled else 0,
           "step_time_left": None, "total_time_left": None, "message": message,
-          "device": device_name, "family": compiled.strategy.family if compiled else None}
+          "device": device_name, "family": compiled.strategy.family if compiled else None,
+          "strategy_id": compiled.strategy_id if compiled else None, "checked": checked}
     if compiled is not None and t is not None and step is not None:
         st["step_time_left"], st["total_time_left"] = compiled.time_left(t, step)
     return st

@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import signal
 import sys
 import threading
 import time
@@ -22,12 +23,13 @@ from rclpy.signals import SignalHandlerOptions
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
+from ..argtypes import SEED, number, output_file
 from ..core.devices import DEFAULT_DEVICE, load_device
 from ..core.execution import run_report, step_starts
 from ..core.library import default_part_name, load_part
 from ..core.strategy import Strategy
 from ..progress import Progress
-from .array_sim_node import MAX_TICK_SIM_S, MAX_TIME_SCALE, ArraySimNode
+from .array_sim_node import MAX_PARTS, MAX_TICK_SIM_S, MAX_TIME_SCALE, ArraySimNode
 from .common import STREAM_QOS, network_guard, poses_from_msg
 from .field_compiler_node import FieldCompilerNode
 from .harness import NodeGroup, wait_on
@@ -181,15 +183,17 @@ class Bringup:
         if not res.success:
             raise RuntimeError(f"planning failed: {res.message}")
         strategy = Strategy.loads(res.message)
-        if not c.wait_for(
-            lambda: c.status.get("state") == "ready" and c.last_poses is not None, 60.0
-        ):
-            raise RuntimeError(f"the field compiler did not load the strategy (status {c.status})")
+        # execute at once, as robot software does: ~/plan answers once the compiler has
+        # the strategy, and ~/execute runs the newest (msg_docs/nodes.md)
+        if not c.wait_for(lambda: c.last_poses is not None, 60.0):
+            raise RuntimeError("the array publishes no parts/poses")
         with c.cv:
             c.poses = []
             c.recording = True
             starts = c.last_poses.copy()
         res = c.call(c.execute, 60.0)
+        if res.success and not res.message.startswith("executing"):
+            raise RuntimeError(f"execute answered {res.message!r}")
         if not res.success:
             raise RuntimeError(f"execute failed: {res.message}")
         # a short strategy at a high time scale may be done before "running" is seen
@@ -293,34 +297,49 @@ def time_scale_arg(text):
     return value
 
 
+class Terminated(BaseException):
+    """SIGTERM, raised in the main thread so that the nodes (and the plan worker) close."""
+
+
+def _terminate(signum, frame):
+    raise Terminated()
+
+
 def main(argv=None):
-    """``pff_bringup``; Ctrl-C ends it quietly (exit 130)."""
+    """``pff_bringup``; Ctrl-C ends it quietly (exit 130), SIGTERM too (exit 143), each
+    after closing the nodes and their plan worker."""
+    signal.signal(signal.SIGTERM, _terminate)
     try:
         return _main(argv)
     except KeyboardInterrupt:
         print("pff_bringup: interrupted", file=sys.stderr)
         return 130
+    except Terminated:
+        print("pff_bringup: terminated", file=sys.stderr)
+        return 143
 
 
 def _main(argv=None):
     ap = argparse.ArgumentParser(prog="pff_bringup", description=__doc__)
     ap.add_argument("--part", help="library part (default: the library default)")
     ap.add_argument("--device", help=f"device profile (default: {DEFAULT_DEVICE})")
-    ap.add_argument("--parts", type=int, default=6, help="parts dropped at seeded random poses")
+    ap.add_argument("--parts", type=number(int, 1, MAX_PARTS), default=6,
+                    help=f"parts dropped at seeded random poses, 1 to {MAX_PARTS}")
     ap.add_argument(
         "--family",
         default="batch",
         help="planner family: batch (singulate and orient every part in its own cell, the "
         "default), auto, or a single-part family",
     )
-    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--seed", type=SEED, default=1)
     ap.add_argument(
         "--time-scale",
         type=time_scale_arg,
         default=20.0,
         help=f"simulated seconds per wall second, {MIN_DEMO_TIME_SCALE:g} to {MAX_TIME_SCALE:g}",
     )
-    ap.add_argument("--output", default="pff_demo.png", help="PNG of the run ('' for none)")
+    ap.add_argument("--output", type=output_file, default="pff_demo.png",
+                    help="PNG of the run ('' for none); checked before the run starts")
     ap.add_argument("--json", action="store_true")
     ap.add_argument("--verbose", action="store_true", help="show the nodes' INFO logs")
     args, ros_args = ap.parse_known_args(argv)

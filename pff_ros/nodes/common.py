@@ -7,6 +7,7 @@ import functools
 import inspect
 import math
 import os
+import sys
 import time
 import traceback
 
@@ -20,6 +21,7 @@ from rcl_interfaces.msg import (
     ParameterDescriptor,
     SetParametersResult,
 )
+from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import ColorRGBA, Float32MultiArray, MultiArrayDimension
@@ -43,6 +45,10 @@ STREAM_QOS = QoSProfile(
     durability=DurabilityPolicy.VOLATILE,
     history=HistoryPolicy.KEEP_LAST,
 )
+
+#: Each field compiler says here what became of every strategy it received (JSON with the
+#: strategy's id): the planner answers ``~/plan`` once every compiler has (msg_docs/nodes.md).
+ACK_TOPIC = "strategy/ack"
 
 OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
 #: The core's level words as diagnostic levels.
@@ -346,7 +352,14 @@ def run_node(node_class, args=None):
         # the executor first: a Ctrl-C right after the node announces itself must not
         # land inside the executor's constructor (a half-built executor warns at exit)
         executor = SingleThreadedExecutor()
-        node = node_class()
+        try:
+            node = node_class()
+        except (ValueError, ParameterException) as exc:
+            # a start-up parameter the node refuses: the reason in one line, exit 2
+            # the executable's name (installed script, or the module under python -m)
+            print(f"{os.path.splitext(os.path.basename(sys.argv[0]))[0]}: error: {exc}",
+                  file=sys.stderr)
+            return 2
         executor.add_node(node)
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):

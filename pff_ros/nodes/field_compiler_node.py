@@ -6,13 +6,14 @@ at ``heartbeat_hz``; ``strategy/status``, ``field/markers``, ``~/execute``, ``~/
 from __future__ import annotations
 
 import json
-import threading
 import time
 
 import numpy as np
 from geometry_msgs.msg import PoseArray
+from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rclpy.task import Future
 from std_msgs.msg import Float32MultiArray, String
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
@@ -20,8 +21,9 @@ from visualization_msgs.msg import MarkerArray
 from ..core import execution
 from ..core.compiler import NotRealisableError
 from ..core.devices import DEFAULT_DEVICE, device_names
-from ..core.strategy import Strategy
+from ..core.strategy import Strategy, strategy_id
 from .common import (
+    ACK_TOPIC,
     DEFAULT_FRAME,
     ERROR,
     LEVELS,
@@ -42,6 +44,10 @@ from .common import (
     run_node,
     trigger,
 )
+from .latest import SUPERSEDED, LatestOnly
+
+#: Longest an ``~/execute`` request waits for the newest strategy to compile (s, steady).
+COMPILE_WAIT = 30.0
 
 
 class FieldCompilerNode(Node):
@@ -78,21 +84,28 @@ class FieldCompilerNode(Node):
         self.run = None          # StrategyRun while running
         self.state = "idle"
         self.message = "waiting for a strategy"
+        self.checked = None      # the monitor's verdict on the last run's end
         self.observed = None
         self.next = None         # a strategy that arrived while running: loaded after the run
         self._last_poses = None  # steady time of the last parts/poses
         self._run_started = 0.0
         self._arrivals = 0       # strategy messages received (the newest compile wins)
-        self._compiled = {}      # arrival -> CompiledStrategy or the reason it was refused
+        self._settled = 0        # the newest arrival compiled, refused or superseded
+        self._outcomes = {}      # arrival -> (result, message), the last 64
+        self._compiled = {}      # (arrival, id) -> CompiledStrategy, the refusal, SUPERSEDED
+        self._waiters = []       # (arrival, Future) of ~/execute requests waiting on it
         self._pending = {}
         self.add_on_set_parameters_callback(self._check_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
         self.cmd_pub = self.create_publisher(Float32MultiArray, "array/command", STREAM_QOS)
         self.status_pub = self.create_publisher(String, "strategy/status", STREAM_QOS)
+        self.ack_pub = self.create_publisher(String, ACK_TOPIC, STREAM_QOS)
         self.marker_pub = self.create_publisher(MarkerArray, "field/markers", STREAM_QOS)
         self.create_subscription(String, "strategy", self._on_strategy, STRATEGY_QOS)
         self.create_subscription(PoseArray, "parts/poses", self._on_poses, STREAM_QOS)
-        self.create_service(Trigger, "~/execute", self._on_execute)
+        # reentrant: the request awaits a compile whose hand-over runs in the default group
+        self.create_service(Trigger, "~/execute", self._on_execute,
+                            callback_group=ReentrantCallbackGroup())
         self.create_service(Trigger, "~/abort", self._on_abort)
         self.boundary = None
         self.timer = self.create_timer(1.0 / g("heartbeat_hz").value, self._tick)
@@ -100,6 +113,7 @@ class FieldCompilerNode(Node):
         # the array is watched on the steady clock: with sim time, a dead array also stops
         # /clock, and sim-time timers would never fire again
         self._compile_done = self.create_guard_condition(self._on_compiled)
+        self.compiles = LatestOnly(self._compile, self._handed_over, "pff_compile")
         self.create_timer(0.25, self._watch_array,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.diag.report(OK, self.message, device=self.device.name)
@@ -117,7 +131,8 @@ class FieldCompilerNode(Node):
                 try:
                     dev = node_device(p.value)
                     nearest = next((q.value for q in params if q.name == "nearest"), self.nearest)
-                    loaded = (execution.CompiledStrategy(self.loaded.strategy, dev, nearest)
+                    loaded = (execution.CompiledStrategy(self.loaded.strategy, dev, nearest,
+                                                         self.loaded.strategy_id)
                               if self.loaded else None)
                 except ValueError as exc:
                     return refuse(self.diag.reject(f"parameter device={p.value!r}", exc))
@@ -152,40 +167,72 @@ class FieldCompilerNode(Node):
     @guarded("strategy")
     def _on_strategy(self, msg: String):
         """Parse and compile off the executor thread (a large strategy takes a while and
-        abort must stay responsive); the newest arrival wins."""
+        abort must stay responsive), one at a time: the newest arrival wins."""
         self._arrivals += 1
-        arrival, text, device, nearest = self._arrivals, msg.data, self.device, self.nearest
+        key = (self._arrivals, strategy_id(msg.data))
+        self.compiles.submit(key, key[1], msg.data, self.device, self.nearest)
 
-        def work():
-            try:
-                strategy = Strategy.loads(text)
-                result = execution.CompiledStrategy(strategy, device, nearest)
-            except (ValueError, NotRealisableError) as exc:
-                result = exc
-            except Exception as exc:  # noqa: BLE001 - reported, never fatal
-                result = RuntimeError(f"internal error {type(exc).__name__}: {exc}")
-            self._compiled[arrival] = result
-            trigger(self._compile_done)
+    @staticmethod
+    def _compile(sid, text, device, nearest):
+        try:
+            return execution.CompiledStrategy(Strategy.loads(text), device, nearest, sid)
+        except (ValueError, NotRealisableError) as exc:
+            return exc
+        except Exception as exc:  # noqa: BLE001 - reported, never fatal
+            return RuntimeError(f"internal error {type(exc).__name__}: {exc}")
 
-        threading.Thread(target=work, name="pff_compile", daemon=True).start()
+    def _handed_over(self, key, result):  # the compile thread
+        self._compiled[key] = result
+        trigger(self._compile_done)
 
     def _on_compiled(self):
-        for arrival in sorted(self._compiled):
-            result = self._compiled.pop(arrival)
-            if arrival != self._arrivals:
-                continue  # superseded by a newer strategy
-            if isinstance(result, Exception):
+        for key in sorted(self._compiled):
+            arrival, sid = key
+            result = self._compiled.pop(key)
+            if result is SUPERSEDED or arrival != self._arrivals:
+                outcome = ("superseded", "a newer strategy arrived first")
+            elif isinstance(result, Exception):
                 self.diag.reject("strategy", result)
-                continue
-            if result.device is not self.device:
-                continue  # compiled for a device that was replaced meanwhile
-            if self.state == "running":
+                outcome = ("refused", str(result))
+            elif result.device is not self.device:
+                outcome = ("superseded", "the device changed while it compiled")
+            elif self.state == "running":
                 # a plan requested before this run must not abort it: it waits
                 self.next = result
+                outcome = ("queued", "loaded when this run ends, or run at once by ~/execute")
                 self.diag.report(WARN, "a new strategy arrived while running; it is loaded "
-                                       "when this run ends (call ~/abort to switch now)")
-                continue
-            self._load(result)
+                                       "when this run ends (call ~/execute or ~/abort to "
+                                       "switch now)")
+            else:
+                self._load(result)
+                outcome = ("loaded", self.message)
+            self._settled = max(self._settled, arrival)
+            self._outcomes[arrival] = outcome
+            self._outcomes.pop(arrival - 64, None)
+            self.ack_pub.publish(String(data=json.dumps(
+                {"node": self.get_fully_qualified_name(), "strategy_id": sid,
+                 "result": outcome[0], "message": outcome[1]})))
+        for target, fut in list(self._waiters):
+            if target <= self._settled and not fut.done():
+                fut.set_result(None)
+
+    async def _settle(self, arrival):
+        """Wait (bounded by COMPILE_WAIT, steady time) until strategy ``arrival`` is
+        compiled or refused; its outcome, or None when it is still compiling."""
+        if 0 < arrival and self._settled < arrival:
+            fut = Future(executor=self.executor)
+            entry = (arrival, fut)
+            self._waiters.append(entry)
+            timer = self.create_timer(COMPILE_WAIT, lambda: fut.done() or fut.set_result(None),
+                                      clock=Clock(clock_type=ClockType.STEADY_TIME))
+            try:
+                await fut
+            finally:
+                self.destroy_timer(timer)
+                self._waiters.remove(entry)
+        if self._settled < arrival:
+            return None
+        return self._outcomes.get(arrival, ("none", ""))
 
     def _load(self, compiled):
         strategy = compiled.strategy
@@ -220,23 +267,46 @@ class FieldCompilerNode(Node):
         self.observed = poses_from_msg(msg)
 
     @guarded("execute request")
-    def _on_execute(self, request, response):
-        if self.loaded is None:
+    async def _on_execute(self, request, response):
+        """Run the newest strategy received: one still compiling is waited for; one queued
+        behind a run replaces that run; one refused fails the request with the reason (the
+        previous good strategy stays loaded but never runs in its place)."""
+        newest = self._arrivals
+        outcome = await self._settle(newest)
+        if outcome is None:
+            response.success = False
+            response.message = (f"the newest strategy is still compiling after "
+                                f"{COMPILE_WAIT:g} s; call ~/execute again")
+        elif outcome[0] == "refused":
+            response.success = False
+            response.message = (f"the newest strategy was refused: {outcome[1]}; the previous "
+                                "one is not run in its place (publish it again to run it)")
+        elif self.loaded is None and self.next is None:
             response.success = False
             response.message = "no strategy loaded (publish one on 'strategy' first)"
-            self.diag.report(WARN, response.message)
+        else:
+            self._start_run()
+            response.success = True
+            response.message = (f"executing {len(self.loaded.steps)} steps "
+                                f"({self.loaded.total:.2f} s)")
             return response
+        self.diag.report(WARN, response.message)
+        return response
+
+    def _start_run(self):
+        if self.next is not None:  # the newest strategy waited behind a run: it runs now
+            nxt, self.next = self.next, None
+            self.run = None
+            self._cancel_boundary()
+            self._load(nxt)
         self.policy.reset()
         monitor = (execution.ExecutionMonitor(self.loaded.strategy, self.policy)
                    if self.monitor_enabled else None)
         self.run = execution.StrategyRun(self.loaded, monitor)
         self._run_started = time.monotonic()
         self.run.start(self._now())
-        self.state, self.message = "running", "executing"
+        self.state, self.message, self.checked = "running", "executing", None
         self._tick()
-        response.success = True
-        response.message = f"executing {len(self.loaded.steps)} steps ({self.loaded.total:.2f} s)"
-        return response
 
     @guarded("abort request")
     def _on_abort(self, request, response):
@@ -288,7 +358,12 @@ class FieldCompilerNode(Node):
             self._tick()
             return
         if tick.kind == "done":
-            self._stop("done", "strategy complete; all actuators off")
+            # the monitor checks the end; "unknown": it saw nothing to check against
+            self.checked = None if d is None else d.action != "unknown"
+            text = "strategy complete; all actuators off"
+            if self.checked is False:
+                text += "; the result is unchecked (the monitor observed no poses)"
+            self._stop("done", text)
             if d is None:
                 self.diag.report(OK, "strategy complete")
             return
@@ -307,8 +382,14 @@ class FieldCompilerNode(Node):
         self._publish_status(tick.t, tick.step)
 
     def _publish_status(self, t=None, i=None):
-        st = execution.status_record(self.state, self.message, self.device.name, self.loaded, t, i)
+        st = execution.status_record(self.state, self.message, self.device.name, self.loaded, t, i,
+                                     self.checked)
         self.status_pub.publish(String(data=json.dumps(st)))
+
+
+    def destroy_node(self):
+        self.compiles.close()
+        return super().destroy_node()
 
 
 def main(args=None):

@@ -9,12 +9,15 @@ on ``strategy`` (std_msgs/String, reliable, transient-local, depth 1) and return
 
 from __future__ import annotations
 
+import json
 import math
 import threading
+import time
 
 import numpy as np
 from geometry_msgs.msg import PolygonStamped
 from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile
@@ -22,15 +25,18 @@ from rclpy.task import Future
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
+from ..argtypes import MAX_TRIALS
 from ..core.devices import DEFAULT_DEVICE, device_names
 from ..core.library import default_part_name
 from ..core.part import Part
 from ..core.partial import check_goal
 from ..core.planner import FAMILIES
-from ..core.strategy import Strategy
+from ..core.strategy import Strategy, strategy_id
 from .common import (
+    ACK_TOPIC,
     OK,
     STRATEGY_QOS,
+    STREAM_QOS,
     WARN,
     Diagnostics,
     accept,
@@ -91,7 +97,8 @@ class PlannerNode(Node):
         self.declare_parameter(
             "trials",
             200,
-            describe("random starts of the verification", minimum=1, maximum=100000, integer=True),
+            describe("random starts of the verification", minimum=1, maximum=MAX_TRIALS,
+                     integer=True),
         )
         self.declare_parameter(
             "seed", 0, describe("seed of durations and verification", minimum=0, integer=True)
@@ -134,6 +141,17 @@ class PlannerNode(Node):
             ),
         )
         self.declare_parameter(
+            "ack_timeout",
+            10.0,
+            describe(
+                "after publishing a strategy, ~/plan answers once every field compiler has "
+                "acknowledged it (loaded, queued behind a run, or refused), or after this "
+                "long, s of steady time; 0: answer at once",
+                minimum=0.0,
+                maximum=600.0,
+            ),
+        )
+        self.declare_parameter(
             "part.name",
             default_part_name(),
             describe("part: a name from config/parts.yaml or a file in the part folders "
@@ -153,6 +171,9 @@ class PlannerNode(Node):
         if verts:
             self.part = part_from_vertices(verts)
         self._pending_part = None
+        self._part_refusal = None  # why the last part/shape was refused (until a good part)
+        self._acks = {}  # strategy id -> {compiler node: (result, message)}, the newest 32
+        self._ack_waiters = []
         self.add_on_set_parameters_callback(self._check_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
         # planning is CPU-bound: a worker process keeps this node (and any executor it
@@ -161,6 +182,7 @@ class PlannerNode(Node):
         self._waiting = 0  # ~/plan requests in progress or queued
         self.pub = self.create_publisher(String, "strategy", STRATEGY_QOS)
         self.create_subscription(PolygonStamped, "part/shape", self._on_shape, 10)
+        self.create_subscription(String, ACK_TOPIC, self._on_ack, STREAM_QOS)
         # reentrant: every request is taken from DDS at once and awaits its turn here (a
         # mutually exclusive group held them in the service queue, which dropped some);
         # beyond MAX_QUEUED the reply is "busy, try again"
@@ -218,6 +240,7 @@ class PlannerNode(Node):
     def _apply_parameters(self, params):
         if self._pending_part is not None:
             self.part, self._pending_part = self._pending_part, None
+            self._part_refusal = None
             self.diag.report(OK, f"part set to {self.part.name}", part=self.part.name)
 
     @guarded("part/shape")
@@ -228,9 +251,9 @@ class PlannerNode(Node):
                 raise ValueError(f"a polygon needs at least 3 points, got {len(pts)}")
             part = self._fitting(Part([pts], name=(msg.header.frame_id or "shape")[:64]))
         except ValueError as exc:
-            self.diag.reject("part/shape", exc)
+            self._part_refusal = self.diag.reject("part/shape", exc)
             return
-        self.part = part
+        self.part, self._part_refusal = part, None
         self.diag.report(OK, f"part set from part/shape ({len(pts)} vertices)", part=part.name)
 
     # -------------------------------------------------------------- service
@@ -262,6 +285,12 @@ class PlannerNode(Node):
             self._waiting -= 1
 
     async def _plan(self, response):
+        if self._part_refusal is not None:
+            # planning the part before it would answer a question nobody asked
+            response.success = False
+            response.message = (f"no plan: the last part/shape was refused ({self._part_refusal});"
+                                " send a valid part")
+            return response
         device, family = self.get_parameter("device").value, self.get_parameter("family").value
         timeout = float(self.get_parameter("plan_timeout").value)
         part = self.part
@@ -300,7 +329,22 @@ class PlannerNode(Node):
             )
             return response
         strategy = Strategy.loads(payload)
+        sid = strategy_id(payload)
         self.pub.publish(String(data=payload))
+        acks, missing = await self._acknowledged(sid)
+        refused = {n: m for n, (r, m) in acks.items() if r == "refused"}
+        if refused:
+            response.success = False
+            response.message = self.diag.reject(
+                f"plan for {part.name} on {device}",
+                "the strategy is published but "
+                + "; ".join(f"{n} refused it: {m}" for n, m in sorted(refused.items())),
+            )
+            return response
+        if missing:
+            self.diag.report(WARN, f"no acknowledgement of strategy {sid} within "
+                                   f"{self.get_parameter('ack_timeout').value:g} s from "
+                                   f"{', '.join(sorted(missing))}")
         level = OK if ver is None or ver["success_rate"] == 1.0 else WARN
         self.diag.report(
             level,
@@ -317,6 +361,45 @@ class PlannerNode(Node):
         response.success = True
         response.message = payload
         return response
+
+    # -------------------------------------------------------------- acknowledgements
+    @guarded("strategy/ack")
+    def _on_ack(self, msg):
+        ack = json.loads(msg.data)
+        sid, node = str(ack["strategy_id"]), str(ack["node"])
+        self._acks.setdefault(sid, {})[node] = (str(ack["result"]), str(ack.get("message", "")))
+        while len(self._acks) > 32:
+            self._acks.pop(next(iter(self._acks)))
+        for fut in self._ack_waiters:
+            if not fut.done():
+                fut.set_result(None)
+
+    def _compilers(self):
+        """The nodes that acknowledge strategies (every field compiler on this graph)."""
+        infos = self.get_publishers_info_by_topic(self.resolve_topic_name(ACK_TOPIC))
+        return {(i.node_namespace.rstrip("/") + "/" + i.node_name) for i in infos}
+
+    async def _acknowledged(self, sid):
+        """Wait until every field compiler acknowledged strategy ``sid`` (or ack_timeout
+        s of steady time passed): ``(acks, missing)``, acks by compiler node."""
+        end = time.monotonic() + float(self.get_parameter("ack_timeout").value)
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        while True:
+            acks = self._acks.get(sid, {})
+            missing = self._compilers() - set(acks)
+            left = end - time.monotonic()
+            if not missing or left <= 0:
+                return dict(acks), missing
+            fut = Future(executor=self.executor)
+            self._ack_waiters.append(fut)
+            # re-check the graph now and then: a compiler may appear or go away meanwhile
+            timer = self.create_timer(min(left, 0.2), lambda: fut.done() or fut.set_result(None),
+                                      clock=steady)
+            try:
+                await fut
+            finally:
+                self.destroy_timer(timer)
+                self._ack_waiters.remove(fut)
 
     def destroy_node(self):
         self.worker.close()

@@ -1,0 +1,147 @@
+"""Issue 22: the flows robot software runs, through real node processes over DDS.  A
+client calls ``~/execute`` as soon as ``~/plan`` returned, with no wait for an internal
+status in between; every wait in a check is a condition with a timeout."""
+
+import json
+import subprocess
+import sys
+import time
+
+import pytest
+from geometry_msgs.msg import Point32, PolygonStamped
+from rclpy.parameter import Parameter
+from rosprobe import NodeProcess, ProbeRig
+from std_msgs.msg import String
+from std_srvs.srv import Trigger
+
+from pff_ros.core.strategy import Strategy, strategy_id
+from pff_ros.nodes.common import ACK_TOPIC, STRATEGY_QOS, STREAM_QOS
+
+pytestmark = [pytest.mark.ros]
+#: Back-to-back pairs in the suite (benchmarks/bench_nodes.py runs 50).
+PAIRS = 20
+
+
+@pytest.fixture
+def rig():
+    r = ProbeRig()
+    yield r
+    r.close()
+
+
+def cpu_burners(n=2):
+    """``n`` CPU-bound processes (stopped by the caller): a loaded 2-core machine."""
+    return [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(n)]
+
+
+def three_nodes(**planner):
+    return [
+        NodeProcess("pff_array", parts=1, seed=4),
+        NodeProcess("pff_field_compiler"),
+        NodeProcess("pff_planner", **dict({"verify": False}, **planner)),
+    ]
+
+
+def ready(p, names=("pff_planner", "pff_field_compiler", "pff_array"), timeout=60.0):
+    return all(p.wait_diag(n, "", timeout) for n in names)
+
+
+@pytest.mark.slow
+def test_back_to_back_plan_execute_pairs_beside_two_cpu_burners(rig):
+    """Each pair: a new part (a parameter set, so every plan differs from the last), then
+    ``~/plan`` and, the moment it returns, ``~/execute``: every execute runs the strategy
+    that plan returned - when the compiler is idle and when it is running the previous
+    one (the newest replaces it) - never a refusal, never the previous strategy."""
+    p = rig.probe
+    three_nodes()
+    assert ready(p)
+    burners = cpu_burners()
+    running = {}
+    p.create_subscription(String, "strategy/status",
+                          lambda m: running.update({json.loads(m.data)["strategy_id"]: True})
+                          if json.loads(m.data)["state"] == "running" else None, STREAM_QOS)
+    try:
+        parts = ["chip_4x2mm", "rect_3x1"]
+        for k in range(PAIRS):
+            res = p.set_parameters("pff_planner", [Parameter("part.name", value=parts[k % 2])])
+            assert res and res[0].successful, res
+            plan = p.call(Trigger, "/pff_planner/plan", timeout=120.0)
+            ex = p.call(Trigger, "/pff_field_compiler/execute", timeout=60.0)
+            assert plan is not None and plan.success, (k, plan)
+            assert ex is not None and ex.success, (k, ex.message)
+            sid = strategy_id(plan.message)
+            steps = len(Strategy.loads(plan.message).steps)
+            assert ex.message.startswith(f"executing {steps} steps"), (k, ex.message)
+            assert p.wait_for(lambda: sid in running, 30.0), (k, sid)
+            if k % 2:  # every other pair starts from an idle compiler
+                assert p.call(Trigger, "/pff_field_compiler/abort").success
+    finally:
+        for b in burners:
+            b.kill()
+            b.wait()
+
+
+def test_execute_waits_for_a_strategy_still_compiling_and_fails_on_its_refusal(rig):
+    """Strategies published straight to the compiler (no planner to wait for acks):
+    ``~/execute`` sent right behind one runs it once compiled; sent right behind one the
+    compiler refuses, it fails with the reason, not with the previous strategy; every
+    strategy is acknowledged on strategy/ack with its id."""
+    p = rig.probe
+    NodeProcess("pff_field_compiler", array_timeout=0.0)
+    assert p.wait_diag("pff_field_compiler", "waiting for a strategy", 60.0)
+    acks = []
+    p.create_subscription(String, ACK_TOPIC, lambda m: acks.append(json.loads(m.data)),
+                          STREAM_QOS)
+    pub = p.publisher(String, "strategy", STRATEGY_QOS)
+    assert p.wait_for(lambda: pub.get_subscription_count() > 0, 30.0)
+    from test_node_faults import squeeze_strategy
+
+    for steps in (3, 5):
+        text = squeeze_strategy(steps=steps, duration=50.0)
+        pub.publish(String(data=text))
+        ex = p.call(Trigger, "/pff_field_compiler/execute")
+        assert ex.success and ex.message.startswith(f"executing {steps} steps"), ex.message
+        assert p.wait_for(lambda: any(a["strategy_id"] == strategy_id(text) for a in acks), 10.0)
+    bad = json.loads(squeeze_strategy(steps=2))
+    bad["steps"][0]["field"] = {"type": "radial", "center": [0, 0], "magnitude": 1.0}
+    text = json.dumps(bad)
+    assert p.call(Trigger, "/pff_field_compiler/abort").success
+    pub.publish(String(data=text))
+    ex = p.call(Trigger, "/pff_field_compiler/execute")
+    assert not ex.success and "refused" in ex.message and "radial" in ex.message, ex.message
+    assert p.wait_for(lambda: any(a["strategy_id"] == strategy_id(text)
+                                  and a["result"] == "refused" for a in acks), 10.0)
+
+
+def test_plan_fails_with_the_reason_when_the_last_part_shape_was_refused(rig):
+    p = rig.probe
+    NodeProcess("pff_planner", verify=False)
+    assert p.wait_diag("pff_planner", "ready", 60.0)
+    pub = p.publisher(PolygonStamped, "part/shape", 10)
+    assert p.wait_for(lambda: pub.get_subscription_count() > 0, 30.0)
+    msg = PolygonStamped()
+    msg.polygon.points = [Point32(x=0.0, y=0.0), Point32(x=0.001, y=0.0)]
+    pub.publish(msg)
+    assert p.wait_diag("pff_planner", "rejected part/shape", 20.0)
+    res = p.call(Trigger, "/pff_planner/plan")
+    assert not res.success and "part/shape was refused" in res.message, res.message
+    assert "at least 3 points" in res.message
+    # a good part clears it
+    ok = p.set_parameters("pff_planner", [Parameter("part.name", value="rect_3x1")])
+    assert ok[0].successful
+    res = p.call(Trigger, "/pff_planner/plan", timeout=120.0)
+    assert res.success and Strategy.loads(res.message).steps
+
+
+def test_a_compiler_refusal_fails_the_plan_request_with_its_reason(rig):
+    """The planner on one device, the compiler on another: the planned strategy cannot be
+    realised there, and ~/plan says so instead of leaving a client to run the old one."""
+    p = rig.probe
+    NodeProcess("pff_field_compiler", device="m_chip_gen1", array_timeout=0.0)
+    NodeProcess("pff_planner", verify=False, device="microcilia")
+    assert ready(p, ("pff_planner", "pff_field_compiler"))
+    t0 = time.monotonic()
+    res = p.call(Trigger, "/pff_planner/plan", timeout=120.0)
+    assert res is not None and not res.success, res
+    assert "/pff_field_compiler refused it" in res.message, res.message
+    assert time.monotonic() - t0 < 60.0
