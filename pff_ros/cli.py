@@ -10,11 +10,30 @@ import argparse
 import functools
 import json
 import math
+import os
 import sys
 from pathlib import Path
 
 import numpy as np
 
+from .argtypes import (
+    CLEARANCE,
+    COUNT,
+    FEED_DURATION,
+    FEED_RATE,
+    FINITE,
+    FRACTION,
+    FRAMES,
+    MAX_FEED_DURATION,
+    MAX_FEED_RATE,
+    NONNEGATIVE,
+    PARTS,
+    POSITIVE,
+    RUNS,
+    SEED,
+    STARTS,
+    TRIALS,
+)
 from .core.devices import DEFAULT_DEVICE
 from .core.library import default_part_name, load_part, part_library
 from .progress import Progress
@@ -93,6 +112,9 @@ def cmd_equilibria(args):
 
     part = _load_sized_part(args.part)
     a = args.angle_rad if args.angle_rad is not None else math.radians(args.angle)
+    if args.angle_rad is not None and abs(args.angle_rad) > 2 * math.pi:
+        print(f"pff: warning: --angle-rad {args.angle_rad:g} is more than a full turn (2 pi); "
+              "degrees are --angle", file=sys.stderr)
     if args.field == "squeeze":
         an = squeeze_analysis(part)
         if an.neutral:
@@ -314,7 +336,13 @@ def parse_field(spec):
         except json.JSONDecodeError as exc:
             raise ValueError(f"--field: invalid JSON: {exc.msg}") from None
     name, _, arg = text.partition(":")
-    angle = math.radians(float(arg)) if arg else 0.0
+    try:
+        angle = math.radians(float(arg)) if arg else 0.0
+    except ValueError:
+        raise ValueError(f"--field {spec}: the angle after ':' must be a number of degrees, "
+                         f"got {arg!r}") from None
+    if not math.isfinite(angle):
+        raise ValueError(f"--field {spec}: the angle must be finite")
     short = {
         "squeeze": lambda: Squeeze(angle),
         "skewed": lambda: Skewed(angle, (0, 0), -2 / 3),
@@ -432,7 +460,7 @@ def cmd_plot(args):
     return 0
 
 
-def _run_strategy(args):
+def _run_strategy(args, progress=None):
     from .core.execution import execute, realised_fields, strategy_workspace
 
     strategy = _load_strategy(args.strategy)
@@ -442,11 +470,11 @@ def _run_strategy(args):
         from .core.batch import batch_plan_from_strategy, run_batch
 
         bp = batch_plan_from_strategy(strategy)
-        out = run_batch(bp, args.starts, seed=args.seed, record=True)
+        out = run_batch(bp, args.starts, seed=args.seed, record=True, progress=progress)
         return strategy, out.starts, out.final, out.trajectories, bp.realised, ws
     starts = ws.random_starts(strategy.part, args.starts, np.random.default_rng(args.seed))
     fields = realised_fields(strategy)
-    final, runs = execute(strategy, starts, fields=fields, record=True)
+    final, runs = execute(strategy, starts, fields=fields, record=True, progress=progress)
     return strategy, starts, final, [r.trajectories for r in runs], fields, ws
 
 
@@ -480,7 +508,10 @@ def _plot_run(args, out):
 def cmd_animate(args):
     from .viz import animate_run
 
-    strategy, starts, final, runs, fields, ws = _run_strategy(args)
+    bar = Progress("animate: simulating", not args.json)
+    strategy, starts, final, runs, fields, ws = _run_strategy(args, bar)
+    bar.done()
+    bar = Progress(f"animate: drawing {args.frames} frames", not args.json)
     animate_run(
         strategy.part,
         strategy,
@@ -489,7 +520,9 @@ def cmd_animate(args):
         fields=fields,
         frames=args.frames,
         extent=(ws.xmin, ws.ymin, ws.xmax, ws.ymax),
+        progress=bar,
     )
+    bar.done()
     _emit(args, {"animation": args.output}, f"animation written to {args.output}")
     return 0
 
@@ -582,6 +615,7 @@ def _batch_pictures(args, strategy, bp, out, ws):
     if args.gif:
         from .viz import animate_run
 
+        bar = Progress("batch: drawing the animation", not args.json)
         animate_run(
             strategy.part,
             strategy,
@@ -590,7 +624,9 @@ def _batch_pictures(args, strategy, bp, out, ws):
             fields=bp.realised,
             extent=extent,
             cells=bp.trap.field,
+            progress=bar,
         )
+        bar.done()
         written.append(args.gif)
     return written
 
@@ -611,7 +647,9 @@ def cmd_feed(args):
     if args.gif:
         from .viz import animate_feed
 
-        animate_feed(fp, out, args.gif)
+        bar = Progress("feed: drawing the animation", not args.json)
+        animate_feed(fp, out, args.gif, progress=bar)
+        bar.done()
     if args.json:
         print(
             json.dumps(
@@ -650,7 +688,13 @@ def cmd_analyse(args):
     from .core.devices import DEFAULT_DEVICE, load_device
 
     dev = load_device(args.device or DEFAULT_DEVICE)
-    rep = analyse(parse_field(args.field), dev.workspace, args.radius)
+    ws = dev.workspace
+    if 2 * args.radius >= min(ws.xmax - ws.xmin, ws.ymax - ws.ymin):
+        raise ValueError(
+            f"--radius {args.radius:g} m: a part of that radius does not fit {dev.name} "
+            f"({(ws.xmax - ws.xmin) * 1e3:g} mm x {(ws.ymax - ws.ymin) * 1e3:g} mm) - is it in "
+            "millimetres? parts are in metres")
+    rep = analyse(parse_field(args.field), ws, args.radius)
     _emit(args, rep.to_json(), "\n".join(f"{k}: {v}" for k, v in rep.to_json().items()))
     return 0
 
@@ -708,7 +752,9 @@ def cmd_catalogue(args):
     device = args.device
     options = {"trials": args.trials, "seed": args.seed}
     bar = tqdm(total=len(entries), desc="catalogue", unit="part", disable=args.json)
-    done = finished(args.output)  # read the results file once, not once per part
+    done, warnings = finished(args.output)  # read once, not once per part
+    for w in warnings:
+        print(f"pff catalogue: warning: {w}", file=sys.stderr)
     bar.update(sum(e.name in done for e in entries))
 
     def progress(line):
@@ -717,7 +763,7 @@ def cmd_catalogue(args):
 
     with work_executor(args.jobs, args.scheduler) as executor:
         lines = run_catalogue(entries, args.output, device, args.family, options, executor,
-                              progress)
+                              progress, done)
     bar.close()
     count = summary(lines)
     results = str(Path(args.output) / RESULTS)
@@ -740,14 +786,26 @@ def cmd_catalogue(args):
     return 0
 
 
+def _checkout_benchmarks():
+    """The ``benchmarks`` package of the source checkout this pff_ros comes from (an
+    editable install: ``benchmarks/`` beside ``pff_ros/``), or of the current folder."""
+    import importlib
+
+    here = Path(__file__).resolve().parent.parent
+    for root in (here, Path.cwd()):
+        if (root / "benchmarks" / "run.py").is_file():
+            if str(root) not in sys.path:
+                sys.path.insert(0, str(root))
+            return importlib.import_module("benchmarks.run")
+    raise ValueError(
+        f"pff bench runs the benchmarks of a source checkout (benchmarks/ beside pff_ros/); "
+        f"this pff_ros is installed from {here}, which has none: run pff from a clone of the "
+        "repository (pip install -e CLONE) or from the clone's folder"
+    )
+
+
 def cmd_bench(args):
-    try:
-        from benchmarks import run as bench
-    except ImportError:
-        raise ValueError(
-            "pff bench runs the benchmarks of a source checkout (benchmarks/); "
-            "run it from the repository root"
-        ) from None
+    bench = _checkout_benchmarks()
     argv = (
         (["--quick"] if args.quick else [])
         + (["--json"] if args.json else [])
@@ -757,43 +815,6 @@ def cmd_bench(args):
 
 
 # ------------------------------------------------------------------ parser
-def _number(kind=float, low=None, high=None, low_open=False, high_open=False):
-    """An argparse ``type``: a finite number (``int`` or ``float``) in a range; anything
-    else is one line naming the option and the range, exit 2."""
-    word = "a whole number" if kind is int else "a number"
-    bounds = []
-    if low is not None:
-        bounds.append(f"{'>' if low_open else '>='} {low:g}")
-    if high is not None:
-        bounds.append(f"{'<' if high_open else '<='} {high:g}")
-    want = word + (" " + " and ".join(bounds) if bounds else "")
-
-    def parse(text):
-        try:
-            value = kind(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected {want}, got {text!r}") from None
-        if not math.isfinite(value):
-            raise argparse.ArgumentTypeError(f"expected {want}, got {text!r} (not finite)")
-        if low is not None and (value <= low if low_open else value < low):
-            raise argparse.ArgumentTypeError(f"expected {want}, got {text}")
-        if high is not None and (value >= high if high_open else value > high):
-            raise argparse.ArgumentTypeError(f"expected {want}, got {text}")
-        return value
-
-    parse.__name__ = want  # argparse names the type in "invalid ... value" messages
-    return parse
-
-
-COUNT = _number(int, 1)          # trials, runs, starts, frames, parts
-SEED = _number(int, 0)
-FRACTION = _number(float, 0.0, 1.0)
-NONNEGATIVE = _number(float, 0.0)
-POSITIVE = _number(float, 0.0, low_open=True)
-FINITE = _number(float)
-CLEARANCE = _number(float, 0.0, 90.0, high_open=True)  # degrees: below half a turn of pi
-
-
 def build_parser():
     p = argparse.ArgumentParser(
         prog="pff",
@@ -865,7 +886,7 @@ def build_parser():
         "up to two extra squeezes may be spent on it (default: the largest clearance of the "
         "shortest plans)",
     )
-    s.add_argument("--trials", type=COUNT, default=200, help="verification starts")
+    s.add_argument("--trials", type=TRIALS, default=200, help="verification starts")
     s.add_argument("--seed", type=SEED, default=0)
     s.add_argument("--no-verify", action="store_true", help="skip verification")
     s.add_argument("--output", help="also write the strategy JSON to this file")
@@ -900,7 +921,7 @@ def build_parser():
 
     s = sub.add_parser("verify", help="verify a strategy from random starts")
     s.add_argument("strategy", help="strategy JSON file")
-    s.add_argument("--trials", type=COUNT, default=200)
+    s.add_argument("--trials", type=TRIALS, default=200, help="random starts")
     s.add_argument("--seed", type=SEED, default=0)
     s.add_argument("--json", action="store_true")
     s.set_defaults(func=cmd_verify)
@@ -940,7 +961,7 @@ def build_parser():
     s.add_argument("--pose", type=FINITE, nargs=3, metavar=("X", "Y", "THETA"))
     s.add_argument("--device")
     s.add_argument("--strategy", help="strategy JSON (plot run)")
-    s.add_argument("--starts", type=COUNT, default=5)
+    s.add_argument("--starts", type=STARTS, default=5)
     s.add_argument("--seed", type=SEED, default=0)
     s.add_argument("--output", help="PNG (default pff_KIND.png)")
     s.add_argument("--json", action="store_true")
@@ -948,9 +969,9 @@ def build_parser():
 
     s = sub.add_parser("animate", help="animated GIF of a strategy from random starts")
     s.add_argument("strategy")
-    s.add_argument("--starts", type=COUNT, default=5)
+    s.add_argument("--starts", type=STARTS, default=5)
     s.add_argument("--seed", type=SEED, default=0)
-    s.add_argument("--frames", type=COUNT, default=60)
+    s.add_argument("--frames", type=FRAMES, default=60)
     s.add_argument("--output", default="pff_run.gif")
     s.add_argument("--json", action="store_true")
     s.set_defaults(func=cmd_animate)
@@ -966,7 +987,7 @@ def build_parser():
         "cached), drops --parts parts at random and runs the strategy with contacts.",
     )
     s.add_argument("part")
-    s.add_argument("--parts", type=COUNT, help="parts dropped (default: the capacity)")
+    s.add_argument("--parts", type=PARTS, help="parts dropped (default: the capacity)")
     s.add_argument("--device", help="device profile (default: microcilia)")
     s.add_argument("--seed", type=SEED, default=0)
     s.add_argument("--output", help="write the batch strategy JSON here")
@@ -982,8 +1003,10 @@ def build_parser():
     )
     s.add_argument("part")
     s.add_argument("--device", help="device profile (default: microcilia)")
-    s.add_argument("--rate", type=POSITIVE, default=30.0, help="parts entering per minute")
-    s.add_argument("--duration", type=POSITIVE, default=90.0, help="simulated seconds")
+    s.add_argument("--rate", type=FEED_RATE, default=30.0,
+                   help=f"parts entering per minute (at most {MAX_FEED_RATE:g})")
+    s.add_argument("--duration", type=FEED_DURATION, default=90.0,
+                   help=f"simulated seconds (at most {MAX_FEED_DURATION:g})")
     s.add_argument("--seed", type=SEED, default=0)
     s.add_argument("--gif", help="animated GIF of the stream")
     s.add_argument("--json", action="store_true")
@@ -1002,7 +1025,7 @@ def build_parser():
         "robustness", help="Monte Carlo success probability of a strategy under uncertainty"
     )
     s.add_argument("strategy")
-    s.add_argument("--runs", type=COUNT, default=1000)
+    s.add_argument("--runs", type=RUNS, default=1000)
     s.add_argument("--seed", type=SEED, default=0)
     s.add_argument("--vertex-tol", type=NONNEGATIVE, default=0.0, help="m")
     s.add_argument("--magnitude-error", type=NONNEGATIVE, default=0.0, help="relative std")
@@ -1027,7 +1050,7 @@ def build_parser():
     s.add_argument("--device", default=DEFAULT_DEVICE, help="device profile")
     s.add_argument("--family", default="auto",
                    choices=["auto", "squeeze", "radial", "elliptic", "ufo", "grammar"])
-    s.add_argument("--trials", type=COUNT, default=200, help="verification starts per part")
+    s.add_argument("--trials", type=TRIALS, default=200, help="verification starts per part")
     s.add_argument("--seed", type=SEED, default=0)
     s.add_argument("--output", default="pff_catalogue", help="output folder")
     _add_cluster_options(s)
@@ -1047,7 +1070,7 @@ def build_parser():
     )
     s.add_argument("--part", help="library part or part file (default: library default)")
     s.add_argument("--device", help="device profile (default: the default device)")
-    s.add_argument("--starts", type=COUNT, default=5, help="random start poses to execute from")
+    s.add_argument("--starts", type=STARTS, default=5, help="random start poses to execute from")
     s.add_argument("--seed", type=SEED, default=1)
     s.add_argument("--output", default="pff_demo.png", help="PNG to write ('' for none)")
     s.add_argument("--json", action="store_true")
@@ -1055,11 +1078,24 @@ def build_parser():
     return p
 
 
+def _quiet_stdout():
+    """After a broken pipe (``pff ... | head``): send what is left to /dev/null, so that
+    the interpreter's last flush does not complain either."""
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, sys.stdout.fileno())
+
+
 def main(argv=None):
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
         return args.func(args)
+    except KeyboardInterrupt:
+        print("pff: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:  # the reader went away (| head): nothing more to say
+        _quiet_stdout()
+        return 141
     except (ValueError, OSError, KeyError) as exc:
         if args.debug:
             raise

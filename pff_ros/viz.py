@@ -378,6 +378,13 @@ def motion_frame_times(part, bounds, pose_at, frames, samples=2000, rest_share=0
     return times
 
 
+def _frame_progress(progress):
+    """matplotlib's ``progress_callback(frame, total)`` for a ``progress(fraction)``."""
+    if progress is None:
+        return None
+    return lambda i, n: progress((i + 1) / max(n, 1))
+
+
 def animate_run(
     part: Part,
     strategy,
@@ -388,9 +395,11 @@ def animate_run(
     extent=None,
     fps=12,
     cells=None,
+    progress=None,
 ):
     """Animated GIF of a run: parts from every start, the current step's field behind.
-    ``trajectories`` is a list per step of per-start ``[t, x, y, theta]`` arrays."""
+    ``trajectories`` is a list per step of per-start ``[t, x, y, theta]`` arrays;
+    ``progress(fraction)`` after each frame written."""
     from matplotlib.animation import FuncAnimation, PillowWriter
 
     from .core.execution import step_starts
@@ -430,14 +439,15 @@ def animate_run(
         ax.set_title(f"step {i + 1}/{len(fields)}  model time t = {t:.2f} s", fontsize=9)
 
     anim = FuncAnimation(fig, draw, frames=frames)
-    anim.save(path, writer=PillowWriter(fps=fps))
+    anim.save(path, writer=PillowWriter(fps=fps), progress_callback=_frame_progress(progress))
     plt.close(fig)
     return path
 
 
-def animate_feed(plan, outcome, path, fps=12, max_frames=90):
+def animate_feed(plan, outcome, path, fps=12, max_frames=90, progress=None):
     """Animated GIF of a feeder stream: parts (coloured by arrival) entering at the left,
-    turning onto the zone lines and leaving at the right; delivered parts disappear."""
+    turning onto the zone lines and leaving at the right; delivered parts disappear.
+    ``progress(fraction)`` after each frame written."""
     from matplotlib.animation import FuncAnimation, PillowWriter
 
     part, ws = plan.part, plan.device.workspace
@@ -468,7 +478,7 @@ def animate_feed(plan, outcome, path, fps=12, max_frames=90):
         ax.set_title(f"{part.name} feeder on {plan.device.name}, t = {t:.1f} s", fontsize=9)
 
     anim = FuncAnimation(fig, draw, frames=len(frames))
-    anim.save(path, writer=PillowWriter(fps=fps))
+    anim.save(path, writer=PillowWriter(fps=fps), progress_callback=_frame_progress(progress))
     plt.close(fig)
     return path
 

@@ -724,10 +724,11 @@ def run_feeder(
     nominal transits."""
     if not (math.isfinite(rate_per_min) and rate_per_min > 0):
         raise ValueError(
-            f"--rate must be a positive number of parts per minute, got {rate_per_min!r}"
+            f"the feed rate must be a positive number of parts per minute, got {rate_per_min!r}"
         )
     if not (math.isfinite(duration) and duration > 0):
-        raise ValueError(f"--duration must be a positive number of seconds, got {duration!r}")
+        raise ValueError(
+            f"the feed duration must be a positive number of seconds, got {duration!r}")
     part, dev = plan.part, plan.device
     ws: Workspace = dev.workspace
     r = part.mass.radius

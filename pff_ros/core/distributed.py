@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import threading
 
 
 def local_workers():
@@ -23,6 +24,36 @@ def _warm():
     from . import catalogue, planner, robustness  # noqa: F401
 
     return True
+
+
+#: Longest wait for a Dask scheduler to answer, s.
+CONNECT_TIMEOUT = 20.0
+
+
+def connect(client_class, scheduler, timeout=CONNECT_TIMEOUT):
+    """A Dask client of ``scheduler``, or a ValueError within ``timeout`` s.  Dask's own
+    ``timeout`` covers the TCP connection, not the handshake after it: a peer that accepts
+    and never answers held ``Client()`` for ever.  The attempt runs in a thread of its own
+    and is abandoned (a daemon thread) when it does not finish in time."""
+    box = {}
+
+    def attempt():
+        try:
+            box["client"] = client_class(scheduler, timeout=f"{timeout:g}s")
+        except Exception as exc:  # noqa: BLE001 - handed to the caller below
+            box["error"] = exc
+
+    thread = threading.Thread(target=attempt, name="pff_dask_connect", daemon=True)
+    thread.start()
+    thread.join(timeout + 1.0)
+    if "client" in box:
+        return box["client"]
+    if "error" in box:
+        exc = box["error"]
+        raise ValueError(f"cannot reach the Dask scheduler at {scheduler}: "
+                         f"{type(exc).__name__}: {exc}") from None
+    raise ValueError(f"the Dask scheduler at {scheduler} accepted the connection but did not "
+                     f"answer within {timeout:g} s (is it a Dask scheduler?)")
 
 
 @contextlib.contextmanager
@@ -47,10 +78,7 @@ def work_executor(jobs=None, scheduler=None):
     from distributed import Client, LocalCluster
 
     if scheduler is not None:
-        try:
-            client = Client(scheduler, timeout="20s")
-        except (OSError, TimeoutError) as exc:
-            raise ValueError(f"cannot reach the Dask scheduler at {scheduler}: {exc}") from None
+        client = connect(Client, scheduler)
         cluster = None
     else:
         # loopback only, no dashboard: nothing listens beyond this machine.  Without the

@@ -26,6 +26,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import Float32MultiArray
 from std_srvs.srv import SetBool, Trigger
 
+from ..argtypes import MAX_PARTS
 from ..core.compiler import realised_from_command
 from ..core.contact import ContactWorld, max_overlap_fraction, random_drop, touching_pairs
 from ..core.devices import DEFAULT_DEVICE, device_names
@@ -53,7 +54,7 @@ from .common import (
 IDEAL_REFUSAL = (
     "pff_array simulates an actuator array or a plate; the 'ideal' profile has no actuators"
 )
-MAX_PARTS = 200
+
 #: Fastest simulation with ``publish_clock`` (simulated s per wall s).
 MAX_TIME_SCALE = 100.0
 #: Longest simulated time one tick may advance (s): commands change only between ticks,
@@ -290,24 +291,13 @@ class ArraySimNode(Node):
                 if dev.kind == "ideal":
                     raise ValueError(IDEAL_REFUSAL)
                 self._pending["device"] = dev
-            if {"part.name", "part.names"} & set(by_name):
-                name = (
-                    by_name["part.name"].value
-                    if "part.name" in by_name
-                    else self.get_parameter("part.name").value
-                )
-                names = (
-                    by_name["part.names"].value
-                    if "part.names" in by_name
-                    else optional_parameter(self, "part.names")
-                )
-                if (
-                    "part.names" in by_name
-                    and by_name["part.names"].type_ == Parameter.Type.NOT_SET
-                ):
-                    names = None
-                types = self._part_list(name, names, len(self.types) if names is None else 0)
-                self._pending["types"] = types
+            if {"part.name", "part.names", "parts"} & set(by_name):
+                self._pending["types"] = self._new_types(by_name)
+            types = self._pending.get("types", self.types)
+            dev = self._pending.get("device", self.device)
+            if len(types) != len(self.types):
+                # placed here, so that parts that do not fit refuse the set (node alive)
+                self._pending["poses"] = random_drop(types, dev.workspace, self.rng)
             if "start_poses" in by_name and by_name["start_poses"].type_ != Parameter.Type.NOT_SET:
                 arr = start_poses_from(by_name["start_poses"].value)
                 types = self._pending.get("types", self.types)
@@ -324,6 +314,20 @@ class ArraySimNode(Node):
             return refuse(self.diag.reject(f"parameter {name}", exc))
         return accept()
 
+    def _new_types(self, by_name):
+        """The parts a set of part.name, part.names and parts asks for (ValueError)."""
+        def value(name):
+            if name in by_name:
+                p = by_name[name]
+                return None if p.type_ == Parameter.Type.NOT_SET else p.value
+            return optional_parameter(self, name)
+
+        names = value("part.names")
+        if names and "parts" in by_name:
+            raise ValueError("parts: the count is that of part.names while part.names is set "
+                             "(unset part.names to drop parts of one type)")
+        return self._part_list(value("part.name"), names, int(value("parts")))
+
     def _apply_parameters(self, params):
         names = {p.name for p in params}
         with self.lock:
@@ -333,9 +337,7 @@ class ArraySimNode(Node):
                 self.field, self.command = None, None
                 self.diag.hardware_id = dev.name
             if self._pending:
-                poses = self.world.poses
-                if len(types) != len(poses):
-                    poses = random_drop(types, dev.workspace, self.rng)
+                poses = self._pending.get("poses", self.world.poses)
                 self.device, self.types = dev, types
                 self.world = self._world(poses)
             self._pending = {}

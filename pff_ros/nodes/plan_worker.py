@@ -72,7 +72,19 @@ def handle(request):
     return {"ok": True, "payload": result.strategy.dumps(), "verification": ver}
 
 
+def _orphan_watch(parent, period=0.5):
+    """End this worker's process group (the worker and its pool) once the node that
+    started it is gone, whatever killed it (SIGTERM, SIGKILL): a plan in progress would
+    otherwise run on for minutes with nobody to answer."""
+    while os.getppid() == parent:
+        time.sleep(period)
+    if os.getpgrp() == os.getpid():  # started by PlanWorker: the group is ours alone
+        os.killpg(os.getpgrp(), signal.SIGKILL)
+    os._exit(1)
+
+
 def serve(stdin=sys.stdin, stdout=sys.stdout):
+    threading.Thread(target=_orphan_watch, args=(os.getppid(),), daemon=True).start()
     pool()
     for line in stdin:
         if not line.strip():
@@ -81,8 +93,11 @@ def serve(stdin=sys.stdin, stdout=sys.stdout):
             reply = handle(json.loads(line))
         except json.JSONDecodeError as exc:
             reply = {"ok": False, "payload": f"bad request: {exc}", "verification": None}
-        stdout.write(json.dumps(reply) + "\n")
-        stdout.flush()
+        try:
+            stdout.write(json.dumps(reply) + "\n")
+            stdout.flush()
+        except BrokenPipeError:  # the node went away meanwhile: nobody to answer
+            return
 
 
 class PlanWorker:
