@@ -14,7 +14,7 @@ from pff_ros.core.library import load_part
 from pff_ros.core.planner import PlanOptions, plan
 from pff_ros.core.robustness import Uncertainty, monte_carlo
 
-#: star_1000 alone plans for over 200 s and bounds any split of the catalogue: left out
+#: star_1000 is over the planner's MAX_PLAN_VERTICES (refused at once): left out
 SLOW = {"star_1000"}
 
 

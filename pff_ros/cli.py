@@ -751,20 +751,22 @@ def cmd_catalogue(args):
     entries = catalogue_entries(args.parts)
     device = args.device
     options = {"trials": args.trials, "seed": args.seed}
-    bar = tqdm(total=len(entries), desc="catalogue", unit="part", disable=args.json)
     done, warnings = finished(args.output)  # read once, not once per part
     for w in warnings:
         print(f"pff catalogue: warning: {w}", file=sys.stderr)
-    bar.update(sum(e.name in done for e in entries))
-
-    def progress(line):
-        bar.update(1)
-        bar.set_postfix_str(f"{line['part']}: {line['status']}")
-
     with work_executor(args.jobs, args.scheduler) as executor:
-        lines = run_catalogue(entries, args.output, device, args.family, options, executor,
-                              progress, done)
-    bar.close()
+        bar = tqdm(total=len(entries), desc="catalogue", unit="part", disable=args.json)
+        bar.update(sum(e.name in done for e in entries))
+
+        def progress(line):
+            bar.update(1)
+            bar.set_postfix_str(f"{line['part']}: {line['status']}")
+
+        try:
+            lines = run_catalogue(entries, args.output, device, args.family, options,
+                                  executor, progress, done)
+        finally:
+            bar.close()
     count = summary(lines)
     results = str(Path(args.output) / RESULTS)
     if args.json:

@@ -8,6 +8,8 @@ other or through the device's rim.
 
 from __future__ import annotations
 
+import hashlib
+import json
 import math
 from dataclasses import dataclass
 from dataclasses import field as dc_field
@@ -281,36 +283,64 @@ def _capacity_cache():
     return Path(base) / "capacity.json"
 
 
+def _capacity_key(plan: BatchPlan, drops):
+    """Cache key: a hash of everything a capacity measurement depends on - the contact
+    model's version, the drops, the part, the strategy's steps and dynamics, and the
+    device profile's content (not only its name)."""
+    s = plan.strategy
+    try:
+        dev = load_device(s.device)
+        device = [dev.summary(), dev.dynamics.to_json(), dev.boundary, dev.force_per_area]
+    except ValueError:  # a device file that is gone: the name is all there is
+        device = s.device
+    text = json.dumps([CAPACITY_MODEL, drops, s.part.to_json(), device, s.dynamics.to_json(),
+                       [st.to_json() for st in s.steps]], sort_keys=True, default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:24]
+
+
+def _capacity_record(key, capacity, cells):
+    """A cache entry, with a checksum over its key and values."""
+    check = hashlib.sha256(f"{key}:{capacity}:{cells}".encode()).hexdigest()[:16]
+    return {"capacity": int(capacity), "cells": int(cells), "check": check}
+
+
+def _cached_capacity(cache, key, cells):
+    """The cached capacity for ``key``, or None when there is none or it is in doubt:
+    not a record of this form, a checksum that does not match (edited by hand), another
+    cell count, or a capacity outside 0..cells."""
+    rec = cache.get(key)
+    if not isinstance(rec, dict):
+        return None
+    cap = rec.get("capacity")
+    if (not isinstance(cap, int) or isinstance(cap, bool) or rec.get("cells") != cells
+            or not 0 <= cap <= cells or rec != _capacity_record(key, cap, cells)):
+        return None
+    return cap
+
+
 def singulation_capacity(plan: BatchPlan, drops=CAPACITY_DROPS, progress=None, cached_only=False):
     """The most parts for which the whole batch strategy singulates and orients every
     part in each of ``drops`` seeded random drops (seeds 0, 1, ...), with contacts:
     a binary search over 1..cells, each candidate run as ``drops`` drops at once
     (:func:`run_drops`).  The answer is cached on disk (``$PFF_CACHE_DIR`` or
-    ``~/.cache/pff_ros``) per part, device, strategy and contact model; with
-    ``cached_only`` nothing is measured (None when not cached).
+    ``~/.cache/pff_ros``), keyed by the content it depends on (:func:`_capacity_key`)
+    and checked when read (:func:`_cached_capacity`): an entry in doubt is measured
+    again.  With ``cached_only`` nothing is measured (None when not cached).
 
     Random drops put two parts in one cell more often the fuller the array (the
     orienting steps push a second part out of a cell into a free neighbour while there is
     one), so the capacity is below the number of cells."""
-    import hashlib
-    import json
-
-    s = plan.strategy
-    key = hashlib.sha256(
-        json.dumps(
-            [CAPACITY_MODEL, drops, s.part.to_json(), s.device, [st.to_json() for st in s.steps]],
-            sort_keys=True,
-        ).encode()
-    ).hexdigest()[:24]
+    key = _capacity_key(plan, drops)
     path = _capacity_cache()
     try:
         cache = json.loads(path.read_text())
     except (OSError, ValueError):
         cache = {}
-    if key in cache:
-        return int(cache[key])
-    if cached_only:
-        return None
+    if not isinstance(cache, dict):
+        cache = {}
+    cached = _cached_capacity(cache, key, plan.trap.cells)
+    if cached is not None or cached_only:
+        return cached
     lo, hi = 0, plan.trap.cells  # lo: the largest count known to pass (0 trivially)
     checks, expected = 0, max(1.0, math.log2(plan.trap.cells + 1))
     while lo < hi:
@@ -320,7 +350,7 @@ def singulation_capacity(plan: BatchPlan, drops=CAPACITY_DROPS, progress=None, c
         checks += 1
         if progress is not None:
             progress(min(0.99, checks / expected))
-    cache[key] = lo
+    cache[key] = _capacity_record(key, lo, plan.trap.cells)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(json.dumps(cache))

@@ -173,6 +173,27 @@ def _rank(result):
     return (-unique, len(result.strategy.steps), result.strategy.total_duration)
 
 
+#: Most vertices of a part the planner takes.  Sizing and verification simulate the part
+#: from thousands of starts on the realised grid, in time that grows with its vertices: a
+#: 500-vertex star plans with verification in about 2 minutes on microcilia, within the
+#: planner node's default plan_timeout (300 s); 1,000 vertices took over 200 s before
+#: verification and 10,000 over half an hour.  Analysis (``pff orient``, ``equilibria``)
+#: takes parts of up to ``Part``'s 10,000 vertices.
+MAX_PLAN_VERTICES = 500
+
+
+def vertex_refusal(part: Part):
+    """Why the planner refuses ``part`` for its vertex count (None when it does not)."""
+    if part.n_vertices <= MAX_PLAN_VERTICES:
+        return None
+    return (
+        f"part {part.name} has {part.n_vertices:,} vertices; the planner takes parts of at "
+        f"most {MAX_PLAN_VERTICES:,} (it simulates the part from thousands of starts, in time "
+        "that grows with its vertices): simplify the outline, e.g. shapely's simplify to a "
+        "fraction of a pixel"
+    )
+
+
 def plan(
     part: Part,
     *,
@@ -216,7 +237,7 @@ def plan(
     from .partial import cannot_fix_reason, check_goal, partial_device
 
     check_goal(opts.goal)
-    too_big = ctx.workspace.fit_refusal(part, ctx.name)
+    too_big = ctx.workspace.fit_refusal(part, ctx.name) or vertex_refusal(part)
     if too_big:
         raise PlanningError(too_big)
     if family == "batch":
