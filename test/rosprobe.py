@@ -54,6 +54,7 @@ class NodeProcess:
         for k, v in params.items():
             args += ["-p", f"{k}:={json.dumps(v) if isinstance(v, (list, bool)) else v}"]
         self.name = name
+        self.executable = MODULES[name].rsplit(".", 1)[-1]  # as ros2 run names it
         self.proc = subprocess.Popen(
             args, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=os.environ,
             preexec_fn=interruptible,

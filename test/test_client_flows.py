@@ -145,3 +145,156 @@ def test_a_compiler_refusal_fails_the_plan_request_with_its_reason(rig):
     assert res is not None and not res.success, res
     assert "/pff_field_compiler refused it" in res.message, res.message
     assert time.monotonic() - t0 < 60.0
+
+
+# ------------------------------------------------------------------ resource bounds
+def test_a_hundred_tiled_bombs_leave_the_compilers_memory_where_it_was(rig):
+    """2 kB strategies asking for micrometre cells: each is refused before any grid is
+    made, the node answers meanwhile, and its RSS stays within 10 % of the idle RSS."""
+    p = rig.probe
+    node = NodeProcess("pff_field_compiler", array_timeout=0.0)
+    assert p.wait_diag("pff_field_compiler", "waiting for a strategy", 60.0)
+    acks = []
+    p.create_subscription(String, ACK_TOPIC, lambda m: acks.append(json.loads(m.data)),
+                          STREAM_QOS)
+    pub = p.publisher(String, "strategy", STRATEGY_QOS)
+    assert p.wait_for(lambda: pub.get_subscription_count() > 0, 30.0)
+    from test_bounds import SQUEEZE_JSON, chip_strategy
+
+    bomb = json.dumps(chip_strategy({"type": "tiled", "field": SQUEEZE_JSON, "origin": [0, 0],
+                                     "cell": [1e-6, 1e-6], "shape": [10000, 10]}))
+    assert len(bomb) < 2500
+    good = json.dumps(chip_strategy(SQUEEZE_JSON))
+    pub.publish(String(data=good))  # warm: the compile path is loaded once
+    assert p.wait_for(lambda: len(acks) == 1, 30.0)
+    idle = node.rss_kib()
+    for k in range(100):  # one after the other (the topic keeps the last message only)
+        pub.publish(String(data=bomb))
+        assert p.wait_for(lambda: len(acks) == k + 2, 30.0), len(acks)
+    assert {a["result"] for a in acks[1:]} == {"refused"}
+    assert all("field samples" in a["message"] for a in acks[1:])
+    assert node.rss_kib() <= 1.10 * idle, (idle, node.rss_kib())
+    assert p.call(Trigger, "/pff_field_compiler/abort") is not None  # still serving
+
+
+def test_an_alias_bomb_part_file_is_refused_by_the_planner_at_once(rig, tmp_path, monkeypatch):
+    from test_bounds import ALIAS_BOMB
+
+    (tmp_path / "bomb.yaml").write_text(ALIAS_BOMB)
+    monkeypatch.setenv("PFF_PART_DIRS", str(tmp_path))
+    p = rig.probe
+    NodeProcess("pff_planner", verify=False)
+    assert p.wait_diag("pff_planner", "ready", 60.0)
+    t0 = time.monotonic()
+    res = p.set_parameters("pff_planner",
+                           [Parameter("part.name", value=str(tmp_path / "bomb.yaml"))])
+    assert res is not None and not res[0].successful
+    assert "anchors and aliases" in res[0].reason and time.monotonic() - t0 < 10.0
+    plan = p.call(Trigger, "/pff_planner/plan", timeout=120.0)
+    assert plan.success  # the previous part, still served
+
+
+# ------------------------------------------------------------------ the array node
+def test_runtime_part_sets_on_the_array_are_applied_or_refused_never_fatal(rig):
+    from geometry_msgs.msg import PoseArray
+
+    p = rig.probe
+    node = NodeProcess("pff_array", parts=2, seed=1)
+    counts = []
+    p.create_subscription(PoseArray, "parts/poses", lambda m: counts.append(len(m.poses)),
+                          STREAM_QOS)
+    assert p.wait_for(lambda: counts and counts[-1] == 2, 60.0)
+    # 30 dies of 4 x 2 mm do not fit on 2 cm x 2 cm: refused with the reason, node alive
+    res = p.set_parameters("pff_array", [Parameter("part.names", value=["chip_4x2mm"] * 30)])
+    assert res is not None and not res[0].successful, res
+    assert "too crowded" in res[0].reason
+    assert node.alive()
+    n = len(counts)
+    assert p.wait_for(lambda: len(counts) > n + 5, 20.0) and counts[-1] == 2
+    # parts at run time is applied: the array publishes three poses from then on
+    res = p.set_parameters("pff_array", [Parameter("parts", value=3)])
+    assert res[0].successful, res
+    assert p.wait_for(lambda: counts[-1] == 3, 20.0), counts[-5:]
+    res = p.set_parameters("pff_array", [Parameter("part.names", value=["square", "rect_3x1"])])
+    assert res[0].successful and p.wait_for(lambda: counts[-1] == 2, 20.0)
+    res = p.set_parameters("pff_array", [Parameter("parts", value=5)])
+    assert not res[0].successful and "part.names" in res[0].reason
+    assert node.alive()
+
+
+@pytest.mark.parametrize("name, params, reason", [
+    ("pff_array", {"publish_clock": True, "time_scale": 50.0},
+     "set rate_hz to at least 200"),
+    ("pff_array", {"rate_hz": 0.0}, "rate_hz out of range"),
+    ("pff_planner", {"part.name": "nonexistent"}, "unknown part 'nonexistent'"),
+    ("pff_field_compiler", {"device": "nope"}, "unknown device 'nope'"),
+])
+def test_start_up_parameter_errors_are_one_line_and_exit_2(name, params, reason):
+    node = NodeProcess(name, **params)
+    assert node.proc.wait(60) == 2
+    node.stop()
+    err = node.stderr.strip().splitlines()
+    assert len(err) == 1 and reason in err[0] and "Traceback" not in node.stderr, node.stderr
+    assert err[0].startswith(f"{node.executable}: error: ")
+
+
+def test_a_run_the_monitor_could_not_check_says_so_in_the_status(rig):
+    p = rig.probe
+    NodeProcess("pff_field_compiler", array_timeout=0.0, **{"monitor.enabled": True})
+    assert p.wait_diag("pff_field_compiler", "waiting for a strategy", 60.0)
+    pub = p.publisher(String, "strategy", STRATEGY_QOS)
+    assert p.wait_for(lambda: pub.get_subscription_count() > 0, 30.0)
+    from test_node_faults import squeeze_strategy
+
+    pub.publish(String(data=squeeze_strategy(steps=1, duration=0.5)))
+    assert p.call(Trigger, "/pff_field_compiler/execute").success
+    assert p.wait_for(lambda: p.status.get("state") == "done", 30.0), p.status
+    assert p.status["checked"] is False and "result is unchecked" in p.status["message"]
+
+
+# ------------------------------------------------------------------ signals
+def _plan_workers():
+    out = subprocess.run(["pgrep", "-f", "pff_ros.nodes.plan_worker"], capture_output=True,
+                         text=True)
+    return {int(x) for x in out.stdout.split()}
+
+
+def _wait(predicate, timeout):
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if predicate():
+            return True
+        time.sleep(0.1)
+    return predicate()
+
+
+@pytest.mark.parametrize("sig", ["SIGTERM", "SIGKILL"])
+def test_a_planner_stopped_by_a_signal_leaves_no_plan_worker_behind(rig, sig):
+    import signal
+
+    before = _plan_workers()
+    node = NodeProcess("pff_planner")
+    assert rig.probe.wait_diag("pff_planner", "ready", 60.0)
+    assert _wait(lambda: _plan_workers() - before, 30.0)
+    mine = _plan_workers() - before
+    node.stop(getattr(signal, sig))
+    assert _wait(lambda: not (mine & _plan_workers()), 20.0), mine & _plan_workers()
+
+
+def test_sigterm_to_bringup_mid_plan_leaves_no_plan_worker_behind(tmp_path):
+    import os
+    import signal
+
+    from rosprobe import interruptible
+
+    before = _plan_workers()
+    proc = subprocess.Popen(
+        [os.path.join(os.path.dirname(sys.executable), "pff_bringup"), "--parts", "1",
+         "--output", str(tmp_path / "x.png")],
+        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, preexec_fn=interruptible)
+    assert _wait(lambda: _plan_workers() - before, 60.0)
+    mine = _plan_workers() - before
+    proc.send_signal(signal.SIGTERM)
+    err = proc.communicate(timeout=60)[1]
+    assert proc.returncode == 143 and "pff_bringup: terminated" in err, err
+    assert _wait(lambda: not (mine & _plan_workers()), 20.0)
