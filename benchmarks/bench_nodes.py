@@ -1,6 +1,7 @@
 """Issue 4 targets over real rclpy + Fast DDS: pff_array's pose rate with 10 parts on
 microcilia and its command-to-pose latency, and the ~/plan round trip for a 50-vertex
-part with verification."""
+part with verification.  Issue 22: 50 back-to-back ~/plan -> ~/execute pairs beside two
+CPU-bound processes, every one running the strategy its plan returned."""
 
 from __future__ import annotations
 
@@ -165,6 +166,84 @@ def plan_round_trip():
     return times, results[-1]
 
 
+def back_to_back(pairs=50, burners=2):
+    """``pairs`` times: set the part (alternating, so each plan differs), ``~/plan``, and at
+    once ``~/execute``, beside ``burners`` CPU-bound processes.  Returns (pairs whose
+    execute ran the strategy its plan returned, seconds per pair, seconds per pair of a
+    client that waits for strategy/status ``ready`` before executing - the only way that
+    worked before)."""
+    import json
+    import subprocess
+    import sys
+
+    import rclpy
+    from rclpy.parameter import Parameter
+    from std_msgs.msg import String
+    from std_srvs.srv import Trigger
+
+    from pff_ros.core.strategy import strategy_id
+    from pff_ros.nodes.common import STREAM_QOS
+    from pff_ros.nodes.field_compiler_node import FieldCompilerNode
+    from pff_ros.nodes.harness import wait_on
+    from pff_ros.nodes.planner_node import PlannerNode
+
+    cv, seen = threading.Condition(), {}
+
+    def on_status(msg):
+        st = json.loads(msg.data)
+        with cv:
+            seen[st.get("strategy_id")] = st["state"]
+            cv.notify_all()
+
+    def make(ctx):
+        client = rclpy.create_node("bench_b2b", context=ctx)
+        client.create_subscription(String, "strategy/status", on_status, STREAM_QOS)
+        return [PlannerNode(context=ctx, parameter_overrides=[Parameter("verify", value=False)]),
+                FieldCompilerNode(context=ctx, parameter_overrides=[
+                    Parameter("array_timeout", value=0.0)]), client]
+
+    def call(client, timeout=120.0):
+        done = threading.Event()
+        fut = client.call_async(Trigger.Request())
+        fut.add_done_callback(lambda _: done.set())
+        return fut.result() if done.wait(timeout) else None
+
+    hogs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(burners)]
+    rig = Rig(make)
+    try:
+        planner, _, node = rig.nodes
+        plan = node.create_client(Trigger, "/pff_planner/plan")
+        execute = node.create_client(Trigger, "/pff_field_compiler/execute")
+        plan.wait_for_service(timeout_sec=30.0)
+        execute.wait_for_service(timeout_sec=30.0)
+        parts = ["chip_4x2mm", "rect_3x1"]
+
+        def pair(k, wait_ready):
+            planner.set_parameters([Parameter("part.name", value=parts[k % 2])])
+            p = call(plan)
+            sid = strategy_id(p.message)
+            if wait_ready:
+                wait_on(cv, lambda: seen.get(sid) in ("ready", "running"), 30.0)
+            e = call(execute)
+            return bool(p.success and e is not None and e.success
+                        and wait_on(cv, lambda: seen.get(sid) == "running", 30.0))
+
+        t0 = time.perf_counter()
+        good = sum(pair(k, False) for k in range(pairs))
+        per_pair = (time.perf_counter() - t0) / pairs
+        t0 = time.perf_counter()
+        n_base = max(5, pairs // 5)
+        for k in range(n_base):
+            pair(k, True)
+        base = (time.perf_counter() - t0) / n_base
+    finally:
+        rig.close()
+        for h in hogs:
+            h.kill()
+            h.wait()
+    return good, per_pair, base
+
+
 def run(quick=False):
     import json
 
@@ -204,6 +283,21 @@ def run(quick=False):
             2.0,
             min(times[1:]),
             note=f"first call {times[0]:.2f} s (worker warm-up); family {fam}",
+        )
+    )
+    pairs = 20 if quick else 50
+    good, per_pair, base = back_to_back(pairs)
+    rows.append(
+        Row(
+            22,
+            f"back-to-back ~/plan -> ~/execute pairs that run the planned strategy, of "
+            f"{pairs}, beside 2 CPU burners",
+            "pairs",
+            float(pairs),
+            float(good),
+            higher_is_better=True,
+            note=f"{per_pair:.2f} s per pair; a client waiting for status 'ready' in between: "
+            f"{base:.2f} s per pair",
         )
     )
     return rows
