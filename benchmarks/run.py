@@ -22,6 +22,7 @@ MODULES = [
     "benchmarks.bench_robustness",
     "benchmarks.bench_batch",
     "benchmarks.bench_distributed",
+    "benchmarks.bench_pushing",
 ]
 
 
