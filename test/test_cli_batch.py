@@ -72,12 +72,10 @@ def test_batch_json_contract(plate, tmp_path):
 def test_batch_refuses_more_parts_than_cells_in_one_line(plate):
     proc = pff("batch", plate, "--parts", "5")
     assert proc.returncode == 2
-    lines = proc.stderr.strip().splitlines()
-    assert (
-        len(lines) == 1
-        and "5 parts are more than the 4 cells" in lines[0]
-        and "capacity" in lines[0]
-    )
+    # the refusal is one line, the last; before it, in a log, only progress lines
+    *progress, last = proc.stderr.strip().splitlines()
+    assert "5 parts are more than the 4 cells" in last and "capacity" in last
+    assert all(line.startswith("batch: ") for line in progress), progress
     assert "Traceback" not in proc.stderr
 
 

@@ -253,10 +253,24 @@ def test_a_run_the_monitor_could_not_check_says_so_in_the_status(rig):
 
 
 # ------------------------------------------------------------------ signals
-def _plan_workers():
-    out = subprocess.run(["pgrep", "-f", "pff_ros.nodes.plan_worker"], capture_output=True,
-                         text=True)
+def _plan_workers(parent):
+    """The plan workers ``parent`` started (its children running the worker module)."""
+    out = subprocess.run(["pgrep", "-P", str(parent), "-f", "pff_ros.nodes.plan_worker"],
+                         capture_output=True, text=True)
     return {int(x) for x in out.stdout.split()}
+
+
+def _alive(pids):
+    import os
+
+    alive = set()
+    for pid in pids:
+        try:
+            os.kill(pid, 0)
+            alive.add(pid)
+        except ProcessLookupError:
+            pass
+    return alive
 
 
 def _wait(predicate, timeout):
@@ -272,13 +286,12 @@ def _wait(predicate, timeout):
 def test_a_planner_stopped_by_a_signal_leaves_no_plan_worker_behind(rig, sig):
     import signal
 
-    before = _plan_workers()
     node = NodeProcess("pff_planner")
     assert rig.probe.wait_diag("pff_planner", "ready", 60.0)
-    assert _wait(lambda: _plan_workers() - before, 30.0)
-    mine = _plan_workers() - before
+    assert _wait(lambda: _plan_workers(node.proc.pid), 30.0)
+    mine = _plan_workers(node.proc.pid)
     node.stop(getattr(signal, sig))
-    assert _wait(lambda: not (mine & _plan_workers()), 20.0), mine & _plan_workers()
+    assert _wait(lambda: not _alive(mine), 20.0), _alive(mine)
 
 
 def test_sigterm_to_bringup_mid_plan_leaves_no_plan_worker_behind(tmp_path):
@@ -287,14 +300,13 @@ def test_sigterm_to_bringup_mid_plan_leaves_no_plan_worker_behind(tmp_path):
 
     from rosprobe import interruptible
 
-    before = _plan_workers()
     proc = subprocess.Popen(
         [os.path.join(os.path.dirname(sys.executable), "pff_bringup"), "--parts", "1",
          "--output", str(tmp_path / "x.png")],
         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, preexec_fn=interruptible)
-    assert _wait(lambda: _plan_workers() - before, 60.0)
-    mine = _plan_workers() - before
+    assert _wait(lambda: _plan_workers(proc.pid), 60.0)
+    mine = _plan_workers(proc.pid)
     proc.send_signal(signal.SIGTERM)
     err = proc.communicate(timeout=60)[1]
     assert proc.returncode == 143 and "pff_bringup: terminated" in err, err
-    assert _wait(lambda: not (mine & _plan_workers()), 20.0)
+    assert _wait(lambda: not _alive(mine), 20.0), _alive(mine)

@@ -49,9 +49,12 @@ def test_a_catalogue_on_two_workers_gives_the_strategies_of_planning_each_part_a
 
 def test_an_interrupted_results_line_is_planned_again(tmp_path):
     out = tmp_path / "out"
-    out.mkdir()
-    (out / "results.jsonl").write_text('{"part": "chip_1x1mm", "status": "planned"}\n{"part": "sq')
     entries = [e for e in catalogue_entries("library") if e.name in ("chip_1x1mm", "square")]
+    # a real record of chip_1x1mm (with its strategy file), then a line cut off mid-record
+    chip = [e for e in entries if e.name == "chip_1x1mm"]
+    run_catalogue(chip, out, "microcilia", "auto", {"trials": 20, "verify": False})
+    with open(out / "results.jsonl", "a") as fh:
+        fh.write('{"part": "sq')
     seen = []
     run_catalogue(entries, out, "microcilia", "auto", {"trials": 20, "verify": False}, None,
                   progress=lambda line: seen.append(line["part"]))
