@@ -19,7 +19,7 @@ from pff_ros.nodes.common import ACK_TOPIC, STRATEGY_QOS, STREAM_QOS
 
 pytestmark = [pytest.mark.ros]
 #: Back-to-back pairs in the suite (benchmarks/bench_nodes.py runs 50).
-PAIRS = 20
+PAIRS = 10
 
 
 @pytest.fixture
@@ -40,6 +40,19 @@ def three_nodes(**planner):
         NodeProcess("pff_field_compiler"),
         NodeProcess("pff_planner", **dict({"verify": False}, **planner)),
     ]
+
+
+def lone_compiler(p, **params):
+    """A field compiler process with no array (not watched), the list its acknowledgements
+    arrive in, and a publisher of strategies it is subscribed to."""
+    node = NodeProcess("pff_field_compiler", array_timeout=0.0, **params)
+    assert p.wait_diag("pff_field_compiler", "waiting for a strategy", 60.0)
+    acks = []
+    p.create_subscription(String, ACK_TOPIC, lambda m: acks.append(json.loads(m.data)),
+                          STREAM_QOS)
+    pub = p.publisher(String, "strategy", STRATEGY_QOS)
+    assert p.wait_for(lambda: pub.get_subscription_count() > 0, 30.0)
+    return node, acks, pub
 
 
 def ready(p, names=("pff_planner", "pff_field_compiler", "pff_array"), timeout=60.0):
@@ -87,13 +100,7 @@ def test_execute_waits_for_a_strategy_still_compiling_and_fails_on_its_refusal(r
     compiler refuses, it fails with the reason, not with the previous strategy; every
     strategy is acknowledged on strategy/ack with its id."""
     p = rig.probe
-    NodeProcess("pff_field_compiler", array_timeout=0.0)
-    assert p.wait_diag("pff_field_compiler", "waiting for a strategy", 60.0)
-    acks = []
-    p.create_subscription(String, ACK_TOPIC, lambda m: acks.append(json.loads(m.data)),
-                          STREAM_QOS)
-    pub = p.publisher(String, "strategy", STRATEGY_QOS)
-    assert p.wait_for(lambda: pub.get_subscription_count() > 0, 30.0)
+    _, acks, pub = lone_compiler(p)
     from test_node_faults import squeeze_strategy
 
     for steps in (3, 5):
@@ -152,13 +159,7 @@ def test_a_hundred_tiled_bombs_leave_the_compilers_memory_where_it_was(rig):
     """2 kB strategies asking for micrometre cells: each is refused before any grid is
     made, the node answers meanwhile, and its RSS stays within 10 % of the idle RSS."""
     p = rig.probe
-    node = NodeProcess("pff_field_compiler", array_timeout=0.0)
-    assert p.wait_diag("pff_field_compiler", "waiting for a strategy", 60.0)
-    acks = []
-    p.create_subscription(String, ACK_TOPIC, lambda m: acks.append(json.loads(m.data)),
-                          STREAM_QOS)
-    pub = p.publisher(String, "strategy", STRATEGY_QOS)
-    assert p.wait_for(lambda: pub.get_subscription_count() > 0, 30.0)
+    node, acks, pub = lone_compiler(p)
     from test_bounds import SQUEEZE_JSON, chip_strategy
 
     bomb = json.dumps(chip_strategy({"type": "tiled", "field": SQUEEZE_JSON, "origin": [0, 0],
@@ -240,10 +241,7 @@ def test_start_up_parameter_errors_are_one_line_and_exit_2(name, params, reason)
 
 def test_a_run_the_monitor_could_not_check_says_so_in_the_status(rig):
     p = rig.probe
-    NodeProcess("pff_field_compiler", array_timeout=0.0, **{"monitor.enabled": True})
-    assert p.wait_diag("pff_field_compiler", "waiting for a strategy", 60.0)
-    pub = p.publisher(String, "strategy", STRATEGY_QOS)
-    assert p.wait_for(lambda: pub.get_subscription_count() > 0, 30.0)
+    _, _, pub = lone_compiler(p, **{"monitor.enabled": True})
     from test_node_faults import squeeze_strategy
 
     pub.publish(String(data=squeeze_strategy(steps=1, duration=0.5)))

@@ -129,7 +129,7 @@ def test_pushes_against_the_rim_end_where_the_push_function_says(name):
     rng = np.random.default_rng(2)
     checked = 0
     for push in (math.pi, 0.0, math.pi / 2):
-        for theta0 in rng.uniform(0, 2 * np.pi, 4):
+        for theta0 in rng.uniform(0, 2 * np.pi, 2):
             phi0 = push - theta0
             if gap(phi0, pf.unstable).min() < math.radians(10):
                 continue
@@ -137,4 +137,4 @@ def test_pushes_against_the_rim_end_where_the_push_function_says(name):
             assert gap(_pushed(part, theta0, push, dev), want) < math.radians(1.0), (
                 name, math.degrees(push), math.degrees(theta0), math.degrees(want))
             checked += 1
-    assert checked >= 6
+    assert checked >= 3

@@ -330,6 +330,7 @@ class PlannerNode(Node):
             return response
         strategy = Strategy.loads(payload)
         sid = strategy_id(payload)
+        self._acks.pop(sid, None)  # the same text planned before: wait for fresh acks
         self.pub.publish(String(data=payload))
         acks, missing = await self._acknowledged(sid)
         refused = {n: m for n, (r, m) in acks.items() if r == "refused"}
