@@ -8,8 +8,9 @@ import pytest
 import shapely
 from shapes import regular_polygon
 
-from pff_ros.core.contact import ContactWorld
+from pff_ros.core.contact import TICK_TAUS, ContactWorld
 from pff_ros.core.devices import load_device
+from pff_ros.core.dynamics import characteristic_time
 from pff_ros.core.fields import Constant
 from pff_ros.core.library import load_part, random_star
 from pff_ros.core.part import Part
@@ -102,13 +103,17 @@ def test_the_triangle_against_the_left_wall_rests_where_contact_simulation_puts_
     assert same_angles(pf.stable_thetas(math.pi), np.radians([26.565, 135.0, 270.0]), 2e-4)
 
 
-def _pushed(part, theta0, push, dev, max_time=3000.0):
-    d = (math.cos(push), math.sin(push))
+def _pushed(part, theta0, push, dev, taus=300.0):
+    """Orientation at rest after a push from the middle of the device, in ticks of
+    ``TICK_TAUS`` characteristic times (the contact engine's own tick rule: a part must
+    not cross more than a fraction of itself per tick)."""
+    field = Constant((math.cos(push), math.sin(push)))
+    tau = characteristic_time(field, part, dev.dynamics)
     world = ContactWorld([part], [[0.0, 0.0, theta0]], dev.workspace, "wall", dev.dynamics)
     last = None
-    while world.time < max_time:
-        for _ in range(20):
-            world.advance(Constant(d), 0.5)
+    while world.time < taus * tau:
+        for _ in range(25):
+            world.advance(field, TICK_TAUS * tau)
         now = world.poses[0].copy()
         if last is not None and np.abs(now - last).max() < 1e-10:
             break
@@ -117,24 +122,21 @@ def _pushed(part, theta0, push, dev, max_time=3000.0):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", ["triangle"])
+@pytest.mark.parametrize("name", ["triangle", "trapezoid", "l_shape"])
 def test_pushes_against_the_rim_end_where_the_push_function_says(name):
-    """Contact simulation (pymunk, the rim of microcilia as walls, friction 0.3) from
-    starts at least 10 deg from a basin boundary, in three directions.  (The trapezoid
-    does not agree yet: from 94 deg pushed left the simulation turns 56 deg the other way,
-    into the neighbouring basin - to be understood before pushes are planned; issue 24.)"""
+    """Contact simulation (pymunk, microcilia's rim as walls, friction 0.3) from starts at
+    least 5 deg from a basin boundary, in three directions."""
     dev = load_device("microcilia")
     part = load_part(name)
     pf = push_function(part)
     rng = np.random.default_rng(2)
     checked = 0
     for push in (math.pi, 0.0, math.pi / 2):
-        for theta0 in rng.uniform(0, 2 * np.pi, 2):
-            phi0 = push - theta0
-            if gap(phi0, pf.unstable).min() < math.radians(10):
+        for theta0 in rng.uniform(0, 2 * np.pi, 4):
+            if gap(push - theta0, pf.unstable).min() < math.radians(5):
                 continue
             want = float(pf.final_theta(theta0, push))
-            assert gap(_pushed(part, theta0, push, dev), want) < math.radians(1.0), (
+            assert gap(_pushed(part, theta0, push, dev), want) < math.radians(0.5), (
                 name, math.degrees(push), math.degrees(theta0), math.degrees(want))
             checked += 1
-    assert checked >= 3
+    assert checked >= 8
