@@ -9,8 +9,9 @@ Stable orientations are the hull edges whose outward normal is ``d`` and onto wh
 centroid projects strictly inside (kinks of ``h`` where it turns up); unstable ones are
 vertices straight ahead of the centroid (smooth maxima of ``h``).  Each start orientation
 ends at the one stable edge of its basin between two maxima: a push function of period
-2 pi, unlike a squeeze's period pi - which is what breaks a squeeze's half-turn symmetry
-(Goldberg's push functions, as cited in the paper's §3.3, and the wall pushes of issue 24).
+2 pi, unlike the squeeze functions of the paper's §3.3, whose period pi leaves parts
+oriented only modulo a half turn.  Like a squeeze function it is a monotone step function,
+so Goldberg's (1993) planner applies to it (§3.3); pushes against walls are issue 24.
 
 Orientation convention: a pose's ``theta`` rotates the body frame (``world = R(theta) body
 + (x, y)``), so the push direction in the body frame is ``phi = angle(d) - theta``.
