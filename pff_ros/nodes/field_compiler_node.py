@@ -216,14 +216,14 @@ class FieldCompilerNode(Node):
             if target <= self._settled and not fut.done():
                 fut.set_result(None)
 
-    async def _settle(self, arrival):
-        """Wait (bounded by COMPILE_WAIT, steady time) until strategy ``arrival`` is
+    async def _settle(self, arrival, timeout):
+        """Wait (at most ``timeout`` s of steady time) until strategy ``arrival`` is
         compiled or refused; its outcome, or None when it is still compiling."""
-        if 0 < arrival and self._settled < arrival:
+        if 0 < arrival and self._settled < arrival and timeout > 0:
             fut = Future(executor=self.executor)
             entry = (arrival, fut)
             self._waiters.append(entry)
-            timer = self.create_timer(COMPILE_WAIT, lambda: fut.done() or fut.set_result(None),
+            timer = self.create_timer(timeout, lambda: fut.done() or fut.set_result(None),
                                       clock=Clock(clock_type=ClockType.STEADY_TIME))
             try:
                 await fut
@@ -271,8 +271,12 @@ class FieldCompilerNode(Node):
         """Run the newest strategy received: one still compiling is waited for; one queued
         behind a run replaces that run; one refused fails the request with the reason (the
         previous good strategy stays loaded but never runs in its place)."""
+        deadline = time.monotonic() + COMPILE_WAIT
         newest = self._arrivals
-        outcome = await self._settle(newest)
+        outcome = await self._settle(newest, COMPILE_WAIT)
+        while outcome is not None and self._arrivals > newest:  # a newer one came meanwhile
+            newest = self._arrivals
+            outcome = await self._settle(newest, deadline - time.monotonic())
         if outcome is None:
             response.success = False
             response.message = (f"the newest strategy is still compiling after "
