@@ -165,13 +165,11 @@ def finished(out_dir):
 def _append_from_new_line(path):
     """Open the results file for appending, on a line of its own (a cut-off last line
     must not swallow the next record)."""
-    fh = open(path, "a+b")
-    fh.seek(0, 2)
-    if fh.tell() > 0:
-        fh.seek(-1, 2)
-        if fh.read(1) != b"\n":
-            fh.write(b"\n")
-    fh.close()
+    with open(path, "a+b") as fh:
+        if fh.seek(0, 2) > 0:
+            fh.seek(-1, 2)
+            if fh.read(1) != b"\n":
+                fh.write(b"\n")
     return open(path, "a", encoding="utf-8")
 
 

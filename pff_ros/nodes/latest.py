@@ -10,13 +10,17 @@ import threading
 SUPERSEDED = object()
 
 
+try:  # glibc's malloc_trim, looked up once; None elsewhere (nothing to trim)
+    _MALLOC_TRIM = ctypes.CDLL(None).malloc_trim
+except (OSError, AttributeError):
+    _MALLOC_TRIM = None
+
+
 def _release_memory():
     """Hand freed heap pages back to the system (glibc's ``malloc_trim``): a large compile
     leaves its temporaries in the heap otherwise, and the node's RSS would stay up."""
-    try:
-        ctypes.CDLL(None).malloc_trim(0)
-    except (OSError, AttributeError):  # not glibc: nothing to trim
-        pass
+    if _MALLOC_TRIM is not None:
+        _MALLOC_TRIM(0)
 
 
 class LatestOnly:
