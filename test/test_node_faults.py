@@ -24,7 +24,7 @@ from pff_ros.nodes.array_sim_node import ArraySimNode
 from pff_ros.nodes.common import OK, STRATEGY_QOS
 from pff_ros.nodes.field_compiler_node import FieldCompilerNode
 from pff_ros.nodes.harness import NodeGroup
-from pff_ros.nodes.plan_worker import PlanWorker
+from pff_ros.nodes.plan_worker import PlanWorker, pool_size
 
 CHIP = {"polygons": [[[-0.002, -0.001], [0.002, -0.001], [0.002, 0.001], [-0.002, 0.001]]]}
 
@@ -108,13 +108,14 @@ def test_a_worker_killed_mid_plan_fails_the_request_in_bounded_time_and_is_resta
     worker = PlanWorker()
     try:
         pid = worker.proc.pid
-        # the worker's pool is up when it has children
-        assert _wait(lambda: len(_children(pid)) >= 1, 60.0)
+        # the worker's pool is up when every one of its processes is (on a loaded machine
+        # they come up one by one: the first child alone may be one that never plans)
+        assert _wait(lambda: len(_children(pid)) >= pool_size(), 60.0)
         pool = _children(pid)
-        busy = _cpu_ticks(pool)
+        busy = _cpu_ticks(pool + [pid])
         t, box = _plan_in_thread(worker, SLOW)
-        # the request has reached the worker when its pool starts computing
-        assert _wait(lambda: _cpu_ticks(pool) > busy + 20, 60.0), "the plan never started"
+        # the request has reached the worker when it and its pool start computing
+        assert _wait(lambda: _cpu_ticks(pool + [pid]) > busy + 20, 60.0), "the plan never started"
         os.kill(pid, signal.SIGKILL)  # only the worker: its pool still holds the pipe
         killed = time.monotonic()
         t.join(timeout=15.0)
