@@ -507,7 +507,8 @@ def run_drops(
     seeds = list(seeds)
     if starts is None:
         starts = [random_drop(parts, ws, np.random.default_rng(seed)) for seed in seeds]
-    worlds = [ContactWorld(parts, st, ws, dev.boundary, s.dynamics) for st in starts]
+    worlds = [ContactWorld(parts, st, ws, dev.boundary, s.dynamics, fences=dev.fences)
+              for st in starts]
     worst = np.zeros(len(worlds))
     worst_m2 = np.zeros(len(worlds))
     trajectories = [[] for _ in worlds]
@@ -764,7 +765,8 @@ def run_feeder(
     r = part.mass.radius
     rng = np.random.default_rng(seed)
     world = ContactWorld(
-        [], np.zeros((0, 3)), ws, "wall", dev.dynamics, open_sides=("right",), length=r
+        [], np.zeros((0, 3)), ws, "wall", dev.dynamics, open_sides=("right",), length=r,
+        fences=dev.fences,
     )
     from .dynamics import characteristic_time
 

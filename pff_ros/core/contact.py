@@ -22,7 +22,7 @@ import numpy as np
 import pymunk
 import shapely
 
-from .devices import Workspace
+from .devices import Workspace, fence_segments
 from .dynamics import Dynamics, Stepper, characteristic_time
 from .part import Part, wrap_angle
 
@@ -42,6 +42,10 @@ SKIN = 0.02
 TICK_TAUS = 0.2
 #: Fraction of a penetration left after one sub-step (pymunk's collision bias, per step).
 BIAS_REMAINING = 0.1
+#: Half-thickness of the rim and of fences, in part radii.
+WALL_RADIUS = 0.05
+#: Copies of the device per row of an ``independent`` world.
+TILES_PER_ROW = 64
 
 
 def convex_pieces(part: Part):
@@ -161,6 +165,14 @@ class ContactWorld:
     length : float, optional
         pymunk's length unit (m); default the smallest part radius (needed when the world
         starts empty).
+    fences : sequence of ((x0, y0), (x1, y1)), optional
+        Straight walls (m, world frame) besides the rim, with either boundary: rails
+        bolted on the device (a profile's ``fences``).
+    independent : bool
+        Each part alone on its own copy of the device (its own rim and fences, no
+        contact with the other parts): many independent starts of one strategy run in
+        one pymunk space, as verification and duration sizing run them.  Start poses
+        may then overlap.
     """
 
     def __init__(
@@ -174,6 +186,8 @@ class ContactWorld:
         open_sides=(),
         overlap_tol=0.01,
         length=None,
+        fences=(),
+        independent=False,
     ):
         poses = np.atleast_2d(np.asarray(poses, dtype=float)).reshape(-1, 3)
         if len(parts) != len(poses):
@@ -199,9 +213,16 @@ class ContactWorld:
         self._steppers = {}
         self._pieces = {}
         self.time = 0.0
-        if boundary == "wall":
-            self._add_walls(set(open_sides))
-        if len(poses):
+        self.fences = fence_segments(fences)
+        self.independent = bool(independent)
+        self._open_sides = set(open_sides)
+        # pymunk position of each body's copy of the device (independent), length units
+        self._offsets = np.zeros((0, 2))
+        span = max(workspace.xmax - workspace.xmin, workspace.ymax - workspace.ymin)
+        self._tile = 3.0 * span / self.length
+        if not self.independent:
+            self._add_walls(np.zeros(2))
+        if len(poses) and not self.independent:
             frac, pair = max_overlap_fraction(self.parts, poses)
             if frac > overlap_tol:
                 raise ValueError(
@@ -214,21 +235,30 @@ class ContactWorld:
         self._rebuild_steppers()
 
     # -------------------------------------------------------------- building
-    def _add_walls(self, open_sides):
+    def _add_walls(self, offset):
+        """The rim (with ``boundary="wall"``) and the fences of one copy of the device
+        whose origin is at ``offset`` (pymunk units).  The rim's faces lie on the
+        workspace's edges; a fence is a segment ``WALL_RADIUS`` part radii thick
+        centred on its line."""
         L = self.length
         ws = self.workspace
         x0, y0, x1, y1 = ws.xmin / L, ws.ymin / L, ws.xmax / L, ws.ymax / L
-        r = 0.05
-        sides = {
-            "bottom": ((x0, y0 - r), (x1, y0 - r)),
-            "top": ((x0, y1 + r), (x1, y1 + r)),
-            "left": ((x0 - r, y0), (x0 - r, y1)),
-            "right": ((x1 + r, y0), (x1 + r, y1)),
-        }
-        for name, (a, b) in sides.items():
-            if name in open_sides:
-                continue
-            seg = pymunk.Segment(self.space.static_body, a, b, r)
+        r = WALL_RADIUS
+        segments = []
+        if self.boundary == "wall":
+            sides = {
+                "bottom": ((x0, y0 - r), (x1, y0 - r)),
+                "top": ((x0, y1 + r), (x1, y1 + r)),
+                "left": ((x0 - r, y0), (x0 - r, y1)),
+                "right": ((x1 + r, y0), (x1 + r, y1)),
+            }
+            segments = [ab for name, ab in sides.items() if name not in self._open_sides]
+        segments += [(a / L, b / L) for a, b in self.fences]
+        ox, oy = offset
+        for a, b in segments:
+            seg = pymunk.Segment(
+                self.space.static_body, (a[0] + ox, a[1] + oy), (b[0] + ox, b[1] + oy), r
+            )
             seg.friction = self.friction
             self.space.add(seg)
 
@@ -250,7 +280,13 @@ class ContactWorld:
         )
         body = pymunk.Body(mass, moment)
         centroid = part.centroid_world(np.asarray(pose)[None])[0]
-        body.position = tuple(centroid / L)
+        offset = np.zeros(2)
+        if self.independent:  # copies of the device on a square grid, apart
+            i = len(self.bodies)
+            offset = self._tile * np.array([i % TILES_PER_ROW, i // TILES_PER_ROW], float)
+            self._add_walls(offset)
+        self._offsets = np.vstack([self._offsets, offset])
+        body.position = tuple(centroid / L + offset)
         body.angle = float(pose[2])
         shapes = []
         for verts in self._body_pieces(part):
@@ -277,9 +313,9 @@ class ContactWorld:
 
     def add(self, part: Part, pose, overlap_tol=0.01):
         """Place one more part (a feeder's inlet); False, and nothing added, when it would
-        overlap a part already there."""
+        overlap a part already there (never, in an ``independent`` world)."""
         pose = np.asarray(pose, dtype=float).reshape(3)
-        if len(self.bodies):
+        if len(self.bodies) and not self.independent:
             new = part.world_geometry(pose)
             for q, p, gone in zip(self.poses, self.parts, self.lost):
                 if not gone and new.intersection(p.world_geometry(q)).area > overlap_tol * min(
@@ -314,10 +350,8 @@ class ContactWorld:
 
     def centroids(self):
         """World centroids ``(P, 2)`` (m)."""
-        return (
-            np.array([tuple(b.position) for b in self.bodies], dtype=float).reshape(-1, 2)
-            * self.length
-        )
+        at = np.array([tuple(b.position) for b in self.bodies], dtype=float).reshape(-1, 2)
+        return (at - self._offsets) * self.length
 
     @property
     def contact_gap(self):
@@ -493,6 +527,100 @@ def simulate_batch(
     return BatchReport(world.poses, world.lost.copy(), worst, worst_m2, trajs), world
 
 
+#: A part counts as moving in a tick when it moved more than this many part radii (or
+#: radians): 5e-3 radii per characteristic time at ``TICK_TAUS``.  Below it, what is left
+#: is the contact solver's creep: a part pressed flat on a wall may slide along it at
+#: about 2e-3 radii per characteristic time.
+REST_TOL = 1e-3
+#: A part is at rest once it has not moved for this many characteristic times.
+REST_DWELL_TAUS = 2.0
+
+
+def run_independent(
+    part: Part,
+    starts,
+    fields,
+    durations,
+    workspace: Workspace,
+    boundary="wall",
+    dynamics=Dynamics(),
+    fences=(),
+    cap=None,
+    record=False,
+    progress=None,
+):
+    """Each start alone on its own copy of the device (rim and fences, no other part),
+    through a strategy's steps with contacts: how verification and duration sizing run
+    strategies that push parts against walls.
+
+    Parameters
+    ----------
+    part : Part
+    starts : array_like (P, 3)
+    fields : list of Field
+        What the device realises in each step.
+    durations : list of float or None
+        Seconds of each step; None: until every part has been at rest for
+        ``REST_DWELL_TAUS`` characteristic times, or ``cap`` seconds.
+    workspace, boundary, dynamics, fences
+        The device (``DeviceProfile.workspace``, ``.boundary``, ``.dynamics``,
+        ``.fences``).
+    cap : float, optional
+        Longest step of unknown duration (s); default 10,000 characteristic times.
+    record : bool
+        Keep every part's ``[t, x, y, theta]`` at every tick (theta unwrapped).
+    progress : callable, optional
+        ``progress(fraction)`` over the steps.
+
+    Returns
+    -------
+    list of SimulationResult
+        One per step: ``settle_times`` is the time into the step (s) at which each part
+        last moved more than ``REST_TOL`` part radii (or radians) in a tick, NaN for a
+        part still moving at the end (``settled`` False).
+    """
+    from .dynamics import SimulationResult
+
+    starts = np.atleast_2d(np.asarray(starts, dtype=float)).reshape(-1, 3)
+    world = ContactWorld([part] * len(starts), starts, workspace, boundary, dynamics,
+                         fences=fences, independent=True)
+    r = part.mass.radius
+    out = []
+    for i, (fld, duration) in enumerate(zip(fields, durations)):
+        if record:
+            traj = [[np.array([world.time, *p[:2], b.angle])]
+                    for p, b in zip(world.poses, world.bodies)]
+        tau = characteristic_time(fld, part, dynamics)
+        h = TICK_TAUS * tau
+        limit = duration if duration is not None else (cap or 1e4 * tau)
+        ticks = max(1, int(math.ceil(limit / h)))
+        h = limit / ticks
+        t0 = world.time
+        last_moved = np.zeros(len(starts))
+        prev = np.column_stack([world.centroids(), [b.angle for b in world.bodies]])
+        for k in range(ticks):
+            world.advance(fld, h)
+            now = np.column_stack([world.centroids(), [b.angle for b in world.bodies]])
+            moved = np.maximum(np.hypot(*(now[:, :2] - prev[:, :2]).T) / r,
+                               np.abs(now[:, 2] - prev[:, 2])) > REST_TOL
+            last_moved[moved] = world.time - t0
+            prev = now
+            if record:
+                poses = world.poses
+                for j in range(len(starts)):
+                    traj[j].append(np.array([world.time, *poses[j, :2], now[j, 2]]))
+            if progress is not None:
+                progress((i + (k + 1) / ticks) / len(fields))
+            if duration is None and (world.time - t0 - last_moved).min() >= REST_DWELL_TAUS * tau:
+                break
+        settled = (world.time - t0 - last_moved) >= min(REST_DWELL_TAUS * tau, 0.5 * limit)
+        out.append(SimulationResult(
+            world.poses, settled, np.where(settled, last_moved, np.nan), world.time - t0,
+            [np.vstack(t) for t in traj] if record else [], k + 1, False,
+        ))
+    return out
+
+
 def random_drop(parts, workspace: Workspace, rng, attempts=2000, margin=0.0):
     """Non-overlapping random poses for ``parts`` on the workspace (random sequential
     placement; any orientation, the whole part on the device).
@@ -532,6 +660,7 @@ __all__ = [
     "max_overlap_fraction",
     "overlap_stats",
     "random_drop",
+    "run_independent",
     "simulate_batch",
     "touching_pairs",
 ]

@@ -26,6 +26,33 @@ from .library import config_dir
 CONTROLS = ("field", "global", "row", "column", "pixel")
 MAGNITUDE_MODES = ("binary", "levels", "continuous")
 BOUNDARIES = ("wall", "open")
+
+#: Most fences a world (or a device profile) takes.
+MAX_FENCES = 64
+
+
+def fence_segments(fences):
+    """Fences as a tuple of ``((x0, y0), (x1, y1))`` float pairs (m).
+
+    Raises
+    ------
+    ValueError
+        Naming the fence that is not two distinct finite points.
+    """
+    out = []
+    fences = list(fences)
+    if len(fences) > MAX_FENCES:
+        raise ValueError(f"{len(fences)} fences; a device takes at most {MAX_FENCES}")
+    for i, f in enumerate(fences):
+        a = np.asarray(f, dtype=float)
+        if a.shape != (2, 2) or not np.all(np.isfinite(a)):
+            raise ValueError(f"fence {i}: needs two finite points [[x0, y0], [x1, y1]] (m)")
+        if np.hypot(*(a[1] - a[0])) <= 0:
+            raise ValueError(f"fence {i}: its two ends coincide")
+        out.append((tuple(map(float, a[0])), tuple(map(float, a[1]))))
+    return tuple(out)
+
+
 KINDS = ("ideal", "array", "plate")
 DEFAULT_DEVICE = "microcilia"
 
@@ -126,6 +153,7 @@ class DeviceProfile:
     levels: int = 2
     vocabulary: tuple = dc_field(default_factory=tuple)
     boundary: str = "open"
+    fences: tuple = ()  # ((x0, y0), (x1, y1)) segments, m: rails bolted on the device
     min_part_size: float = 0.0
     scale_hint: str = ""
 
@@ -255,6 +283,10 @@ def parse_device(data, where="device") -> DeviceProfile:
             f"{where}.boundary: {boundary!r} is not one of {', '.join(BOUNDARIES)} (wall: the rim "
             "stops parts; open: a part whose centroid leaves the active area is lost)"
         )
+    try:
+        fences = fence_segments(data.get("fences", []))
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{where}.fences: {exc}") from None
     scale = data.get("part_scale", {})
     if not isinstance(scale, dict):
         raise ValueError(f"{where}.part_scale: expected a mapping {{min_size: m, hint: text}}")
@@ -277,6 +309,7 @@ def parse_device(data, where="device") -> DeviceProfile:
         dynamics=dyn,
         levels=levels,
         boundary=boundary,
+        fences=fences,
     )
     if kind == "array":
         pitch = np.array(

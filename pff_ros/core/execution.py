@@ -56,6 +56,19 @@ def realised_fields(strategy: Strategy, device=None):
     return realise_exactly(dev, [s.field for s in strategy.steps])[1]
 
 
+def _walled_device(strategy: Strategy, device=None):
+    """The strategy's device when running it needs contacts with walls (it pushes the
+    part against a rim or fence), else None."""
+    from .pushing import strategy_pushes
+
+    try:
+        dev = device if isinstance(device, DeviceProfile) else load_device(
+            device or strategy.device)
+    except ValueError:
+        return None
+    return dev if strategy_pushes(strategy, dev) else None
+
+
 def execute(
     strategy: Strategy,
     start_poses,
@@ -63,8 +76,14 @@ def execute(
     settle: SettleRule = DEFAULT_SETTLE,
     record=False,
     progress=None,
+    device=None,
 ):
     """Simulate a strategy from many start poses, step after step.
+
+    A strategy that pushes the part against walls (a constant-field step on a device
+    with a rim or fences) runs with contacts, each start alone on its copy of the device
+    (:func:`~pff_ros.core.contact.run_independent`); any other runs the single-part
+    dynamics.
 
     Parameters
     ----------
@@ -76,6 +95,8 @@ def execute(
     record : bool
     progress : callable, optional
         ``progress(fraction)`` over the whole strategy.
+    device : str or DeviceProfile, optional
+        The device whose walls apply (default the strategy's).
 
     Returns
     -------
@@ -83,6 +104,17 @@ def execute(
     results : list of SimulationResult, one per step
     """
     poses = np.atleast_2d(np.asarray(start_poses, dtype=float))
+    walled = _walled_device(strategy, device)
+    if walled is not None:
+        from .contact import run_independent
+
+        results = run_independent(
+            strategy.part, poses,
+            [s.field for s in strategy.steps] if fields is None else fields,
+            [s.duration for s in strategy.steps], walled.workspace, walled.boundary,
+            strategy.dynamics, walled.fences, record=record, progress=progress,
+        )
+        return results[-1].final, results
     results = []
     n_steps = len(strategy.steps)
     for i, step in enumerate(strategy.steps):

@@ -27,6 +27,7 @@ from .equilibria import (
 from .fields import CoarseRadial, Constant, Elliptic, Morph, Radial, Squeeze
 from .goldberg import plan_orienting, plan_orienting_on
 from .part import Part
+from .push_plans import push_family
 from .plan_context import DeviceContext, PlanningError, PlanOptions, plan_tolerances
 from .strategy import Prediction, Step, Strategy
 
@@ -561,4 +562,5 @@ FAMILY_FUNCTIONS = {
     "elliptic": elliptic_family,
     "ufo": ufo_family,
     "grammar": grammar_family,
+    "push": push_family,
 }

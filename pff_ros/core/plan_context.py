@@ -13,8 +13,8 @@ from .dynamics import PLANNING_SETTLE, Dynamics, SettleRule
 #: Every family ``plan`` knows; ``auto`` tries the first four and falls back on the grammar.
 #: ``batch`` (many parts: a trap array and the orienting strategy in every cell) is
 #: only planned when asked for.
-FAMILIES = ("squeeze", "radial", "elliptic", "ufo", "grammar", "batch")
-AUTO_FAMILIES = ("squeeze", "radial", "elliptic", "ufo")
+FAMILIES = ("squeeze", "radial", "elliptic", "ufo", "push", "grammar", "batch")
+AUTO_FAMILIES = ("squeeze", "radial", "elliptic", "ufo", "push")
 
 
 class PlanningError(ValueError):
@@ -44,6 +44,9 @@ class PlanOptions:
         Clearance (rad) that squeeze-based plans must keep against orientation error
         before every squeeze; they may take up to two more squeezes for it.  None:
         the largest clearance of the shortest plans.
+    success_share : float
+        Push plans size each push for this share of uniformly random starts (the
+        slowest start is reported separately).
     goal : {"pose", "orientation"}
         A unique pose (default), or a unique orientation modulo symmetry with the
         position free where the device cannot fix it.  On a row- or column-controlled
@@ -66,6 +69,7 @@ class PlanOptions:
     settle: SettleRule = dc_field(default_factory=lambda: PLANNING_SETTLE)
     goal: str = "pose"  # "pose" or "orientation" (position free where it cannot be fixed)
     min_clearance: float | None = None  # rad
+    success_share: float = 0.999  # push durations: share of uniformly random starts served
 
 
 def plan_tolerances(part, opts):

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 import shapely
 
+from .fields import Constant, Field, Scaled
 from .part import Part
 
 TWO_PI = 2.0 * math.pi
@@ -129,3 +130,20 @@ def push_function(part: Part, tol=1e-9) -> PushFunction:
     unstable[arc[first]] = peak_at[first]
     # every arc holds a peak: h rises out of each minimum on both sides
     return PushFunction(stable, unstable, edges, heights)
+
+
+def is_push(field: Field) -> bool:
+    """A constant field (or a multiple of one): a push, when the device has a wall ahead."""
+    while isinstance(field, Scaled):
+        field = field.field
+    return isinstance(field, Constant)
+
+
+def has_walls(device) -> bool:
+    return device.boundary == "wall" or bool(device.fences)
+
+
+def strategy_pushes(strategy, device) -> bool:
+    """Does running ``strategy`` on ``device`` need contacts with walls (a push step on a
+    device with a rim or fences)?"""
+    return has_walls(device) and any(is_push(s.field) for s in strategy.steps)

@@ -236,7 +236,8 @@ class ArraySimNode(Node):
 
     def _world(self, poses, types=None, device=None):
         dev = device or self.device
-        return ContactWorld(types or self.types, poses, dev.workspace, dev.boundary, dev.dynamics)
+        return ContactWorld(types or self.types, poses, dev.workspace, dev.boundary, dev.dynamics,
+                            fences=dev.fences)
 
     def _place(self, types):
         poses = optional_parameter(self, "start_poses")
