@@ -54,6 +54,10 @@ class GridField(Field):
         # below[r, c] = sum_{i<r} f[i, c]; below_y[r, c] = sum_{i<r} (i + 1/2) f[i, c]
         self._below = np.concatenate([zero, np.cumsum(forces, axis=0)])
         self._below_y = np.concatenate([zero, np.cumsum(forces * centre, axis=0)])
+        # one force in every cell (a push on a binary array): the lift of a part wholly
+        # on the grid is then that force times its area, with no moment
+        first = forces[0, 0]
+        self._uniform = first.copy() if np.all(forces == first) else None
 
     @classmethod
     def sample(cls, field, origin, pitch, shape, s=None):
@@ -223,6 +227,26 @@ class GridField(Field):
 
     def lift(self, part: Part, poses, s=None) -> Wrench:
         poses = _poses(poses)
+        if self._uniform is not None:
+            return self._uniform_lift(part, poses)
+        return self._cell_lift(part, poses)
+
+    def _uniform_lift(self, part, poses):
+        """A uniform grid: ``force * area`` and no moment where the whole part lies on
+        the grid (every vertex inside); the cell sum elsewhere."""
+        n = len(poses)
+        w = part.world_points(part.edges[0], poses)  # (P, E, 2)
+        lo, hi = w.min(axis=1), w.max(axis=1)
+        end = self.origin + np.array([self.cols, self.rows]) * self.pitch
+        on = np.all(lo >= self.origin, axis=1) & np.all(hi <= end, axis=1)
+        force = np.tile(self._uniform * part.mass.area, (n, 1))
+        moment = np.zeros(n)
+        if not on.all():
+            rest = self._cell_lift(part, poses[~on])
+            force[~on], moment[~on] = rest.force, rest.moment
+        return Wrench(force, moment, np.zeros(n))
+
+    def _cell_lift(self, part, poses):
         n = len(poses)
         pid, row, col, pa, px_, py_, fa, fx_ = self._segments(part, poses)
         inside = row < self.rows
