@@ -216,8 +216,9 @@ def cmd_plan(args):
         return 0
     print(
         f"{part.name} on {s.device}: family {s.family}, {len(s.steps)} steps, "
-        f"{s.total_duration:.2f} s"
+        f"{s.total_duration:.2f} s simulated"
     )
+    print(f"  ({s.time_basis()})")
     for i, st in enumerate(s.steps):
         print(f"  {i + 1}. {st.duration:8.2f} s  {json.dumps(st.field.to_json())}")
     print(f"  predicted: {s.predicted.describe()}")

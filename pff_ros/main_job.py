@@ -35,7 +35,8 @@ def run_main_job(
     dpos, dang = strategy.predicted.errors(part, final)
     head = [
         f"strategy: family {strategy.family}, {len(strategy.steps)} steps, "
-        f"{strategy.total_duration:.2f} s"
+        f"{strategy.total_duration:.2f} s simulated",
+        f"  ({strategy.time_basis()})",
     ]
     head += [
         f"  step {i + 1}: {st.duration:7.2f} s  {field_label(st.field)}"

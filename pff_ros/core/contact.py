@@ -42,6 +42,8 @@ SKIN = 0.02
 TICK_TAUS = 0.2
 #: Fraction of a penetration left after one sub-step (pymunk's collision bias, per step).
 BIAS_REMAINING = 0.1
+#: Coulomb friction of a fence (a smooth rail) against parts.
+FENCE_FRICTION = 0.0
 #: Half-thickness of the rim and of fences, in part radii.
 WALL_RADIUS = 0.05
 #: Copies of the device per row of an ``independent`` world.
@@ -253,13 +255,14 @@ class ContactWorld:
                 "right": ((x1 + r, y0), (x1 + r, y1)),
             }
             segments = [ab for name, ab in sides.items() if name not in self._open_sides]
-        segments += [(a / L, b / L) for a, b in self.fences]
+        rim = len(segments)
+        segments += [(np.asarray(a) / L, np.asarray(b) / L) for a, b in self.fences]
         ox, oy = offset
-        for a, b in segments:
+        for i, (a, b) in enumerate(segments):
             seg = pymunk.Segment(
                 self.space.static_body, (a[0] + ox, a[1] + oy), (b[0] + ox, b[1] + oy), r
             )
-            seg.friction = self.friction
+            seg.friction = self.friction if i < rim else FENCE_FRICTION
             self.space.add(seg)
 
     def _body_pieces(self, part):

@@ -165,6 +165,18 @@ class Strategy:
     def total_duration(self):
         return float(sum(s.duration for s in self.steps))
 
+    def time_basis(self):
+        """What the durations mean, in one line: simulated seconds at the mobilities the
+        strategy records (its device profile's nominal ``dynamics``), and how to
+        calibrate them for a real device."""
+        d = self.dynamics
+        return (
+            f"times are simulated seconds at {self.device}'s nominal mobilities (profile "
+            f"dynamics: translational {d.translational_mobility:g} (m/s)/(N/m^2), rotational "
+            f"{d.rotational_mobility:g}); on a device whose parts move k times as fast, "
+            "divide them by k"
+        )
+
     def to_json(self):
         out = {
             "schema": SCHEMA,

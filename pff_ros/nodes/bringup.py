@@ -233,7 +233,8 @@ def report(strategy, starts, final, name=None):
         starts,
         final,
         f"pff_bringup: {part.name} on {strategy.device}, {strategy.family} strategy of "
-        f"{len(strategy.steps)} steps ({strategy.total_duration:.2f} s simulated)",
+        f"{len(strategy.steps)} steps ({strategy.total_duration:.2f} s simulated)\n"
+        f"({strategy.time_basis()})",
     )
     return text, ok, dpos, dang
 

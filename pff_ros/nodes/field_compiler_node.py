@@ -239,7 +239,7 @@ class FieldCompilerNode(Node):
         self.loaded = compiled
         self.state = "ready"
         self.message = (f"loaded a {strategy.family} strategy: {len(strategy.steps)} steps, "
-                        f"{compiled.total:.2f} s, for {self.device.name}")
+                        f"{compiled.total:.2f} s simulated, for {self.device.name}")
         reports = compiled.analyses()
         without = [i + 1 for i, r in enumerate(reports) if not r.potential]
         lemma4 = [i + 1 for i, r in enumerate(reports) if r.lemma4]
@@ -292,7 +292,7 @@ class FieldCompilerNode(Node):
             self._start_run()
             response.success = True
             response.message = (f"executing {len(self.loaded.steps)} steps "
-                                f"({self.loaded.total:.2f} s)")
+                                f"({self.loaded.total:.2f} s simulated)")
             return response
         self.diag.report(WARN, response.message)
         return response
