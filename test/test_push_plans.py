@@ -162,7 +162,8 @@ def test_a_searched_plan_leaves_one_orientation_from_every_start(name):
         theta, edge = op.apply(theta)
         if i:
             clear.append(edge.min())
-        assert gap(theta[:, None], np.asarray(plan_.orientations[i])[None, :]).min(axis=1).max() < 1e-6
+        expected = np.asarray(plan_.orientations[i])
+        assert gap(theta[:, None], expected[None, :]).min(axis=1).max() < 1e-6
     assert np.ptp(np.unwrap(theta)) < 1e-9
     assert min(clear) == pytest.approx(plan_.clearance, abs=1e-6)  # sets kept to 1e-7 rad
     assert plan_.clearance >= math.radians(2)

@@ -401,6 +401,17 @@ class ContactWorld:
             targets[idx] = st.y
         self._move(cents, thetas, targets, field, dt)
 
+    def advance_in_ticks(self, field, dt, s=None):
+        """Advance ``dt`` seconds in ticks of at most ``TICK_TAUS`` characteristic times of
+        the fastest part: how a driver whose own period is longer (an array node ticking
+        at its rate) keeps the contact engine's tick rule.  Longer ticks let a part
+        pressed on a wall rattle and end in the wrong basin."""
+        taus = [characteristic_time(field, p, self.dynamics) for p, _ in self._types.values()]
+        taus = [t for t in taus if math.isfinite(t)] if field is not None else []
+        n = max(1, int(math.ceil(dt / (TICK_TAUS * min(taus))))) if taus else 1
+        for _ in range(n):
+            self.advance(field, dt / n, s)
+
     def _move(self, cents, thetas, targets, field, dt):
         """The contact-resolved part of a tick: from ``(cents, thetas)`` towards the free
         ``targets`` (rows ``[cx, cy, theta]``)."""

@@ -27,8 +27,8 @@ from .equilibria import (
 from .fields import CoarseRadial, Constant, Elliptic, Morph, Radial, Squeeze
 from .goldberg import plan_orienting, plan_orienting_on
 from .part import Part
-from .push_plans import push_family
 from .plan_context import DeviceContext, PlanningError, PlanOptions, plan_tolerances
+from .push_plans import push_family
 from .strategy import Prediction, Step, Strategy
 
 

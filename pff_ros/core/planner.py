@@ -22,6 +22,9 @@ from .plan_context import (
 from .strategy import Strategy
 from .verification import Verification, verify
 
+#: Families ``auto`` plans only when none of the others leaves one pose.
+LATE_FAMILIES = ("push",)
+
 __all__ = ["FAMILIES", "PlanOptions", "PlanResult", "PlanningError", "plan"]
 
 
@@ -261,8 +264,12 @@ def plan(
     split = 0.5 if opts.verify else 1.0
     verifying = _phase(progress, split, 1.0 - split)
 
+    # pushes (contact-simulated, the costliest to size) only where no other family
+    # leaves one pose: asymmetric parts on devices with walls
+    late = [f for f in families if f in LATE_FAMILIES] if auto else []
+    first = [f for f in families if f not in late]
     for k, (fam, strat, reason) in enumerate(pool.map(
-        _family_job, [(part, ctx.device, ctx.workspace, fam, opts, here) for fam in families]
+        _family_job, [(part, ctx.device, ctx.workspace, fam, opts, here) for fam in first]
     )):
         if strat is None:
             reasons.append(reason)
@@ -270,6 +277,17 @@ def plan(
             results.append(PlanResult(strat, None, list(strat.metadata.get("notes", []))))
         if progress is not None:
             progress(split * (k + 1) / len(families))
+    if late and any(len(r.strategy.predicted.poses) == 1 for r in results):
+        reasons.extend(f"{f}: not needed, another family leaves one pose" for f in late)
+        late = []
+    for fam in late:
+        _, strat, reason = _family_job((part, ctx.device, ctx.workspace, fam, opts, here))
+        if strat is None:
+            reasons.append(reason)
+        else:
+            results.append(PlanResult(strat, None, list(strat.metadata.get("notes", []))))
+    if progress is not None:
+        progress(split)
 
     def check(result, stop_at_failure):
         return _verified(

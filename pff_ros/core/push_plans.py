@@ -357,6 +357,22 @@ def size_pushes(part, plan_: PushPlan, realised, ctx, opts, share, rng):
     return PushSizing(durations, worst, poses, orients)
 
 
+def _grid_report(part, fields, durations, predicted, ctx, opts):
+    """Where the continuous fields and the realised grid disagree (16 random starts, with
+    contacts both times)."""
+    from .strategy import pose_errors
+
+    starts = ctx.workspace.random_starts(part, 16, np.random.default_rng(opts.seed + 31))
+    ideal = run_independent(part, starts, fields, durations, ctx.workspace,
+                            ctx.device.boundary, ctx.dynamics, ctx.device.fences)[-1]
+    dpos, dang = pose_errors(part, ideal.final, predicted)
+    width = 2 * part.mass.radius / float(ctx.device.pitch.max())
+    return (
+        f"continuous model vs realised grid ({width:.1f} pixels across the part): final poses "
+        f"differ by up to {dpos.max() * 1e3:.4f} mm and {math.degrees(dang.max()):.3f} deg"
+    )
+
+
 def plan_operators(part: Part, ctx: DeviceContext):
     """The steps a push plan may take on this device: pushes against its walls, and
     squeezes on the lines it realises faithfully."""
@@ -426,6 +442,8 @@ def push_family(part: Part, ctx: DeviceContext, opts=PlanOptions()):
         f"time to cross the device, plus {opts.duration_margin:.0%}; the slowest sampled "
         f"start needs {sizing.worst[0]:.3g} s in step 1",
     ]
+    if ctx.device.kind == "array":
+        notes.append(_grid_report(part, fields, sizing.durations, predicted, ctx, opts))
     if not reached:
         notes.insert(2, f"cannot keep the requested clearance {math.degrees(want):.3g} deg "
                         f"within two extra steps; the best is {clear_deg:.3g} deg")

@@ -445,7 +445,7 @@ class ArraySimNode(Node):
                     f"watchdog: no command for {self.watchdog_timeout:g} s, all actuators off",
                 )
             if self.enabled and self.field is not None:
-                self.world.advance(self.field, dt)
+                self.world.advance_in_ticks(self.field, dt)
             poses = self.world.poses
         if self.pose_noise > 0:
             poses = poses + self.fault_rng.normal(

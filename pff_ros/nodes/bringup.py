@@ -328,9 +328,10 @@ def _main(argv=None):
                     help=f"parts dropped at seeded random poses, 1 to {MAX_PARTS}")
     ap.add_argument(
         "--family",
-        default="batch",
+        default=None,
         help="planner family: batch (singulate and orient every part in its own cell, the "
-        "default), auto, or a single-part family",
+        "default for several parts), auto (the default for one part: the best single-part "
+        "strategy), or a single-part family",
     )
     ap.add_argument("--seed", type=SEED, default=1)
     ap.add_argument(
@@ -369,7 +370,7 @@ def _main(argv=None):
         args.seed,
         args.time_scale,
         verbose=args.verbose,
-        family=args.family,
+        family=args.family or ("batch" if args.parts > 1 else "auto"),
     ) as b:
         bar = Progress("pff_bringup: plan and execute", not args.json)
         try:
