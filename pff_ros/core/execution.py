@@ -56,7 +56,7 @@ def realised_fields(strategy: Strategy, device=None):
     return realise_exactly(dev, [s.field for s in strategy.steps])[1]
 
 
-def _walled_device(strategy: Strategy, device=None):
+def walled_device(strategy: Strategy, device=None):
     """The strategy's device when running it needs contacts with walls (it pushes the
     part against a rim or fence), else None."""
     from .pushing import strategy_pushes
@@ -104,7 +104,7 @@ def execute(
     results : list of SimulationResult, one per step
     """
     poses = np.atleast_2d(np.asarray(start_poses, dtype=float))
-    walled = _walled_device(strategy, device)
+    walled = walled_device(strategy, device)
     if walled is not None:
         from .contact import run_independent
 

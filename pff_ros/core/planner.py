@@ -22,8 +22,28 @@ from .plan_context import (
 from .strategy import Strategy
 from .verification import Verification, verify
 
-#: Families ``auto`` plans only when none of the others leaves one pose.
-LATE_FAMILIES = ("push",)
+#: Families whose fields are symmetric under the half turn (squeezes, radial fields,
+#: elliptic fields): they cannot leave one pose for a part without 2-fold symmetry.
+HALF_TURN_FAMILIES = ("squeeze", "radial", "elliptic")
+
+
+def _family_phases(part, ctx, families, auto):
+    """``auto``'s order: ``(first, second, why)`` - the families planned first, those
+    planned only when none of the first leaves one pose, and why they were not.
+
+    Pushes are sized and verified with contacts, the costliest; on a device with walls
+    they come first only for a part of odd symmetry order, which the half-turn-symmetric
+    families cannot bring to one pose; otherwise last."""
+    from .pushing import has_walls
+
+    if not auto or "push" not in families:
+        return list(families), [], ""
+    if has_walls(ctx.device) and part.symmetry_order() % 2 == 1:
+        first = [f for f in families if f not in HALF_TURN_FAMILIES]
+        return first, [f for f in families if f not in first], (
+            f"its fields are symmetric under the half turn, and {part.name} has no 2-fold "
+            "symmetry: the push plan leaves one pose")
+    return [f for f in families if f != "push"], ["push"], "another family leaves one pose"
 
 __all__ = ["FAMILIES", "PlanOptions", "PlanResult", "PlanningError", "plan"]
 
@@ -264,10 +284,7 @@ def plan(
     split = 0.5 if opts.verify else 1.0
     verifying = _phase(progress, split, 1.0 - split)
 
-    # pushes (contact-simulated, the costliest to size) only where no other family
-    # leaves one pose: asymmetric parts on devices with walls
-    late = [f for f in families if f in LATE_FAMILIES] if auto else []
-    first = [f for f in families if f not in late]
+    first, second, why_not = _family_phases(part, ctx, families, auto)
     for k, (fam, strat, reason) in enumerate(pool.map(
         _family_job, [(part, ctx.device, ctx.workspace, fam, opts, here) for fam in first]
     )):
@@ -277,11 +294,12 @@ def plan(
             results.append(PlanResult(strat, None, list(strat.metadata.get("notes", []))))
         if progress is not None:
             progress(split * (k + 1) / len(families))
-    if late and any(len(r.strategy.predicted.poses) == 1 for r in results):
-        reasons.extend(f"{f}: not needed, another family leaves one pose" for f in late)
-        late = []
-    for fam in late:
-        _, strat, reason = _family_job((part, ctx.device, ctx.workspace, fam, opts, here))
+    if second and any(len(r.strategy.predicted.poses) == 1 for r in results):
+        reasons.extend(f"{f}: not planned: {why_not}" for f in second)
+        second = []
+    for fam, strat, reason in pool.map(
+        _family_job, [(part, ctx.device, ctx.workspace, fam, opts, here) for fam in second]
+    ):
         if strat is None:
             reasons.append(reason)
         else:

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .dynamics import PLANNING_SETTLE
-from .execution import execute, realised_fields, strategy_workspace
+from .execution import execute, realised_fields, strategy_workspace, walled_device
 from .strategy import Strategy, nearest_prediction
 
 
@@ -57,7 +57,8 @@ def verify(
 
     With ``stop_at_failure`` the starts (drawn all at once) run ``chunk`` at a time and
     the check stops after the first chunk with a failure; ``trials`` in the report is then
-    the number actually run."""
+    the number actually run.  Strategies that push parts against walls run with contacts,
+    all starts at once."""
     if strategy.predicted is None:
         raise ValueError("verify: the strategy has no prediction to check against")
     if workspace is None:
@@ -66,7 +67,8 @@ def verify(
         fields = realised_fields(strategy, device)
     rng = np.random.default_rng(seed)
     starts = workspace.random_starts(strategy.part, trials, rng)
-    size = chunk if stop_at_failure else trials
+    # contact runs (pushes against walls) cost per tick whatever their size: one run
+    size = chunk if stop_at_failure and walled_device(strategy, device) is None else trials
     done, good, worst_pos, worst_ang = 0, 0, 0.0, 0.0
     counts = np.zeros(len(strategy.predicted.poses))
     for lo in range(0, trials, size):
