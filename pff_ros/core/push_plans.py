@@ -186,6 +186,24 @@ def _first(op: Operator, period):
     return _canon(np.concatenate([base, base + f.period]), period)
 
 
+def _right_angle(a, b):
+    return abs(abs(math.remainder(a - b, math.pi)) - 0.5 * math.pi) < 1e-9
+
+
+def may_follow(prev: Operator, op: Operator):
+    """Can ``op`` follow ``prev`` without the wall ``prev`` left the part against changing
+    what ``op`` does?  After a push the part lies on a wall: a squeeze must draw it away
+    from it (its line parallel to the wall).  A squeeze across the wall would slide the
+    part along it while turning it, and the rim's friction changes where it ends (seen
+    in contact simulation: 46 of 300 starts of a 3 mm L turned the other way).  A push
+    may follow a push in any other direction: the part leaves the wall, or slides along
+    it with no force pressing it on, and turns against the next wall as its push
+    function says (checked against contact simulation in the tests)."""
+    if prev.kind == "push" and op.kind == "squeeze":
+        return _right_angle(prev.angle, op.angle)
+    return True
+
+
 def search_pushes(ops, period, min_clearance=0.0, max_steps=MAX_PUSHES):
     """The step sequences that leave one orientation and then push at right angles to
     the last push (both coordinates fixed by the two walls): the shortest keeping
@@ -194,23 +212,24 @@ def search_pushes(ops, period, min_clearance=0.0, max_steps=MAX_PUSHES):
     ``(plan, reached)``; plan None when no sequence of up to ``max_steps`` does.
 
     Breadth-first over the sets of orientations (each step maps a set to a set); at each
-    length a set is kept with the largest clearance of the sequences reaching it."""
+    length a set (with the step that reached it) is kept with the largest clearance of
+    the sequences reaching it."""
     ops = list(ops)
     pushes = [o for o in ops if o.kind == "push"]
+    # keyed by the set and the last step (what may follow depends on it)
     level = {}
     for op in ops:
         state = _first(op, period)
-        if state not in level:
-            level[state] = ((op,), (state,), (math.pi,))
+        level[(state, id(op))] = ((op,), (state,), (math.pi,))
     found = []  # (length, clearance, plan)
     shortest = None
     for length in range(1, max_steps):
-        for state, (path, states, clears) in level.items():
+        for (state, _), (path, states, clears) in level.items():
             last = path[-1]
             if len(state) != 1 or last.kind != "push":
                 continue
             for b in pushes:
-                if abs(abs(math.remainder(b.angle - last.angle, math.pi)) - 0.5 * math.pi) > 1e-9:
+                if not _right_angle(b.angle, last.angle):
                     continue
                 new, c = _step(b, state, period)
                 plan_ = PushPlan(path + (b,), states + (new,), clears + (c,), period)
@@ -220,14 +239,15 @@ def search_pushes(ops, period, min_clearance=0.0, max_steps=MAX_PUSHES):
         if shortest is not None and length + 1 >= shortest + 2:
             break
         nxt = {}
-        for state, (path, states, clears) in level.items():
+        for (state, _), (path, states, clears) in level.items():
             for op in ops:
-                if op is path[-1]:
+                if op is path[-1] or not may_follow(path[-1], op):
                     continue
                 new, c = _step(op, state, period)
                 cand = (path + (op,), states + (new,), clears + (c,))
-                if new not in nxt or min(nxt[new][2]) < min(cand[2]):
-                    nxt[new] = cand
+                key = (new, id(op))
+                if key not in nxt or min(nxt[key][2]) < min(cand[2]):
+                    nxt[key] = cand
         level = nxt
     if not found:
         return None, False
