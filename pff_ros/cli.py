@@ -235,7 +235,7 @@ def cmd_plan(args):
     if clearance:
         print(
             f"  clearance: {math.degrees(clearance['min']):.3f} deg of orientation error "
-            "before every squeeze"
+            + ("before every step" if s.family == "push" else "before every squeeze")
         )
     if s.metadata.get("complete") is False:
         print(f"  incomplete: {s.metadata.get('reason')}")
@@ -887,7 +887,8 @@ def build_parser():
         metavar="DEG",
         help="orientation error (degrees) squeeze plans must tolerate before every squeeze; "
         "up to two extra squeezes may be spent on it (default: the largest clearance of the "
-        "shortest plans)",
+        "shortest plans).  Push plans keep it before every step after the first where two "
+        "extra steps buy it (default 2)",
     )
     s.add_argument("--trials", type=TRIALS, default=200, help="verification starts")
     s.add_argument("--seed", type=SEED, default=0)

@@ -244,3 +244,22 @@ def test_regular_polygons_keep_their_symmetry_in_push_plans():
     _, ops = plan_operators(part, ctx)
     plan_, _ = search_pushes(ops, TWO_PI / 4, math.radians(2))
     assert len(plan_.orientations[0]) == 1 and len(plan_.steps) == 2
+
+
+@pytest.mark.slow
+@pytest.mark.ros
+@pytest.mark.parametrize("name, seed", [("l_shape", 5), ("triangle", 2)])
+def test_three_nodes_bring_an_asymmetric_part_to_its_one_pose_over_dds(name, seed):
+    """Issue 24 over ROS: planner, field compiler and simulated array (contacts with the
+    rim) on microcilia; the part starts at a seeded random pose and ends at the single
+    predicted pose."""
+    from pff_ros.core.strategy import pose_errors
+    from pff_ros.nodes.bringup import Bringup
+
+    with Bringup(part=name, parts=1, seed=seed, time_scale=40.0) as b:
+        strategy, starts, final, trajectory = b.run_once()
+    assert strategy.family == "push" and len(strategy.predicted.poses) == 1
+    dpos, dang = pose_errors(strategy.part, final, strategy.predicted)
+    assert np.all(dpos <= strategy.predicted.position_tol), dpos
+    assert np.all(dang <= strategy.predicted.angle_tol), dang
+    assert len(trajectory) > 10

@@ -978,6 +978,12 @@ def field_label(field):
         return f"squeeze at {math.degrees(j['angle']) % 180:.0f} deg"
     if t == "scaled":
         return f"{j['factor']:.3g} x {field_label(field.field)}"
+    if t == "constant":
+        fx, fy = j["force"]
+        axis = {(1, 0): "+x", (0, 1): "+y", (-1, 0): "-x", (0, -1): "-y"}.get(
+            (int(np.sign(fx)) if fy == 0 else 0, int(np.sign(fy)) if fx == 0 else 0))
+        return f"constant {axis} (push)" if axis and (fx or fy) else (
+            f"constant at {math.degrees(math.atan2(fy, fx)):.0f} deg")
     if t == "tiled":
         return f"{field_label(field.field)} in every cell"
     if t == "zoned":

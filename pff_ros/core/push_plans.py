@@ -100,7 +100,7 @@ def push_angles(ctx: DeviceContext):
 
 def push_field(angle, magnitude):
     d = (math.cos(angle), math.sin(angle))
-    return Constant((magnitude * round(d[0], 12), magnitude * round(d[1], 12)))
+    return Constant((magnitude * round(d[0], 12) + 0.0, magnitude * round(d[1], 12) + 0.0))
 
 
 def _gap(a, b):
