@@ -23,6 +23,7 @@ MODULES = [
     "benchmarks.bench_batch",
     "benchmarks.bench_distributed",
     "benchmarks.bench_pushing",
+    "benchmarks.bench_push_plans",
 ]
 
 
