@@ -284,29 +284,6 @@ def plan(
     split = 0.5 if opts.verify else 1.0
     verifying = _phase(progress, split, 1.0 - split)
 
-    first, second, why_not = _family_phases(part, ctx, families, auto)
-    for k, (fam, strat, reason) in enumerate(pool.map(
-        _family_job, [(part, ctx.device, ctx.workspace, fam, opts, here) for fam in first]
-    )):
-        if strat is None:
-            reasons.append(reason)
-        else:
-            results.append(PlanResult(strat, None, list(strat.metadata.get("notes", []))))
-        if progress is not None:
-            progress(split * (k + 1) / len(families))
-    if second and any(len(r.strategy.predicted.poses) == 1 for r in results):
-        reasons.extend(f"{f}: not planned: {why_not}" for f in second)
-        second = []
-    for fam, strat, reason in pool.map(
-        _family_job, [(part, ctx.device, ctx.workspace, fam, opts, here) for fam in second]
-    ):
-        if strat is None:
-            reasons.append(reason)
-        else:
-            results.append(PlanResult(strat, None, list(strat.metadata.get("notes", []))))
-    if progress is not None:
-        progress(split)
-
     def check(result, stop_at_failure):
         return _verified(
             result,
@@ -320,6 +297,35 @@ def plan(
                 progress=verifying,
             ),
         )
+
+    first, second, why_not = _family_phases(part, ctx, families, auto)
+    for k, (fam, strat, reason) in enumerate(pool.map(
+        _family_job, [(part, ctx.device, ctx.workspace, fam, opts, here) for fam in first]
+    )):
+        if strat is None:
+            reasons.append(reason)
+        else:
+            results.append(PlanResult(strat, None, list(strat.metadata.get("notes", []))))
+        if progress is not None:
+            progress(split * (k + 1) / len(families))
+
+    def one_pose_verified():
+        """A first-phase strategy that leaves one pose and verifies (in rank order)."""
+        unique = sorted((r for r in results if len(r.strategy.predicted.poses) == 1), key=_rank)
+        return any(not opts.verify or check(r, True) for r in unique)
+
+    if second and one_pose_verified():
+        reasons.extend(f"{f}: not planned: {why_not}" for f in second)
+        second = []
+    for fam, strat, reason in pool.map(
+        _family_job, [(part, ctx.device, ctx.workspace, fam, opts, here) for fam in second]
+    ):
+        if strat is None:
+            reasons.append(reason)
+        else:
+            results.append(PlanResult(strat, None, list(strat.metadata.get("notes", []))))
+    if progress is not None:
+        progress(split)
 
     if not auto:
         if not results:
@@ -345,12 +351,14 @@ def plan(
                 None,
                 True,
             )
-            for r in ordered[:2]
+            for r in [r for r in ordered if r.verification is None][:2]
         }
     best = None
     for r in ordered:
         if not opts.verify:
             ok = True
+        elif r.verification is not None:  # verified while choosing what to plan
+            ok = r.verification.success_rate >= 1.0
         elif id(r) in pending:
             ok = _verified(r, pending[id(r)].result())
         else:

@@ -48,6 +48,8 @@ SIZING_PER_STATE = 48
 SIZING_GAP = 0.05
 #: Clearance (rad) push plans keep by default before every push after the first.
 DEFAULT_MIN_CLEARANCE = math.radians(2.0)
+#: Random starts run through the whole sized plan for its prediction.
+PREDICTION_STARTS = 48
 #: Longest a sampled start may take to come to rest, in characteristic times.
 SIZING_CAP_TAUS = 300.0
 #: Offset (rad) of the near-unstable starts from each basin boundary.
@@ -445,8 +447,14 @@ def push_family(part: Part, ctx: DeviceContext, opts=PlanOptions()):
     rng = np.random.default_rng(opts.seed + 104729)
     sizing = size_pushes(part, plan_, realised, ctx, opts, share, rng)
     pos_tol, ang_tol = plan_tolerances(part, opts)
-    reps = cluster_poses(part, sizing.final, k, pos_tol, ang_tol)
+    # the prediction: the whole plan, as sized, from random starts (the sizing sample
+    # starts each push at its wall; a corner remembers how the part came in)
+    starts = ctx.workspace.random_starts(part, PREDICTION_STARTS, rng)
+    runs = run_independent(part, starts, realised, sizing.durations, ctx.workspace,
+                           ctx.device.boundary, ctx.dynamics, ctx.device.fences)
+    reps = cluster_poses(part, runs[-1].final, k, pos_tol, ang_tol)
     predicted = Prediction(np.array([r[0] for r in reps]), k, pos_tol, ang_tol)
+    orientations = [np.concatenate([o, r.final[:, 2]]) for o, r in zip(sizing.orientations, runs)]
     clear_deg = math.degrees(plan_.clearance)
     singleton = next(i for i, o in enumerate(plan_.orientations) if len(o) == 1)
     notes = [
@@ -470,7 +478,7 @@ def push_family(part: Part, ctx: DeviceContext, opts=PlanOptions()):
     meta = {
         "notes": notes,
         "clearance": plan_.clearance_json(),
-        "step_orientations": [orientation_set(o, k, ang_tol) for o in sizing.orientations],
+        "step_orientations": [orientation_set(o, k, ang_tol) for o in orientations],
         "durations": {"success_share": share, "worst_case": sizing.worst,
                       "sample": SIZING_STARTS, "unit": "s of simulated time"},
     }
