@@ -299,31 +299,31 @@ def plan(
         )
 
     first, second, why_not = _family_phases(part, ctx, families, auto)
-    for k, (fam, strat, reason) in enumerate(pool.map(
-        _family_job, [(part, ctx.device, ctx.workspace, fam, opts, here) for fam in first]
-    )):
-        if strat is None:
-            reasons.append(reason)
-        else:
-            results.append(PlanResult(strat, None, list(strat.metadata.get("notes", []))))
-        if progress is not None:
-            progress(split * (k + 1) / len(families))
+    done = 0
+
+    def plan_families(names):
+        nonlocal done
+        for fam, strat, reason in pool.map(
+            _family_job, [(part, ctx.device, ctx.workspace, fam, opts, here) for fam in names]
+        ):
+            if strat is None:
+                reasons.append(reason)
+            else:
+                results.append(PlanResult(strat, None, list(strat.metadata.get("notes", []))))
+            done += 1
+            if progress is not None:
+                progress(split * done / len(families))
 
     def one_pose_verified():
         """A first-phase strategy that leaves one pose and verifies (in rank order)."""
         unique = sorted((r for r in results if len(r.strategy.predicted.poses) == 1), key=_rank)
         return any(not opts.verify or check(r, True) for r in unique)
 
+    plan_families(first)
     if second and one_pose_verified():
         reasons.extend(f"{f}: not planned: {why_not}" for f in second)
         second = []
-    for fam, strat, reason in pool.map(
-        _family_job, [(part, ctx.device, ctx.workspace, fam, opts, here) for fam in second]
-    ):
-        if strat is None:
-            reasons.append(reason)
-        else:
-            results.append(PlanResult(strat, None, list(strat.metadata.get("notes", []))))
+    plan_families(second)
     if progress is not None:
         progress(split)
 
