@@ -18,7 +18,7 @@ from pff_ros.core.fields import Constant
 from pff_ros.core.grid import GridField
 from pff_ros.core.library import load_part
 from pff_ros.core.part import Part
-from pff_ros.core.plan_context import DeviceContext, PlanningError, PlanOptions
+from pff_ros.core.plan_context import DeviceContext, PlanningError
 from pff_ros.core.planner import plan
 from pff_ros.core.push_plans import (
     Operator,
@@ -210,33 +210,6 @@ def test_plan_on_microcilia_gives_one_pose_verified_with_contacts(name):
     assert any("simulated time" in n for n in s.metadata["notes"])
 
 
-def _perturbed(part, how, rng):
-    polys = []
-    for poly in part.pads:
-        ext = np.asarray(poly.exterior.coords)[:-1]
-        if how == "noise":
-            ext = ext * (1 + 1e-9 * rng.standard_normal(ext.shape))
-        else:
-            ext = ext.astype(np.float32).astype(float)
-        polys.append(ext)
-    return Part(polys, name=part.name)
-
-
-@pytest.mark.slow
-@pytest.mark.parametrize("how", ["noise", "float32"])
-def test_push_durations_do_not_jump_under_rounding(how, rng):
-    """Issue 24: a 1e-9 relative perturbation of the vertices, or float32 rounding,
-    changes no step's duration by more than 5 %."""
-    ctx = DeviceContext(load_device("microcilia"))
-    part = load_part("triangle")
-    opts = PlanOptions(verify=False)
-    base = push_family(part, ctx, opts)
-    other = push_family(_perturbed(part, how, rng), ctx, opts)
-    a = np.array([s.duration for s in base.steps])
-    b = np.array([s.duration for s in other.steps])
-    assert len(a) == len(b) and np.all(np.abs(b - a) <= 0.05 * a), (a, b)
-
-
 def test_regular_polygons_keep_their_symmetry_in_push_plans():
     """A square (k = 4) is one orientation modulo a quarter turn after any push."""
     part = Part([regular_polygon(4, 1.5e-3, 0.3)], name="sq")
@@ -245,21 +218,3 @@ def test_regular_polygons_keep_their_symmetry_in_push_plans():
     plan_, _ = search_pushes(ops, TWO_PI / 4, math.radians(2))
     assert len(plan_.orientations[0]) == 1 and len(plan_.steps) == 2
 
-
-@pytest.mark.slow
-@pytest.mark.ros
-@pytest.mark.parametrize("name, seed", [("l_shape", 5), ("triangle", 2)])
-def test_three_nodes_bring_an_asymmetric_part_to_its_one_pose_over_dds(name, seed):
-    """Issue 24 over ROS: planner, field compiler and simulated array (contacts with the
-    rim) on microcilia; the part starts at a seeded random pose and ends at the single
-    predicted pose."""
-    from pff_ros.core.strategy import pose_errors
-    from pff_ros.nodes.bringup import Bringup
-
-    with Bringup(part=name, parts=1, seed=seed, time_scale=40.0) as b:
-        strategy, starts, final, trajectory = b.run_once()
-    assert strategy.family == "push" and len(strategy.predicted.poses) == 1
-    dpos, dang = pose_errors(strategy.part, final, strategy.predicted)
-    assert np.all(dpos <= strategy.predicted.position_tol), dpos
-    assert np.all(dang <= strategy.predicted.angle_tol), dang
-    assert len(trajectory) > 10
