@@ -269,11 +269,29 @@ class ContactWorld:
             seg.friction = self.friction if i < rim else FENCE_FRICTION
             self.space.add(seg)
 
+    def _hull_suffices(self):
+        """Alone on its device, a part touches only walls: straight, so only its convex
+        hull can touch them, unless a fence ends inside the active area (where a
+        concavity could hook it)."""
+        ws = self.workspace
+
+        def on_edge(p):
+            x, y = p
+            inside = ws.xmin < x < ws.xmax and ws.ymin < y < ws.ymax
+            return not inside or min(x - ws.xmin, ws.xmax - x, y - ws.ymin, ws.ymax - y) < 1e-9
+
+        return self.independent and all(on_edge(a) and on_edge(b) for a, b in self.fences)
+
     def _body_pieces(self, part):
         key = id(part)
         if key not in self._pieces:
             c = part.mass.centroid
-            self._pieces[key] = [(piece - c) / self.length for piece in convex_pieces(part)]
+            if self._hull_suffices():  # one convex shape instead of a triangulation
+                ring = shapely.get_exterior_ring(shapely.convex_hull(part.geometry))
+                pieces = [np.asarray(shapely.get_coordinates(ring))[:-1]]
+            else:
+                pieces = convex_pieces(part)
+            self._pieces[key] = [(piece - c) / self.length for piece in pieces]
         return self._pieces[key]
 
     def _add_body(self, part, pose):

@@ -58,6 +58,7 @@ class GridField(Field):
         # on the grid is then that force times its area, with no moment
         first = forces[0, 0]
         self._uniform = first.copy() if np.all(forces == first) else None
+        self._whole = None
 
     @classmethod
     def sample(cls, field, origin, pitch, shape, s=None):
@@ -242,7 +243,11 @@ class GridField(Field):
         force = np.tile(self._uniform * part.mass.area, (n, 1))
         moment = np.zeros(n)
         if not on.all():
-            rest = self._cell_lift(part, poses[~on])
+            # the overhanging ones: one cell of the same force over the whole grid
+            if self._whole is None:
+                self._whole = GridField(self.origin, self.pitch * [self.cols, self.rows],
+                                        self.forces[:1, :1])
+            rest = self._whole._cell_lift(part, poses[~on])
             force[~on], moment[~on] = rest.force, rest.moment
         return Wrench(force, moment, np.zeros(n))
 
