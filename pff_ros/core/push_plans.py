@@ -56,6 +56,17 @@ SIZING_CAP_TAUS = 300.0
 NEAR_UNSTABLE = 2e-3
 
 
+def _frame(ws, angle):
+    """A push direction's frame on the workspace: unit ``d`` (the push), ``t`` (along the
+    wall ahead), the wall's coordinate along ``d`` and the workspace's span along ``t``."""
+    d = np.array([math.cos(angle), math.sin(angle)])
+    t = np.array([-d[1], d[0]])
+    corners = np.array([[ws.xmin, ws.ymin], [ws.xmax, ws.ymin], [ws.xmax, ws.ymax],
+                        [ws.xmin, ws.ymax]])
+    return d, t, float((corners @ d).max()), float((corners @ t).min()), float(
+        (corners @ t).max())
+
+
 def _segments(device: DeviceProfile):
     ws = device.workspace
     out = list(device.fences)
@@ -69,13 +80,7 @@ def wall_ahead(device: DeviceProfile, angle):
     """Is there a wall across the whole workspace at its far edge in direction ``angle``
     (rad): the rim's side, or a fence along all of that edge?  Every part pushed that way
     then ends against it."""
-    d = np.array([math.cos(angle), math.sin(angle)])
-    t = np.array([-d[1], d[0]])
-    ws = device.workspace
-    corners = np.array([[ws.xmin, ws.ymin], [ws.xmax, ws.ymin], [ws.xmax, ws.ymax],
-                        [ws.xmin, ws.ymax]])
-    ahead = (corners @ d).max()
-    lo, hi = (corners @ t).min(), (corners @ t).max()
+    d, t, ahead, lo, hi = _frame(device.workspace, angle)
     for a, b in _segments(device):
         a, b = np.asarray(a), np.asarray(b)
         if abs((b - a) @ d) > EDGE_TOL or abs(a @ d - ahead) > EDGE_TOL:
@@ -274,18 +279,13 @@ def _near_wall(part, thetas, cross, angle, ctx):
     """Body-origin poses with orientation ``thetas``, centroid ``SIZING_GAP`` radii plus
     a radius short of the wall ahead in direction ``angle``, at coordinate ``cross``
     along the wall."""
-    ws = ctx.workspace
-    d = np.array([math.cos(angle), math.sin(angle)])
-    t = np.array([-d[1], d[0]])
-    corners = np.array([[ws.xmin, ws.ymin], [ws.xmax, ws.ymax], [ws.xmin, ws.ymax],
-                        [ws.xmax, ws.ymin]])
-    ahead = (corners @ d).max()
+    d, t, ahead, _, _ = _frame(ctx.workspace, angle)
     r = part.mass.radius
     c = (ahead - r * (1.0 + SIZING_GAP)) * d[None, :] + np.asarray(cross)[:, None] * t[None, :]
     return part.pose_from_centroid(c, np.asarray(thetas))
 
 
-def _travel(part, angle, ctx, field):
+def _travel(part, pf, angle, ctx, field):
     """Longest time (s) the part crosses the device under a push before the sample's
     starts would meet the wall: a uniform field turns no part, so this adds to every
     start's time at the wall."""
@@ -293,7 +293,6 @@ def _travel(part, angle, ctx, field):
     d = np.array([abs(math.cos(angle)), abs(math.sin(angle))])
     extent = float(d @ np.array([ws.xmax - ws.xmin, ws.ymax - ws.ymin]))
     r = part.mass.radius
-    pf = push_function(part)
     speed = r / characteristic_time(field, part, ctx.dynamics)
     return max(0.0, extent - float(pf.heights.min()) - r * (1.0 + SIZING_GAP)) / speed
 
@@ -302,15 +301,7 @@ def _travel(part, angle, ctx, field):
 class PushSizing:
     durations: list
     worst: list  # per step, longest time any sampled start needed (s, before the margin)
-    final: np.ndarray  # the sample's poses at the end
-    orientations: list  # per step, the sampled orientations (rad) the push left
-
-
-def _wall_span(angle, ws):
-    t = np.array([-math.sin(angle), math.cos(angle)])
-    corners = np.array([[ws.xmin, ws.ymin], [ws.xmax, ws.ymax], [ws.xmin, ws.ymax],
-                        [ws.xmax, ws.ymin]])
-    return t, (corners @ t).min(), (corners @ t).max()
+    orientations: list  # per step, the sampled orientations (rad) the step left
 
 
 def _sample_states(part, poses, opts, rng):
@@ -325,14 +316,14 @@ def _sample_states(part, poses, opts, rng):
     return poses[np.array(pick, dtype=int)]
 
 
-def size_pushes(part, plan_: PushPlan, realised, ctx, opts, share, rng):
+def size_pushes(part, pf, plan_: PushPlan, realised, ctx, opts, share, rng):
     """Durations of the steps by contact simulation.  The first step from
     ``SIZING_STARTS`` uniformly random starts (a first push: at the wall, plus starts 2
     mrad off every basin boundary, reported as the worst case), sized for ``share`` of
     them; each later step from samples of the states the previous one left (a push: at
     the new wall), sized for all.  A push adds the time to cross the device, which a
-    uniform field spends without turning the part; then the margin."""
-    pf = push_function(part)
+    uniform field spends without turning the part; then the margin.  ``pf``: the part's
+    push function."""
     ws = ctx.workspace
     r = part.mass.radius
     durations, worst, orients = [], [], []
@@ -340,7 +331,7 @@ def size_pushes(part, plan_: PushPlan, realised, ctx, opts, share, rng):
     for i, (op, fld) in enumerate(zip(plan_.steps, realised)):
         typical = None
         if op.kind == "push":
-            t, lo, hi = _wall_span(op.angle, ws)
+            _, t, _, lo, hi = _frame(ws, op.angle)
             if poses is None:
                 n = SIZING_STARTS
                 th = np.concatenate([
@@ -353,7 +344,7 @@ def size_pushes(part, plan_: PushPlan, realised, ctx, opts, share, rng):
                 prev = _sample_states(part, poses, opts, rng)
                 th, cross = prev[:, 2], part.centroid_world(prev) @ t
             starts = _near_wall(part, th, cross, op.angle, ctx)
-            extra = _travel(part, op.angle, ctx, fld)
+            extra = _travel(part, pf, op.angle, ctx, fld)
         else:
             starts = (ws.random_starts(part, SIZING_STARTS, rng) if poses is None
                       else _sample_states(part, poses, opts, rng))
@@ -376,7 +367,7 @@ def size_pushes(part, plan_: PushPlan, realised, ctx, opts, share, rng):
         worst.append(float(times.max()) + extra)
         poses = res.final[typical]
         orients.append(poses[:, 2])
-    return PushSizing(durations, worst, poses, orients)
+    return PushSizing(durations, worst, orients)
 
 
 def _grid_report(part, fields, durations, predicted, ctx, opts):
@@ -445,7 +436,7 @@ def push_family(part: Part, ctx: DeviceContext, opts=PlanOptions()):
     fields, realised = ctx.realise(wanted)
     share = opts.success_share
     rng = np.random.default_rng(opts.seed + 104729)
-    sizing = size_pushes(part, plan_, realised, ctx, opts, share, rng)
+    sizing = size_pushes(part, pf, plan_, realised, ctx, opts, share, rng)
     pos_tol, ang_tol = plan_tolerances(part, opts)
     # the prediction: the whole plan, as sized, from random starts (the sizing sample
     # starts each push at its wall; a corner remembers how the part came in)
