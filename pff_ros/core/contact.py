@@ -40,10 +40,6 @@ SKIN = 0.02
 #: motion over a tick is the implicit integrator's (accurate at any tick); contacts are
 #: resolved in the tick's sub-steps.
 TICK_TAUS = 0.2
-#: Longest tick of a driver's :meth:`ContactWorld.advance_in_ticks`, in characteristic
-#: times (an array node ticks at up to 0.25 s of simulated time): the contact engine's
-#: own rule, so that the node moves parts as the planner's contact runs predict.
-NODE_TICK_TAUS = TICK_TAUS
 #: Fraction of a penetration left after one sub-step (pymunk's collision bias, per step).
 BIAS_REMAINING = 0.1
 #: Coulomb friction of a fence (a smooth rail) against parts.
@@ -423,14 +419,15 @@ class ContactWorld:
             targets[idx] = st.y
         self._move(cents, thetas, targets, field, dt)
 
-    def advance_in_ticks(self, field, dt, s=None, max_taus=NODE_TICK_TAUS):
-        """Advance ``dt`` seconds in ticks of at most ``max_taus`` characteristic times of
-        the fastest part: how a driver whose own period is longer (an array node ticking
-        at its rate) stays accurate.  A part pressed on a wall in ticks of 2.6
-        characteristic times rattles against it and can end in the wrong basin."""
+    def advance_in_ticks(self, field, dt, s=None):
+        """Advance ``dt`` seconds in ticks of at most ``TICK_TAUS`` characteristic times
+        of the fastest part, the rule the planner's contact runs keep: how a driver whose
+        own period is longer (an array node ticks at up to 0.25 s) moves parts as they
+        predict.  A part pressed on a wall in ticks of 2.6 characteristic times rattles
+        against it and can end in the wrong basin; in ticks of one it ended 0.1 mm off."""
         taus = [characteristic_time(field, p, self.dynamics) for p, _ in self._types.values()]
         taus = [t for t in taus if math.isfinite(t)] if field is not None else []
-        n = max(1, int(math.ceil(dt / (max_taus * min(taus))))) if taus else 1
+        n = max(1, int(math.ceil(dt / (TICK_TAUS * min(taus))))) if taus else 1
         for _ in range(n):
             self.advance(field, dt / n, s)
 
