@@ -126,6 +126,9 @@ class SimulationResult:
     capped : bool
         True when the run stopped at the iteration cap (``MAX_ITERATIONS``) before every
         member reached its end time: the poses are then where the parts had got to.
+    arrival_times : ndarray (P,) or None
+        With ``arrival_band``: time (s) from which each part stays within the band of its
+        final pose (0 for a part that starts inside it).
     """
 
     final: np.ndarray
@@ -135,6 +138,7 @@ class SimulationResult:
     trajectories: list = dc_field(default_factory=list)
     steps: int = 0
     capped: bool = False
+    arrival_times: np.ndarray | None = None
 
 
 def characteristic_time(field: Field, part: Part, dynamics: Dynamics) -> float:
@@ -338,6 +342,11 @@ class DriveStats:
     capped: bool = False
 
 
+#: Longest stride of one integration step of :func:`simulate`, in part radii (positions)
+#: and radians (angles), at the velocity the step starts with.
+MAX_MOVE = 0.25
+
+
 def drive(
     stepper,
     rhs,
@@ -354,6 +363,7 @@ def drive(
     h_max,
     on_accept=None,
     max_iterations=MAX_ITERATIONS,
+    max_move=None,
 ) -> DriveStats:
     """The one adaptive step-size loop: advance the ``active`` members of ``y`` (rows
     ``[cx, cy, theta]``, updated in place with ``t``, ``f = rhs(y, t)`` and ``h``) until
@@ -361,7 +371,11 @@ def drive(
 
     The error norm is the largest component of ``|err / scale|`` over ``tol``; a step is
     accepted below 1 or at the minimum step; the new size is ``0.9 norm^(-1/(order+1))``
-    times the old, clipped to [0.2, 5] and to [h_min, h_max].
+    times the old, clipped to [0.2, 5] and to [h_min, h_max].  ``max_move`` (in
+    ``scale`` units) also bounds each step by the distance the current velocity ``f``
+    would cover: the fields are discontinuous (a squeeze line, pixel edges), and a step
+    that carries a part across one in a single stride can meet the error test by luck
+    and turn the part the wrong way (3 of 2,000 trapezoids under a squeeze did).
     """
     stats = DriveStats()
     t_end = np.broadcast_to(np.asarray(t_end, dtype=float), t.shape)
@@ -374,6 +388,9 @@ def drive(
         idx = np.flatnonzero(active)
         ti = t[idx]
         hi = np.minimum(h[idx], t_end[idx] - ti)
+        if max_move is not None:
+            speed = np.abs(f[idx] / scale).max(axis=1)
+            hi = np.minimum(hi, np.maximum(max_move / np.maximum(speed, 1e-300), h_min))
         ynew, err, fnew = stepper.step(rhs, idx, y[idx], ti, hi, f[idx])
         norm = np.abs(err / scale).max(axis=1) / tol
         finite = np.all(np.isfinite(ynew), axis=1) & np.isfinite(norm)
@@ -408,6 +425,7 @@ def simulate(
     stop_when_settled=None,
     progress=None,
     max_iterations=MAX_ITERATIONS,
+    arrival_band=None,
 ):
     """Batch-simulate parts from many start poses under one field.
 
@@ -430,6 +448,11 @@ def simulate(
         ``progress(fraction_done)`` after each accepted batch step.
     max_iterations : int
         Iteration cap; reaching it sets ``capped`` in the result.
+    arrival_band : (float, float), optional
+        ``(position m, angle rad)``: also report, per part, the time from which its
+        centroid and orientation stay within these distances of where the run leaves
+        them (``arrival_times``): when the pose is as good as final, which a part that
+        creeps or is still slow within the band reaches long before it settles.
 
     Returns
     -------
@@ -463,9 +486,12 @@ def simulate(
     tracker = SettleTracker(f, r, speed_tol, dwell, settle.distance_tol, scale)
     active = np.ones(n, dtype=bool) if t_end > 0 else np.zeros(n, dtype=bool)
     trajectories = [[np.array([0.0, *starts[i]])] for i in range(n)] if record else []
+    visits = [(np.arange(n), np.zeros(n), y.copy())] if arrival_band is not None else []
 
     def on_accept(acc):
         done = tracker.update(acc, t[acc], f[acc], stepper)
+        if arrival_band is not None:
+            visits.append((acc.copy(), t[acc].copy(), y[acc].copy()))
         if record:
             poses_now = part.pose_from_centroid(y[acc, :2], y[acc, 2])
             for j, i in enumerate(acc):
@@ -492,12 +518,14 @@ def simulate(
         h_max=h_max,
         on_accept=on_accept,
         max_iterations=max_iterations,
+        max_move=MAX_MOVE,
     )
     final = part.pose_from_centroid(y[:, :2], y[:, 2]) if n else np.zeros((0, 3))
     settled, settle_times = tracker.finish(t)
     final = final.copy()
     final[:, 2] = wrap_angle(final[:, 2])
     trajs = [np.vstack(tr) for tr in trajectories] if record else []
+    arrivals = _arrival_times(visits, y, arrival_band) if arrival_band is not None else None
     return SimulationResult(
         final=final,
         settled=settled,
@@ -506,7 +534,25 @@ def simulate(
         trajectories=trajs,
         steps=stats.steps,
         capped=stats.capped,
+        arrival_times=arrivals,
     )
+
+
+def _arrival_times(visits, y_end, band):
+    """Per member, the first visited time after which every visited state lies within
+    ``band = (position, angle)`` of the member's end state ``y_end`` (centroid, theta)."""
+    idx = np.concatenate([v[0] for v in visits])
+    times = np.concatenate([v[1] for v in visits])
+    ys = np.concatenate([v[2] for v in visits])
+    d = ys - y_end[idx]
+    outside = (np.hypot(d[:, 0], d[:, 1]) > band[0]) | (np.abs(d[:, 2]) > band[1])
+    n = len(y_end)
+    last_out = np.full(n, -np.inf)
+    np.maximum.at(last_out, idx[outside], times[outside])
+    later = times > last_out[idx]
+    arrival = np.full(n, np.inf)
+    np.minimum.at(arrival, idx[later], times[later])
+    return np.where(np.isfinite(arrival), arrival, times.max(initial=0.0))
 
 
 class Stepper:
@@ -553,15 +599,18 @@ class Stepper:
         p[:, 2] = wrap_angle(p[:, 2])
         return p
 
-    def advance(self, field: Field | None, dt, s=None) -> DriveStats:
+    def advance(self, field: Field | None, dt, s=None, invalidate=True) -> DriveStats:
         """Move every part ``dt`` seconds under ``field`` (None: nothing moves); returns
-        the tick's :class:`DriveStats` (``capped`` when the iteration cap stopped it)."""
+        the tick's :class:`DriveStats` (``capped`` when the iteration cap stopped it).
+        ``invalidate=False`` keeps the Jacobians across a change of field (the frames of
+        a duty cycle: the W-method stays stable and of order 2 with any Jacobian)."""
         n = len(self.y)
         if field is None or dt <= 0 or not n:
             return DriveStats()
         rhs = FieldRHS(field, self.part, self.dynamics, s=s)
         if field is not self._field:
-            self.stepper.invalidate()
+            if invalidate:
+                self.stepper.invalidate()
             self._field = field
         tau = characteristic_time(field, self.part, self.dynamics)
         if not math.isfinite(tau):
