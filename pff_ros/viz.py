@@ -304,6 +304,8 @@ def plot_command_map(compiled, path):
         raise ValueError("a command map needs an actuator array device")
     shape, labels = dev.unit_shape()
     cmd = np.asarray(compiled.command)
+    if cmd.ndim == len(shape) + 1:  # a duty cycle: the share of frames each actuator is on
+        cmd = cmd.mean(axis=0)
     if dev.control == "row":
         cmd = np.broadcast_to(cmd[:, None, :], (dev.rows, dev.cols, cmd.shape[-1]))
     elif dev.control == "column":

@@ -110,12 +110,13 @@ def test_execute_waits_for_a_strategy_still_compiling_and_fails_on_its_refusal(r
         assert ex.success and ex.message.startswith(f"executing {steps} steps"), ex.message
         assert p.wait_for(lambda: any(a["strategy_id"] == strategy_id(text) for a in acks), 10.0)
     bad = json.loads(squeeze_strategy(steps=2))
-    bad["steps"][0]["field"] = {"type": "radial", "center": [0, 0], "magnitude": 1.0}
+    squeeze = {"type": "squeeze", "angle": 0.0, "through": [0.0, 0.0], "magnitude": 1.0}
+    bad["steps"][0]["field"] = {"type": "morph", "from": squeeze, "to": {**squeeze, "angle": 1.0}}
     text = json.dumps(bad)
     assert p.call(Trigger, "/pff_field_compiler/abort").success
     pub.publish(String(data=text))
     ex = p.call(Trigger, "/pff_field_compiler/execute")
-    assert not ex.success and "refused" in ex.message and "radial" in ex.message, ex.message
+    assert not ex.success and "refused" in ex.message and "morph" in ex.message, ex.message
     assert p.wait_for(lambda: any(a["strategy_id"] == strategy_id(text)
                                   and a["result"] == "refused" for a in acks), 10.0)
 

@@ -1,5 +1,6 @@
 """Device profiles, the field compiler, command encoding and manipulation grammars."""
 
+import dataclasses
 import math
 
 import numpy as np
@@ -86,8 +87,12 @@ def test_microcilia_realises_axis_and_diagonal_squeezes_and_coarse_radial_exactl
 
 
 def test_arbitrary_squeeze_on_a_binary_array_is_refused_or_approximated():
-    mc = load_device("microcilia")
+    # microcilia cycles its actuators for magnitude (test_duty_cycle.py); without that, a
+    # binary array refuses what needs finer magnitude, or approximates it when asked
+    cycling = load_device("microcilia")
+    mc = dataclasses.replace(cycling, duty_cycle_frames=0)
     field = Squeeze(math.radians(30.0))
+    assert compile_field(field, cycling).command.shape == (8, 16, 16, 4)
     with pytest.raises(
         NotRealisableError,
         match="squeeze field at 30.0 deg needs finer magnitude control; microcilia is binary",

@@ -156,16 +156,16 @@ def test_bad_strategies_are_rejected_and_the_compiler_keeps_serving(rig):
     w.strategy_pub.publish(String(data=json.dumps(bad)))
     assert w.wait_diag("pff_field_compiler", "steps[0].field")
     unrealisable = json.loads(good.message)
-    unrealisable["steps"][0]["field"] = {"type": "radial", "center": [0, 0], "magnitude": 1.0}
+    squeeze = {"type": "squeeze", "angle": 0.0, "through": [0.0, 0.0], "magnitude": 1.0}
+    unrealisable["steps"][0]["field"] = {"type": "morph", "from": squeeze,
+                                         "to": {**squeeze, "angle": 1.0}}
     w.strategy_pub.publish(String(data=json.dumps(unrealisable)))
-    assert w.wait_diag(
-        "pff_field_compiler", "radial field needs finer magnitude control; microcilia is binary"
-    )
+    assert w.wait_diag("pff_field_compiler", "microcilia cannot stream a morph step exactly")
     assert b.client.status["family"] == family  # the previous good strategy stays loaded
     # ... but execute never runs it in place of the newest, which was refused
     ex = w.call(Trigger, "/pff_field_compiler/execute")
     assert not ex.success and "the newest strategy was refused: " in ex.message
-    assert "finer magnitude control" in ex.message
+    assert "cannot stream a morph step" in ex.message
     w.strategy_pub.publish(String(data=good.message))  # sent again, it runs
     assert w.call(Trigger, "/pff_field_compiler/execute").success
 
@@ -416,14 +416,14 @@ def test_array_runs_the_feeder_layout_from_one_command():
     carried to the outlet end (microcilia has a rim there, so they stop at it) and arrive
     in the feeder's outlet orientation."""
     from pff_ros.core.batch import plan_feeder
-    from pff_ros.core.compiler import compile_field
+    from pff_ros.core.compiler import compile_field, single_command
     from pff_ros.core.devices import load_device
     from pff_ros.core.library import load_part
     from pff_ros.nodes.common import command_to_msg
 
     dev = load_device("microcilia")
     fp = plan_feeder(load_part("chip_4x2mm"), dev)
-    c = compile_field(fp.field, dev, nearest=True)
+    c = compile_field(fp.field, single_command(dev), nearest=True)  # one command, no cycle
     shape, labels = dev.unit_shape()
     starts = [-7.5e-3, -6e-3, 0.4, -7.5e-3, 6e-3, 1.1]
     with Bringup(parts=2, seed=1, start_poses=starts, time_scale=20.0,

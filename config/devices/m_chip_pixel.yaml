@@ -13,6 +13,7 @@ control: pixel
 directions: [[1, 0], [0, 1], [-1, 0], [0, -1]]
 direction_names: ["+x", "+y", "-x", "-y"]
 magnitude: {mode: binary}
+duty_cycle: {frames: 8}      # magnitude by duty cycle: each actuator on for k of 8 frames (msg_docs/devices.md)
 force_per_area: 231.0         # 10 uN per actuator over a 180 x 240 um pixel, N/m^2
 update_rate_hz: 100
 dynamics: {translational_mobility: 0.0000433, rotational_mobility: 0.0000433}  # ~10 mm/s at full force

@@ -12,6 +12,7 @@ control: pixel
 directions: [[1, 0], [0, 1], [-1, 0], [0, -1]]
 direction_names: ["+x", "+y", "-x", "-y"]
 magnitude: {mode: binary}
+duty_cycle: {frames: 8}      # magnitude by duty cycle: each actuator on for k of 8 frames (msg_docs/devices.md)
 force_per_area: 1.0           # N/m^2 of one fully-on actuator direction (nominal)
 update_rate_hz: 50
 dynamics: {translational_mobility: 0.01, rotational_mobility: 0.01}

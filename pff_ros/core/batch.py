@@ -16,7 +16,7 @@ from dataclasses import field as dc_field
 
 import numpy as np
 
-from .compiler import NotRealisableError, compile_field, realise_exactly
+from .compiler import NotRealisableError, compile_field, realise_exactly, single_command
 from .contact import TICK_TAUS, ContactWorld, advance_together, random_drop
 from .devices import DeviceProfile, Workspace, load_device
 from .dynamics import PLANNING_SETTLE, characteristic_time, simulate
@@ -206,8 +206,8 @@ def plan_batch(
     opts = options or PlanOptions()
     dev = device if isinstance(device, DeviceProfile) else load_device(device)
     trap = plan_trap_array(part, dev)
-    if single is None:
-        single = plan(part, device=dev, options=opts, progress=progress).strategy
+    if single is None:  # tiled over the cells, each step must be one command
+        single = plan(part, device=single_command(dev), options=opts, progress=progress).strategy
     if single.predicted is None:
         raise PlanningError("batch: the single-part strategy has no prediction")
     centre = DeviceContext(dev).centre
@@ -221,7 +221,7 @@ def plan_batch(
         for s in single.steps
     ]
     try:
-        fields, realised = realise_exactly(dev, [trap.field, *tiled])
+        fields, realised = realise_exactly(single_command(dev), [trap.field, *tiled])
     except NotRealisableError as exc:
         raise PlanningError(
             f"batch: {dev.name} cannot realise the tiled strategy: {exc}"
@@ -368,7 +368,7 @@ def batch_plan_from_strategy(strategy: Strategy) -> BatchPlan:
     trap_field = strategy.steps[0].field
     k = int(round(float(trap_field.cell[0] / dev.pitch[0]))) if dev.kind == "array" else 0
     try:
-        _, realised = realise_exactly(dev, [s.field for s in strategy.steps])
+        _, realised = realise_exactly(single_command(dev), [s.field for s in strategy.steps])
     except NotRealisableError as exc:
         raise ValueError(f"{dev.name} cannot realise the batch strategy: {exc}") from None
     cap = strategy.metadata.get("capacity")
@@ -674,9 +674,9 @@ def _plan_feeder(part, device, options, transport):
     ]
     if dev.kind != "ideal":
         try:
-            compiled = compile_field(field, dev)
+            compiled = compile_field(field, single_command(dev))
         except NotRealisableError:
-            compiled = compile_field(field, dev, nearest=True)
+            compiled = compile_field(field, single_command(dev), nearest=True)
         exact = compiled.exact
         realised = compiled.realised
         if not exact:

@@ -18,6 +18,7 @@ equilibria, with speeds multiplied by ``scale``.  ``allow_scale=False`` forbids 
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from dataclasses import field as dc_field
@@ -75,7 +76,8 @@ class CompiledField:
         over the device area, for parts of ``part_radius``."""
         from .analysis import analyse
 
-        return analyse(self.realised, self.device.workspace, part_radius, s=s)
+        field = getattr(self.realised, "average", self.realised)  # a duty cycle: its mean
+        return analyse(field, self.device.workspace, part_radius, s=s)
 
     def summary(self):
         return {
@@ -390,6 +392,8 @@ def compile_field(
         if on_levels(coef / top) or top > 1.0 + 1e-12:
             scale = 1.0 / top
     scaled = coef * scale
+    if device.duty_cycle_frames and not reasons and not on_levels(scaled):
+        return _compile_duty_cycle(field, device, ref, scale, scaled, unit_target, samples)
     if not on_levels(scaled):
         mode = "binary" if device.magnitude_mode == "binary" else f"{device.levels}-level"
         reasons.append(
@@ -443,6 +447,69 @@ def compile_field(
     if reasons:
         errors["approximations"] = reasons
     return CompiledField(device, field, command, labels, grid, scale, exact, bool(reasons), errors)
+
+
+def _compile_duty_cycle(field, device, ref, scale, scaled, unit_target, samples):
+    """A field that needs finer magnitude than a binary pixel array has, as a repeating
+    sequence of ``device.duty_cycle_frames`` frames (:mod:`~pff_ros.core.duty`): each
+    actuator on for the rounded share of the frames its coefficient asks for."""
+    from .duty import duty_cycle_from_levels, ripple
+
+    n = device.duty_cycle_frames
+    ideal_scaled = scale * field if scale != 1.0 else field
+    poses = _reference_poses(device, ref)
+    best = None
+    for diffuse in (False, True):
+        share = np.clip(scaled, 0.0, 1.0)
+        q = np.round(share * n) / n if not diffuse else _diffused(share, n)
+        grid = _realised_grid(device, q)
+        ferr, merr = _lifted_errors(ideal_scaled, grid, ref, poses)
+        if best is None or ferr < best[2]:
+            best = (q, grid, ferr, merr, diffuse)
+    q, grid, ferr, merr, diffuse = best
+    cycle, frames = duty_cycle_from_levels(device, np.round(q * n).astype(np.int64), n)
+    ripple_m, ripple_rad = ripple(cycle, ref, poses, device.dynamics)
+    real_cells = (q @ device.directions) * device.force_per_area
+    diff = np.hypot(*np.moveaxis(real_cells - scale * unit_target * device.force_per_area, -1, 0))
+    if samples is None:
+        vdiff = grid.forces - ideal_scaled(grid.cell_centres(), None)
+    else:
+        vdiff = grid.forces[:, None, :, None, :] - scale * samples
+    vec2 = np.einsum("...i,...i->...", vdiff, vdiff)
+    fpa = device.force_per_area
+    shape, labels = device.frames_shape(n)
+    errors = {
+        "realisation_rms": float(np.sqrt((diff**2).mean())),
+        "realisation_max": float(diff.max()),
+        "rms_vector_error": float(np.sqrt(vec2.mean())),
+        "max_vector_error": float(np.sqrt(vec2.max())),
+        "relative_rms": float(np.sqrt(vec2.mean()) / fpa),
+        "lifted_force_error": ferr,
+        "lifted_moment_error": merr,
+        "error_diffusion": bool(diffuse),
+        "reference_part": ref.name,
+        "duty_cycle": {
+            "frames": n,
+            "frame_s": cycle.frame_s,
+            "period_s": cycle.period_s,
+            "ripple_m": ripple_m,
+            "ripple_rad": ripple_rad,
+        },
+    }
+    return CompiledField(device, field, frames.reshape(shape), labels, cycle, scale,
+                         False, False, errors)
+
+
+def _diffused(share, n):
+    """Shares rounded to multiples of ``1 / n``, the rounding error carried along the
+    columns (vectorised over rows and directions)."""
+    out = np.empty_like(share)
+    carry = np.zeros(share.shape[:1] + share.shape[2:])
+    for j in range(share.shape[1]):
+        want = np.clip(share[:, j] + carry, 0.0, 1.0)
+        out[:, j] = np.round(want * n) / n
+        carry = want - out[:, j]
+    return out
 
 
 def _compile_plate(field, device, s, nearest):
@@ -521,9 +588,25 @@ def morph_refusal(device: DeviceProfile):
     )
 
 
-def realise_exactly(device: DeviceProfile, fields):
+def single_command(device: DeviceProfile) -> DeviceProfile:
+    """``device`` commanding one frame per field (no duty cycle): what tiled batch
+    strategies and the squeeze family's exact angles are planned on."""
+    return dataclasses.replace(device, duty_cycle_frames=0) if device.duty_cycle_frames \
+        else device
+
+
+#: Relative rms vector error (realised grid against the ideal field over the array) below
+#: which a realisation counts as faithful: the grid is the field.
+FAITHFUL_RMS = 1e-9
+
+
+def realise_exactly(device: DeviceProfile, fields, planning=False):
     """``(strategy_fields, realised_fields)``: the multiple of each field that ``device``
-    realises exactly, and what it produces.
+    realises exactly, and what it produces (a :class:`~pff_ros.core.duty.DutyCycle`
+    where it cycles binary actuators for magnitude).  For ``planning``, a duty cycle
+    stands for its time average, and a field the grid reproduces faithfully on a walled
+    device (a squeeze along pixel edges: parts never leave the grid) for itself: its
+    closed-form lift is 2-4 times as fast as the cell sum and agrees with it to rounding.
 
     Raises
     ------
@@ -548,7 +631,10 @@ def realise_exactly(device: DeviceProfile, fields):
             continue
         c = compile_field(f, device)
         out.append(f if c.scale == 1.0 else c.scale * f)
-        real.append(c.realised)
+        faithful = (planning and c.exact and device.boundary == "wall"
+                    and c.errors.get("relative_rms", 1.0) <= FAITHFUL_RMS)
+        duty = planning and "duty_cycle" in c.errors
+        real.append(out[-1] if faithful else c.realised.average if duty else c.realised)
     return out, real
 
 
@@ -601,8 +687,16 @@ def decode_command(layout, data, expected_labels, expected_shape):
 
 
 def realised_from_command(device: DeviceProfile, command):
-    """The field a device produces from a command tensor (what the array driver applies)."""
+    """The field a device produces from a command tensor (what the array driver applies);
+    a tensor with one more leading axis than the device's unit shape is a duty cycle of
+    frames (a :class:`~pff_ros.core.duty.DutyCycle`)."""
     command = np.asarray(command, dtype=float)
+    if device.is_array and command.ndim == len(device.unit_shape()[0]) + 1:
+        from .duty import DutyCycle
+
+        frames = [realised_from_command(device, c) for c in command]
+        average = realised_from_command(device, command.mean(axis=0))
+        return DutyCycle(frames, 1.0 / device.update_rate_hz, average)
     if device.kind == "plate":
         i = int(np.argmax(command)) if command.size else 0
         return None if not command.size or command[i] <= 0 else device.vocabulary[i].field

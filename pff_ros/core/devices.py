@@ -154,6 +154,7 @@ class DeviceProfile:
     vocabulary: tuple = dc_field(default_factory=tuple)
     boundary: str = "open"
     fences: tuple = ()  # ((x0, y0), (x1, y1)) segments, m: rails bolted on the device
+    duty_cycle_frames: int = 0  # binary pixel arrays: frames per duty-cycle period (0: off)
     min_part_size: float = 0.0
     scale_hint: str = ""
 
@@ -185,6 +186,11 @@ class DeviceProfile:
         k = np.round((np.asarray(point) - self.origin) / self.pitch)
         k = np.clip(k, 0, [self.cols, self.rows])
         return self.origin + k * self.pitch
+
+    def frames_shape(self, n_frames):
+        """Shape and labels of a duty-cycled command: ``n_frames`` commands in a row."""
+        shape, labels = self.unit_shape()
+        return (int(n_frames), *shape), ("frame", *labels)
 
     def unit_shape(self):
         """Shape of the command tensor (control units x directions) and its labels."""
@@ -287,6 +293,21 @@ def parse_device(data, where="device") -> DeviceProfile:
         fences = fence_segments(data.get("fences", []))
     except (TypeError, ValueError) as exc:
         raise ValueError(f"{where}.fences: {exc}") from None
+    duty = data.get("duty_cycle")
+    frames = 0
+    if duty is not None:
+        if not isinstance(duty, dict):
+            raise ValueError(f"{where}.duty_cycle: expected a mapping {{frames: N}}")
+        if kind != "array" or control != "pixel" or mode != "binary":
+            raise ValueError(f"{where}.duty_cycle: only binary pixel-controlled arrays cycle "
+                             "their actuators for magnitude")
+        from .duty import DEFAULT_FRAMES, MAX_FRAMES
+
+        frames = duty.get("frames", DEFAULT_FRAMES)
+        whole = isinstance(frames, int) and not isinstance(frames, bool)
+        if not whole or not 2 <= frames <= MAX_FRAMES:
+            raise ValueError(f"{where}.duty_cycle.frames: an integer from 2 to {MAX_FRAMES}, "
+                             f"got {frames!r}")
     scale = data.get("part_scale", {})
     if not isinstance(scale, dict):
         raise ValueError(f"{where}.part_scale: expected a mapping {{min_size: m, hint: text}}")
@@ -310,6 +331,7 @@ def parse_device(data, where="device") -> DeviceProfile:
         levels=levels,
         boundary=boundary,
         fences=fences,
+        duty_cycle_frames=frames,
     )
     if kind == "array":
         pitch = np.array(

@@ -11,6 +11,7 @@ import numpy as np
 
 from .compiler import NotRealisableError, compile_field, morph_refusal, realise_exactly
 from .devices import DeviceProfile, Workspace, load_device
+from .duty import DutyCycle, run_frames
 from .dynamics import DEFAULT_SETTLE, SettleRule, simulate
 from .part import display_degrees
 from .strategy import Strategy
@@ -110,7 +111,8 @@ def execute(
 
         results = run_independent(
             strategy.part, poses,
-            [s.field for s in strategy.steps] if fields is None else fields,
+            [s.field for s in strategy.steps] if fields is None
+            else [f.average if isinstance(f, DutyCycle) else f for f in fields],
             [s.duration for s in strategy.steps], walled.workspace, walled.boundary,
             strategy.dynamics, walled.fences, record=record, progress=progress,
         )
@@ -120,6 +122,12 @@ def execute(
     for i, step in enumerate(strategy.steps):
         fld = step.field if fields is None else fields[i]
         cb = None if progress is None else (lambda f, i=i: progress((i + f) / n_steps))
+        if isinstance(fld, DutyCycle):  # the actual frames, not their average
+            res = run_frames(fld, strategy.part, poses, step.duration, strategy.dynamics,
+                             record=record)
+            results.append(res)
+            poses = res.final
+            continue
         res = simulate(
             fld,
             strategy.part,
@@ -200,6 +208,10 @@ class CompiledStrategy:
     def command(self, i, t):
         """Command tensor and realised field of step ``i`` at time ``t`` into the run."""
         kind, c = self.steps[i]
+        if kind == "static" and isinstance(c.realised, DutyCycle):
+            # the frame due now; the array applies the frames as they come, at the rate
+            # the compiler sends them (duty_frame_s)
+            return c.command[c.realised.frame_at(t - self.starts[i])], c.realised
         if kind == "static":
             return c.command, c.realised
         s = (t - self.starts[i]) / self.strategy.steps[i].duration
@@ -207,6 +219,13 @@ class CompiledStrategy:
             self.strategy.steps[i].field, self.device, s=float(np.clip(s, 0, 1)), nearest=True
         )
         return compiled.command, compiled.realised
+
+    def duty_frame_s(self, i):
+        """Frame length (s) of step ``i`` when the device plays it as a duty cycle (the
+        compiler must then send a command every frame), else None."""
+        kind, c = self.steps[i]
+        return c.realised.frame_s if kind == "static" and isinstance(c.realised, DutyCycle) \
+            else None
 
     def analyses(self):
         """The field analysis (potential, Lemma 4) of what the device realises, per static step."""

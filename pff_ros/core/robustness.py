@@ -162,6 +162,7 @@ def _faulty_fields(strategy, fields, device, unc, rng):
                 cmd[u < unc.dead_fraction] = 0.0
                 cmd[(u >= unc.dead_fraction) & (u < unc.dead_fraction + unc.stuck_fraction)] = 1.0
             grid = realised_from_command(device, cmd)
+            grid = getattr(grid, "average", grid)  # a duty cycle: its time average
             g = scale * grid if scale != 1.0 else grid
             if angle:
                 g = RotatedField(g, angle, centre)

@@ -107,7 +107,7 @@ class FieldCompilerNode(Node):
         self.create_service(Trigger, "~/execute", self._on_execute,
                             callback_group=ReentrantCallbackGroup())
         self.create_service(Trigger, "~/abort", self._on_abort)
-        self.boundary = None
+        self.boundary = self.frames = None
         self.timer = self.create_timer(1.0 / g("heartbeat_hz").value, self._tick)
         self.create_timer(1.0, self.diag.publish)
         # the array is watched on the steady clock: with sim time, a dead array also stops
@@ -328,9 +328,11 @@ class FieldCompilerNode(Node):
             self.cmd_pub.publish(command_to_msg(np.zeros(shape), labels))
 
     def _cancel_boundary(self):
-        if self.boundary is not None:
-            self.destroy_timer(self.boundary)
-            self.boundary = None
+        """Drop the timers of the running step: its end, and its frames."""
+        for timer in (self.boundary, self.frames):
+            if timer is not None:
+                self.destroy_timer(timer)
+        self.boundary = self.frames = None
 
     def _on_boundary(self):
         self._cancel_boundary()
@@ -377,12 +379,16 @@ class FieldCompilerNode(Node):
         self.cmd_pub.publish(command_to_msg(np.asarray(tick.command).reshape(shape), labels))
         if tick.new_step:
             stamp = self.get_clock().now().to_msg()
-            self.marker_pub.publish(field_markers(tick.realised, self.device, self.frame_id,
+            shown = getattr(tick.realised, "average", tick.realised)  # a duty cycle's mean
+            self.marker_pub.publish(field_markers(shown, self.device, self.frame_id,
                                                   self.marker_stride, stamp))
             self.get_logger().info(f"step {tick.step + 1}/{len(self.loaded.steps)}")
             # a one-shot timer at the step's end switches exactly there, whatever the heartbeat
             self._cancel_boundary()
             self.boundary = self.create_timer(max(tick.boundary_in, 1e-6), self._on_boundary)
+            frame_s = self.run.compiled.duty_frame_s(tick.step)
+            if frame_s:  # a duty cycle: one command per frame, at the device's update rate
+                self.frames = self.create_timer(frame_s, self._tick)
         self._publish_status(tick.t, tick.step)
 
     def _publish_status(self, t=None, i=None):
