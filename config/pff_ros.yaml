@@ -7,7 +7,7 @@ pff_planner:
   ros__parameters:
     family: auto                # auto | squeeze | radial | elliptic | ufo | grammar
     goal: pose                  # pose | orientation (row-controlled arrays: the best partial pose)
-    min_clearance: 0.0          # deg of orientation error squeeze plans must tolerate; 0 = the most of the shortest plans
+    min_clearance: 2.0          # deg of orientation error plans keep where two extra steps buy it; 0 = the shortest plan
     verify: true
     trials: 200
     seed: 0

@@ -202,7 +202,11 @@ def cmd_plan(args):
         trials=args.trials,
         seed=args.seed,
         goal=args.goal,
-        min_clearance=None if args.min_clearance is None else math.radians(args.min_clearance),
+        **(
+            {}
+            if args.min_clearance is None
+            else {"min_clearance": math.radians(args.min_clearance), "clearance_required": True}
+        ),
     )
     bar = Progress("plan", not args.json)
     result = plan(part, device=device, family=args.family, options=opts, progress=bar)
@@ -885,10 +889,11 @@ def build_parser():
         "--min-clearance",
         type=CLEARANCE,
         metavar="DEG",
-        help="orientation error (degrees) squeeze plans must tolerate before every squeeze; "
-        "up to two extra squeezes may be spent on it (default: the largest clearance of the "
-        "shortest plans).  Push plans keep it before every step after the first where two "
-        "extra steps buy it (default 2)",
+        help="orientation error (degrees) the plan must tolerate before every squeeze "
+        "(push plans: every step after the first), with up to two extra steps spent on it; "
+        "a part that cannot keep it fails naming the largest it can.  Default: 2 where two "
+        "extra steps buy it, else the most within reach (said in the notes); 0: the "
+        "shortest plan",
     )
     s.add_argument("--trials", type=TRIALS, default=200, help="verification starts")
     s.add_argument("--seed", type=SEED, default=0)

@@ -236,7 +236,8 @@ def test_broken_pipe_is_quiet():
                           "--no-verify | head -2", shell=True, capture_output=True, text=True,
                           timeout=300)
     assert len(proc.stdout.splitlines()) == 2
-    assert proc.stderr == "", proc.stderr
+    # nothing but the progress lines a long plan prints when stderr is not a terminal
+    assert all(line.startswith("plan: ") for line in proc.stderr.splitlines()), proc.stderr
 
 
 def test_ctrl_c_in_a_pff_command_is_one_line_and_130(tmp_path):

@@ -129,7 +129,9 @@ def test_row_device_plan_and_run_over_dds_end_at_the_free_line():
     strategy, and the run ends where it predicts, anywhere along the line."""
     from pff_ros.nodes.bringup import Bringup, report
 
-    with Bringup(device=DEVICE, parts=1, seed=2, time_scale=40.0, verbose=False) as b:
+    # at 10x: the pipeline's latency (tens of ms of wall time) stays a small share of the
+    # strategy's 11 simulated seconds; at 40x it ate a quarter of them on a loaded machine
+    with Bringup(device=DEVICE, parts=1, seed=2, time_scale=10.0, verbose=False) as b:
         strategy, starts, final, _ = b.run_once(timeout=120.0)
     assert strategy.device == DEVICE and strategy.predicted.free == ("along_line",)
     assert strategy.metadata["complete"] is False and "reachable" in strategy.metadata

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 from shapes import comet, random_polygon
 
+from pff_ros.core.dynamics import simulate
 from pff_ros.core.equilibria import pivot_point
 from pff_ros.core.execution import IDEAL_WORKSPACE, execute
 from pff_ros.core.families import ufo_equilibria
@@ -40,13 +41,17 @@ def test_radial_squeeze_poses_asymmetric_parts_uniquely(make):
         result.strategy, IDEAL_WORKSPACE.random_starts(part, 6, np.random.default_rng(2))
     )
     pivot, stiffness = pivot_point(part)
-    rot = np.array(
-        [[np.cos(final[:, 2]), -np.sin(final[:, 2])], [np.sin(final[:, 2]), np.cos(final[:, 2])]]
-    )
-    world_pivot = np.einsum("ijp,j->pi", rot, pivot) + final[:, :2]
-    assert (
-        np.linalg.norm(world_pivot, axis=1).max() < 1e-3 * part.mass.radius
-    )  # last step is plain R
+
+    def pivot_offset(poses):
+        c, s_ = np.cos(poses[:, 2]), np.sin(poses[:, 2])
+        rot = np.array([[c, -s_], [s_, c]])
+        return np.linalg.norm(np.einsum("ijp,j->pi", rot, pivot) + poses[:, :2], axis=1)
+
+    # the last step is plain R: it ends once the part is within a quarter of the
+    # prediction tolerance (0.02 r_P) of its equilibrium, where the pivot is the centre
+    assert pivot_offset(final).max() < 0.25 * 0.02 * part.mass.radius
+    settled = simulate(result.strategy.steps[-1].field, part, final).final
+    assert pivot_offset(settled).max() < 1e-3 * part.mass.radius
 
 
 def test_squeeze_family_leaves_position_open_without_positioning_step():

@@ -12,6 +12,7 @@ import math
 
 import numpy as np
 
+from .duty import ripple
 from .dynamics import simulate
 from .execution import execute
 from .part import Part
@@ -19,20 +20,38 @@ from .plan_context import DeviceContext, PlanningError, plan_tolerances
 from .strategy import Prediction, Step, Strategy, pose_errors
 
 
-def cluster_poses(part: Part, poses, k, pos_tol, ang_tol):
-    """Representatives of poses that agree within tolerances (angles modulo 2 pi / k)."""
-    reps = []
+def cluster_poses(part: Part, poses, k, pos_tol, ang_tol, weights=None):
+    """Representatives of poses that agree within tolerances (angles modulo 2 pi / k):
+    ``[pose, centroid, count, weight]`` each (``weight``: the sum of ``weights``, by
+    default the count), greedily in input order (a pose joins the first representative
+    it matches, else it starts a new one)."""
+    poses = np.asarray(poses, dtype=float)
+    w = np.ones(len(poses)) if weights is None else np.asarray(weights, dtype=float)
     cents = part.centroid_world(poses)
     period = 2.0 * math.pi / k
-    for pose, c in zip(poses, cents):
-        for rep in reps:
-            d_ang = abs(np.mod(pose[2] - rep[0][2] + 0.5 * period, period) - 0.5 * period)
-            if np.linalg.norm(c - rep[1]) <= pos_tol and d_ang <= ang_tol:
-                rep[2] += 1
-                break
-        else:
-            reps.append([pose.copy(), c, 1])
+    free = np.ones(len(poses), dtype=bool)
+    reps = []
+    while free.any():
+        i = int(np.argmax(free))
+        d_ang = np.abs(np.mod(poses[:, 2] - poses[i, 2] + 0.5 * period, period) - 0.5 * period)
+        near = free & (np.hypot(*(cents - cents[i]).T) <= pos_tol) & (d_ang <= ang_tol)
+        reps.append([poses[i].copy(), cents[i], int(near.sum()), float(w[near].sum())])
+        free &= ~near
     return reps
+
+
+def served_clusters(reps, share):
+    """The most common representatives that together hold at least ``share`` of the
+    weight, and the rest (rarer outcomes): ``(kept, rare)``."""
+    order = sorted(reps, key=lambda r: -r[3])
+    total = sum(r[3] for r in order)
+    kept, held = [], 0.0
+    for r in order:
+        if kept and held >= share * total:
+            break
+        kept.append(r)
+        held += r[3]
+    return kept, order[len(kept):]
 
 
 def near_unstable_starts(part, workspace, thetas, offset=2e-3):
@@ -53,35 +72,73 @@ def unstable_orientations(func, first_angle, period):
     return np.mod((base[:, None] + period * np.arange(copies)[None, :]).ravel(), 2.0 * math.pi)
 
 
+#: A step has done its work once the part stays within this share of the prediction
+#: tolerances of the pose it settles at: its duration does not wait for a slow creep
+#: inside that band (a neutral orientation drifting by micro-radians), which floating-
+#: point noise in the part could stretch or shorten a hundredfold.
+ARRIVAL_BAND = 0.25
+#: States a later step is sized on when the previous step leaves a continuum (a squeeze
+#: leaves the position along its line free): the farthest from the centre (the slowest to
+#: arrive) and a random share of the rest, each weighted for the states it stands for.
+LATER_STEP_STATES = 128
+
+
+def _spread_subset(part, poses, weights, centre, rng):
+    far = np.argsort(-np.hypot(*(part.centroid_world(poses) - centre).T))
+    n_far = LATER_STEP_STATES // 4
+    rest = rng.choice(far[n_far:], LATER_STEP_STATES - n_far, replace=False)
+    pick = np.concatenate([far[:n_far], rest])
+    w = weights[pick] * (weights.sum() / max(weights[pick].sum(), 1e-300))
+    return poses[pick], w
+
+
 def size_strategy(
     part, fields, family, ctx: DeviceContext, opts, notes, progress=None, first_extra=None
 ):
     """Realise the fields on the device, size the durations by simulation on what the
-    device produces, predict the final poses by clustering, and build the Strategy."""
+    device produces, predict the final poses by clustering, and build the Strategy.
+
+    The first step runs from ``opts.sizing_starts`` uniformly random starts plus
+    ``first_extra`` (starts just off its unstable orientations); it lasts until
+    ``opts.success_share`` of the uniform starts have arrived (stay within
+    ``ARRIVAL_BAND`` of the tolerances of their final pose), plus the margin.  Each later
+    step starts from the states the previous one left (their clusters, jittered, or
+    ``LATER_STEP_STATES`` of them where they spread along a line) and lasts until all of
+    them have arrived.  ``metadata.durations.worst_case`` keeps the
+    slowest sampled arrival of every step."""
     fields, realised = ctx.realise(fields)
     rng = np.random.default_rng(opts.seed + 7919)
-    poses = ctx.workspace.random_starts(part, opts.duration_samples, rng)
+    uniform = opts.sizing_starts
+    poses = ctx.workspace.random_starts(part, uniform, rng)
+    weights = np.ones(uniform)  # uniform starts count; the near-unstable extras do not
     if first_extra is not None and len(first_extra):
         poses = np.vstack([poses, first_extra])
-    durations = []
+        weights = np.concatenate([weights, np.zeros(len(first_extra))])
+    durations, worst = [], []
     step_orientations = []
     k = part.symmetry_order()
     pos_tol, ang_tol = plan_tolerances(part, opts)
+    band = (ARRIVAL_BAND * pos_tol, ARRIVAL_BAND * ang_tol)
     for i, fld in enumerate(realised):
-        res = simulate(fld, part, poses, None, ctx.dynamics, opts.settle)
+        res = simulate(fld, part, poses, None, ctx.dynamics, opts.settle, arrival_band=band)
         if not res.settled.all():
             bad = int((~res.settled).sum())
             raise PlanningError(
                 f"{family}: step {i + 1} does not settle from {bad} of {len(poses)} states "
                 f"within {opts.settle.max_time_factor:g} characteristic times"
             )
-        durations.append(float(np.nanmax(res.settle_times) * (1.0 + opts.duration_margin)))
+        arrive = res.arrival_times
+        need = np.quantile(arrive[:uniform], opts.success_share) if i == 0 else arrive.max()
+        durations.append(float(need * (1.0 + opts.duration_margin)))
+        worst.append(float(arrive.max()))
         poses = res.final
+        if i == 0:  # the share the step serves goes on
+            poses, weights = poses[arrive <= need], weights[arrive <= need]
         step_orientations.append(orientation_set(poses[:, 2], k, ang_tol))
         if i + 1 < len(realised):
             # the states a step leaves: its equilibria.  Where they collapse to a few, the
             # next step starts from each of them and from perturbed copies
-            reps = cluster_poses(part, poses, k, 0.1 * pos_tol, 0.1 * ang_tol)
+            reps = cluster_poses(part, poses, k, 0.1 * pos_tol, 0.1 * ang_tol, weights)
             if len(reps) * 5 <= len(poses):
                 rep = np.array([r[0] for r in reps])
                 jitter = np.array(
@@ -89,14 +146,31 @@ def size_strategy(
                 )
                 jitter *= np.array([0.5 * pos_tol, 0.5 * pos_tol, 0.5 * ang_tol])
                 poses = (rep[:, None, :] + jitter[None]).reshape(-1, 3)
+                weights = np.repeat([r[3] / len(jitter) for r in reps], len(jitter))
+            elif len(poses) > LATER_STEP_STATES:
+                poses, weights = _spread_subset(part, poses, weights, ctx.centre, rng)
         if progress:
             progress((i + 1) / len(realised))
-    reps = cluster_poses(part, poses, k, pos_tol, ang_tol)
-    predicted = Prediction(np.array([r[0] for r in reps]), k, pos_tol, ang_tol)
+    reps, rare = served_clusters(
+        cluster_poses(part, poses, k, pos_tol, ang_tol, weights), opts.success_share
+    )
+    finals = np.array([r[0] for r in reps])
+    notes = notes + [duration_note(ctx, uniform, opts, worst[0])]
+    cycles = ctx.duty_cycles(fields)
+    if cycles[-1] is not None:
+        # the part rides the last step's ripple: the prediction is known only to it
+        ripple_m, ripple_rad = ripple(cycles[-1], part, finals, ctx.dynamics)
+        pos_tol, ang_tol = pos_tol + ripple_m, ang_tol + ripple_rad
+    if any(c is not None for c in cycles):
+        notes.append(duty_note(cycles, part, finals, ctx))
+    predicted = Prediction(finals, k, pos_tol, ang_tol)
+    if rare:
+        notes.append(rare_note(rare, weights.sum()))
     meta = {
         "notes": notes,
         "analysis": step_analysis(part, fields, ctx.workspace),
         "step_orientations": step_orientations,
+        "durations": durations_json(opts.success_share, worst, uniform),
     }
     if ctx.device.kind == "array":
         meta["notes"] = notes + [discrete_report(part, fields, durations, predicted, ctx, opts)]
@@ -109,6 +183,53 @@ def size_strategy(
         predicted,
         meta,
     )
+
+
+def duty_note(cycles, part, finals, ctx):
+    """What the duty-cycled steps are and how far the part strays within a period."""
+    steps = [i + 1 for i, c in enumerate(cycles) if c is not None]
+    c = next(c for c in cycles if c is not None)
+    ripple_m, ripple_rad = ripple(c, part, finals, ctx.dynamics)
+    return (
+        f"step(s) {', '.join(map(str, steps))} cycle {ctx.name}'s binary actuators for "
+        f"magnitude: {c.n_frames} frames at {1 / c.frame_s:g} Hz (period {c.period_s:.3g} s), "
+        "sized on their time average and verified frame by frame; at the predicted pose "
+        f"the part strays {ripple_m * 1e6:.1f} um and {math.degrees(ripple_rad):.2f} deg "
+        "within a period"
+        + (" (added to the prediction tolerance)" if cycles[-1] is not None else "")
+    )
+
+
+def rare_note(rare, total):
+    """A note on the sampled starts that end at none of the predicted poses."""
+    share = sum(r[3] for r in rare) / total
+    where = "; ".join(
+        f"x {r[1][0] * 1e3:+.3f} mm, y {r[1][1] * 1e3:+.3f} mm, theta "
+        f"{math.degrees(r[0][2]) % 360:.1f} deg" for r in rare[:3]
+    )
+    return (
+        f"{share:.2%} of the sampled starts end at none of the predicted poses ({where}"
+        f"{'; ...' if len(rare) > 3 else ''}): rarer than 1 - success_share, they are left "
+        "out of the prediction"
+    )
+
+
+def duration_note(ctx, sample, opts, first_worst, how="free-part simulation", extra=""):
+    """What a strategy's durations mean: simulated seconds at the profile's nominal
+    mobilities, how to calibrate them, and how they were sized."""
+    return (
+        f"durations: simulated time at {ctx.name}'s nominal mobilities (profile dynamics; "
+        f"scale by nominal / measured mobility to calibrate); {how} of {sample} uniformly "
+        f"random starts, sized for {opts.success_share:.1%} of them{extra}, plus "
+        f"{opts.duration_margin:.0%}; the slowest sampled start needs {first_worst:.3g} s "
+        "in step 1"
+    )
+
+
+def durations_json(share, worst, sample):
+    """``metadata.durations`` of a strategy (see msg_docs/strategy.md)."""
+    return {"success_share": share, "worst_case": [float(w) for w in worst],
+            "sample": sample, "unit": "s of simulated time"}
 
 
 def orientation_set(thetas, k, tol):

@@ -25,7 +25,7 @@ from .equilibria import (
     symmetry_period,
 )
 from .fields import CoarseRadial, Constant, Elliptic, Morph, Radial, Squeeze
-from .goldberg import plan_orienting, plan_orienting_on
+from .goldberg import ClearanceError, plan_orienting, plan_orienting_on
 from .part import Part
 from .plan_context import DeviceContext, PlanningError, PlanOptions, plan_tolerances
 from .push_plans import push_family
@@ -33,18 +33,33 @@ from .strategy import Prediction, Step, Strategy
 
 
 def orienting_plan(part, analysis, family, opts=PlanOptions(), allowed=None):
-    """Goldberg's maximum-clearance plan on an analysis' squeeze function, reduced by the
-    part's symmetry (keeping ``opts.min_clearance`` if set), with squeeze lines at any
-    angle or, given ``allowed`` (rad), only at those: ``(period, k, reduced function,
-    plan)``."""
+    """Goldberg's plan on an analysis' squeeze function, reduced by the part's symmetry,
+    keeping ``opts.min_clearance`` where up to two extra squeezes buy it (else the most
+    clearance within reach, said in the plan's ``note``, or PlanningError when
+    ``opts.clearance_required``), with squeeze lines at any angle or, given ``allowed``
+    (rad), only at those: ``(period, k, reduced function, plan)``."""
     if analysis.neutral:
         raise PlanningError(f"{family}: the part has no isolated orientation equilibria (neutral)")
     period, k = symmetry_period(part)
     func = analysis.function.reduced(period)
-    try:
+
+    def planned(clearance):
         if allowed is None:
-            return period, k, func, plan_orienting(func, opts.min_clearance)
-        return period, k, func, plan_orienting_on(func, allowed, opts.min_clearance)
+            return plan_orienting(func, clearance)
+        return plan_orienting_on(func, allowed, clearance)
+
+    want = opts.min_clearance or None
+    try:
+        return period, k, func, planned(want)
+    except ClearanceError as exc:
+        if opts.clearance_required:
+            raise PlanningError(f"{family}: {exc}") from None
+        plan_ = planned(exc.largest or None)
+        plan_.note = (
+            f"cannot keep {math.degrees(want):.3g} deg of clearance within two extra "
+            f"squeezes; keeps the largest within reach, {math.degrees(plan_.clearance):.3g} deg"
+        )
+        return period, k, func, plan_
     except ValueError as exc:
         raise PlanningError(f"{family}: {exc}") from None
 
@@ -62,7 +77,7 @@ def exact_squeeze_angles(ctx: DeviceContext):
     (lines along pixel edges), and angles commanded exactly up to a scale whose realised
     field still departs from the ideal, with that field's relative rms error (a diagonal
     line through binary pixels leaves a band of pixels with no force)."""
-    from .compiler import NotRealisableError, compile_field
+    from .compiler import FAITHFUL_RMS, NotRealisableError, compile_field, single_command
 
     if ctx.device.kind == "ideal":
         return None
@@ -70,13 +85,16 @@ def exact_squeeze_angles(ctx: DeviceContext):
     if "angles" not in cache:
         c, m = tuple(ctx.centre), ctx.magnitude
         faithful, approximate = [], []
+        # one command per squeeze: a duty cycle would let every angle through, each with
+        # its ripple, where the pixel-aligned lines already orient every part
+        single = single_command(ctx.device)
         for deg in CANDIDATE_ANGLES_DEG:
             try:
-                compiled = compile_field(Squeeze(math.radians(deg), c, m), ctx.device)
+                compiled = compile_field(Squeeze(math.radians(deg), c, m), single)
             except NotRealisableError:
                 continue
             rel = compiled.errors.get("relative_rms", 0.0)
-            if rel <= 1e-9:
+            if rel <= FAITHFUL_RMS:
                 faithful.append(math.radians(deg))
             else:
                 approximate.append((math.radians(deg), float(rel)))
@@ -118,6 +136,7 @@ def _clearance_note(plan_):
     return (
         f"clearance {np.degrees(plan_.clearance):.3g} deg: orientation errors up to it "
         "before every squeeze leave the outcome unchanged"
+        + (f" ({plan_.note})" if plan_.note else "")
     )
 
 
@@ -174,6 +193,10 @@ def _positioning(part, ctx, opts, analysis, alpha, theta_f):
        positions along the line and +-2 deg agrees on one outcome.
     4. Else the orthogonal squeeze anyway, flagged FRAGILE in the notes.
     """
+    from .compiler import single_command
+
+    # one command per positioning step: a duty cycle's ripple would blur the position it fixes
+    ctx = DeviceContext(single_command(ctx.device), ctx.workspace)
     func = analysis.function
     unstable = np.asarray(func.unstable)
     c, m = tuple(ctx.centre), ctx.magnitude

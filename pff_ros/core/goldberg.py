@@ -29,6 +29,15 @@ from .equilibria import SqueezeFunction
 BISECTION_STEPS = 60
 
 
+class ClearanceError(ValueError):
+    """No plan within the allowed extra squeezes keeps the requested clearance;
+    ``largest`` (rad) is the most one can keep."""
+
+    def __init__(self, message, largest):
+        super().__init__(message)
+        self.largest = float(largest)
+
+
 @dataclass
 class OrientingPlan:
     """Squeeze-line angles (rad, absolute) and the final relative orientation.
@@ -44,6 +53,8 @@ class OrientingPlan:
     step_clearance : list of float
         Per step, the largest error (rad) before that step alone that leaves the outcome
         unchanged; the first squeeze accepts any orientation (``period / 2``).
+    note : str
+        Why the plan keeps less clearance than was asked for ("" when it keeps it).
     """
 
     angles: list
@@ -51,6 +62,7 @@ class OrientingPlan:
     period: float
     clearance: float
     step_clearance: list
+    note: str = ""
 
     @property
     def final_theta(self):
@@ -124,9 +136,9 @@ def plan_orienting(func: SqueezeFunction, min_clearance=None, max_extra_steps=2,
     Raises
     ------
     ValueError
-        If no progress is possible (a degenerate squeeze function), or no plan within
-        ``max_extra_steps`` extra squeezes keeps ``min_clearance`` (the message gives the
-        largest clearance that can be kept).
+        If no progress is possible (a degenerate squeeze function); ClearanceError (a
+        ValueError) if no plan within ``max_extra_steps`` extra squeezes keeps
+        ``min_clearance`` (the message and ``largest`` give the most that can be kept).
     """
     period = func.period
     spans = _spans(func)
@@ -142,10 +154,11 @@ def plan_orienting(func: SqueezeFunction, min_clearance=None, max_extra_steps=2,
         need = _chain(spans, period, min_clearance, min(allowed, limit))
         if need is None:
             best = _largest_margin(spans, period, allowed, 0.0)
-            raise ValueError(
+            raise ClearanceError(
                 f"no orienting plan of at most {allowed} squeezes keeps a clearance of "
                 f"{np.degrees(min_clearance):.3g} deg; the largest is "
-                f"{np.degrees(best):.3g} deg"
+                f"{np.degrees(best):.3g} deg",
+                best,
             )
         length, lo = len(need), min_clearance
     eps = _largest_margin(spans, period, length, lo)
@@ -245,10 +258,11 @@ def plan_orienting_on(func: SqueezeFunction, allowed, min_clearance=None, max_st
         largest = max(largest, best.clearance)
         if min_clearance is None or best.clearance >= min_clearance:
             return best
-    raise ValueError(
+    raise ClearanceError(
         f"no orienting plan of at most {len(found[-1][0][0])} squeezes at the device's angles "
         f"keeps a clearance of {np.degrees(min_clearance):.3g} deg; the largest is "
-        f"{np.degrees(largest):.3g} deg"
+        f"{np.degrees(largest):.3g} deg",
+        largest,
     )
 
 

@@ -3,6 +3,7 @@ context (workspace, centre, magnitude, mobilities, exact realisation)."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from dataclasses import field as dc_field
 
@@ -15,6 +16,13 @@ from .dynamics import PLANNING_SETTLE, Dynamics, SettleRule
 #: only planned when asked for.
 FAMILIES = ("squeeze", "radial", "elliptic", "ufo", "push", "grammar", "batch")
 AUTO_FAMILIES = ("squeeze", "radial", "elliptic", "ufo", "push")
+
+
+#: Orientation clearance (rad) plans keep by default before every step (issue 24 sec. 4).
+DEFAULT_MIN_CLEARANCE = math.radians(2.0)
+#: Uniformly random starts that size a plan's first step (issue 24: at least 2,000); each
+#: first step is sized for ``PlanOptions.success_share`` of them.
+SIZING_STARTS = 2000
 
 
 class PlanningError(ValueError):
@@ -41,12 +49,21 @@ class PlanOptions:
         Random starts of the verification (>= 200 by default).
     seed : int
     min_clearance : float or None
-        Clearance (rad) that squeeze-based plans must keep against orientation error
-        before every squeeze; they may take up to two more squeezes for it.  None:
-        the largest clearance of the shortest plans.
+        Clearance (rad, default 2 deg) that squeeze-based plans keep against orientation
+        error before every squeeze, and push plans before every step after the first,
+        where up to two more steps buy it; a plan that cannot keep it keeps the most it
+        can and says so in its notes.  0 or None: the largest clearance of the shortest
+        plans.
+    clearance_required : bool
+        Fail (PlanningError naming the largest clearance within reach) instead of
+        keeping less than ``min_clearance``.
     success_share : float
-        Push plans size each push for this share of uniformly random starts (the
-        slowest start is reported separately).
+        Each plan's first step is sized for this share of ``sizing_starts`` uniformly
+        random starts (the slowest start is reported separately).
+    sizing_starts : int
+        Uniformly random starts that size the first step (2,000).  ``plan`` with
+        ``auto`` screens the families on a small sample and sizes the ones it verifies
+        on the full one.
     goal : {"pose", "orientation"}
         A unique pose (default), or a unique orientation modulo symmetry with the
         position free where the device cannot fix it.  On a row- or column-controlled
@@ -68,8 +85,10 @@ class PlanOptions:
     robustness_runs: int = 200
     settle: SettleRule = dc_field(default_factory=lambda: PLANNING_SETTLE)
     goal: str = "pose"  # "pose" or "orientation" (position free where it cannot be fixed)
-    min_clearance: float | None = None  # rad
-    success_share: float = 0.999  # push durations: share of uniformly random starts served
+    min_clearance: float | None = DEFAULT_MIN_CLEARANCE  # rad
+    clearance_required: bool = False
+    success_share: float = 0.999  # share of uniformly random starts each plan serves
+    sizing_starts: int = SIZING_STARTS
 
 
 def plan_tolerances(part, opts):
@@ -97,11 +116,27 @@ class DeviceContext:
 
     def realise(self, fields):
         """``(strategy_fields, realised_fields)``: the multiple of each field the device
-        realises exactly, and what it produces.  PlanningError names the first refusal."""
+        realises exactly, and what it produces (the field itself where the grid
+        reproduces it faithfully, a duty cycle's time average; verification runs on the
+        grid and its frames).  PlanningError names the first refusal."""
         try:
-            return realise_exactly(self.device, fields)
+            return realise_exactly(self.device, fields, planning=True)
         except NotRealisableError as exc:
             raise PlanningError(str(exc)) from None
+
+
+    def duty_cycles(self, fields):
+        """Per field, the :class:`~pff_ros.core.duty.DutyCycle` the device plays for it,
+        or None where it applies one command."""
+        from .duty import DutyCycle
+
+        if not (self.device.is_array and self.device.duty_cycle_frames):
+            return [None] * len(fields)
+        try:
+            real = realise_exactly(self.device, fields)[1]
+        except NotRealisableError as exc:
+            raise PlanningError(str(exc)) from None
+        return [r if isinstance(r, DutyCycle) else None for r in real]
 
 
 def device_context(device, workspace=None):

@@ -6,7 +6,7 @@ none).  The families live in :mod:`.families`, durations and predictions in
 from __future__ import annotations
 
 from concurrent.futures import Future
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from dataclasses import field as dc_field
 
 from .families import FAMILY_FUNCTIONS
@@ -33,17 +33,22 @@ def _family_phases(part, ctx, families, auto):
 
     Pushes are sized and verified with contacts, the costliest; on a device with walls
     they come first only for a part of odd symmetry order, which the half-turn-symmetric
-    families cannot bring to one pose; otherwise last."""
+    families cannot bring to one pose; otherwise last.  On a device that plays the
+    magnitude families (radial, elliptic, UFO) as duty cycles, those come last too: a
+    binary grid's ripple and rounding seldom beat the fields it commands exactly."""
     from .pushing import has_walls
 
-    if not auto or "push" not in families:
+    if not auto:
         return list(families), [], ""
-    if has_walls(ctx.device) and part.symmetry_order() % 2 == 1:
-        first = [f for f in families if f not in HALF_TURN_FAMILIES]
+    late = set(DUTY_FAMILIES) if ctx.device.duty_cycle_frames else set()
+    if "push" in families and has_walls(ctx.device) and part.symmetry_order() % 2 == 1:
+        first = [f for f in families if f not in HALF_TURN_FAMILIES and f not in late]
         return first, [f for f in families if f not in first], (
             f"its fields are symmetric under the half turn, and {part.name} has no 2-fold "
             "symmetry: the push plan leaves one pose")
-    return [f for f in families if f != "push"], ["push"], "another family leaves one pose"
+    late.add("push")
+    first = [f for f in families if f not in late]
+    return first, [f for f in families if f in late], "another family leaves one pose"
 
 __all__ = ["FAMILIES", "PlanOptions", "PlanResult", "PlanningError", "plan"]
 
@@ -169,6 +174,16 @@ def _phase(progress, start, share):
     if progress is None:
         return None
     return lambda fraction: progress(start + share * fraction)
+
+
+#: Sizing sample of each family while ``auto`` screens them (the ones it verifies are
+#: then sized on ``PlanOptions.sizing_starts``).
+SCREENING_STARTS = 64
+#: Families sized on the full sample from the start: a push plan's cost is its later steps
+#: and its prediction run, which the screening sample would not make cheaper.
+UNSCREENED = ("push",)
+#: Families whose fields need magnitude control: duty cycles on binary pixel arrays.
+DUTY_FAMILIES = ("radial", "elliptic", "ufo")
 
 
 def _family_job(job):
@@ -300,11 +315,32 @@ def plan(
 
     first, second, why_not = _family_phases(part, ctx, families, auto)
     done = 0
+    # several families: each is screened on a small sizing sample, and only those that
+    # get verified (or returned) are sized on the full one
+    screen = auto and opts.sizing_starts > SCREENING_STARTS
+    screening = replace(opts, sizing_starts=SCREENING_STARTS) if screen else opts
+
+    def full_size(result):
+        """Size a screened result on the full sample (the same family's plan again);
+        False when that fails."""
+        if not screen or result.strategy.metadata.get("durations", {}).get(
+                "sample", opts.sizing_starts) >= opts.sizing_starts:
+            return True
+        fam, strat, reason = _family_job(
+            (part, ctx.device, ctx.workspace, result.strategy.family, opts, here))
+        if strat is None:
+            reasons.append(f"{fam}: {reason}")
+            results[:] = [r for r in results if r is not result]
+            return False
+        result.strategy, result.notes = strat, list(strat.metadata.get("notes", []))
+        return True
 
     def plan_families(names):
         nonlocal done
         for fam, strat, reason in pool.map(
-            _family_job, [(part, ctx.device, ctx.workspace, fam, opts, here) for fam in names]
+            _family_job, [(part, ctx.device, ctx.workspace, fam,
+                           opts if fam in UNSCREENED or len(names) == 1 else screening, here)
+                          for fam in names]
         ):
             if strat is None:
                 reasons.append(reason)
@@ -317,7 +353,7 @@ def plan(
     def one_pose_verified():
         """A first-phase strategy that leaves one pose and verifies (in rank order)."""
         unique = sorted((r for r in results if len(r.strategy.predicted.poses) == 1), key=_rank)
-        return any(not opts.verify or check(r, True) for r in unique)
+        return any(full_size(r) and (not opts.verify or check(r, True)) for r in unique)
 
     plan_families(first)
     if second and one_pose_verified():
@@ -337,7 +373,9 @@ def plan(
     # most preferred are submitted together (side by side on a pool; lazily inline)
     ordered = sorted(results, key=_rank)
     pending = {}
-    if opts.verify:
+    if opts.verify and executor is not None:  # inline, each is verified in turn below
+        ahead = {id(r) for r in [r for r in ordered if r.verification is None][:2]}
+        ordered = [r for r in ordered if id(r) not in ahead or full_size(r)]
         pending = {
             id(r): pool.submit(
                 verify,
@@ -355,6 +393,8 @@ def plan(
         }
     best = None
     for r in ordered:
+        if not full_size(r):
+            continue
         if not opts.verify:
             ok = True
         elif r.verification is not None:  # verified while choosing what to plan
@@ -383,6 +423,7 @@ def plan(
             raise PlanningError("no strategy: " + "; ".join(reasons))
         best = max(results, key=lambda r: r.verification.success_rate if r.verification else 0.0)
     if opts.robustness is not None:
+        results[:] = [r for r in results if r is best or full_size(r)]
         best = _most_robust(best, results, opts, ctx)
     best.notes.append(
         "auto: chose "

@@ -24,7 +24,7 @@ import numpy as np
 
 from .contact import run_independent
 from .devices import DeviceProfile
-from .durations import cluster_poses, orientation_set
+from .durations import cluster_poses, duration_note, durations_json, orientation_set
 from .dynamics import characteristic_time
 from .fields import Constant
 from .part import Part
@@ -40,14 +40,10 @@ AXIS_ANGLES = (0.0, 0.5 * math.pi, math.pi, 1.5 * math.pi)
 MAX_PUSHES = 8
 #: Distance (m) within which a fence counts as lying on the workspace's edge.
 EDGE_TOL = 1e-6
-#: Sample of uniformly random starts that sizes the first push (issue 24: at least 2,000).
-SIZING_STARTS = 2000
 #: Starts per orientation the previous push leaves, sizing the later pushes.
 SIZING_PER_STATE = 48
 #: Gap between the sampled starts' hull and the wall, in part radii.
 SIZING_GAP = 0.05
-#: Clearance (rad) push plans keep by default before every push after the first.
-DEFAULT_MIN_CLEARANCE = math.radians(2.0)
 #: Random starts run through the whole sized plan for its prediction.
 PREDICTION_STARTS = 48
 #: Longest a sampled start may take to come to rest, in characteristic times.
@@ -318,7 +314,7 @@ def _sample_states(part, poses, opts, rng):
 
 def size_pushes(part, pf, plan_: PushPlan, realised, ctx, opts, share, rng):
     """Durations of the steps by contact simulation.  The first step from
-    ``SIZING_STARTS`` uniformly random starts (a first push: at the wall, plus starts 2
+    ``opts.sizing_starts`` uniformly random starts (a first push: at the wall, plus starts 2
     mrad off every basin boundary, reported as the worst case), sized for ``share`` of
     them; each later step from samples of the states the previous one left (a push: at
     the new wall), sized for all.  A push adds the time to cross the device, which a
@@ -333,7 +329,7 @@ def size_pushes(part, pf, plan_: PushPlan, realised, ctx, opts, share, rng):
         if op.kind == "push":
             _, t, _, lo, hi = _frame(ws, op.angle)
             if poses is None:
-                n = SIZING_STARTS
+                n = opts.sizing_starts
                 th = np.concatenate([
                     rng.uniform(0.0, TWO_PI, n),
                     op.angle - pf.unstable - NEAR_UNSTABLE, op.angle - pf.unstable + NEAR_UNSTABLE,
@@ -346,7 +342,7 @@ def size_pushes(part, pf, plan_: PushPlan, realised, ctx, opts, share, rng):
             starts = _near_wall(part, th, cross, op.angle, ctx)
             extra = _travel(part, pf, op.angle, ctx, fld)
         else:
-            starts = (ws.random_starts(part, SIZING_STARTS, rng) if poses is None
+            starts = (ws.random_starts(part, opts.sizing_starts, rng) if poses is None
                       else _sample_states(part, poses, opts, rng))
             extra = 0.0
         if typical is None:
@@ -419,8 +415,13 @@ def push_family(part: Part, ctx: DeviceContext, opts=PlanOptions()):
         )
     k = part.symmetry_order()
     period = TWO_PI / k
-    want = opts.min_clearance if opts.min_clearance is not None else DEFAULT_MIN_CLEARANCE
+    want = opts.min_clearance or 0.0
     plan_, reached = search_pushes(ops, period, want)
+    if plan_ is not None and not reached and opts.clearance_required:
+        raise PlanningError(
+            f"push: no plan within two extra steps keeps a clearance of "
+            f"{math.degrees(want):.3g} deg; the largest is {math.degrees(plan_.clearance):.3g} deg"
+        )
     if plan_ is None:
         if centrally_symmetric_hull(pf):
             raise PlanningError(
@@ -455,11 +456,8 @@ def push_family(part: Part, ctx: DeviceContext, opts=PlanOptions()):
         "into the corner",
         f"clearance {clear_deg:.3g} deg: orientation errors up to it before every step "
         "leave the outcome unchanged",
-        f"durations: simulated time at {ctx.name}'s nominal mobilities (profile dynamics; "
-        "scale by nominal / measured mobility to calibrate); contact simulation of "
-        f"{SIZING_STARTS} uniformly random starts, sized for {share:.1%} of them, plus the "
-        f"time to cross the device, plus {opts.duration_margin:.0%}; the slowest sampled "
-        f"start needs {sizing.worst[0]:.3g} s in step 1",
+        duration_note(ctx, opts.sizing_starts, opts, sizing.worst[0], "contact simulation",
+                      ", plus the time to cross the device"),
     ]
     if ctx.device.kind == "array":
         notes.append(_grid_report(part, fields, sizing.durations, predicted, ctx, opts))
@@ -470,8 +468,7 @@ def push_family(part: Part, ctx: DeviceContext, opts=PlanOptions()):
         "notes": notes,
         "clearance": plan_.clearance_json(),
         "step_orientations": [orientation_set(o, k, ang_tol) for o in orientations],
-        "durations": {"success_share": share, "worst_case": sizing.worst,
-                      "sample": SIZING_STARTS, "unit": "s of simulated time"},
+        "durations": durations_json(share, sizing.worst, opts.sizing_starts),
     }
     return Strategy(part, [Step(f, d) for f, d in zip(fields, sizing.durations)], ctx.name,
                     "push", ctx.dynamics, predicted, meta)

@@ -121,11 +121,11 @@ class PlannerNode(Node):
         )
         self.declare_parameter(
             "min_clearance",
-            0.0,
+            2.0,
             describe(
-                "orientation error, degrees, that squeeze plans must tolerate before every "
-                "squeeze (up to two extra squeezes may be spent on it); 0: the largest "
-                "clearance of the shortest plans",
+                "orientation error, degrees, plans keep before every squeeze (push plans: "
+                "every step after the first) where up to two extra steps buy it; else the "
+                "most within reach, said in the notes.  0: the shortest plan",
                 minimum=0.0,
                 maximum=89.0,
             ),
@@ -266,7 +266,7 @@ class PlannerNode(Node):
             "position_tol": g("position_tolerance").value or None,
             "angle_tol": g("angle_tolerance").value or None,
             "goal": g("goal").value,
-            "min_clearance": math.radians(g("min_clearance").value) or None,
+            "min_clearance": math.radians(g("min_clearance").value),
         }
 
     @guarded("plan request")
