@@ -259,13 +259,15 @@ def decompose(vectors, directions):
     return coef.reshape(v.shape[:-1] + (n_dir,))
 
 
-def quantise(coef, device: DeviceProfile, diffuse=False):
-    """Clip to [0, 1] and round to the device's magnitude levels; with ``diffuse`` the
-    rounding error is carried to the next unit along the last spatial axis."""
+def quantise(coef, device: DeviceProfile, diffuse=False, steps=None):
+    """Clip to [0, 1] and round to the device's magnitude levels (or to multiples of
+    ``1 / steps``); with ``diffuse`` the rounding error is carried to the next unit along
+    the last spatial axis."""
     c = np.clip(coef, 0.0, 1.0)
-    if device.magnitude_mode == "continuous":
+    if steps is None and device.magnitude_mode == "continuous":
         return c
-    steps = 1 if device.magnitude_mode == "binary" else device.levels - 1
+    if steps is None:
+        steps = 1 if device.magnitude_mode == "binary" else device.levels - 1
     if not diffuse or c.ndim < 3:
         return np.round(c * steps) / steps
     out = np.empty_like(c)
@@ -420,20 +422,30 @@ def compile_field(
         raise NotRealisableError(
             reasons[0] + " (ask for the nearest realisable field to approximate it)"
         )
-    # vector error of the realised grid against the ideal field over the array: at the
-    # Gauss points where those were evaluated, else at the pixel centres
-    if samples is None:
-        vdiff = grid.forces - ideal_scaled(grid.cell_centres(), s)
-    else:
-        vdiff = grid.forces[:, None, :, None, :] - scale * samples
-    vec2 = np.einsum("...i,...i->...", vdiff, vdiff)
     # one command per control unit (units with a shared command are identical in q)
     command = {"pixel": q, "row": q[:, 0, :], "column": q[0, :, :], "global": q[:1, 0, :]}[
         device.control
     ]
     shape, labels = device.unit_shape()
     command = np.asarray(command, dtype=float).reshape(shape)
-    errors = {
+    errors = _error_figures(grid, ideal_scaled, samples, scale, s, diff, fpa,
+                            (ferr, merr, diffuse, ref.name))
+    if reasons:
+        errors["approximations"] = reasons
+    return CompiledField(device, field, command, labels, grid, scale, exact, bool(reasons), errors)
+
+
+def _error_figures(grid, ideal_scaled, samples, scale, s, diff, fpa, lifted):
+    """The ``errors`` of a compiled field: command vs target (``diff``, N/m^2), realised
+    grid vs ideal field over the array (at the Gauss points where those were evaluated,
+    else at the pixel centres), and ``lifted = (force, moment, diffusion, part name)``."""
+    if samples is None:
+        vdiff = grid.forces - ideal_scaled(grid.cell_centres(), s)
+    else:
+        vdiff = grid.forces[:, None, :, None, :] - scale * samples
+    vec2 = np.einsum("...i,...i->...", vdiff, vdiff)
+    ferr, merr, diffuse, ref_name = lifted
+    return {
         "realisation_rms": float(np.sqrt((diff**2).mean())),
         "realisation_max": float(diff.max()),
         "rms_vector_error": float(np.sqrt(vec2.mean())),
@@ -442,11 +454,8 @@ def compile_field(
         "lifted_force_error": ferr,
         "lifted_moment_error": merr,
         "error_diffusion": bool(diffuse),
-        "reference_part": ref.name,
+        "reference_part": ref_name,
     }
-    if reasons:
-        errors["approximations"] = reasons
-    return CompiledField(device, field, command, labels, grid, scale, exact, bool(reasons), errors)
 
 
 def _compile_duty_cycle(field, device, ref, scale, scaled, unit_target, samples):
@@ -460,8 +469,7 @@ def _compile_duty_cycle(field, device, ref, scale, scaled, unit_target, samples)
     poses = _reference_poses(device, ref)
     best = None
     for diffuse in (False, True):
-        share = np.clip(scaled, 0.0, 1.0)
-        q = np.round(share * n) / n if not diffuse else _diffused(share, n)
+        q = quantise(scaled, device, diffuse, steps=n)
         grid = _realised_grid(device, q)
         ferr, merr = _lifted_errors(ideal_scaled, grid, ref, poses)
         if best is None or ferr < best[2]:
@@ -469,47 +477,16 @@ def _compile_duty_cycle(field, device, ref, scale, scaled, unit_target, samples)
     q, grid, ferr, merr, diffuse = best
     cycle, frames = duty_cycle_from_levels(device, np.round(q * n).astype(np.int64), n)
     ripple_m, ripple_rad = ripple(cycle, ref, poses, device.dynamics)
-    real_cells = (q @ device.directions) * device.force_per_area
-    diff = np.hypot(*np.moveaxis(real_cells - scale * unit_target * device.force_per_area, -1, 0))
-    if samples is None:
-        vdiff = grid.forces - ideal_scaled(grid.cell_centres(), None)
-    else:
-        vdiff = grid.forces[:, None, :, None, :] - scale * samples
-    vec2 = np.einsum("...i,...i->...", vdiff, vdiff)
     fpa = device.force_per_area
+    real_cells = (q @ device.directions) * fpa
+    diff = np.hypot(*np.moveaxis(real_cells - scale * unit_target * fpa, -1, 0))
     shape, labels = device.frames_shape(n)
-    errors = {
-        "realisation_rms": float(np.sqrt((diff**2).mean())),
-        "realisation_max": float(diff.max()),
-        "rms_vector_error": float(np.sqrt(vec2.mean())),
-        "max_vector_error": float(np.sqrt(vec2.max())),
-        "relative_rms": float(np.sqrt(vec2.mean()) / fpa),
-        "lifted_force_error": ferr,
-        "lifted_moment_error": merr,
-        "error_diffusion": bool(diffuse),
-        "reference_part": ref.name,
-        "duty_cycle": {
-            "frames": n,
-            "frame_s": cycle.frame_s,
-            "period_s": cycle.period_s,
-            "ripple_m": ripple_m,
-            "ripple_rad": ripple_rad,
-        },
-    }
+    errors = _error_figures(grid, ideal_scaled, samples, scale, None, diff, fpa,
+                            (ferr, merr, diffuse, ref.name))
+    errors["duty_cycle"] = {"frames": n, "frame_s": cycle.frame_s, "period_s": cycle.period_s,
+                            "ripple_m": ripple_m, "ripple_rad": ripple_rad}
     return CompiledField(device, field, frames.reshape(shape), labels, cycle, scale,
                          False, False, errors)
-
-
-def _diffused(share, n):
-    """Shares rounded to multiples of ``1 / n``, the rounding error carried along the
-    columns (vectorised over rows and directions)."""
-    out = np.empty_like(share)
-    carry = np.zeros(share.shape[:1] + share.shape[2:])
-    for j in range(share.shape[1]):
-        want = np.clip(share[:, j] + carry, 0.0, 1.0)
-        out[:, j] = np.round(want * n) / n
-        carry = want - out[:, j]
-    return out
 
 
 def _compile_plate(field, device, s, nearest):
