@@ -89,6 +89,13 @@ class Client(Node):
         return wait_on(self.cv, predicate, timeout)
 
 
+#: Simulated seconds per wall second of a bringup run.  Each step must get its simulated
+#: time under the field: at 20x the pipeline's latency (the command's delivery, a tick of
+#: 0.2 s of simulated time) ate most of a 2.2 s step's 25 % margin on a loaded machine, and
+#: 2 of 6 batch dies ended still turning; at 5x all 6 arrived.
+DEFAULT_TIME_SCALE = 5.0
+
+
 class Bringup:
     """Owns a Context, the three nodes, a client and the executor thread."""
 
@@ -98,7 +105,7 @@ class Bringup:
         device=None,
         parts=1,
         seed=0,
-        time_scale=20.0,
+        time_scale=DEFAULT_TIME_SCALE,
         rate_hz=100.0,
         start_poses=None,
         extra_array=None,
@@ -337,7 +344,7 @@ def _main(argv=None):
     ap.add_argument(
         "--time-scale",
         type=time_scale_arg,
-        default=20.0,
+        default=DEFAULT_TIME_SCALE,
         help=f"simulated seconds per wall second, {MIN_DEMO_TIME_SCALE:g} to {MAX_TIME_SCALE:g}",
     )
     ap.add_argument("--output", type=output_file, default="pff_demo.png",
