@@ -58,7 +58,7 @@ def rig():
 def test_plan_execute_end_to_end_over_dds(part, seed):
     """One part at a seeded random pose on microcilia: plan -> execute -> the simulated
     final pose equals the predicted one within tolerance (up to symmetry)."""
-    with Bringup(part=part, parts=1, seed=seed, time_scale=40.0) as b:
+    with Bringup(part=part, parts=1, seed=seed, time_scale=10.0) as b:
         strategy, starts, final, trajectory = b.run_once()
     dpos, dang = pose_errors(strategy.part, final, strategy.predicted)
     # checked by hand, not by Prediction.within
@@ -73,7 +73,7 @@ def test_batch_over_dds_singulates_and_orients_every_part_without_overlap():
     predicted pose of its own cell and no two ever overlap."""
     from pff_ros.core.contact import max_overlap_fraction
 
-    with Bringup(parts=5, seed=3, time_scale=40.0, family="batch") as b:
+    with Bringup(parts=5, seed=3, time_scale=10.0, family="batch") as b:
         strategy, starts, final, trajectory = b.run_once()
     assert (
         strategy.family == "batch" and len(strategy.predicted.poses) == strategy.metadata["cells"]

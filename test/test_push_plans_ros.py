@@ -15,7 +15,9 @@ def test_three_nodes_bring_an_asymmetric_part_to_its_one_pose_over_dds():
     from pff_ros.core.strategy import pose_errors
     from pff_ros.nodes.bringup import Bringup
 
-    with Bringup(part="l_shape", parts=1, seed=5, time_scale=40.0) as b:
+    # bringup's default 5x: at 40x the pipeline's latency (a tick is 0.4 s of simulated
+    # time) left the pushed L 0.12 mm short of its corner on a loaded machine
+    with Bringup(part="l_shape", parts=1, seed=5) as b:
         strategy, starts, final, trajectory = b.run_once()
     assert strategy.family == "push" and len(strategy.predicted.poses) == 1
     dpos, dang = pose_errors(strategy.part, final, strategy.predicted)
