@@ -157,12 +157,12 @@ def size_strategy(
     finals = np.array([r[0] for r in reps])
     notes = notes + [duration_note(ctx, uniform, opts, worst[0])]
     cycles = ctx.duty_cycles(fields)
-    if cycles[-1] is not None:
-        # the part rides the last step's ripple: the prediction is known only to it
-        ripple_m, ripple_rad = ripple(cycles[-1], part, finals, ctx.dynamics)
-        pos_tol, ang_tol = pos_tol + ripple_m, ang_tol + ripple_rad
     if any(c is not None for c in cycles):
-        notes.append(duty_note(cycles, part, finals, ctx))
+        last = cycles[-1] is not None
+        strays = ripple(next(c for c in cycles if c is not None), part, finals, ctx.dynamics)
+        if last:  # the part rides the last step's ripple: the prediction is known only to it
+            pos_tol, ang_tol = pos_tol + strays[0], ang_tol + strays[1]
+        notes.append(duty_note(cycles, strays, ctx))
     predicted = Prediction(finals, k, pos_tol, ang_tol)
     if rare:
         notes.append(rare_note(rare, weights.sum()))
@@ -185,11 +185,12 @@ def size_strategy(
     )
 
 
-def duty_note(cycles, part, finals, ctx):
-    """What the duty-cycled steps are and how far the part strays within a period."""
+def duty_note(cycles, strays, ctx):
+    """What the duty-cycled steps are and how far (``strays``: m, rad) the part strays
+    within a period of the first of them."""
     steps = [i + 1 for i, c in enumerate(cycles) if c is not None]
     c = next(c for c in cycles if c is not None)
-    ripple_m, ripple_rad = ripple(c, part, finals, ctx.dynamics)
+    ripple_m, ripple_rad = strays
     return (
         f"step(s) {', '.join(map(str, steps))} cycle {ctx.name}'s binary actuators for "
         f"magnitude: {c.n_frames} frames at {1 / c.frame_s:g} Hz (period {c.period_s:.3g} s), "
