@@ -92,8 +92,27 @@ def test_batch_over_dds_singulates_and_orients_every_part_without_overlap():
     assert worst < 0.01
 
 
-def test_client_node_uses_every_service_and_topic(rig):
-    b, w = rig
+@pytest.fixture
+def slow_rig():
+    """The rig at 2x: the default plan then runs for seconds of wall time, so an abort or a
+    check made while it runs does not race its end (at 40x it lasts about 0.15 s)."""
+    b = Bringup(parts=5, seed=3, time_scale=2.0)
+    w = Watcher(b)
+    assert b.client.wait_poses(3, timeout=20.0)
+    yield b, w
+    b.close()
+
+
+def test_client_node_uses_every_service_and_topic(slow_rig):
+    b, w = slow_rig
+    commands = []
+
+    def on_command(msg):
+        with w.node.cv:
+            commands.append(bool(np.any(msg.data)))
+            w.node.cv.notify_all()
+
+    w.node.create_subscription(Float32MultiArray, "array/command", on_command, STREAM_QOS)
     status = []
     w.node.create_subscription(
         String, "strategy/status", lambda m: status.append(json.loads(m.data)), STREAM_QOS
@@ -129,12 +148,13 @@ def test_client_node_uses_every_service_and_topic(rig):
     assert off.success and "disabled" in off.message
     assert b.client.wait_poses(2)  # poses published after the switch
     before = b.client.last_poses.copy()
+    commands.clear()
     assert w.call(Trigger, "/pff_field_compiler/execute").success
     # the strategy's commands arrive ...
-    assert b.client.wait_for(lambda: b.array.command is not None and np.any(b.array.command), 10.0)
+    assert w.node.wait_for(lambda: any(commands), 10.0)
     assert b.client.wait_poses(10)  # ... for ten ticks of the array
     np.testing.assert_allclose(b.client.last_poses, before)  # disabled: nothing moves
-    # stop the run (on a loaded machine it may have ended already, at 40x sim time)
+    # stop the run (on a loaded machine it may have ended already)
     stop = w.call(Trigger, "/pff_field_compiler/abort")
     assert stop.success or "nothing to abort (state done)" in stop.message, stop.message
     assert w.call(SetBool, "/pff_array/set_enabled", SetBool.Request(data=True)).success
