@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import pymunk
+import pymunk.batch as bulk
 import shapely
 
 from .devices import Workspace, fence_segments
@@ -46,6 +47,9 @@ BIAS_REMAINING = 0.1
 FENCE_FRICTION = 0.0
 #: Half-thickness of the rim and of fences, in part radii.
 WALL_RADIUS = 0.05
+#: what the world reads and writes of its bodies, all at once (``pymunk.batch``)
+_STATE = bulk.BodyFields.POSITION | bulk.BodyFields.ANGLE
+_MOTION = bulk.BodyFields.VELOCITY | bulk.BodyFields.ANGULAR_VELOCITY
 #: Copies of the device per row of an ``independent`` world.
 TILES_PER_ROW = 64
 
@@ -211,6 +215,11 @@ class ContactWorld:
         self.space.collision_slop = SLOP
         self.space.damping = 1.0
         self.bodies, self.lost = [], np.zeros(0, dtype=bool)
+        # every body's last position (pymunk units) and angle, read in bulk after each
+        # tick; a removed body keeps where it left the device
+        self._at, self._angle = np.zeros((0, 2)), np.zeros(0)
+        self._rows = None  # body index of each pymunk body in native order (-1: static)
+        self._buffer = bulk.Buffer()
         self._types = {}  # id(part) -> (part, [indices])
         self._steppers = {}
         self._pieces = {}
@@ -309,6 +318,9 @@ class ContactWorld:
         self._offsets = np.vstack([self._offsets, offset])
         body.position = tuple(centroid / L + offset)
         body.angle = float(pose[2])
+        self._at = np.vstack([self._at, centroid / L + offset])
+        self._angle = np.append(self._angle, float(pose[2]))
+        self._rows = None
         shapes = []
         for verts in self._body_pieces(part):
             shape = pymunk.Poly(body, [tuple(v) for v in verts], radius=SKIN)
@@ -353,6 +365,7 @@ class ContactWorld:
         body = self.bodies[index]
         if body.space is not None:
             self.space.remove(body, *body.shapes)
+            self._rows = None
         self.lost[index] = True
 
     # -------------------------------------------------------------- state
@@ -362,7 +375,7 @@ class ContactWorld:
         if not self.bodies:
             return np.zeros((0, 3))
         cents = self.centroids()
-        thetas = np.array([b.angle for b in self.bodies])
+        thetas = self.angles()
         out = np.empty((len(self.bodies), 3))
         for part, idx in self._types.values():
             out[idx] = part.pose_from_centroid(cents[idx], thetas[idx])
@@ -371,8 +384,48 @@ class ContactWorld:
 
     def centroids(self):
         """World centroids ``(P, 2)`` (m)."""
-        at = np.array([tuple(b.position) for b in self.bodies], dtype=float).reshape(-1, 2)
-        return (at - self._offsets) * self.length
+        return (self._at - self._offsets) * self.length
+
+    def angles(self):
+        """Body angles ``(P,)`` (rad, unwrapped: as the contact solver turned them)."""
+        return self._angle.copy()
+
+    def _native_rows(self):
+        """The body index of each pymunk body, in the order ``pymunk.batch`` lists them
+        (-1 for a body that is not a part's); recomputed after an add or remove."""
+        if self._rows is None:
+            buf = bulk.Buffer()
+            bulk.get_space_bodies(self.space, bulk.BodyFields.BODY_ID, buf)
+            ids = np.frombuffer(buf.int_buf(), dtype=np.uintp)
+            index = {b.id: i for i, b in enumerate(self.bodies)}
+            self._rows = np.array([index.get(int(k), -1) for k in ids], dtype=np.intp)
+        return self._rows
+
+    def _read_state(self):
+        """Refresh every part's position and angle from the space, in one call."""
+        rows = self._native_rows()
+        layout = bulk.get_body_layout(_STATE)
+        self._buffer.clear()
+        bulk.get_space_bodies(self.space, _STATE, self._buffer)
+        rec = np.frombuffer(self._buffer.float_buf(), dtype=float).reshape(-1, layout.float_stride)
+        mine = rows >= 0
+        at, _ = layout[bulk.BodyFields.POSITION]
+        self._at[rows[mine]] = rec[mine, at:at + 2]
+        self._angle[rows[mine]] = rec[mine, layout[bulk.BodyFields.ANGLE][0]]
+
+    def _write_motion(self, v, w):
+        """Set every part's velocity ``(P, 2)`` and angular velocity ``(P,)`` in one call
+        (other bodies: at rest)."""
+        rows = self._native_rows()
+        layout = bulk.get_body_layout(_MOTION)
+        rec = np.zeros((len(rows), layout.float_stride))
+        mine = rows >= 0
+        at, _ = layout[bulk.BodyFields.VELOCITY]
+        rec[mine, at:at + 2] = v[rows[mine]]
+        rec[mine, layout[bulk.BodyFields.ANGULAR_VELOCITY][0]] = w[rows[mine]]
+        buf = bulk.Buffer()
+        buf.set_float_buf(np.ascontiguousarray(rec).ravel())
+        bulk.set_space_bodies(self.space, _MOTION, buf)
 
     @property
     def contact_gap(self):
@@ -409,7 +462,7 @@ class ContactWorld:
             self.time += max(dt, 0.0)
             return
         cents = self.centroids()
-        thetas = np.array([b.angle for b in self.bodies])
+        thetas = self.angles()
         targets = np.empty((len(self.bodies), 3))
         for key, (part, idx) in self._types.items():
             idx = np.asarray(idx)
@@ -437,18 +490,16 @@ class ContactWorld:
         L = self.length
         v = (targets[:, :2] - cents) / (L * dt)
         w = (targets[:, 2] - thetas) / dt
-        for k, b in enumerate(self.bodies):
-            b.velocity = (float(v[k, 0]), float(v[k, 1]))
-            b.angular_velocity = float(w[k])
+        self._write_motion(v, w)
         n = self.substeps(field, dt)
         # penetration of the skin is corrected within a sub-step (pymunk's default takes
         # a second of model time, while a squeeze pushes every tick)
         self.space.collision_bias = BIAS_REMAINING ** (n / dt)
         for _ in range(n):
             self.space.step(dt / n)
-        for b in self.bodies:  # no momentum: the next tick starts from its own free motion
-            b.velocity = (0.0, 0.0)
-            b.angular_velocity = 0.0
+        # no momentum: the next tick starts from its own free motion
+        self._write_motion(np.zeros_like(v), np.zeros_like(w))
+        self._read_state()
         self.time += dt
         if self.boundary == "open":
             self._mark_lost()
@@ -480,7 +531,7 @@ def advance_together(worlds, field, dt, stepper=None):
     if any(p is not part for w in worlds for p in w.parts):
         raise ValueError("advance_together needs worlds of one part type")
     cents = [w.centroids() for w in worlds]
-    thetas = [np.array([b.angle for b in w.bodies]) for w in worlds]
+    thetas = [w.angles() for w in worlds]
     y = np.column_stack([np.vstack(cents), np.concatenate(thetas)])
     if stepper is None or len(stepper.y) != len(y):
         stepper = Stepper(part, part.pose_from_centroid(y[:, :2], y[:, 2]), worlds[0].dynamics)
@@ -621,8 +672,8 @@ def run_independent(
     out = []
     for i, (fld, duration) in enumerate(zip(fields, durations)):
         if record:
-            traj = [[np.array([world.time, *p[:2], b.angle])]
-                    for p, b in zip(world.poses, world.bodies)]
+            traj = [[np.array([world.time, *p[:2], a])]
+                    for p, a in zip(world.poses, world.angles())]
         tau = characteristic_time(fld, part, dynamics)
         h = TICK_TAUS * tau
         limit = duration if duration is not None else (cap or 1e4 * tau)
@@ -630,10 +681,10 @@ def run_independent(
         h = limit / ticks
         t0 = world.time
         last_moved = np.zeros(len(starts))
-        prev = np.column_stack([world.centroids(), [b.angle for b in world.bodies]])
+        prev = np.column_stack([world.centroids(), world.angles()])
         for k in range(ticks):
             world.advance(fld, h)
-            now = np.column_stack([world.centroids(), [b.angle for b in world.bodies]])
+            now = np.column_stack([world.centroids(), world.angles()])
             moved = np.maximum(np.hypot(*(now[:, :2] - prev[:, :2]).T) / r,
                                np.abs(now[:, 2] - prev[:, 2])) > REST_TOL
             last_moved[moved] = world.time - t0
