@@ -51,6 +51,39 @@ def test_cell_pieces_are_exact(rng):
     assert w.moment[0] == pytest.approx(m, rel=1e-9)
 
 
+def _halves_forces(axis, k, f_a, f_b, shape=(32, 30)):
+    forces = np.empty(shape + (2,))
+    forces[...] = f_b
+    if axis == "columns":
+        forces[:, :k] = f_a
+    else:
+        forces[:k] = f_a
+    return forces
+
+
+@pytest.mark.parametrize("axis, k", [("columns", 4), ("rows", 7), ("rows", 0)])
+def test_a_grid_split_by_one_cell_line_lifts_like_its_cells(axis, k, rng, l_part):
+    """A grid of one force on each side of a cell line (a squeeze along pixel edges; k 0:
+    one force everywhere, a push) takes a closed form: it must equal the cell-by-cell
+    sum of shapely's intersections, on the grid and hanging over its edge."""
+    grid = GridField((-4.5e-3, -4.8e-3), (0.3e-3, 0.3e-3),
+                     _halves_forces(axis, k, [0.7, -1.1], [-0.4, 0.9]))
+    poses = np.column_stack([rng.uniform(-0.5e-3, 0.5e-3, (5, 2)), rng.uniform(0, 6.3, 5)])
+    poses = np.vstack([poses, [-4.4e-3, 0.0, 0.4]])  # the last one hangs over the left edge
+    x0, y0, x1, y1 = grid.extent
+    on = [box(x0, y0, x1, y1).contains(l_part.world_geometry(p)) for p in poses]
+    assert on == [True] * 5 + [False]
+    w = grid.lift(l_part, poses)
+    for k_pose, pose in enumerate(poses):
+        area, mx, my = shapely_cells(grid, l_part, pose)
+        pc = l_part.centroid_world([pose])[0]
+        f = (area[..., None] * grid.forces).sum((0, 1))
+        m = ((mx - pc[0] * area) * grid.forces[..., 1]
+             - (my - pc[1] * area) * grid.forces[..., 0]).sum()
+        np.testing.assert_allclose(w.force[k_pose], f, rtol=1e-9, atol=1e-15)
+        assert w.moment[k_pose] == pytest.approx(m, rel=1e-9, abs=1e-19)
+
+
 def test_part_off_the_array_feels_only_the_cells_under_it(l_part):
     grid = GridField((0.0, 0.0), 0.25e-3, np.tile([1.0, 0.5], (8, 8, 1)))
     pose = np.array([-1e-3, 1e-3, 0.3])  # hangs over the left edge

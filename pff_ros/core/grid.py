@@ -14,8 +14,11 @@ O(number of boundary-cell crossings), independent of the grid size.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
+from . import integrals
 from .fields import Field, NoPotentialError, Wrench, _poses
 from .part import Part
 
@@ -54,11 +57,15 @@ class GridField(Field):
         # below[r, c] = sum_{i<r} f[i, c]; below_y[r, c] = sum_{i<r} (i + 1/2) f[i, c]
         self._below = np.concatenate([zero, np.cumsum(forces, axis=0)])
         self._below_y = np.concatenate([zero, np.cumsum(forces * centre, axis=0)])
-        # one force in every cell (a push on a binary array): the lift of a part wholly
-        # on the grid is then that force times its area, with no moment
-        first = forces[0, 0]
-        self._uniform = first.copy() if np.all(forces == first) else None
-        self._whole = None
+        # one force in every cell (a push on a binary array), or one on each side of a
+        # cell line (a squeeze along pixel edges): the lift of a part wholly on the grid
+        # then follows from its area and first moment on either side of that line
+        self._halves = _two_halves(forces, self.origin, self.pitch)
+        # the same field on the fewest equal cells, for the poses hanging over the edge
+        coarse = None if self._halves is None else self._halves[4]
+        self._coarse = (None if coarse is None or coarse.shape == forces.shape else GridField(
+            self.origin, self.pitch * [self.cols / coarse.shape[1], self.rows / coarse.shape[0]],
+            coarse))
 
     @classmethod
     def sample(cls, field, origin, pitch, shape, s=None):
@@ -228,26 +235,32 @@ class GridField(Field):
 
     def lift(self, part: Part, poses, s=None) -> Wrench:
         poses = _poses(poses)
-        if self._uniform is not None:
-            return self._uniform_lift(part, poses)
+        if self._halves is not None:
+            return self._halves_lift(part, poses)
         return self._cell_lift(part, poses)
 
-    def _uniform_lift(self, part, poses):
-        """A uniform grid: ``force * area`` and no moment where the whole part lies on
-        the grid (every vertex inside); the cell sum elsewhere."""
+    def _halves_lift(self, part, poses):
+        """A grid of one force on each side of a cell line (or one force): where the
+        whole part lies on the grid (every vertex inside), ``F_left A_left + F_right
+        A_right`` and the moment ``Q_left x (F_left - F_right)`` of the left side's first
+        moment about the centroid; the cell sum elsewhere."""
+        angle, through, f_left, f_right, _ = self._halves
         n = len(poses)
         w = part.world_points(part.edges[0], poses)  # (P, E, 2)
         lo, hi = w.min(axis=1), w.max(axis=1)
         end = self.origin + np.array([self.cols, self.rows]) * self.pitch
         on = np.all(lo >= self.origin, axis=1) & np.all(hi <= end, axis=1)
-        force = np.tile(self._uniform * part.mass.area, (n, 1))
-        moment = np.zeros(n)
+        d = np.array([np.cos(angle), np.sin(angle)])
+        normal = np.array([-d[1], d[0]])
+        offset = (part.centroid_world(poses) - through) @ normal
+        a, b = part.centered_edges
+        area_l, qu, qv = integrals.halfplane_moments(a, b, angle - poses[:, 2], offset)
+        force = area_l[:, None] * f_left + (part.mass.area - area_l)[:, None] * f_right
+        q = qu[:, None] * d + qv[:, None] * normal  # (P, 2)
+        df = f_left - f_right
+        moment = q[:, 0] * df[1] - q[:, 1] * df[0]
         if not on.all():
-            # the overhanging ones: one cell of the same force over the whole grid
-            if self._whole is None:
-                self._whole = GridField(self.origin, self.pitch * [self.cols, self.rows],
-                                        self.forces[:1, :1])
-            rest = self._whole._cell_lift(part, poses[~on])
+            rest = (self if self._coarse is None else self._coarse)._cell_lift(part, poses[~on])
             force[~on], moment[~on] = rest.force, rest.moment
         return Wrench(force, moment, np.zeros(n))
 
@@ -281,3 +294,32 @@ class GridField(Field):
             )
         )
         return Wrench(force, moment, np.zeros(n))
+
+
+
+def _two_halves(forces, origin, pitch):
+    """``(angle, through, f_left, f_right, coarse)`` when the grid carries one force on
+    each side of one cell line (``angle`` the line's direction, ``through`` a point of
+    it, world frame; ``f_left`` the force on its left), or one force everywhere; else
+    None.  ``coarse`` is the same field's forces on the fewest equal cells: one cell
+    for one force, ``gcd(k, n)`` lines wide for a split after line ``k`` of ``n``."""
+    rows, cols = forces.shape[:2]
+    first = forces[0, 0]
+    if np.all(forces == first):
+        return 0.0, np.asarray(origin, float).copy(), first.copy(), first.copy(), forces[:1, :1]
+    for axis in (1, 0):  # a vertical line between columns, then a horizontal one
+        lines = forces[0] if axis == 1 else forces[:, 0]  # one force per column (row)
+        if not np.all(forces == (lines[None] if axis == 1 else lines[:, None])):
+            continue
+        change = np.flatnonzero(np.any(lines[1:] != lines[:-1], axis=1)) + 1
+        if len(change) != 1:
+            continue
+        k = int(change[0])
+        if axis == 1:  # x = x_k, pointing +y: the columns before k lie on its left
+            through = np.array([origin[0] + k * pitch[0], origin[1]])
+            coarse = forces[:1, :: math.gcd(k, cols)]
+            return 0.5 * np.pi, through, lines[0].copy(), lines[k].copy(), coarse.copy()
+        through = np.array([origin[0], origin[1] + k * pitch[1]])  # pointing +x
+        coarse = forces[:: math.gcd(k, rows), :1]
+        return 0.0, through, lines[k].copy(), lines[0].copy(), coarse.copy()
+    return None
