@@ -218,3 +218,23 @@ def test_regular_polygons_keep_their_symmetry_in_push_plans():
     plan_, _ = search_pushes(ops, TWO_PI / 4, math.radians(2))
     assert len(plan_.orientations[0]) == 1 and len(plan_.steps) == 2
 
+
+
+@pytest.mark.slow
+def test_a_push_plan_thinner_than_contact_resolves_is_refused_and_auto_keeps_fewest_poses():
+    """The dumbbell's only push sequences that leave one orientation keep 1e-6 deg of
+    clearance: verified with contacts such a plan reached 55 %, so the push family refuses
+    it and names the clearance.  ``auto`` then keeps the plan of fewest poses: the
+    squeeze's two half-turn poses (the paper's best without 2-fold symmetry), verified,
+    not a radial or UFO plan of four or six."""
+    part = load_part("dumbbell")
+    ctx = DeviceContext(load_device("microcilia"))
+    _, ops = plan_operators(part, ctx)
+    thin, _ = search_pushes(ops, TWO_PI)
+    assert thin is not None and thin.clearance < math.radians(0.01)
+    with pytest.raises(PlanningError, match=r"keep at most .* deg of clearance.* none is reliable"):
+        push_family(part, ctx)
+    result = plan(part, device="microcilia")
+    assert len(result.strategy.predicted.poses) == 2
+    assert result.verification.success_rate == 1.0
+    assert any("none is reliable" in n for n in result.strategy.metadata["notes"])

@@ -207,8 +207,10 @@ def _verified(result, verification):
 
 
 def _rank(result):
-    unique = len(result.strategy.predicted.poses) == 1
-    return (-unique, len(result.strategy.steps), result.strategy.total_duration)
+    """Fewest predicted poses (one pose first; two before twelve), then fewest steps,
+    then the shortest execution."""
+    s = result.strategy
+    return (len(s.predicted.poses), len(s.steps), s.total_duration)
 
 
 #: Most vertices of a part the planner takes.  Sizing and verification simulate the part

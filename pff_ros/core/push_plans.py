@@ -38,6 +38,11 @@ TWO_PI = 2.0 * math.pi
 AXIS_ANGLES = (0.0, 0.5 * math.pi, math.pi, 1.5 * math.pi)
 #: Longest push sequence searched.
 MAX_PUSHES = 8
+#: Least clearance (rad) a push plan must keep before every step: contact simulation
+#: rests within 0.5 deg of the push function's orientations (``test_pushing``), so a plan
+#: keeping less than twice that can end elsewhere (a perturbed hexagon's 0.35 deg plan
+#: ended in 2 poses; a dumbbell's of 1e-6 deg verified 55 %).
+PUSH_CLEARANCE_FLOOR = math.radians(1.0)
 #: Distance (m) within which a fence counts as lying on the workspace's edge.
 EDGE_TOL = 1e-6
 #: Starts per orientation the previous push leaves, sizing the later pushes.
@@ -207,11 +212,12 @@ def may_follow(prev: Operator, op: Operator):
     return True
 
 
-def search_pushes(ops, period, min_clearance=0.0, max_steps=MAX_PUSHES):
+def search_pushes(ops, period, min_clearance=0.0, max_steps=MAX_PUSHES, floor=0.0):
     """The step sequences that leave one orientation and then push at right angles to
     the last push (both coordinates fixed by the two walls): the shortest keeping
     ``min_clearance`` (rad) before every step after the first, if one at most two steps
-    longer than the shortest exists, else the shortest of largest clearance.
+    longer than the shortest exists, else the shortest of largest clearance; sequences
+    keeping less than ``floor`` (rad) do not count.
     ``(plan, reached)``; plan None when no sequence of up to ``max_steps`` does.
 
     Breadth-first over the sets of orientations (each step maps a set to a set); at each
@@ -236,7 +242,8 @@ def search_pushes(ops, period, min_clearance=0.0, max_steps=MAX_PUSHES):
                     continue
                 new, c = _step(b, state, period)
                 plan_ = PushPlan(path + (b,), states + (new,), clears + (c,), period)
-                found.append((len(plan_.steps), plan_.clearance, plan_))
+                if plan_.clearance >= floor:
+                    found.append((len(plan_.steps), plan_.clearance, plan_))
         if found and shortest is None:
             shortest = min(f[0] for f in found)
         if shortest is not None and length + 1 >= shortest + 2:
@@ -416,7 +423,7 @@ def push_family(part: Part, ctx: DeviceContext, opts=PlanOptions()):
     k = part.symmetry_order()
     period = TWO_PI / k
     want = opts.min_clearance or 0.0
-    plan_, reached = search_pushes(ops, period, want)
+    plan_, reached = search_pushes(ops, period, want, floor=PUSH_CLEARANCE_FLOOR)
     if plan_ is not None and not reached and opts.clearance_required:
         raise PlanningError(
             f"push: no plan within two extra steps keeps a clearance of "
@@ -427,6 +434,14 @@ def push_family(part: Part, ctx: DeviceContext, opts=PlanOptions()):
             raise PlanningError(
                 f"push: the convex hull of {part.name} is centrally symmetric about its "
                 "centroid, so pushes leave two orientations a half turn apart"
+            )
+        thin, _ = search_pushes(ops, period)
+        if thin is not None:
+            raise PlanningError(
+                f"push: the sequences of up to {MAX_PUSHES} pushes and squeezes that leave "
+                f"one orientation keep at most {math.degrees(thin.clearance):.3g} deg of "
+                f"clearance, under the {math.degrees(PUSH_CLEARANCE_FLOOR):g} deg within "
+                "which contact decides the outcome; none is reliable"
             )
         raise PlanningError(f"push: no sequence of up to {MAX_PUSHES} pushes and squeezes "
                             "leaves one orientation")
