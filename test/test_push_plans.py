@@ -232,7 +232,7 @@ def test_a_push_plan_thinner_than_contact_resolves_is_refused_and_auto_keeps_few
     _, ops = plan_operators(part, ctx)
     thin, _ = search_pushes(ops, TWO_PI)
     assert thin is not None and thin.clearance < math.radians(0.01)
-    with pytest.raises(PlanningError, match=r"keep at most .* deg of clearance.* none is reliable"):
+    with pytest.raises(PlanningError, match=r"keep at most .* deg of clearance.*none is reliable"):
         push_family(part, ctx)
     result = plan(part, device="microcilia")
     assert len(result.strategy.predicted.poses) == 2
