@@ -69,10 +69,11 @@ def test_a_grid_split_by_one_cell_line_lifts_like_its_cells(axis, k, rng, l_part
     grid = GridField((-4.5e-3, -4.8e-3), (0.3e-3, 0.3e-3),
                      _halves_forces(axis, k, [0.7, -1.1], [-0.4, 0.9]))
     poses = np.column_stack([rng.uniform(-0.5e-3, 0.5e-3, (5, 2)), rng.uniform(0, 6.3, 5)])
-    poses = np.vstack([poses, [-4.4e-3, 0.0, 0.4]])  # the last one hangs over the left edge
+    # hanging over the left edge, the top edge, and over the bottom-right corner
+    poses = np.vstack([poses, [-4.4e-3, 0.0, 0.4], [0.0, 4.5e-3, 1.0], [3.9e-3, -4.5e-3, 4.0]])
     x0, y0, x1, y1 = grid.extent
     on = [box(x0, y0, x1, y1).contains(l_part.world_geometry(p)) for p in poses]
-    assert on == [True] * 5 + [False]
+    assert on == [True] * 5 + [False] * 3
     w = grid.lift(l_part, poses)
     for k_pose, pose in enumerate(poses):
         area, mx, my = shapely_cells(grid, l_part, pose)

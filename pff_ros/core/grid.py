@@ -243,25 +243,39 @@ class GridField(Field):
         """A grid of one force on each side of a cell line (or one force): where the
         whole part lies on the grid (every vertex inside), ``F_left A_left + F_right
         A_right`` and the moment ``Q_left x (F_left - F_right)`` of the left side's first
-        moment about the centroid; the cell sum elsewhere."""
+        moment about the centroid.  A uniform grid takes off what lies beyond its edges
+        the same way (a part pressed on a wall); other poses take the cell sum."""
         angle, through, f_left, f_right, _ = self._halves
         n = len(poses)
         w = part.world_points(part.edges[0], poses)  # (P, E, 2)
-        lo, hi = w.min(axis=1), w.max(axis=1)
         end = self.origin + np.array([self.cols, self.rows]) * self.pitch
-        on = np.all(lo >= self.origin, axis=1) & np.all(hi <= end, axis=1)
-        d = np.array([np.cos(angle), np.sin(angle)])
-        normal = np.array([-d[1], d[0]])
-        offset = (part.centroid_world(poses) - through) @ normal
-        a, b = part.centered_edges
-        area_l, qu, qv = integrals.halfplane_moments(a, b, angle - poses[:, 2], offset)
+        below, above = w < self.origin, w > end  # (P, E, 2): beyond each edge
+        area_l, q = _left_of(part, poses, angle, through)
         force = area_l[:, None] * f_left + (part.mass.area - area_l)[:, None] * f_right
-        q = qu[:, None] * d + qv[:, None] * normal  # (P, 2)
-        df = f_left - f_right
-        moment = q[:, 0] * df[1] - q[:, 1] * df[0]
-        if not on.all():
-            rest = (self if self._coarse is None else self._coarse)._cell_lift(part, poses[~on])
-            force[~on], moment[~on] = rest.force, rest.moment
+        moment = _cross(q, f_left - f_right)
+        out = np.any(below | above, axis=(1, 2))
+        if np.all(f_left == f_right) and out.any():
+            # beyond one edge: its sliver off; beyond two (into a corner, where the
+            # slivers may overlap): the cell sum, below
+            sides = ((0, below, self.origin, -1.0), (0, above, end, 1.0),
+                     (1, below, self.origin, -1.0), (1, above, end, 1.0))
+            over = np.column_stack([np.any(beyond[:, :, axis], axis=1)
+                                    for axis, beyond, _, _ in sides])  # (P, 4)
+            corner = over.sum(axis=1) > 1
+            for j, (axis, beyond, at, sign) in enumerate(sides):
+                k = np.flatnonzero(over[:, j] & ~corner)
+                if not len(k):
+                    continue
+                outward = np.zeros(2)
+                outward[axis] = sign
+                # the line whose left normal points out of the grid
+                area, q = _left_of(part, poses[k], math.atan2(-outward[0], outward[1]), at)
+                force[k] -= area[:, None] * f_left
+                moment[k] -= _cross(q, f_left)
+            out = corner
+        if out.any():
+            rest = (self if self._coarse is None else self._coarse)._cell_lift(part, poses[out])
+            force[out], moment[out] = rest.force, rest.moment
         return Wrench(force, moment, np.zeros(n))
 
     def _cell_lift(self, part, poses):
@@ -295,6 +309,22 @@ class GridField(Field):
         )
         return Wrench(force, moment, np.zeros(n))
 
+
+
+def _left_of(part, poses, angle, through):
+    """Area ``(P,)`` of the part left of the line through ``through`` (world, m) at
+    ``angle`` (rad), and its first moment ``(P, 2)`` about the part's centroid."""
+    d = np.array([math.cos(angle), math.sin(angle)])
+    normal = np.array([-d[1], d[0]])
+    offset = (part.centroid_world(poses) - np.asarray(through, float)) @ normal
+    a, b = part.centered_edges
+    area, qu, qv = integrals.halfplane_moments(a, b, angle - poses[:, 2], offset)
+    return area, qu[:, None] * d + qv[:, None] * normal
+
+
+def _cross(q, f):
+    """z of ``q x f`` for rows ``q`` (P, 2) and one vector ``f`` (2,)."""
+    return q[:, 0] * f[1] - q[:, 1] * f[0]
 
 
 def _two_halves(forces, origin, pitch):
