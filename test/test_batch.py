@@ -59,6 +59,7 @@ def test_tiled_field_is_the_cell_field_about_each_centre_and_round_trips():
         field_from_json(dict(tiled.to_json(), shape=[2.5, 3]))
 
 
+@pytest.mark.slow
 def test_batch_strategy_compiles_exactly_and_predicts_one_pose_per_cell(die_plan):
     s = die_plan.strategy
     assert s.family == "batch" and s.metadata["cells"] == 16
@@ -83,6 +84,7 @@ def test_more_parts_than_cells_is_refused_with_the_capacity(die_plan):
         check_capacity(die_plan, 0)
 
 
+@pytest.mark.slow
 def test_feeder_delivers_at_least_20_parts_all_in_one_orientation():
     fp = plan_feeder(DIE, DEV)
     out = run_feeder(fp, rate_per_min=30.0, duration=90.0, seed=3)

@@ -7,6 +7,8 @@ from pff_ros.core.batch import CAPACITY_DROPS, plan_batch, run_batch
 from pff_ros.core.devices import load_device
 from pff_ros.core.library import load_part
 
+pytestmark = pytest.mark.slow
+
 
 @pytest.fixture(scope="module")
 def die_plan():

@@ -134,6 +134,7 @@ def _results(out):
     return (out / catalogue.RESULTS).read_text().splitlines()
 
 
+@pytest.mark.slow
 def test_corrupt_results_files_warn_by_line_and_those_parts_are_planned_again(tmp_path):
     entries = [catalogue.Entry("square", "square"), catalogue.Entry("rect_3x1", "rect_3x1"),
                catalogue.Entry("rect_2x1", "rect_2x1")]
@@ -179,6 +180,7 @@ def die_batch():
     return plan_batch(load_part("chip_4x2mm"), load_device("microcilia"), capacity=False)
 
 
+@pytest.mark.slow
 def test_a_forged_capacity_is_not_believed(die_batch, tmp_path, monkeypatch):
     monkeypatch.setenv("PFF_CACHE_DIR", str(tmp_path))
     key = _capacity_key(die_batch, 20)
@@ -198,6 +200,7 @@ def test_a_forged_capacity_is_not_believed(die_batch, tmp_path, monkeypatch):
     assert singulation_capacity(die_batch, cached_only=True) is None
 
 
+@pytest.mark.slow
 def test_the_capacity_key_follows_the_content_it_depends_on(die_batch):
     key = _capacity_key(die_batch, 20)
     assert key == _capacity_key(die_batch, 20)
@@ -231,6 +234,7 @@ def test_progress_in_a_log_prints_lines_and_never_100_percent_before_done(monkey
 
 
 # ------------------------------------------------------------------ commands
+@pytest.mark.slow
 def test_broken_pipe_is_quiet():
     proc = subprocess.run(f"{sys.executable} -m pff_ros.cli plan square --device ideal "
                           "--no-verify | head -2", shell=True, capture_output=True, text=True,
@@ -240,6 +244,8 @@ def test_broken_pipe_is_quiet():
     assert all(line.startswith("plan: ") for line in proc.stderr.splitlines()), proc.stderr
 
 
+@pytest.mark.slow
+@pytest.mark.ros
 def test_ctrl_c_in_a_pff_command_is_one_line_and_130(tmp_path):
     from rosprobe import interruptible
 

@@ -36,6 +36,7 @@ def test_equilibria_squeeze_contract():
     )
 
 
+@pytest.mark.slow
 def test_equilibria_from_a_part_file_and_other_fields(tmp_path):
     f = tmp_path / "rect.json"
     f.write_text(json.dumps({"vertices": [[0, 0], [0.003, 0], [0.003, 0.001], [0, 0.001]]}))
@@ -61,6 +62,7 @@ def test_equilibria_from_a_part_file_and_other_fields(tmp_path):
     assert [e["stable"] for e in el["equilibria"]].count(True) == 2
 
 
+@pytest.mark.slow
 def test_plan_simulate_verify_contracts(tmp_path):
     text = pff(
         "plan",
@@ -247,6 +249,7 @@ def test_unknown_keys_in_a_part_file_are_refused_naming_the_key(tmp_path):
         proc.stderr)
 
 
+@pytest.mark.slow
 def test_a_start_off_the_device_is_refused(tmp_path):
     out = tmp_path / "c.json"
     pff("plan", "chip_4x2mm", "--device", "microcilia", "--no-verify", "--output", str(out))
@@ -269,6 +272,7 @@ def test_malformed_yaml_part_files_name_line_and_column(tmp_path):
     assert "cannot parse YAML at line" in proc.stderr and "column" in proc.stderr
 
 
+@pytest.mark.slow
 def test_a_part_in_millimetres_is_refused_by_equilibria_and_simulate(tmp_path):
     mm = tmp_path / "mm.json"
     mm.write_text('{"polygons": [[[0, 0], [4, 0], [4, 2], [0, 2]]]}')

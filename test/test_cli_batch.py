@@ -9,6 +9,8 @@ from runpff import pff
 from pff_ros.core.contact import max_overlap_fraction
 from pff_ros.core.strategy import Strategy
 
+pytestmark = pytest.mark.slow
+
 BATCH_KEYS = [
     "part",
     "device",

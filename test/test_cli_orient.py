@@ -68,6 +68,7 @@ def _run_field_plan(part, angles, starts):
     return poses[:, 2]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["l_shape", "trapezoid", "star"])
 def test_field_plans_orient_the_simulated_part(name, star_file, rng):
     spec = str(star_file) if name == "star" else name
@@ -104,6 +105,7 @@ def _gripper_squeeze(hull, theta, alpha, grid):
         psi = psi - grid if left < right else psi + grid
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["l_shape", "triangle", "trapezoid"])
 def test_gripper_plans_orient_an_independent_gripper(name, rng):
     r = json.loads(pff("orient", name, "--model", "gripper", "--json").stdout)["results"][0]
@@ -118,6 +120,7 @@ def test_gripper_plans_orient_an_independent_gripper(name, rng):
     assert len(r["angles"]) >= 2  # these parts need more than one squeeze in the gripper
 
 
+@pytest.mark.slow
 def test_min_clearance_on_orient_and_plan(star_file):
     free = json.loads(pff("orient", str(star_file), "--json").stdout)["results"][0]
     eps = free["clearance"]

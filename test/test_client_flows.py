@@ -17,7 +17,7 @@ from std_srvs.srv import Trigger
 from pff_ros.core.strategy import Strategy, strategy_id
 from pff_ros.nodes.common import ACK_TOPIC, STRATEGY_QOS, STREAM_QOS
 
-pytestmark = [pytest.mark.ros]
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
 #: Back-to-back pairs in the suite (benchmarks/bench_nodes.py runs 50).
 PAIRS = 10
 

@@ -192,6 +192,7 @@ def test_grammar_reports_no_strategy_with_the_best_set_size():
         grammar_family(part, ctx, operators=ops)
 
 
+@pytest.mark.slow
 def test_grammar_on_the_microcilia_vocabulary_poses_a_rectangle():
     part = library_part("rect_3x1")
     ctx = DeviceContext(load_device("microcilia"))
@@ -200,6 +201,7 @@ def test_grammar_on_the_microcilia_vocabulary_poses_a_rectangle():
     assert verify(strategy, trials=200, seed=8).success_rate == 1.0
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["chip_4x2mm", "l_shape"])
 def test_microcilia_strategies_verify_on_the_realised_grid(name):
     part = library_part(name)

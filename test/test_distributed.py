@@ -16,6 +16,8 @@ from pff_ros.core.library import load_part
 from pff_ros.core.planner import PlanOptions, plan
 from pff_ros.core.robustness import Uncertainty, monte_carlo
 
+pytestmark = pytest.mark.slow
+
 FIVE = ["chip_1x1mm", "die_3x3mm", "square", "rect_3x1", "chip_4x2mm"]
 OPTIONS = {"trials": 40, "seed": 1}
 

@@ -66,6 +66,7 @@ def test_a_radial_field_compiles_to_frames_whose_average_is_the_rounded_share():
     assert compile_field(Squeeze(0.0, (0.0, 0.0), 1.0), mc).command.shape == (16, 16, 4)
 
 
+@pytest.mark.slow
 def test_frames_end_where_the_average_predicts_within_the_ripple():
     mc = load_device("microcilia")
     part = load_part("chip_4x2mm")

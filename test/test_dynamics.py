@@ -40,6 +40,7 @@ def test_morph_of_constants_moves_by_the_mean_force():
     assert res.final[0, 2] == pytest.approx(0.0, abs=1e-12)
 
 
+@pytest.mark.slow
 def test_batch_equals_individual_runs(l_part, rng):
     starts = np.column_stack([rng.uniform(-2e-3, 2e-3, (5, 2)), rng.uniform(0, 2 * math.pi, 5)])
     field = Squeeze(0.3)

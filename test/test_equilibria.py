@@ -59,6 +59,7 @@ def test_bisector_offsets_split_the_area(rng, l_part):
     assert np.all(chord > 0)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("seed", [4, 9])
 def test_equilibria_match_brute_force_on_random_nonconvex_polygons(seed):
     rng = np.random.default_rng(seed)

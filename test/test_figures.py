@@ -96,6 +96,7 @@ def test_command_map_shows_which_actuators_fire(tmp_path):
     )  # below the line pushes +y
 
 
+@pytest.mark.slow
 def test_strategy_snapshots_and_animation(tmp_path):
     from pff_ros.core.execution import execute
     from pff_ros.core.planner import PlanOptions, plan
@@ -134,6 +135,7 @@ def test_architecture_picture_has_the_three_nodes(tmp_path):
     assert boxes == 3
 
 
+@pytest.mark.slow
 def test_animation_frames_are_spaced_by_motion_not_by_time():
     """The L-shape's squeeze strategy rests for most of its 1,700 s of model time: frames
     spaced by time show parts at rest; spaced by motion, most frames show them moving."""

@@ -79,6 +79,7 @@ def test_stream_of_ticks_matches_one_simulate_call_and_radau(name, field):
     assert dpos.max() < 1e-2 * r
 
 
+@pytest.mark.slow
 def test_tight_simulate_converges_to_radau():
     """At a tight local tolerance simulate agrees with Radau to 1e-4 part radii: the
     error control, not the method, sets the accuracy."""

@@ -62,6 +62,7 @@ def _check(part, poses, curve, rtol=1e-6):
     return field
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("seed", range(4))
 def test_exact_lift_on_random_parts_and_curves(seed):
     rng = np.random.default_rng(seed)
@@ -86,6 +87,7 @@ def test_a_part_in_a_vertex_wedge_and_across_a_vertex():
     assert field.geometry.exact_for(part, poses).all()
 
 
+@pytest.mark.slow
 def test_the_overlap_zone_of_a_bent_curve_falls_back_and_stays_right():
     curve = np.array([[0.0, 0.0], [0.1, 0.0], [0.1, 0.1], [0.0, 0.1]])  # a U
     part = Part(random_star(8, 0.004, 0.01, 5))

@@ -26,6 +26,8 @@ from pff_ros.nodes.field_compiler_node import FieldCompilerNode
 from pff_ros.nodes.harness import NodeGroup
 from pff_ros.nodes.plan_worker import PlanWorker, pool_size
 
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
 CHIP = {"polygons": [[[-0.002, -0.001], [0.002, -0.001], [0.002, 0.001], [-0.002, 0.001]]]}
 
 

@@ -17,6 +17,8 @@ from pff_ros.core.strategy import Strategy, pose_errors
 from pff_ros.nodes.bringup import Bringup
 from pff_ros.nodes.common import STRATEGY_QOS, STREAM_QOS
 
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
 
 class Watcher:
     """Extra endpoints on the harness's client node: diagnostics and raw publishers."""

@@ -53,6 +53,7 @@ def installed_env(install):
     return env, site
 
 
+@pytest.mark.slow
 def test_ament_index_and_executables(colcon_install):
     env, site = installed_env(colcon_install)
     code = (
@@ -76,6 +77,7 @@ def test_ament_index_and_executables(colcon_install):
     assert (prefix / "share" / "pff_ros" / "config" / "parts.yaml").is_file()
 
 
+@pytest.mark.slow
 def test_installed_cli_runs_from_the_install_tree(colcon_install, tmp_path):
     env, _ = installed_env(colcon_install)
     exe = colcon_install / "pff_ros" / "lib" / "pff_ros" / "pff"
@@ -91,6 +93,8 @@ def test_installed_cli_runs_from_the_install_tree(colcon_install, tmp_path):
     assert (tmp_path / "d.png").stat().st_size > 10_000
 
 
+@pytest.mark.slow
+@pytest.mark.ros
 def test_installed_node_starts_and_answers_a_service(colcon_install):
     """Start the installed array_sim_node (the file `ros2 run pff_ros array_sim_node`
     runs) and call its ~/reset from a separate client with its own Context."""
@@ -127,6 +131,7 @@ def test_installed_node_starts_and_answers_a_service(colcon_install):
     assert proc.returncode == 0, out
 
 
+@pytest.mark.ros
 def test_launch_file_is_installed_and_names_real_executables_and_parameters(colcon_install):
     """`launch` is not installable here: the installed launch file is parsed, and every
     executable, node name, launch argument and parameter it names is checked against the

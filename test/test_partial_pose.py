@@ -30,6 +30,7 @@ def _random_finals(strategy, n, seed):
     return final
 
 
+@pytest.mark.slow
 def test_rect_3x1_one_row_squeeze_fixes_orientation_and_y_and_leaves_x_free(rect_plan):
     s = rect_plan.strategy
     assert len(s.steps) == 1 and s.steps[0].field.type_name == "squeeze"
@@ -56,6 +57,7 @@ def test_goal_pose_on_a_row_device_is_the_best_reachable_with_the_reason():
     assert r.verification.success_rate == 1.0
 
 
+@pytest.mark.slow
 def test_l_shape_smallest_reachable_set_and_shares_match_a_batch_simulation():
     r = plan(load_part("l_shape"), device=DEVICE, family="auto", options=PlanOptions(trials=400))
     s = r.strategy
@@ -124,6 +126,8 @@ def test_explicit_families_the_row_device_cannot_realise_are_refused_in_one_line
         plan(load_part("l_shape"), device=DEVICE, options=PlanOptions(goal="everything"))
 
 
+@pytest.mark.slow
+@pytest.mark.ros
 def test_row_device_plan_and_run_over_dds_end_at_the_free_line():
     """The three nodes on m_chip_gen1: a bare ~/plan (default part) returns the row-device
     strategy, and the run ends where it predicts, anywhere along the line."""

@@ -26,6 +26,7 @@ def check_unique(result, trials=200, seed=11):
     return v
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "make",
     [lambda: library_part("l_shape"), lambda: Part([comet(1)])],
@@ -54,6 +55,7 @@ def test_radial_squeeze_poses_asymmetric_parts_uniquely(make):
     assert pivot_offset(settled).max() < 1e-3 * part.mass.radius
 
 
+@pytest.mark.slow
 def test_squeeze_family_leaves_position_open_without_positioning_step():
     part = library_part("rect_3x1")
     result = plan(part, family="squeeze")
@@ -69,6 +71,7 @@ def test_squeeze_family_leaves_position_open_without_positioning_step():
     assert np.allclose(np.mod(final[:, 2] - line.angle + 0.01, math.pi), 0.01, atol=2e-3)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("family", ["squeeze", "radial", "elliptic"])
 def test_every_family_orients_random_parts_up_to_symmetry(family):
     rng = np.random.default_rng(21)
@@ -103,6 +106,7 @@ def test_universal_feeder_orienter_equilibria():
         plan(library_part("square"), family="ufo")
 
 
+@pytest.mark.slow
 def test_morph_variant_reaches_the_same_pose():
     part = library_part("l_shape")
     from pff_ros.core.devices import load_device
@@ -122,6 +126,7 @@ def test_morph_variant_reaches_the_same_pose():
     assert np.linalg.norm(d) < static.predicted.position_tol
 
 
+@pytest.mark.slow
 def test_auto_prefers_the_shortest_verified_unique_strategy():
     result = plan(library_part("chip_4x2mm"))
     families = result.notes[-1]
@@ -147,6 +152,7 @@ def test_unknown_family_is_refused():
         plan(library_part("square"), family="spiral")
 
 
+@pytest.mark.slow
 def test_binary_array_squeezes_only_at_the_angles_it_commands(tmp_path):
     """A part whose Goldberg plan needs a diagonal squeeze on microcilia (binary, four
     directions): the squeeze family plans on 0/45/90/135 deg, says the diagonal is

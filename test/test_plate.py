@@ -40,6 +40,7 @@ def test_a_millimetre_part_on_the_plate_is_one_line(name):
     assert big.returncode == 2 and "does not fit" in big.stderr
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["plate_trapezoid", "plate_triangle"])
 def test_plate_strategy_is_verified_and_rests_on_the_squeeze_equilibria(name):
     part = library_part(name)
@@ -72,6 +73,7 @@ def test_a_two_fold_part_gets_a_unique_orientation_on_the_plate():
     assert len(res.strategy.predicted.poses) == 1 and res.verification.success_rate == 1.0
 
 
+@pytest.mark.slow
 def test_vocabulary_equilibria_are_the_squeeze_equilibria_of_each_node(tmp_path):
     part = library_part("plate_trapezoid")
     dev = load_device("vibratory_plate")
@@ -94,6 +96,8 @@ def test_vocabulary_equilibria_are_the_squeeze_equilibria_of_each_node(tmp_path)
     assert small.returncode == 2 and "another scale" in small.stderr
 
 
+@pytest.mark.slow
+@pytest.mark.ros
 @pytest.mark.parametrize("part, parts", [("plate_trapezoid", 1), ("plate_hex_nut", 10)])
 def test_plate_strategy_over_dds(part, parts):
     """The planner plans for the plate, the compiler streams one-hot mode commands, the

@@ -14,6 +14,8 @@ from pff_ros.core.part import Part
 from pff_ros.core.plan_context import DeviceContext, PlanOptions
 from pff_ros.core.push_plans import push_family
 
+pytestmark = pytest.mark.slow
+
 
 def _perturbed(part, how, rng):
     polys = []

@@ -5,6 +5,8 @@ runs it beside the push-plan science)."""
 import numpy as np
 import pytest
 
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
 
 @pytest.mark.slow
 @pytest.mark.ros

@@ -3,6 +3,7 @@
 import math
 
 import numpy as np
+import pytest
 from shapely.geometry import Point
 
 from pff_ros.core.analysis import analyse, connector_angles
@@ -49,6 +50,7 @@ def test_potential_test_and_inward_criterion():
     assert not large.inward and not large.lemma4  # the part radius exceeds the margin
 
 
+@pytest.mark.slow
 def test_prop4_diagonally_skewed_square_has_no_equilibrium():
     square = library_part("square")
     theta = np.linspace(0, 2 * math.pi, 3601)
@@ -77,6 +79,7 @@ def test_rotated_field_lifts_like_the_rotated_part(l_part):
     np.testing.assert_allclose(a.moment, b.moment, atol=1e-18)
 
 
+@pytest.mark.slow
 def test_success_falls_as_actuator_failures_rise():
     s = plan(
         library_part("chip_4x2mm"),
@@ -99,6 +102,7 @@ def test_wilson_interval():
     assert wilson_interval(0, 50)[0] == 0.0 and wilson_interval(50, 50)[1] == 1.0
 
 
+@pytest.mark.slow
 def test_hardened_strategy_beats_the_default_on_a_fixed_seed():
     s = plan(
         library_part("rect_3x1"), family="squeeze", options=PlanOptions(verify=False)
@@ -111,6 +115,7 @@ def test_hardened_strategy_beats_the_default_on_a_fixed_seed():
     assert all(h.duration > d.duration for h, d in zip(hardened.steps, s.steps))
 
 
+@pytest.mark.slow
 def test_robust_planning_option_records_its_report():
     opts = PlanOptions(
         robustness=Uncertainty(magnitude_error=0.3, command_loss=0.5, heartbeat=2.0),

@@ -60,6 +60,7 @@ def test_arrival_times_match_the_recorded_trajectories(rng):
     assert np.all(again.arrival_times == 0.0)
 
 
+@pytest.mark.slow
 def test_a_squeeze_line_is_not_crossed_in_one_stride():
     """The state that turned the wrong way under the planning tolerance before each step's
     stride was bounded (3.80 deg instead of 100.16 deg); reference: tolerance 1e-6."""

@@ -1,6 +1,7 @@
 """Sensorless sorting (Fig. 1), the search over a field vocabulary, and part contacts."""
 
 import numpy as np
+import pytest
 from PIL import Image
 
 from pff_ros import viz
@@ -21,6 +22,7 @@ def squares():
     return s, big
 
 
+@pytest.mark.slow
 def test_fig1_sorts_small_and_large_squares_from_random_starts():
     ws = load_device("ideal").workspace
     small, large = squares()
@@ -62,6 +64,7 @@ def test_no_sorting_without_the_separating_field():
     assert not plan.sorted and min(plan.success.values()) < 1.0
 
 
+@pytest.mark.slow
 def test_sorting_picture_puts_the_parts_on_their_sides(tmp_path):
     ws = load_device("ideal").workspace
     small, large = squares()

@@ -87,6 +87,7 @@ def test_invalid_json_text_is_reported():
         Strategy.loads("{not json")
 
 
+@pytest.mark.slow
 def test_execute_and_pose_errors_up_to_symmetry(square):
     """Two orthogonal squeezes centre the square at the origin with a diagonal on
     the lines: every start ends at the same pose modulo 90 degrees."""

@@ -66,6 +66,7 @@ def _load_and_compile(text, device):
         compiled.command(i, compiled.starts[i])
 
 
+@pytest.mark.slow
 def test_every_mutation_of_a_planned_strategy_is_parsed_or_refused_with_a_value_error(planned):
     rng = random.Random(7)
     cases = crashes = 0
