@@ -54,7 +54,7 @@ def test_run_sequences_steps_and_ends_done():
     c = CompiledStrategy(_strategy(), load_device("microcilia"))
     run = StrategyRun(c)
     run.start(100.0)
-    ticks = [run.tick(100.0 + t) for t in (0.0, 0.5, 2.0, 6.0, 10.5)]
+    ticks = [run.tick(100.0 + t) for t in (0.0, 0.5, 2.0, 5.0, 10.0)]
     assert [t.kind for t in ticks] == ["step", "step", "step", "step", "done"]
     assert [t.step for t in ticks[:4]] == [0, 0, 1, 2]
     assert [t.new_step for t in ticks[:4]] == [True, False, True, True]
@@ -62,6 +62,28 @@ def test_run_sequences_steps_and_ends_done():
         1.5
     )
     np.testing.assert_array_equal(ticks[2].command, c.steps[1][1].command)
+
+
+def test_a_late_tick_lengthens_a_step_but_never_shortens_or_skips_the_next():
+    """Durations 2, 3, 5 s.  The tick that ends step 1 comes 1 s late: step 2 still gets
+    its 3 s from then.  A tick 20 s late (a stalled node) starts step 3, not the end."""
+    c = CompiledStrategy(_strategy(), load_device("microcilia"))
+    run = StrategyRun(c)
+    run.start(0.0)
+    assert run.tick(0.0).step == 0
+    late = run.tick(3.0)  # step 1 was due to end at 2.0
+    assert late.step == 1 and late.new_step and late.boundary_in == pytest.approx(3.0)
+    assert run.tick(5.5).step == 1  # on the absolute schedule, step 2 would run
+    stalled = run.tick(26.0)
+    assert stalled.step == 2 and stalled.new_step and stalled.boundary_in == pytest.approx(5.0)
+    assert run.tick(30.9).step == 2
+    assert run.tick(31.0).kind == "done" and run.tick(40.0).kind == "done"
+    back = StrategyRun(c)  # a clock that goes back restarts the running step's time
+    back.start(10.0)
+    back.tick(10.0)
+    assert back.tick(12.5).step == 1
+    again = back.tick(1.0)
+    assert again.step == 1 and not again.new_step and again.boundary_in == pytest.approx(3.0)
 
 
 def test_restart_policy_counts_and_resets_on_give_up():
@@ -115,12 +137,14 @@ def test_run_restarts_from_the_first_step_when_the_monitor_says_so():
     tick = run.tick(2.5, np.array([[0.0, 0.0, 1.0]]))  # step 1 ended with a wrong orientation
     assert tick.decision.action == "restart" and tick.step == 0 and tick.new_step
     assert run.t0 == 2.5
+    good = np.array([[0.0, 0.0, 0.0]])
+    assert [run.tick(2.5 + t, good).step for t in (2.0, 5.0)] == [1, 2]
     end = run.tick(2.5 + 10.0, np.array([[5e-3, 0.0, 0.0]]))
     assert end.kind == "restart" and end.decision.action == "restart"
     done = StrategyRun(c, ExecutionMonitor(s, RestartPolicy(3)))
     done.start(0.0)
     done.tick(0.0, None)
-    assert done.tick(10.0, np.array([[0.0, 0.0, 0.0]])).kind == "done"
+    assert [done.tick(t, good).kind for t in (2.0, 5.0, 10.0)] == ["step", "step", "done"]
 
 
 def test_within_is_pose_errors_within_tolerance_and_rejects_nan():

@@ -381,17 +381,46 @@ class StrategyRun:
         self.monitor = monitor
         self.t0 = None
         self.current = None
+        self.ended = False
 
     def start(self, now):
         """Begin (or begin again) at clock reading ``now`` (s)."""
         self.t0 = float(now)
         self.current = None
+        self.ended = False
+
+    def _step_now(self, t):
+        """``(step, t)``: the step to run at ``t`` s into the run (len(steps): the end),
+        and ``t`` on the schedule shifted so that the step begins no earlier than now.
+
+        A step ends once its duration has passed since it began; the next begins at the
+        tick that sees it, never skipped, and a tick that comes late shifts the rest of
+        the schedule by its lateness.  Each step is sized to bring the part to rest, so a
+        late switch may lengthen a step but never shortens the next (under load a node's
+        timer fired late and ran a step for a fraction of its duration).  A clock that
+        went back (a reset simulation) starts the current step's time again."""
+        c = self.compiled
+        due = c.step_at(t)
+        if self.ended:
+            return len(c.steps), t
+        if self.current is None:
+            i = 0
+        elif due > self.current:
+            i = self.current + 1
+        elif due < self.current:
+            i = self.current
+        else:
+            return due, t
+        late = t - float(c.starts[i])
+        if late > 0 or i == self.current:
+            self.t0 += late
+            t = float(c.starts[i])
+        return i, t
 
     def tick(self, now, observed=None) -> RunTick:
         """What to do at clock reading ``now`` (s), given the latest observed poses."""
         c = self.compiled
-        t = float(now) - self.t0
-        i = c.step_at(t)
+        i, t = self._step_now(float(now) - self.t0)
         n = len(c.steps)
         decision = None
         if self.monitor is not None and self.current is not None and i != self.current and i < n:
@@ -400,7 +429,7 @@ class StrategyRun:
                 self.start(now)
                 t, i = 0.0, 0
         if i >= n:
-            self.current = None
+            self.current, self.ended = None, True
             if self.monitor is not None:
                 decision = self.monitor.at_end(observed)
                 if decision.action == "restart":
