@@ -541,6 +541,46 @@ def test_the_fastest_documented_time_scale_still_ends_at_the_prediction():
     assert ok.all(), (dpos, dang)
 
 
+def test_a_compiler_that_stalls_as_a_run_starts_still_runs_every_step_its_full_length():
+    """The compiler's executor stalls for 20 ms of wall time (2 s simulated at 100x) just
+    before it sends the first step: it sends it on the clock reading from before the
+    stall and then sees /clock jump.  Measured on the array's own simulated clock, the
+    first step's command must still stand for its whole duration before the second's
+    arrives (it stood for what the stall left of it), and the run ends at the prediction."""
+    import threading
+
+    from std_msgs.msg import Float32MultiArray
+
+    from pff_ros.nodes.bringup import Bringup, report
+    from pff_ros.nodes.common import STREAM_QOS
+
+    with Bringup(parts=1, seed=4, time_scale=100.0, verbose=False, family="squeeze") as b:
+        stalled = threading.Event()
+        tick = b.compiler._tick
+        changes = []  # (array's simulated time, command) at each change of command
+
+        def stall_once():
+            if b.compiler.run is not None and not stalled.is_set():
+                stalled.set()
+                time.sleep(0.02)
+            tick()
+
+        def on_command(msg):
+            cmd = np.asarray(msg.data)
+            if not changes or not np.array_equal(cmd, changes[-1][1]):
+                changes.append((b.array.sim_time, cmd))
+
+        b.client.create_subscription(Float32MultiArray, "array/command", on_command, STREAM_QOS)
+        b.compiler._tick = stall_once  # what _start_run calls
+        strategy, starts, final, _ = b.run_once(timeout=120.0)
+    on = [(t, c) for t, c in changes if np.any(c)]
+    assert stalled.is_set() and len(on) >= 2
+    first = strategy.steps[0].duration
+    assert on[1][0] - on[0][0] >= first - 0.3, (on[1][0] - on[0][0], first)  # a tick: 0.25 s
+    _, ok, dpos, dang = report(strategy, starts, final)
+    assert ok.all(), (dpos, dang)
+
+
 def test_the_planner_refuses_a_part_in_millimetres_with_the_sizes(rig):
     from pff_ros.nodes.planner_node import PlannerNode
 

@@ -389,6 +389,13 @@ class StrategyRun:
         self.current = None
         self.ended = False
 
+    def shift(self, seconds):
+        """Move the rest of the schedule ``seconds`` later: time the caller did not see
+        (its clock jumped) counts as the running step's, which may lengthen it and never
+        shortens it."""
+        if self.t0 is not None and seconds > 0:
+            self.t0 += float(seconds)
+
     def _step_now(self, t):
         """``(step, t)``: the step to run at ``t`` s into the run (len(steps): the end),
         and ``t`` on the schedule shifted so that the step begins no earlier than now.

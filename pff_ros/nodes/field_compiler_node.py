@@ -11,7 +11,8 @@ import time
 import numpy as np
 from geometry_msgs.msg import PoseArray
 from rclpy.callback_groups import ReentrantCallbackGroup
-from rclpy.clock import Clock, ClockType
+from rclpy.clock import Clock, ClockType, JumpThreshold
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.task import Future
 from std_msgs.msg import Float32MultiArray, String
@@ -48,6 +49,9 @@ from .latest import SUPERSEDED, LatestOnly
 
 #: Longest an ``~/execute`` request waits for the newest strategy to compile (s, steady).
 COMPILE_WAIT = 30.0
+#: A forward jump of the node's clock (s) longer than this is time the node did not see:
+#: the simulated array's /clock advances at most 0.25 s per tick.
+CLOCK_JUMP_S = 0.5
 
 
 class FieldCompilerNode(Node):
@@ -116,6 +120,12 @@ class FieldCompilerNode(Node):
         self.compiles = LatestOnly(self._compile, self._handed_over, "pff_compile")
         self.create_timer(0.25, self._watch_array,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
+        # time this node did not see (its executor stalled while /clock ran on) counts as
+        # the running step's: the step that began on the stale reading keeps its length
+        self._jumps = self.get_clock().create_jump_callback(
+            JumpThreshold(min_forward=Duration(seconds=CLOCK_JUMP_S), min_backward=None,
+                          on_clock_change=False),
+            post_callback=self._on_clock_jump)
         self.diag.report(OK, self.message, device=self.device.name)
 
     # ------------------------------------------------------------ parameters
@@ -338,6 +348,10 @@ class FieldCompilerNode(Node):
         self._cancel_boundary()
         self._tick()
 
+    def _on_clock_jump(self, jump):
+        if self.run is not None:
+            self.run.shift(jump.delta.nanoseconds * 1e-9)
+
     def _stop(self, state, message):
         self.state, self.message = state, message
         self.run = None
@@ -377,6 +391,8 @@ class FieldCompilerNode(Node):
             self.message = f"restarted by the monitor ({self.policy.used})"
         shape, labels = self.device.unit_shape()
         self.cmd_pub.publish(command_to_msg(np.asarray(tick.command).reshape(shape), labels))
+        if not tick.new_step and self.boundary is None:  # a boundary that fired early
+            self.boundary = self.create_timer(max(tick.boundary_in, 1e-6), self._on_boundary)
         if tick.new_step:
             stamp = self.get_clock().now().to_msg()
             shown = getattr(tick.realised, "average", tick.realised)  # a duty cycle's mean
