@@ -250,11 +250,15 @@ class GridField(Field):
         w = part.world_points(part.edges[0], poses)  # (P, E, 2)
         end = self.origin + np.array([self.cols, self.rows]) * self.pitch
         below, above = w < self.origin, w > end  # (P, E, 2): beyond each edge
-        area_l, q = _left_of(part, poses, angle, through)
-        force = area_l[:, None] * f_left + (part.mass.area - area_l)[:, None] * f_right
-        moment = _cross(q, f_left - f_right)
+        uniform = np.all(f_left == f_right)
+        if uniform:  # one force: no split line to integrate over
+            force, moment = np.tile(f_left * part.mass.area, (n, 1)), np.zeros(n)
+        else:
+            area_l, q = _left_of(part, poses, angle, through)
+            force = area_l[:, None] * f_left + (part.mass.area - area_l)[:, None] * f_right
+            moment = _cross(q, f_left - f_right)
         out = np.any(below | above, axis=(1, 2))
-        if np.all(f_left == f_right) and out.any():
+        if uniform and out.any():
             # beyond one edge: its sliver off; beyond two (into a corner, where the
             # slivers may overlap): the cell sum, below
             sides = ((0, below, self.origin, -1.0), (0, above, end, 1.0),
