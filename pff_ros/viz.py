@@ -12,6 +12,7 @@ import numpy as np  # noqa: E402
 from matplotlib.patches import PathPatch  # noqa: E402
 from matplotlib.path import Path as MplPath  # noqa: E402
 
+from .core.devices import ArrayDevice  # noqa: E402
 from .core.fields import Field  # noqa: E402
 from .core.part import Part  # noqa: E402
 
@@ -300,18 +301,13 @@ def plot_potential_moment(parts, path, colors=("#1b9e77", "#d95f02", "#7570b3"))
 def plot_command_map(compiled, path):
     """Which actuators fire, per direction (black on, white off), and the realised field."""
     dev = compiled.device
-    if dev.kind != "array":
+    if not isinstance(dev, ArrayDevice):
         raise ValueError("a command map needs an actuator array device")
     shape, labels = dev.unit_shape()
     cmd = np.asarray(compiled.command)
     if cmd.ndim == len(shape) + 1:  # a duty cycle: the share of frames each actuator is on
         cmd = cmd.mean(axis=0)
-    if dev.control == "row":
-        cmd = np.broadcast_to(cmd[:, None, :], (dev.rows, dev.cols, cmd.shape[-1]))
-    elif dev.control == "column":
-        cmd = np.broadcast_to(cmd[None, :, :], (dev.rows, dev.cols, cmd.shape[-1]))
-    elif dev.control == "global":
-        cmd = np.broadcast_to(cmd.reshape(1, 1, -1), (dev.rows, dev.cols, cmd.shape[-1]))
+    cmd = dev.pixel_commands(cmd)
     nd = cmd.shape[-1]
     ws = dev.workspace
     ext = (ws.xmin * MM, ws.xmax * MM, ws.ymin * MM, ws.ymax * MM)

@@ -78,7 +78,7 @@ def test_the_alias_bomb_is_refused_at_once_by_every_yaml_reader(tmp_path):
 
 
 def test_a_device_profile_with_an_alias_is_refused(tmp_path):
-    from pff_ros.core.devices import _load
+    from pff_ros.core.devices.loading import _load
     from pff_ros.core.library import config_dir
 
     src = (config_dir() / "devices" / "microcilia.yaml").read_text()

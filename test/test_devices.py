@@ -12,9 +12,8 @@ from pff_ros.core.compiler import (
     compile_field,
     decode_command,
     realised_from_command,
-    rect_fraction_positive,
 )
-from pff_ros.core.devices import device_names, load_device, parse_device
+from pff_ros.core.devices import device_names, load_device, parse_device, rect_fraction_positive
 from pff_ros.core.families import grammar_family
 from pff_ros.core.fields import CoarseRadial, Radial, Squeeze
 from pff_ros.core.grammar import Operator, TransitionTable, search
@@ -209,3 +208,28 @@ def test_microcilia_strategies_verify_on_the_realised_grid(name):
     assert result.strategy.device == "microcilia"
     assert result.verification.success_rate == 1.0
     assert any("realised grid" in n for n in result.notes)  # discrete vs continuous reported
+
+
+@pytest.mark.parametrize("name", device_names())
+def test_each_profile_is_a_device_type_that_answers_for_itself(name):
+    from pff_ros.core.devices import ArrayDevice, IdealDevice, PlateDevice
+
+    dev = load_device(name)
+    assert isinstance(dev, {"ideal": IdealDevice, "array": ArrayDevice,
+                            "plate": PlateDevice}[dev.kind])
+    field = dev.vocabulary[0].field if dev.vocabulary else Squeeze(0.0, dev.workspace.centre)
+    c = compile_field(field, dev, nearest=True)
+    shape, labels = dev.unit_shape()
+    assert c.command.shape == shape and c.labels == labels
+    if not dev.takes_commands:
+        assert dev.realises_any_field and c.realised is field
+        with pytest.raises(ValueError, match="takes no command"):
+            realised_from_command(dev, c.command)
+        return
+    again = realised_from_command(dev, c.command)
+    pts = np.random.default_rng(0).uniform(dev.origin, dev.origin + dev.size, (50, 2))
+    assert np.allclose(again(pts), c.realised(pts))
+    # what the profile declares about its control is what the type answers
+    one_axis = {"row": 0.0, "column": 0.5 * math.pi}.get(dev.control)
+    assert dev.free_line_angle == one_axis
+    assert (dev.partial_reason() is not None) == (one_axis is not None or dev.kind == "plate")

@@ -11,13 +11,8 @@ import math
 import numpy as np
 import pytest
 
-from pff_ros.core.compiler import (
-    _cell_targets,
-    compile_field,
-    decompose,
-    realised_from_command,
-)
-from pff_ros.core.devices import load_device, parse_device
+from pff_ros.core.compiler import compile_field, realised_from_command
+from pff_ros.core.devices import cell_targets, decompose, load_device, parse_device
 from pff_ros.core.duty import DutyCycle, frame_pattern, ripple, run_frames
 from pff_ros.core.dynamics import PLANNING_SETTLE, simulate
 from pff_ros.core.fields import Radial, Squeeze
@@ -50,7 +45,7 @@ def test_a_radial_field_compiles_to_frames_whose_average_is_the_rounded_share():
     assert isinstance(c.realised, DutyCycle) and c.realised.n_frames == n
     assert c.realised.frame_s == pytest.approx(1.0 / mc.update_rate_hz)
     share = c.command.mean(axis=0)
-    targets, _ = _cell_targets(field, mc)
+    targets = cell_targets(field, mc)
     want = np.clip(decompose(c.scale * targets / mc.force_per_area, mc.directions), 0, 1)
     assert np.abs(share - want).max() <= 1.0 / n + 1e-12
     # the average is what a command of those shares would realise, and what the

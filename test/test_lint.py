@@ -18,3 +18,32 @@ def test_ruff_check_passes():
         timeout=120,
     )
     assert out.returncode == 0, out.stdout + out.stderr
+
+
+def device_branches(root=ROOT / "pff_ros"):
+    """``(file, line, expression)`` wherever code outside ``core/devices`` reads a
+    device's ``kind`` or ``control`` (an expression ending in ``device`` or ``dev``)."""
+    import ast
+
+    found = []
+    for path in sorted(root.rglob("*.py")):
+        if "devices" in path.relative_to(root).parts[:2]:
+            continue
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Attribute) and node.attr in ("kind", "control"):
+                owner = ast.unparse(node.value)
+                if owner.split(".")[-1] in ("device", "dev"):
+                    found.append((path.relative_to(root).as_posix(), node.lineno,
+                                  ast.unparse(node)))
+    return found
+
+
+def test_no_code_outside_the_devices_package_asks_a_device_its_kind_or_control(tmp_path):
+    assert device_branches() == []
+    # the check sees such a branch where one is written
+    (tmp_path / "core").mkdir()
+    (tmp_path / "core" / "m.py").write_text("def f(ctx):\n    return ctx.device.kind == 'x'\n")
+    (tmp_path / "core" / "devices").mkdir()
+    (tmp_path / "core" / "devices" / "ok.py").write_text("def g(dev):\n    return dev.kind\n")
+    assert device_branches(tmp_path) == [("core/m.py", 2, "ctx.device.kind")]

@@ -18,7 +18,7 @@ import numpy as np
 
 from .compiler import NotRealisableError, compile_field, realise_exactly, single_command
 from .contact import TICK_TAUS, ContactWorld, advance_together, random_drop
-from .devices import DeviceProfile, Workspace, load_device
+from .devices import ArrayDevice, DeviceProfile, Workspace, load_device
 from .dynamics import PLANNING_SETTLE, characteristic_time, simulate
 from .fields import CoarseRadial, Constant, Squeeze, Tiled, Zoned, field_from_json
 from .part import Part
@@ -87,10 +87,10 @@ def plan_trap_array(part: Part, device: DeviceProfile, margin=CELL_MARGIN) -> Tr
     PlanningError
         When the device is not a pixel-controlled array or the part does not fit a cell.
     """
-    if device.kind != "array" or device.control != "pixel":
+    if not getattr(device, "controls_each_pixel", False):
         raise PlanningError(
             f"batch: a trap array needs per-pixel control; {device.name} is "
-            f"{device.kind if device.kind != 'array' else device.control + '-controlled'}"
+            f"{device.controlled_as}"
         )
     need = 2.0 * part.mass.radius * (1.0 + margin)
     k = int(math.ceil(need / float(device.pitch.max()) - 1e-9))
@@ -366,7 +366,7 @@ def batch_plan_from_strategy(strategy: Strategy) -> BatchPlan:
         raise ValueError("not a batch strategy: its first step must be a tiled trap field")
     dev = load_device(strategy.device)
     trap_field = strategy.steps[0].field
-    k = int(round(float(trap_field.cell[0] / dev.pitch[0]))) if dev.kind == "array" else 0
+    k = int(round(float(trap_field.cell[0] / dev.pitch[0]))) if isinstance(dev, ArrayDevice) else 0
     try:
         _, realised = realise_exactly(single_command(dev), [s.field for s in strategy.steps])
     except NotRealisableError as exc:
@@ -628,7 +628,7 @@ def _plan_feeder(part, device, options, transport):
     angles = np.asarray(goldberg.angles, dtype=float)
     # turn the whole plan (its angles are relative) so every line leans least from the lane
     best = None
-    for phi in np.radians(np.arange(0.0, 180.0, 45.0 if dev.kind == "array" else 5.0)):
+    for phi in np.radians(np.arange(0.0, 180.0, dev.line_angle_step_deg)):
         lean = np.abs(
             np.remainder(angles - angles[0] + phi + 0.5 * math.pi, math.pi) - 0.5 * math.pi
         )
@@ -672,7 +672,7 @@ def _plan_feeder(part, device, options, transport):
         f"{', '.join(f'{math.degrees(a):.0f}' for a in lines)} deg and a transport push of "
         f"{transport:g} x the squeeze strength"
     ]
-    if dev.kind != "ideal":
+    if not dev.realises_any_field:
         try:
             compiled = compile_field(field, single_command(dev))
         except NotRealisableError:

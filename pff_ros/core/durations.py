@@ -12,6 +12,7 @@ import math
 
 import numpy as np
 
+from .devices import ArrayDevice
 from .duty import ripple
 from .dynamics import simulate
 from .execution import execute
@@ -172,7 +173,7 @@ def size_strategy(
         "step_orientations": step_orientations,
         "durations": durations_json(opts.success_share, worst, uniform),
     }
-    if ctx.device.kind == "array":
+    if isinstance(ctx.device, ArrayDevice):  # how its pixel grid changes the plan
         meta["notes"] = notes + [discrete_report(part, fields, durations, predicted, ctx, opts)]
     return Strategy(
         part,

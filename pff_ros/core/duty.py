@@ -87,13 +87,11 @@ class DutyCycle:
 def duty_cycle_from_levels(device, levels, n_frames):
     """The DutyCycle of actuator levels (integers in [0, N], shape ``(rows, cols, D)``)
     on ``device``, and its command frames ``(N, rows, cols, D)`` in {0, 1}."""
-    from .compiler import _realised_grid
-
     phase = pixel_phases(device.rows, device.cols, n_frames)[..., None]
     on = frame_pattern(levels, n_frames, np.broadcast_to(phase, np.shape(levels)))
     commands = on.astype(float)
-    frames = [_realised_grid(device, commands[i]) for i in range(n_frames)]
-    average = _realised_grid(device, np.asarray(levels, dtype=float) / n_frames)
+    frames = [device.grid_from_pixels(commands[i]) for i in range(n_frames)]
+    average = device.grid_from_pixels(np.asarray(levels, dtype=float) / n_frames)
     return DutyCycle(frames, 1.0 / device.update_rate_hz, average), commands
 
 

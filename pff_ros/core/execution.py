@@ -52,7 +52,7 @@ def realised_fields(strategy: Strategy, device=None):
         )
     except ValueError:
         return None
-    if dev.kind == "ideal":
+    if dev.realises_any_field:
         return None
     return realise_exactly(dev, [s.field for s in strategy.steps])[1]
 

@@ -79,7 +79,7 @@ def exact_squeeze_angles(ctx: DeviceContext):
     line through binary pixels leaves a band of pixels with no force)."""
     from .compiler import FAITHFUL_RMS, NotRealisableError, compile_field, single_command
 
-    if ctx.device.kind == "ideal":
+    if ctx.device.realises_any_field:
         return None
     cache = ctx.__dict__.setdefault("_exact_angles", {})
     if "angles" not in cache:
@@ -224,11 +224,8 @@ def _positioning(part, ctx, opts, analysis, alpha, theta_f):
         else f"orthogonal squeeze: the part arrives {math.degrees(m0):.2f} deg "
         "from its unstable orientation"
     )
-    gammas = (
-        np.radians([45.0, 90.0, 135.0])
-        if ctx.device.kind != "ideal"
-        else np.radians(np.arange(5.0, 180.0, 5.0))
-    )
+    step = ctx.device.line_angle_step_deg  # 45 deg on arrays (edges and diagonals), else 5
+    gammas = np.radians(np.arange(step, 180.0, step))
     best = None
     for g in gammas:
         rel1 = theta_f - (alpha + g)

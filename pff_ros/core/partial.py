@@ -40,27 +40,18 @@ def free_line_angle(device):
     """Direction (rad) of the squeeze lines a device with one-axis control realises, or
     None when it controls every pixel.  Row control: fields vary only across rows (in y),
     lines run along x (0); column control: along y (pi / 2)."""
-    return {"row": 0.0, "column": 0.5 * math.pi}.get(device.control)
+    return device.free_line_angle
 
 
 def partial_device(device):
     """Whether the device can fix only part of the pose: one-axis arrays, and plates (a
     nodal line leaves the part free along it)."""
-    return free_line_angle(device) is not None or device.kind == "plate"
+    return device.partial_reason() is not None
 
 
 def cannot_fix_reason(device):
     """One sentence: why the device cannot fix the whole pose."""
-    if device.kind == "plate":
-        return (
-            f"{device.name}'s nodal lines attract a part onto a line and leave it free along "
-            "it, so no field of its vocabulary fixes the position along the line"
-        )
-    axis = {"row": ("rows", "x"), "column": ("columns", "y")}[device.control]
-    return (
-        f"{device.name} is {device.control}-controlled: every field varies only across the "
-        f"{axis[0]}, so no field can fix {axis[1]} (the position along the line is free)"
-    )
+    return device.partial_reason()
 
 
 def line_vocabulary(ctx: DeviceContext):
@@ -142,7 +133,7 @@ def plan_partial(part, ctx: DeviceContext, opts=PlanOptions(), family="auto", go
         f"line operators (orientations on the line {sizes}); shortest sequence "
         f"{' * '.join(names)} leaves {predicted.describe()}",
     ] + [f"not realisable: {r}" for r in refused] + bends
-    if not result.unique and k % 2 == 1 and ctx.device.kind == "plate":
+    if not result.unique and k % 2 == 1 and ctx.device.vocabulary:
         notes.append(
             "every nodal field is symmetric under a half turn about its line, so no sequence "
             "of them tells an orientation from its half turn: a part without 2-fold symmetry "
@@ -156,7 +147,7 @@ def plan_partial(part, ctx: DeviceContext, opts=PlanOptions(), family="auto", go
                  f"orientation on {ctx.name}; the smallest reachable set has {len(final)}"
             + ("" if goal == "orientation" else f", and {cannot_fix_reason(ctx.device)}")
         )
-    family_name = "grammar" if ctx.device.kind == "plate" else "squeeze"
+    family_name = "grammar" if ctx.device.vocabulary else "squeeze"
     return Strategy(part, steps, ctx.name, family_name, ctx.dynamics, predicted, meta)
 
 
@@ -166,7 +157,7 @@ def _line_table(part, ctx, opts, family, progress=None):
     refusals, notes on bent nodes)``."""
     pos_tol, _ = plan_tolerances(part, opts)
     bends = []
-    if ctx.device.kind == "plate":
+    if ctx.device.vocabulary:  # a plate: its nodal fields
         ops, refused, angles, bends = node_vocabulary(ctx, pos_tol)
         what = "nodal-line"
     else:
@@ -213,7 +204,7 @@ def vocabulary_equilibria(part, ctx: DeviceContext, opts=PlanOptions(), starts=8
     from .dynamics import simulate
     from .grammar import _match
 
-    if ctx.device.kind != "plate":
+    if not ctx.device.vocabulary:
         raise PlanningError(f"{ctx.name} is not a plate: it has no vocabulary of nodal fields")
     refusal = ctx.workspace.fit_refusal(part, ctx.name)
     if refusal:

@@ -130,7 +130,7 @@ class DeviceContext:
         or None where it applies one command."""
         from .duty import DutyCycle
 
-        if not (self.device.is_array and self.device.duty_cycle_frames):
+        if not self.device.duty_cycle_frames:  # only binary pixel arrays declare one
             return [None] * len(fields)
         try:
             real = realise_exactly(self.device, fields)[1]

@@ -65,7 +65,7 @@ def _most_robust(best, results, opts, ctx):
     success under ``opts.robustness``; then lengthened to ``opts.target_success``."""
     from .robustness import harden, monte_carlo
 
-    dev = None if ctx.device.kind == "ideal" else ctx.device
+    dev = None if ctx.device.realises_any_field else ctx.device
     same = [
         r
         for r in results
@@ -283,7 +283,7 @@ def plan(
     if family == "batch":
         return _plan_batch(part, ctx, opts, progress)
     if partial_device(ctx.device):
-        allowed = ("auto", "grammar") if ctx.device.kind == "plate" else (
+        allowed = ("auto", "grammar") if ctx.device.vocabulary else (
             "auto", "squeeze", "grammar")
         if family in allowed:
             return _plan_partial(part, ctx, family, opts, progress)

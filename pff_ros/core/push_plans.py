@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .contact import run_independent
-from .devices import DeviceProfile
+from .devices import ArrayDevice, DeviceProfile
 from .durations import cluster_poses, duration_note, durations_json, orientation_set
 from .dynamics import characteristic_time
 from .fields import Constant
@@ -474,7 +474,7 @@ def push_family(part: Part, ctx: DeviceContext, opts=PlanOptions()):
         duration_note(ctx, opts.sizing_starts, opts, sizing.worst[0], "contact simulation",
                       ", plus the time to cross the device"),
     ]
-    if ctx.device.kind == "array":
+    if isinstance(ctx.device, ArrayDevice):  # how its pixel grid changes the plan
         notes.append(_grid_report(part, fields, sizing.durations, predicted, ctx, opts))
     if not reached:
         notes.insert(2, f"cannot keep the requested clearance {math.degrees(want):.3g} deg "

@@ -15,6 +15,7 @@ from dataclasses import field as dc_field
 
 import numpy as np
 
+from .devices import ArrayDevice
 from .dynamics import ANALYSIS_SETTLE, simulate
 from .fields import Field, Wrench
 from .part import Part
@@ -154,7 +155,7 @@ def _faulty_fields(strategy, fields, device, unc, rng):
         g = scale * f if scale != 1.0 else f
         if angle:
             g = RotatedField(g, angle, centre)
-        if device is not None and device.kind == "array":
+        if isinstance(device, ArrayDevice):  # faults per actuator
             c = compile_field(f, device, nearest=True)
             cmd = np.array(c.command, dtype=float)
             if unc.dead_fraction or unc.stuck_fraction:
@@ -222,7 +223,7 @@ def monte_carlo(
         except ValueError:
             device = None
     ws = strategy_workspace(strategy, device)
-    if device is not None and device.kind == "ideal":
+    if device is not None and device.realises_any_field:
         device = None
     per = max(1, runs // groups)
     sizes = [per if g < groups - 1 else runs - per * (groups - 1) for g in range(groups)]

@@ -181,7 +181,7 @@ class ArraySimNode(Node):
         if reason:
             raise ValueError(reason)
         self.device = node_device(self.get_parameter("device").value)
-        if self.device.kind == "ideal":
+        if not self.device.takes_commands:
             raise ValueError(IDEAL_REFUSAL)
         self.types = self._part_list(
             self.get_parameter("part.name").value,
@@ -255,7 +255,8 @@ class ArraySimNode(Node):
 
     def _faulty(self, command):
         cmd = np.array(command, dtype=float)
-        if self.dead_rows and cmd.ndim >= 2 and self.device.control in ("pixel", "row"):
+        rows_first = self.device.unit_shape()[1][0] == "row"  # pixel or row control
+        if self.dead_rows and cmd.ndim >= 2 and rows_first:
             cmd[[r for r in self.dead_rows if 0 <= r < cmd.shape[0]]] = 0.0
         if self.dead_actuators:
             flat = cmd.reshape(-1)
@@ -289,7 +290,7 @@ class ArraySimNode(Node):
                 raise ValueError(reason)
             if "device" in by_name:
                 dev = node_device(by_name["device"].value)
-                if dev.kind == "ideal":
+                if not dev.takes_commands:
                     raise ValueError(IDEAL_REFUSAL)
                 self._pending["device"] = dev
             if {"part.name", "part.names", "parts"} & set(by_name):

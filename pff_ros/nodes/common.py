@@ -303,17 +303,8 @@ def poses_from_msg(msg):
 def field_markers(field, device, frame_id, stride, stamp):
     """RViz arrows of a realised field: one per pixel (every ``stride``-th) on arrays, a
     16 x 16 sample elsewhere; a DELETEALL marker first."""
-    ws = device.workspace
-    if device.is_array:
-        from ..core.grid import GridField
-
-        centres = GridField.cell_centres(field)[::stride, ::stride].reshape(-1, 2)
-        length = 0.4 * float(device.pitch.min()) * stride
-    else:
-        xs = np.linspace(ws.xmin, ws.xmax, 17)[:-1] + 0.5 * (ws.xmax - ws.xmin) / 16
-        ys = np.linspace(ws.ymin, ws.ymax, 17)[:-1] + 0.5 * (ws.ymax - ws.ymin) / 16
-        centres = np.stack(np.meshgrid(xs, ys), -1).reshape(-1, 2)
-        length = 0.4 * (ws.xmax - ws.xmin) / 16
+    centres, spacing = device.display_points(stride)
+    length = 0.4 * spacing
     f = field(centres)
     norm = np.hypot(f[:, 0], f[:, 1])
     peak = norm.max() if norm.size and norm.max() > 0 else 1.0

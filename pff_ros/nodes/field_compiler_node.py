@@ -334,7 +334,7 @@ class FieldCompilerNode(Node):
     # ------------------------------------------------------------ sequencing
     def _publish_off(self):
         shape, labels = self.device.unit_shape()
-        if self.device.kind != "ideal":
+        if self.device.takes_commands:
             self.cmd_pub.publish(command_to_msg(np.zeros(shape), labels))
 
     def _cancel_boundary(self):

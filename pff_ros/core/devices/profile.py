@@ -1,27 +1,19 @@
-"""Device profiles (``config/devices/*.yaml``): what an actuator array or plate can realise.
-
-A profile declares geometry (origin, pitch, rows x cols, or a plate size), control
-granularity (``field`` for the ideal device, ``global``, ``row``, ``column``, ``pixel``),
-the actuator directions of a pixel, magnitude control (``binary``, ``levels`` with N
-levels, ``continuous``), the force per area of one fully-on actuator direction, the
-command update rate, the mobilities of its parts, and, for plates, a finite vocabulary
-of realisable fields.  See ``msg_docs/devices.md``.
-"""
+"""What every device is: its workspace, its fences, and the questions the planner, the
+field compiler and the simulated array ask of it (:class:`DeviceProfile`).  The three
+kinds of device answer them in :mod:`.ideal`, :mod:`.array` and :mod:`.plate`."""
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
 from dataclasses import field as dc_field
-from functools import lru_cache
-from pathlib import Path
+from typing import ClassVar
 
 import numpy as np
 
-from .dynamics import Dynamics
-from .fields import Field, field_from_json
-from .jsonpath import load_yaml, number
-from .library import config_dir
+from ..dynamics import Dynamics
+from ..fields import Field
+from .realisation import CompiledField, NotRealisableError
 
 CONTROLS = ("field", "global", "row", "column", "pixel")
 MAGNITUDE_MODES = ("binary", "levels", "continuous")
@@ -132,12 +124,37 @@ class VocabularyEntry:
 
 @dataclass(frozen=True)
 class DeviceProfile:
-    """A validated device profile.  Arrays have ``rows x cols`` pixels of ``pitch``;
-    plates and the ideal device have a ``size`` and realise fields directly."""
+    """A validated device profile: what one device realises, and how it is commanded.
+
+    The profile's kind is its type (:class:`~.ideal.IdealDevice`,
+    :class:`~.array.ArrayDevice`, :class:`~.plate.PlateDevice`); code outside this
+    package asks the device (``compile``, ``unit_shape``, ``free_line_angle``,
+    ``partial_reason``, ...) and never branches on ``kind`` or ``control``.
+
+    Attributes
+    ----------
+    origin, size : ndarray
+        Lower-left corner and extent of the active area (m).
+    control : str
+        Control granularity: ``field`` (ideal), ``global``, ``row``, ``column``, ``pixel``.
+    magnitude_mode : str
+        ``binary``, ``levels`` (``levels`` of them) or ``continuous``.
+    force_per_area : float
+        Force per area of one fully-on actuator direction (N/m^2).
+    update_rate_hz : float
+        Command frames per second.
+    dynamics : Dynamics
+        Nominal mobilities of the parts it moves.
+    boundary : str
+        ``wall`` (a rim stops parts) or ``open`` (a part that leaves is lost).
+    fences : tuple
+        ``((x0, y0), (x1, y1))`` segments (m): rails bolted on the device.
+    """
+
+    kind: ClassVar[str] = ""
 
     name: str
     description: str
-    kind: str
     origin: np.ndarray
     size: np.ndarray
     control: str
@@ -158,6 +175,11 @@ class DeviceProfile:
     min_part_size: float = 0.0
     scale_hint: str = ""
 
+    #: The device realises any field exactly, with no command (the ideal device).
+    realises_any_field: ClassVar[bool] = False
+    #: The squeeze-line angles the device realises best are multiples of this (deg).
+    line_angle_step_deg: ClassVar[float] = 5.0
+
     @property
     def workspace(self) -> Workspace:
         x0, y0 = self.origin
@@ -171,44 +193,137 @@ class DeviceProfile:
         )
 
     @property
-    def is_array(self):
-        return self.kind == "array"
+    def takes_commands(self):
+        """Whether the device is driven by a command tensor (all but the ideal device)."""
+        return not self.realises_any_field
 
     @property
     def n_actuators(self):
-        return self.rows * self.cols * (len(self.directions) if self.directions is not None else 0)
+        return 0
+
+    @property
+    def controlled_as(self):
+        """How the device is controlled, in a word or two (for refusals)."""
+        return self.kind
+
+    @property
+    def free_line_angle(self):
+        """Direction (rad) of the only squeeze lines the device realises when it controls
+        one axis (row control: 0, column control: pi / 2), else None."""
+        return None
+
+    def partial_reason(self):
+        """One sentence on why no field of the device fixes the whole pose of a part, or
+        None when it can."""
+        return None
 
     def grid_node_near(self, point):
-        """The pixel corner nearest to ``point`` (squeeze lines through it run along cell
-        edges)."""
-        if not self.is_array:
-            return np.asarray(point, dtype=float)
-        k = np.round((np.asarray(point) - self.origin) / self.pitch)
-        k = np.clip(k, 0, [self.cols, self.rows])
-        return self.origin + k * self.pitch
+        """The point squeeze lines through ``point`` should run through (arrays: the pixel
+        corner nearest to it, so lines run along cell edges)."""
+        return np.asarray(point, dtype=float)
+
+    def unit_shape(self):
+        """Shape of the command tensor (control units x directions) and its labels."""
+        raise NotImplementedError(f"{type(self).__name__} defines no command shape")
 
     def frames_shape(self, n_frames):
         """Shape and labels of a duty-cycled command: ``n_frames`` commands in a row."""
         shape, labels = self.unit_shape()
         return (int(n_frames), *shape), ("frame", *labels)
 
-    def unit_shape(self):
-        """Shape of the command tensor (control units x directions) and its labels."""
-        d = len(self.directions) if self.directions is not None else 0
-        if self.control == "pixel":
-            return (self.rows, self.cols, d), ("row", "col", "direction")
-        if self.control == "row":
-            return (self.rows, d), ("row", "direction")
-        if self.control == "column":
-            return (self.cols, d), ("col", "direction")
-        if self.control == "global" and self.kind == "array":
-            return (1, d), ("unit", "direction")
-        if self.kind == "plate":
-            return (len(self.vocabulary),), ("mode",)
-        return (0,), ("field",)
+    def display_points(self, stride=1):
+        """``(points (N, 2), spacing)``: where to draw the field's arrows (m), a 16 x 16
+        lattice over the workspace, and the lattice spacing (m)."""
+        ws = self.workspace
+        xs = np.linspace(ws.xmin, ws.xmax, 17)[:-1] + 0.5 * (ws.xmax - ws.xmin) / 16
+        ys = np.linspace(ws.ymin, ws.ymax, 17)[:-1] + 0.5 * (ws.ymax - ws.ymin) / 16
+        return np.stack(np.meshgrid(xs, ys), -1).reshape(-1, 2), (ws.xmax - ws.xmin) / 16
+
+    def default_reference_part(self):
+        """The part whose lifted forces measure a realisation's error: a square of 1/20
+        of the workspace."""
+        from ..part import Part
+
+        half = 0.025 * float(min(self.size))
+        return Part(
+            [[[-half, -half], [half, -half], [half, half], [-half, half]]],
+            name="reference square",
+        )
+
+    # ---------------------------------------------------------------- realising fields
+    def compile(self, field: Field, s=None, nearest=False, allow_scale=True,
+                reference_part=None, tol=1e-9) -> CompiledField:
+        """Realise ``field`` (at step fraction ``s`` for morphs): command, realised field
+        and error figures.
+
+        Raises
+        ------
+        NotRealisableError
+            When the device cannot realise the field and ``nearest`` is False.
+        """
+        raise NotImplementedError(f"{type(self).__name__} realises no field")
+
+    def realised_from_command(self, command):
+        """The field the device produces from a command tensor (what its driver applies)."""
+        raise NotImplementedError(f"{type(self).__name__} takes no command")
+
+    def morph_refusal(self):
+        """Why the device cannot stream a morph step (a field interpolated in time), or
+        None.  A morph needs continuous magnitudes."""
+        what = self._morph_obstacle()
+        if what is None:
+            return None
+        return (
+            f"{self.name} cannot stream a morph step exactly "
+            f"(a morph needs continuous magnitudes; {what})"
+        )
+
+    def _morph_obstacle(self):
+        return f"its actuators are {self.magnitude_mode}"
+
+    def realise_exactly(self, fields, planning=False):
+        """``(strategy_fields, realised_fields)``: the multiple of each field that the
+        device realises exactly, and what it produces (a
+        :class:`~pff_ros.core.duty.DutyCycle` where it cycles binary actuators for
+        magnitude).  For ``planning``, a duty cycle stands for its time average, and a
+        field the grid reproduces faithfully on a walled device (a squeeze along pixel
+        edges: parts never leave the grid) for itself: its closed-form lift is 2-4 times
+        as fast as the cell sum and agrees with it to rounding.
+
+        Raises
+        ------
+        NotRealisableError
+            Naming the first field the device cannot realise (or a morph it cannot
+            stream).
+        """
+        from .realisation import FAITHFUL_RMS
+
+        out, real = [], []
+        for f in fields:
+            if f.time_varying:
+                reason = self.morph_refusal()
+                if reason:
+                    raise NotRealisableError(reason)
+                ends = (self.compile(f.start), self.compile(f.end))
+                if any(c.scale != 1.0 for c in ends):
+                    raise NotRealisableError(
+                        f"{self.name} realises the ends of a morph step only scaled"
+                    )
+                out.append(f)
+                real.append(type(f)(ends[0].realised, ends[1].realised))
+                continue
+            c = self.compile(f)
+            out.append(f if c.scale == 1.0 else c.scale * f)
+            faithful = (planning and c.exact and self.boundary == "wall"
+                        and c.errors.get("relative_rms", 1.0) <= FAITHFUL_RMS)
+            duty = planning and "duty_cycle" in c.errors
+            real.append(out[-1] if faithful else c.realised.average if duty else c.realised)
+        return out, real
 
     def summary(self):
-        out = {
+        """The profile as ``pff devices --json`` prints it."""
+        ws = self.workspace
+        return {
             "name": self.name,
             "description": self.description,
             "kind": self.kind,
@@ -216,221 +331,7 @@ class DeviceProfile:
             "magnitude": self.magnitude_mode,
             "force_per_area": self.force_per_area,
             "update_rate_hz": self.update_rate_hz,
-            "workspace": list(
-                map(
-                    float,
-                    (
-                        self.workspace.xmin,
-                        self.workspace.ymin,
-                        self.workspace.xmax,
-                        self.workspace.ymax,
-                    ),
-                )
-            ),
+            "workspace": [float(v) for v in (ws.xmin, ws.ymin, ws.xmax, ws.ymax)],
         }
-        if self.is_array:
-            out.update(
-                rows=self.rows,
-                cols=self.cols,
-                pitch=self.pitch.tolist(),
-                directions=list(self.direction_names),
-                actuators=self.n_actuators,
-            )
-            if self.magnitude_mode == "levels":
-                out["levels"] = self.levels
-        if self.kind == "plate":
-            out["vocabulary"] = [v.name for v in self.vocabulary]
-        return out
 
 
-def _req(obj, key, where):
-    if not isinstance(obj, dict) or key not in obj:
-        raise ValueError(f"{where}: missing key {key!r}")
-    return obj[key]
-
-
-def parse_device(data, where="device") -> DeviceProfile:
-    """Validate a profile mapping; ValueError names the file and key at fault."""
-    if not isinstance(data, dict):
-        raise ValueError(f"{where}: expected a mapping")
-    name = _req(data, "name", where)
-    kind = _req(data, "kind", where)
-    if kind not in KINDS:
-        raise ValueError(f"{where}.kind: {kind!r} is not one of {', '.join(KINDS)}")
-    control = _req(data, "control", where)
-    if control not in CONTROLS:
-        raise ValueError(f"{where}.control: {control!r} is not one of {', '.join(CONTROLS)}")
-    geo = _req(data, "geometry", where)
-    origin = np.array(
-        [
-            number(v, f"{where}.geometry.origin[{i}]")
-            for i, v in enumerate(_req(geo, "origin", f"{where}.geometry"))
-        ]
-    )
-    if origin.shape != (2,):
-        raise ValueError(f"{where}.geometry.origin: expected [x, y]")
-    mag = _req(data, "magnitude", where)
-    mode = _req(mag, "mode", f"{where}.magnitude")
-    if mode not in MAGNITUDE_MODES:
-        raise ValueError(
-            f"{where}.magnitude.mode: {mode!r} is not one of {', '.join(MAGNITUDE_MODES)}"
-        )
-    levels = 2
-    if mode == "levels":
-        levels = int(_req(mag, "levels", f"{where}.magnitude"))
-        if levels < 2:
-            raise ValueError(f"{where}.magnitude.levels: need at least 2, got {levels}")
-    fpa = number(_req(data, "force_per_area", where), f"{where}.force_per_area", positive=True)
-    rate = number(_req(data, "update_rate_hz", where), f"{where}.update_rate_hz", positive=True)
-    dyn = Dynamics.from_json(_req(data, "dynamics", where), f"{where}.dynamics")
-    boundary = data.get("boundary", "open")
-    if boundary not in BOUNDARIES:
-        raise ValueError(
-            f"{where}.boundary: {boundary!r} is not one of {', '.join(BOUNDARIES)} (wall: the rim "
-            "stops parts; open: a part whose centroid leaves the active area is lost)"
-        )
-    try:
-        fences = fence_segments(data.get("fences", []))
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"{where}.fences: {exc}") from None
-    duty = data.get("duty_cycle")
-    frames = 0
-    if duty is not None:
-        if not isinstance(duty, dict):
-            raise ValueError(f"{where}.duty_cycle: expected a mapping {{frames: N}}")
-        if kind != "array" or control != "pixel" or mode != "binary":
-            raise ValueError(f"{where}.duty_cycle: only binary pixel-controlled arrays cycle "
-                             "their actuators for magnitude")
-        from .duty import DEFAULT_FRAMES, MAX_FRAMES
-
-        frames = duty.get("frames", DEFAULT_FRAMES)
-        whole = isinstance(frames, int) and not isinstance(frames, bool)
-        if not whole or not 2 <= frames <= MAX_FRAMES:
-            raise ValueError(f"{where}.duty_cycle.frames: an integer from 2 to {MAX_FRAMES}, "
-                             f"got {frames!r}")
-    scale = data.get("part_scale", {})
-    if not isinstance(scale, dict):
-        raise ValueError(f"{where}.part_scale: expected a mapping {{min_size: m, hint: text}}")
-    min_part_size = (
-        number(scale["min_size"], f"{where}.part_scale.min_size", positive=True)
-        if "min_size" in scale
-        else 0.0
-    )
-    common = dict(
-        min_part_size=min_part_size,
-        scale_hint=str(scale.get("hint", "")),
-        name=str(name),
-        description=str(data.get("description", "")),
-        kind=kind,
-        origin=origin,
-        control=control,
-        magnitude_mode=mode,
-        force_per_area=fpa,
-        update_rate_hz=rate,
-        dynamics=dyn,
-        levels=levels,
-        boundary=boundary,
-        fences=fences,
-        duty_cycle_frames=frames,
-    )
-    if kind == "array":
-        pitch = np.array(
-            [
-                number(v, f"{where}.geometry.pitch[{i}]", positive=True)
-                for i, v in enumerate(_req(geo, "pitch", f"{where}.geometry"))
-            ]
-        )
-        rows, cols = (
-            int(_req(geo, "rows", f"{where}.geometry")),
-            int(_req(geo, "cols", f"{where}.geometry")),
-        )
-        if pitch.shape != (2,) or rows < 1 or cols < 1:
-            raise ValueError(f"{where}.geometry: need pitch [px, py] and rows, cols >= 1")
-        dirs = np.asarray(_req(data, "directions", where), dtype=float)
-        if dirs.ndim != 2 or dirs.shape[1] != 2 or len(dirs) < 1 or not np.all(np.isfinite(dirs)):
-            raise ValueError(f"{where}.directions: expected a list of [dx, dy] unit vectors")
-        norms = np.hypot(dirs[:, 0], dirs[:, 1])
-        if np.any(np.abs(norms - 1) > 1e-9):
-            raise ValueError(f"{where}.directions: every direction must be a unit vector")
-        names = tuple(data.get("direction_names", [f"d{i}" for i in range(len(dirs))]))
-        if len(names) != len(dirs):
-            raise ValueError(
-                f"{where}.direction_names: {len(names)} names for {len(dirs)} directions"
-            )
-        if control == "field":
-            raise ValueError(
-                f"{where}.control: an array is controlled by pixel, row, column or global"
-            )
-        if "min_size" not in scale:
-            # a part within one pixel feels one force: no field turns or centres it
-            common.update(min_part_size=float(pitch.max()), scale_hint=(
-                f"an array moves parts that span at least one pixel, "
-                f"{_length(float(pitch.max()))}; the parts are in metres"))
-        return DeviceProfile(
-            size=pitch * [cols, rows],
-            pitch=pitch,
-            rows=rows,
-            cols=cols,
-            directions=dirs,
-            direction_names=names,
-            **common,
-        )
-    size = np.array(
-        [
-            number(v, f"{where}.geometry.size[{i}]", positive=True)
-            for i, v in enumerate(_req(geo, "size", f"{where}.geometry"))
-        ]
-    )
-    vocab = ()
-    if kind == "plate":
-        entries = _req(data, "vocabulary", where)
-        if not isinstance(entries, list) or not entries:
-            raise ValueError(f"{where}.vocabulary: a plate needs a non-empty list of fields")
-        vocab = tuple(
-            VocabularyEntry(
-                str(_req(e, "name", f"{where}.vocabulary[{i}]")),
-                str(e.get("description", "")),
-                field_from_json(
-                    _req(e, "field", f"{where}.vocabulary[{i}]"), f"{where}.vocabulary[{i}].field"
-                ),
-            )
-            for i, e in enumerate(entries)
-        )
-    return DeviceProfile(size=size, vocabulary=vocab, **common)
-
-
-def devices_dir() -> Path:
-    return config_dir() / "devices"
-
-
-@lru_cache(maxsize=32)
-def _load(path: str) -> DeviceProfile:
-    with open(path, encoding="utf-8") as fh:
-        data = load_yaml(fh, Path(path).name)
-    return parse_device(data, Path(path).name)
-
-
-def device_names():
-    return sorted(p.stem for p in devices_dir().glob("*.yaml"))
-
-
-def load_device(name_or_path, *, files=True) -> DeviceProfile:
-    """A device by profile name (``config/devices/NAME.yaml``) or by a YAML path
-    (``files=False``, as the nodes ask: profile names only)."""
-    if isinstance(name_or_path, DeviceProfile):
-        return name_or_path
-    from .library import check_name
-
-    spec = check_name(str(name_or_path), "device")
-    p = Path(spec)
-    try:
-        if files and p.suffix in (".yaml", ".yml") and p.is_file():
-            return _load(str(p.resolve()))
-        path = devices_dir() / f"{spec}.yaml"
-        known = path.is_file() and "/" not in spec
-    except OSError as exc:
-        why = exc.strerror or type(exc).__name__
-        raise ValueError(f"device {spec!r}: cannot open ({why})") from None
-    if not known:
-        raise ValueError(f"unknown device {spec!r} (devices: {', '.join(device_names())})")
-    return _load(str(path))
