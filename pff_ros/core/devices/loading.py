@@ -44,7 +44,8 @@ def _req(obj, key, where):
 
 
 def parse_device(data, where="device") -> DeviceProfile:
-    """Validate a profile mapping; ValueError names the file and key at fault."""
+    """Validate a profile mapping into its device type; ValueError names the file and key
+    at fault."""
     if not isinstance(data, dict):
         raise ValueError(f"{where}: expected a mapping")
     name = _req(data, "name", where)
@@ -55,63 +56,22 @@ def parse_device(data, where="device") -> DeviceProfile:
     if control not in CONTROLS:
         raise ValueError(f"{where}.control: {control!r} is not one of {', '.join(CONTROLS)}")
     geo = _req(data, "geometry", where)
-    origin = np.array(
-        [
-            number(v, f"{where}.geometry.origin[{i}]")
-            for i, v in enumerate(_req(geo, "origin", f"{where}.geometry"))
-        ]
-    )
+    origin = _vector(_req(geo, "origin", f"{where}.geometry"), f"{where}.geometry.origin")
     if origin.shape != (2,):
         raise ValueError(f"{where}.geometry.origin: expected [x, y]")
-    mag = _req(data, "magnitude", where)
-    mode = _req(mag, "mode", f"{where}.magnitude")
-    if mode not in MAGNITUDE_MODES:
-        raise ValueError(
-            f"{where}.magnitude.mode: {mode!r} is not one of {', '.join(MAGNITUDE_MODES)}"
-        )
-    levels = 2
-    if mode == "levels":
-        levels = int(_req(mag, "levels", f"{where}.magnitude"))
-        if levels < 2:
-            raise ValueError(f"{where}.magnitude.levels: need at least 2, got {levels}")
+    mode, levels = _magnitude(_req(data, "magnitude", where), f"{where}.magnitude")
     fpa = number(_req(data, "force_per_area", where), f"{where}.force_per_area", positive=True)
     rate = number(_req(data, "update_rate_hz", where), f"{where}.update_rate_hz", positive=True)
     dyn = Dynamics.from_json(_req(data, "dynamics", where), f"{where}.dynamics")
-    boundary = data.get("boundary", "open")
-    if boundary not in BOUNDARIES:
-        raise ValueError(
-            f"{where}.boundary: {boundary!r} is not one of {', '.join(BOUNDARIES)} (wall: the rim "
-            "stops parts; open: a part whose centroid leaves the active area is lost)"
-        )
-    try:
-        fences = fence_segments(data.get("fences", []))
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"{where}.fences: {exc}") from None
-    duty = data.get("duty_cycle")
-    frames = 0
-    if duty is not None:
-        if not isinstance(duty, dict):
-            raise ValueError(f"{where}.duty_cycle: expected a mapping {{frames: N}}")
-        if kind != "array" or control != "pixel" or mode != "binary":
-            raise ValueError(f"{where}.duty_cycle: only binary pixel-controlled arrays cycle "
-                             "their actuators for magnitude")
-        from ..duty import DEFAULT_FRAMES, MAX_FRAMES
-
-        frames = duty.get("frames", DEFAULT_FRAMES)
-        whole = isinstance(frames, int) and not isinstance(frames, bool)
-        if not whole or not 2 <= frames <= MAX_FRAMES:
-            raise ValueError(f"{where}.duty_cycle.frames: an integer from 2 to {MAX_FRAMES}, "
-                             f"got {frames!r}")
+    boundary, fences = _walls(data, where)
+    frames = _duty_frames(data.get("duty_cycle"), f"{where}.duty_cycle",
+                          kind == "array" and control == "pixel" and mode == "binary")
     scale = data.get("part_scale", {})
     if not isinstance(scale, dict):
         raise ValueError(f"{where}.part_scale: expected a mapping {{min_size: m, hint: text}}")
-    min_part_size = (
-        number(scale["min_size"], f"{where}.part_scale.min_size", positive=True)
-        if "min_size" in scale
-        else 0.0
-    )
     common = dict(
-        min_part_size=min_part_size,
+        min_part_size=(number(scale["min_size"], f"{where}.part_scale.min_size", positive=True)
+                       if "min_size" in scale else 0.0),
         scale_hint=str(scale.get("hint", "")),
         name=str(name),
         description=str(data.get("description", "")),
@@ -127,71 +87,112 @@ def parse_device(data, where="device") -> DeviceProfile:
         duty_cycle_frames=frames,
     )
     if kind == "array":
-        pitch = np.array(
-            [
-                number(v, f"{where}.geometry.pitch[{i}]", positive=True)
-                for i, v in enumerate(_req(geo, "pitch", f"{where}.geometry"))
-            ]
-        )
-        rows, cols = (
-            int(_req(geo, "rows", f"{where}.geometry")),
-            int(_req(geo, "cols", f"{where}.geometry")),
-        )
-        if pitch.shape != (2,) or rows < 1 or cols < 1:
-            raise ValueError(f"{where}.geometry: need pitch [px, py] and rows, cols >= 1")
-        dirs = np.asarray(_req(data, "directions", where), dtype=float)
-        if dirs.ndim != 2 or dirs.shape[1] != 2 or len(dirs) < 1 or not np.all(np.isfinite(dirs)):
-            raise ValueError(f"{where}.directions: expected a list of [dx, dy] unit vectors")
-        norms = np.hypot(dirs[:, 0], dirs[:, 1])
-        if np.any(np.abs(norms - 1) > 1e-9):
-            raise ValueError(f"{where}.directions: every direction must be a unit vector")
-        names = tuple(data.get("direction_names", [f"d{i}" for i in range(len(dirs))]))
-        if len(names) != len(dirs):
-            raise ValueError(
-                f"{where}.direction_names: {len(names)} names for {len(dirs)} directions"
-            )
-        if control == "field":
-            raise ValueError(
-                f"{where}.control: an array is controlled by pixel, row, column or global"
-            )
-        if "min_size" not in scale:
-            # a part within one pixel feels one force: no field turns or centres it
-            common.update(min_part_size=float(pitch.max()), scale_hint=(
-                f"an array moves parts that span at least one pixel, "
-                f"{_length(float(pitch.max()))}; the parts are in metres"))
-        return ArrayDevice(
-            size=pitch * [cols, rows],
-            pitch=pitch,
-            rows=rows,
-            cols=cols,
-            directions=dirs,
-            direction_names=names,
-            **common,
-        )
-    size = np.array(
-        [
-            number(v, f"{where}.geometry.size[{i}]", positive=True)
-            for i, v in enumerate(_req(geo, "size", f"{where}.geometry"))
-        ]
-    )
-    vocab = ()
+        return _array(data, geo, where, common, "min_size" in scale)
+    size = _vector(_req(geo, "size", f"{where}.geometry"), f"{where}.geometry.size",
+                   positive=True)
     if kind == "plate":
-        entries = _req(data, "vocabulary", where)
-        if not isinstance(entries, list) or not entries:
-            raise ValueError(f"{where}.vocabulary: a plate needs a non-empty list of fields")
-        vocab = tuple(
-            VocabularyEntry(
-                str(_req(e, "name", f"{where}.vocabulary[{i}]")),
-                str(e.get("description", "")),
-                field_from_json(
-                    _req(e, "field", f"{where}.vocabulary[{i}]"), f"{where}.vocabulary[{i}].field"
-                ),
-            )
-            for i, e in enumerate(entries)
-        )
-    if kind == "plate":
-        return PlateDevice(size=size, vocabulary=vocab, **common)
+        return PlateDevice(size=size, vocabulary=_vocabulary(data, where), **common)
     return IdealDevice(size=size, **common)
+
+
+def _vector(values, where, positive=False):
+    return np.array([number(v, f"{where}[{i}]", positive=positive)
+                     for i, v in enumerate(values)])
+
+
+def _magnitude(mag, where):
+    """``(mode, levels)`` of the ``magnitude`` mapping."""
+    mode = _req(mag, "mode", where)
+    if mode not in MAGNITUDE_MODES:
+        raise ValueError(f"{where}.mode: {mode!r} is not one of {', '.join(MAGNITUDE_MODES)}")
+    levels = 2
+    if mode == "levels":
+        levels = int(_req(mag, "levels", where))
+        if levels < 2:
+            raise ValueError(f"{where}.levels: need at least 2, got {levels}")
+    return mode, levels
+
+
+def _walls(data, where):
+    """``(boundary, fences)``: whether the rim stops parts, and the rails bolted on."""
+    boundary = data.get("boundary", "open")
+    if boundary not in BOUNDARIES:
+        raise ValueError(
+            f"{where}.boundary: {boundary!r} is not one of {', '.join(BOUNDARIES)} (wall: the rim "
+            "stops parts; open: a part whose centroid leaves the active area is lost)"
+        )
+    try:
+        fences = fence_segments(data.get("fences", []))
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{where}.fences: {exc}") from None
+    return boundary, fences
+
+
+def _duty_frames(duty, where, binary_pixels):
+    """Frames per duty-cycle period (0 when the profile declares none)."""
+    if duty is None:
+        return 0
+    if not isinstance(duty, dict):
+        raise ValueError(f"{where}: expected a mapping {{frames: N}}")
+    if not binary_pixels:
+        raise ValueError(f"{where}: only binary pixel-controlled arrays cycle "
+                         "their actuators for magnitude")
+    from ..duty import DEFAULT_FRAMES, MAX_FRAMES
+
+    frames = duty.get("frames", DEFAULT_FRAMES)
+    whole = isinstance(frames, int) and not isinstance(frames, bool)
+    if not whole or not 2 <= frames <= MAX_FRAMES:
+        raise ValueError(f"{where}.frames: an integer from 2 to {MAX_FRAMES}, got {frames!r}")
+    return frames
+
+
+def _array(data, geo, where, common, scale_given):
+    pitch = _vector(_req(geo, "pitch", f"{where}.geometry"), f"{where}.geometry.pitch",
+                    positive=True)
+    rows, cols = (
+        int(_req(geo, "rows", f"{where}.geometry")),
+        int(_req(geo, "cols", f"{where}.geometry")),
+    )
+    if pitch.shape != (2,) or rows < 1 or cols < 1:
+        raise ValueError(f"{where}.geometry: need pitch [px, py] and rows, cols >= 1")
+    dirs = np.asarray(_req(data, "directions", where), dtype=float)
+    if dirs.ndim != 2 or dirs.shape[1] != 2 or len(dirs) < 1 or not np.all(np.isfinite(dirs)):
+        raise ValueError(f"{where}.directions: expected a list of [dx, dy] unit vectors")
+    norms = np.hypot(dirs[:, 0], dirs[:, 1])
+    if np.any(np.abs(norms - 1) > 1e-9):
+        raise ValueError(f"{where}.directions: every direction must be a unit vector")
+    names = tuple(data.get("direction_names", [f"d{i}" for i in range(len(dirs))]))
+    if len(names) != len(dirs):
+        raise ValueError(
+            f"{where}.direction_names: {len(names)} names for {len(dirs)} directions"
+        )
+    if common["control"] == "field":
+        raise ValueError(
+            f"{where}.control: an array is controlled by pixel, row, column or global"
+        )
+    if not scale_given:
+        # a part within one pixel feels one force: no field turns or centres it
+        common.update(min_part_size=float(pitch.max()), scale_hint=(
+            f"an array moves parts that span at least one pixel, "
+            f"{_length(float(pitch.max()))}; the parts are in metres"))
+    return ArrayDevice(size=pitch * [cols, rows], pitch=pitch, rows=rows, cols=cols,
+                       directions=dirs, direction_names=names, **common)
+
+
+def _vocabulary(data, where):
+    entries = _req(data, "vocabulary", where)
+    if not isinstance(entries, list) or not entries:
+        raise ValueError(f"{where}.vocabulary: a plate needs a non-empty list of fields")
+    return tuple(
+        VocabularyEntry(
+            str(_req(e, "name", f"{where}.vocabulary[{i}]")),
+            str(e.get("description", "")),
+            field_from_json(
+                _req(e, "field", f"{where}.vocabulary[{i}]"), f"{where}.vocabulary[{i}].field"
+            ),
+        )
+        for i, e in enumerate(entries)
+    )
 
 
 def devices_dir() -> Path:
