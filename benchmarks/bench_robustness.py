@@ -28,7 +28,7 @@ def five_step_strategy():
 
 
 def run(quick=False):
-    from pff_ros.cli import Progress
+    from pff_ros.progress import Progress
 
     s = five_step_strategy()
     unc = Uncertainty(
