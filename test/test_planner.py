@@ -173,3 +173,35 @@ def test_binary_array_squeezes_only_at_the_angles_it_commands(tmp_path):
     assert res.verification.success_rate == 1.0
     assert any("45 deg (realised with" in n for n in s.metadata["notes"])
     assert s.metadata["clearance"]["min"] > math.radians(5)
+
+
+def test_the_registry_is_the_one_list_of_families_and_what_auto_does_with_them():
+    from pff_ros.core import registry
+    from pff_ros.core.planner import FAMILIES as planner_families
+
+    assert planner_families == registry.FAMILIES
+    assert "partial" in registry.REGISTRY and "partial" not in registry.FAMILIES
+    assert set(registry.AUTO_FAMILIES) == {n for n, f in registry.REGISTRY.items()
+                                           if f.auto == "first"}
+    assert "grammar" not in registry.AUTO_FAMILIES and "batch" not in registry.AUTO_FAMILIES
+    # the half-turn-symmetric families are exactly those the paper says cannot tell a pose
+    # from its half turn (squeeze S, R + delta S, elliptic fields)
+    assert {n for n, f in registry.REGISTRY.items() if f.half_turn_symmetric} == {
+        "squeeze", "radial", "elliptic"}
+    with pytest.raises(PlanningError, match="unknown family 'partial'"):
+        registry.family("partial")
+
+
+@pytest.mark.slow
+def test_a_batch_plan_carries_a_verification_like_every_other_family():
+    from pff_ros.core.verification import BatchVerification
+
+    r = plan(library_part("chip_4x2mm"), device="microcilia", family="batch")
+    ver = r.verification
+    assert isinstance(ver, BatchVerification)
+    meta = r.strategy.metadata["verification"]
+    assert meta == ver.to_json() and set(meta) == {
+        "drops", "parts", "oriented", "jammed", "between_cells", "max_overlap", "seed"}
+    assert ver.success_rate == meta["oriented"] / meta["parts"]
+    assert any(n.startswith(f"verification: one seeded drop of {meta['parts']} parts")
+               for n in r.notes)

@@ -359,12 +359,13 @@ def singulation_capacity(plan: BatchPlan, drops=CAPACITY_DROPS, progress=None, c
     return lo
 
 
-def batch_plan_from_strategy(strategy: Strategy) -> BatchPlan:
+def batch_plan_from_strategy(strategy: Strategy, device=None) -> BatchPlan:
     """The :class:`BatchPlan` of a ``family: batch`` strategy read back from JSON (its
-    first step is the trap array; the capacity is not re-measured)."""
+    first step is the trap array; the capacity is not re-measured), on ``device`` (default:
+    the profile the strategy names)."""
     if strategy.family != "batch" or not isinstance(strategy.steps[0].field, Tiled):
         raise ValueError("not a batch strategy: its first step must be a tiled trap field")
-    dev = load_device(strategy.device)
+    dev = device if isinstance(device, DeviceProfile) else load_device(strategy.device)
     trap_field = strategy.steps[0].field
     k = int(round(float(trap_field.cell[0] / dev.pitch[0]))) if isinstance(dev, ArrayDevice) else 0
     try:

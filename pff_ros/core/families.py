@@ -28,7 +28,6 @@ from .fields import CoarseRadial, Constant, Elliptic, Morph, Radial, Squeeze
 from .goldberg import ClearanceError, plan_orienting, plan_orienting_on
 from .part import Part
 from .plan_context import DeviceContext, PlanningError, PlanOptions, plan_tolerances
-from .push_plans import push_family
 from .strategy import Prediction, Step, Strategy
 
 
@@ -575,12 +574,3 @@ def grammar_family(
     )
     return strategy
 
-
-FAMILY_FUNCTIONS = {
-    "squeeze": squeeze_family,
-    "radial": radial_family,
-    "elliptic": elliptic_family,
-    "ufo": ufo_family,
-    "grammar": grammar_family,
-    "push": push_family,
-}

@@ -11,11 +11,7 @@ from .compiler import NotRealisableError, realise_exactly
 from .devices import DeviceProfile, Workspace, load_device
 from .dynamics import PLANNING_SETTLE, Dynamics, SettleRule
 
-#: Every family ``plan`` knows; ``auto`` tries the first four and falls back on the grammar.
-#: ``batch`` (many parts: a trap array and the orienting strategy in every cell) is
-#: only planned when asked for.
-FAMILIES = ("squeeze", "radial", "elliptic", "ufo", "push", "grammar", "batch")
-AUTO_FAMILIES = ("squeeze", "radial", "elliptic", "ufo", "push")
+# The families plan() knows, and how auto treats each: pff_ros.core.registry.
 
 
 #: Orientation clearance (rad) plans keep by default before every step (issue 24 sec. 4).

@@ -9,22 +9,12 @@ from concurrent.futures import Future
 from dataclasses import dataclass, replace
 from dataclasses import field as dc_field
 
-from .families import FAMILY_FUNCTIONS
+from . import registry
 from .part import Part
-from .plan_context import (
-    AUTO_FAMILIES,
-    FAMILIES,
-    DeviceContext,
-    PlanningError,
-    PlanOptions,
-    device_context,
-)
+from .plan_context import DeviceContext, PlanningError, PlanOptions, device_context
+from .registry import AUTO_FAMILIES, FAMILIES, REGISTRY
 from .strategy import Strategy
 from .verification import Verification, verify
-
-#: Families whose fields are symmetric under the half turn (squeezes, radial fields,
-#: elliptic fields): they cannot leave one pose for a part without 2-fold symmetry.
-HALF_TURN_FAMILIES = ("squeeze", "radial", "elliptic")
 
 
 def _family_phases(part, ctx, families, auto):
@@ -40,13 +30,16 @@ def _family_phases(part, ctx, families, auto):
 
     if not auto:
         return list(families), [], ""
-    late = set(DUTY_FAMILIES) if ctx.device.duty_cycle_frames else set()
-    if "push" in families and has_walls(ctx.device) and part.symmetry_order() % 2 == 1:
-        first = [f for f in families if f not in HALF_TURN_FAMILIES and f not in late]
+    late = {f for f in families if REGISTRY[f].duty_cycled} if ctx.device.duty_cycle_frames \
+        else set()
+    pushes = [f for f in families if REGISTRY[f].pushes]
+    if pushes and has_walls(ctx.device) and part.symmetry_order() % 2 == 1:
+        first = [f for f in families
+                 if not REGISTRY[f].half_turn_symmetric and f not in late]
         return first, [f for f in families if f not in first], (
             f"its fields are symmetric under the half turn, and {part.name} has no 2-fold "
             "symmetry: the push plan leaves one pose")
-    late.add("push")
+    late.update(pushes)
     first = [f for f in families if f not in late]
     return first, [f for f in families if f in late], "another family leaves one pose"
 
@@ -127,44 +120,39 @@ class _InlineExecutor:
         return map(fn, iterable)
 
 
+def _plan_whole(name, part, ctx, opts, progress, **kwargs):
+    """A family planned on its own, outside ``auto``'s rounds (``batch``, ``partial``):
+    its plan, then its own verification, with its notes."""
+    fam = REGISTRY[name]
+    split = 0.5 if opts.verify else 1.0  # the plan first, then verification
+    strategy = fam.plan(part, ctx, opts, _phase(progress, 0.0, split), **kwargs)
+    notes = list(strategy.metadata["notes"])
+    result = PlanResult(strategy, None, notes)
+    if opts.verify:
+        _verified(result, fam.verify(strategy, ctx, opts, _phase(progress, split, 1.0 - split)))
+    return result
+
+
 def _plan_batch(part, ctx, opts, progress):
     """``family: batch``: the trap array and the single-part strategy in every cell,
     checked by one seeded drop of as many parts as fit (at most 8) with contacts."""
-    from .batch import plan_batch, run_batch
-
-    bp = plan_batch(part, ctx.device, opts, progress=progress, capacity="cached")
-    notes = list(bp.notes)
-    if opts.verify:
-        n = max(1, min(bp.capacity or bp.cells, 8))
-        out = run_batch(bp, n, seed=opts.seed)
-        bp.strategy.metadata["verification"] = {
-            "drops": 1,
-            "parts": n,
-            "oriented": int(out.oriented.sum()),
-            "jammed": int(out.jammed.sum()),
-            "between_cells": int(out.between.sum()),
-            "max_overlap": out.max_overlap,
-            "seed": opts.seed,
-        }
-        notes.append(f"verification: one seeded drop of {n} parts: {out.summary()}")
-    bp.strategy.metadata["notes"] = notes
-    return PlanResult(bp.strategy, None, notes)
+    result = _plan_whole("batch", part, ctx, opts, progress)
+    ver = result.verification
+    if ver is not None:
+        result.notes.append(f"verification: one seeded drop of {ver.parts} parts: "
+                            f"{ver.summary}")
+    result.strategy.metadata["notes"] = result.notes
+    return result
 
 
 def _plan_partial(part, ctx, family, opts, progress):
     """A one-axis (row- or column-controlled) device: the best partial-pose strategy
     (:mod:`.partial`), verified, with each reachable pose's share."""
-    from .partial import plan_partial, reachable
+    from .partial import reachable
 
-    split = 0.5 if opts.verify else 1.0  # the transition table first, then verification
-    strategy = plan_partial(part, ctx, opts, family, opts.goal, _phase(progress, 0.0, split))
-    notes = list(strategy.metadata["notes"])
-    result = PlanResult(strategy, None, notes)
-    if opts.verify:
-        ver = verify(strategy, opts.trials, opts.seed, ctx.workspace, settle=opts.settle,
-                     progress=_phase(progress, split, 1.0 - split))
-        _verified(result, ver)
-        strategy.metadata["reachable"] = reachable(strategy, ver)
+    result = _plan_whole("partial", part, ctx, opts, progress, family=family)
+    if result.verification is not None:
+        result.strategy.metadata["reachable"] = reachable(result.strategy, result.verification)
     return result
 
 
@@ -179,25 +167,16 @@ def _phase(progress, start, share):
 #: Sizing sample of each family while ``auto`` screens them (the ones it verifies are
 #: then sized on ``PlanOptions.sizing_starts``).
 SCREENING_STARTS = 64
-#: Families sized on the full sample from the start: a push plan's cost is its later steps
-#: and its prediction run, which the screening sample would not make cheaper.
-UNSCREENED = ("push",)
-#: Families whose fields need magnitude control: duty cycles on binary pixel arrays.
-DUTY_FAMILIES = ("radial", "elliptic", "ufo")
 
 
 def _family_job(job):
     """One family, for an executor: ``(family, strategy or None, reason or None)``."""
     part, device, workspace, fam, opts, progress = job
-    kwargs = {"progress": progress} if fam == "grammar" and progress is not None else {}
     try:
-        return (
-            fam,
-            FAMILY_FUNCTIONS[fam](part, DeviceContext(device, workspace), opts, **kwargs),
-            None,
-        )
+        strategy = REGISTRY[fam].plan(part, DeviceContext(device, workspace), opts, progress)
     except (PlanningError, ValueError) as exc:
         return fam, None, str(exc)
+    return fam, strategy, None
 
 
 def _verified(result, verification):
@@ -272,8 +251,8 @@ def plan(
     """
     opts = options or PlanOptions()
     ctx = device_context(device, workspace)
-    if family != "auto" and family not in FAMILIES:
-        raise PlanningError(f"unknown family {family!r} (choose auto, {', '.join(FAMILIES)})")
+    if family != "auto":
+        registry.family(family)  # refuses a name it does not know
     from .partial import cannot_fix_reason, check_goal, partial_device
 
     check_goal(opts.goal)
@@ -291,155 +270,170 @@ def plan(
             f"{family}: not realisable on {ctx.name}; {cannot_fix_reason(ctx.device)}. "
             f"Use --family {' or '.join(allowed[1:])} or auto for the best partial pose"
         )
-    auto = family == "auto"
-    pool = executor if executor is not None else _InlineExecutor()
-    here = progress if executor is None else None  # callbacks do not cross processes
-    families = list(AUTO_FAMILIES) if auto else [family]
-    results, reasons = [], []
-    # progress: the families are the first half (a step as each one is done), the
-    # verification the second
-    split = 0.5 if opts.verify else 1.0
-    verifying = _phase(progress, split, 1.0 - split)
+    planning = _Planning(part, ctx, opts, executor, progress, family)
+    return planning.auto() if family == "auto" else planning.one()
 
-    def check(result, stop_at_failure):
-        return _verified(
-            result,
-            verify(
-                result.strategy,
-                opts.trials,
-                opts.seed,
-                ctx.workspace,
-                settle=opts.settle,
-                stop_at_failure=stop_at_failure,
-                progress=verifying,
-            ),
-        )
 
-    first, second, why_not = _family_phases(part, ctx, families, auto)
-    done = 0
-    # several families: each is screened on a small sizing sample, and only those that
-    # get verified (or returned) are sized on the full one
-    screen = auto and opts.sizing_starts > SCREENING_STARTS
-    screening = replace(opts, sizing_starts=SCREENING_STARTS) if screen else opts
+class _Planning:
+    """One call of :func:`plan` on a device that fixes the whole pose: the families
+    planned (on a pool or inline), the strategies they gave and why the others gave
+    none, and the verification of the preferred ones."""
 
-    def full_size(result):
+    def __init__(self, part, ctx, opts, executor, progress, family):
+        self.part, self.ctx, self.opts, self.progress = part, ctx, opts, progress
+        self.pool = executor if executor is not None else _InlineExecutor()
+        self.inline = executor is None
+        self.here = progress if executor is None else None  # callbacks do not cross processes
+        self.is_auto = family == "auto"
+        self.families = list(AUTO_FAMILIES) if self.is_auto else [family]
+        self.results, self.reasons, self.done = [], [], 0
+        # progress: the families are the first half (a step as each one is done), the
+        # verification the second
+        self.split = 0.5 if opts.verify else 1.0
+        self.verifying = _phase(progress, self.split, 1.0 - self.split)
+        # several families: each is screened on a small sizing sample, and only those that
+        # get verified (or returned) are sized on the full one
+        self.screen = self.is_auto and opts.sizing_starts > SCREENING_STARTS
+        self.screening = replace(opts, sizing_starts=SCREENING_STARTS) if self.screen else opts
+
+    # ------------------------------------------------------------ steps
+    def check(self, result, stop_at_failure):
+        o = self.opts
+        return _verified(result, verify(result.strategy, o.trials, o.seed, self.ctx.workspace,
+                                        settle=o.settle, stop_at_failure=stop_at_failure,
+                                        progress=self.verifying))
+
+    def full_size(self, result):
         """Size a screened result on the full sample (the same family's plan again);
         False when that fails."""
-        if not screen or result.strategy.metadata.get("durations", {}).get(
-                "sample", opts.sizing_starts) >= opts.sizing_starts:
+        if not self.screen or result.strategy.metadata.get("durations", {}).get(
+                "sample", self.opts.sizing_starts) >= self.opts.sizing_starts:
             return True
-        fam, strat, reason = _family_job(
-            (part, ctx.device, ctx.workspace, result.strategy.family, opts, here))
+        fam, strat, reason = _family_job((self.part, self.ctx.device, self.ctx.workspace,
+                                          result.strategy.family, self.opts, self.here))
         if strat is None:
-            reasons.append(f"{fam}: {reason}")
-            results[:] = [r for r in results if r is not result]
+            self.reasons.append(f"{fam}: {reason}")
+            self.results[:] = [r for r in self.results if r is not result]
             return False
         result.strategy, result.notes = strat, list(strat.metadata.get("notes", []))
         return True
 
-    def plan_families(names):
-        nonlocal done
-        for fam, strat, reason in pool.map(
-            _family_job, [(part, ctx.device, ctx.workspace, fam,
-                           opts if fam in UNSCREENED or len(names) == 1 else screening, here)
-                          for fam in names]
-        ):
+    def plan_families(self, names):
+        def options(fam):
+            unscreened = not REGISTRY[fam].screened or len(names) == 1
+            return self.opts if unscreened else self.screening
+
+        jobs = [(self.part, self.ctx.device, self.ctx.workspace, fam, options(fam), self.here)
+                for fam in names]
+        for _, strat, reason in self.pool.map(_family_job, jobs):
             if strat is None:
-                reasons.append(reason)
+                self.reasons.append(reason)
             else:
-                results.append(PlanResult(strat, None, list(strat.metadata.get("notes", []))))
-            done += 1
-            if progress is not None:
-                progress(split * done / len(families))
+                self.results.append(
+                    PlanResult(strat, None, list(strat.metadata.get("notes", []))))
+            self.done += 1
+            if self.progress is not None:
+                self.progress(self.split * self.done / len(self.families))
 
-    def one_pose_verified():
-        """A first-phase strategy that leaves one pose and verifies (in rank order)."""
-        unique = sorted((r for r in results if len(r.strategy.predicted.poses) == 1), key=_rank)
-        return any(full_size(r) and (not opts.verify or check(r, True)) for r in unique)
+    def one_pose_verified(self):
+        """A first-round strategy that leaves one pose and verifies (in rank order)."""
+        unique = sorted((r for r in self.results if len(r.strategy.predicted.poses) == 1),
+                        key=_rank)
+        return any(self.full_size(r) and (not self.opts.verify or self.check(r, True))
+                   for r in unique)
 
-    plan_families(first)
-    if second and one_pose_verified():
-        reasons.extend(f"{f}: not planned: {why_not}" for f in second)
-        second = []
-    plan_families(second)
-    if progress is not None:
-        progress(split)
+    def plan_rounds(self):
+        first, second, why_not = _family_phases(self.part, self.ctx, self.families,
+                                                self.is_auto)
+        self.plan_families(first)
+        if second and self.one_pose_verified():
+            self.reasons.extend(f"{f}: not planned: {why_not}" for f in second)
+            second = []
+        self.plan_families(second)
+        if self.progress is not None:
+            self.progress(self.split)
 
-    if not auto:
-        if not results:
-            raise PlanningError("no strategy: " + "; ".join(reasons))
-        if opts.verify:
-            check(results[0], False)
-        return results[0]
-    # verify in order of preference and stop at the first that reaches 100 %; the two
-    # most preferred are submitted together (side by side on a pool; lazily inline)
-    ordered = sorted(results, key=_rank)
-    pending = {}
-    if opts.verify and executor is not None:  # inline, each is verified in turn below
-        ahead = {id(r) for r in [r for r in ordered if r.verification is None][:2]}
-        ordered = [r for r in ordered if id(r) not in ahead or full_size(r)]
-        pending = {
-            id(r): pool.submit(
-                verify,
-                r.strategy,
-                opts.trials,
-                opts.seed,
-                ctx.workspace,
-                None,
-                opts.settle,
-                verifying if here is not None else None,
-                None,
-                True,
-            )
-            for r in [r for r in ordered if r.verification is None][:2]
-        }
-    best = None
-    for r in ordered:
-        if not full_size(r):
-            continue
-        if not opts.verify:
-            ok = True
-        elif r.verification is not None:  # verified while choosing what to plan
-            ok = r.verification.success_rate >= 1.0
-        elif id(r) in pending:
-            ok = _verified(r, pending[id(r)].result())
-        else:
-            ok = check(r, True)
-        if ok:
-            best = r
-            break
-    if best is None:
-        # the fall-back where the ideal families cannot be realised
-        fam, strat, reason = _family_job(
-            (part, ctx.device, ctx.workspace, "grammar", opts, progress)
-        )
-        if strat is None:
-            reasons.append(reason)
-        else:
-            grammar = PlanResult(strat, None, list(strat.metadata.get("notes", [])))
-            results.append(grammar)
-            if not opts.verify or check(grammar, True):
-                best = grammar
-    if best is None:
-        if not results:
-            raise PlanningError("no strategy: " + "; ".join(reasons))
-        best = max(results, key=lambda r: r.verification.success_rate if r.verification else 0.0)
-    if opts.robustness is not None:
-        results[:] = [r for r in results if r is best or full_size(r)]
-        best = _most_robust(best, results, opts, ctx)
-    best.notes.append(
-        "auto: chose "
-        + best.strategy.family
-        + " among "
-        + ", ".join(
+    # ------------------------------------------------------------ the two ways to plan
+    def one(self):
+        """One family, as asked for."""
+        self.plan_rounds()
+        if not self.results:
+            raise PlanningError("no strategy: " + "; ".join(self.reasons))
+        if self.opts.verify:
+            self.check(self.results[0], False)
+        return self.results[0]
+
+    def auto(self):
+        """Every family the device can realise: the first in rank order that verifies,
+        else the grammar, else the best verified; made robust if asked; with notes."""
+        self.plan_rounds()
+        best = self.first_verified() or self.fallback()
+        if best is None:
+            if not self.results:
+                raise PlanningError("no strategy: " + "; ".join(self.reasons))
+            best = max(self.results,
+                       key=lambda r: r.verification.success_rate if r.verification else 0.0)
+        if self.opts.robustness is not None:
+            self.results[:] = [r for r in self.results if r is best or self.full_size(r)]
+            best = _most_robust(best, self.results, self.opts, self.ctx)
+        best.notes.append("auto: chose " + best.strategy.family + " among " + ", ".join(
             f"{r.strategy.family} ({len(r.strategy.steps)} steps, "
             f"{len(r.strategy.predicted.poses)} pose(s)"
             + (f", verified {r.verification.success_rate:.1%}" if r.verification else "")
             + ")"
-            for r in results
-        )
-    )
-    for reason in reasons:
-        best.notes.append("skipped: " + reason)
-    best.strategy.metadata["notes"] = best.notes
-    return best
+            for r in self.results
+        ))
+        best.notes.extend("skipped: " + reason for reason in self.reasons)
+        best.strategy.metadata["notes"] = best.notes
+        return best
+
+    def first_verified(self):
+        """Verify in rank order and stop at the first that reaches 100 %; the two most
+        preferred are submitted together (side by side on a pool; lazily inline)."""
+        ordered = sorted(self.results, key=_rank)
+        pending, failed = {}, set()
+        if self.opts.verify and not self.inline:  # inline, each is verified in turn below
+            pending, failed = self.submit_two(ordered)
+            ordered = [r for r in ordered if id(r) not in failed]
+        for r in ordered:
+            if not self.full_size(r):
+                continue
+            if not self.opts.verify:
+                return r
+            if r.verification is not None:  # verified while choosing what to plan
+                ok = r.verification.success_rate >= 1.0
+            elif id(r) in pending:
+                ok = _verified(r, pending[id(r)].result())
+            else:
+                ok = self.check(r, True)
+            if ok:
+                return r
+        return None
+
+    def submit_two(self, ordered):
+        """The two most preferred unverified results, sized on the full sample and
+        submitted for verification on the pool: ``({id(result): future}, {id(result)
+        whose full sizing failed})``."""
+        o = self.opts
+        ahead = [r for r in ordered if r.verification is None][:2]
+        sized = [r for r in ahead if self.full_size(r)]
+        pending = {
+            id(r): self.pool.submit(verify, r.strategy, o.trials, o.seed, self.ctx.workspace,
+                                    None, o.settle,
+                                    self.verifying if self.here is not None else None, None,
+                                    True)
+            for r in sized
+        }
+        return pending, {id(r) for r in ahead} - set(pending)
+
+    def fallback(self):
+        """The grammar, where the ideal families cannot be realised."""
+        name = next(n for n, f in REGISTRY.items() if f.auto == "fallback")
+        _, strat, reason = _family_job(
+            (self.part, self.ctx.device, self.ctx.workspace, name, self.opts, self.progress))
+        if strat is None:
+            self.reasons.append(reason)
+            return None
+        grammar = PlanResult(strat, None, list(strat.metadata.get("notes", [])))
+        self.results.append(grammar)
+        return grammar if not self.opts.verify or self.check(grammar, True) else None

@@ -39,6 +39,40 @@ class Verification:
         }
 
 
+@dataclass
+class BatchVerification:
+    """Outcome of a batch strategy's verification: one seeded drop of ``parts`` parts
+    run with contacts; success means every part ends singulated and oriented."""
+
+    parts: int
+    oriented: int
+    jammed: int
+    between_cells: int
+    max_overlap: float
+    seed: int
+    summary: str = ""
+    drops: int = 1
+
+    @property
+    def trials(self):
+        return self.parts
+
+    @property
+    def success_rate(self):
+        return self.oriented / self.parts if self.parts else 0.0
+
+    def to_json(self):
+        return {
+            "drops": self.drops,
+            "parts": self.parts,
+            "oriented": self.oriented,
+            "jammed": self.jammed,
+            "between_cells": self.between_cells,
+            "max_overlap": self.max_overlap,
+            "seed": self.seed,
+        }
+
+
 def verify(
     strategy: Strategy,
     trials=200,
