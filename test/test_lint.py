@@ -1,4 +1,5 @@
-"""The tree passes ruff (pyflakes, pycodestyle at 99 columns, import order; ruff.toml)."""
+"""The tree passes ruff (pyflakes, pycodestyle at 99 columns, import order, complexity at
+most 15; ruff.toml)."""
 
 import shutil
 import subprocess

@@ -896,78 +896,84 @@ def field_from_json(obj, path="field", validated=False) -> Field:
         from .schema import check
 
         check(obj, "field", path)
-    kind = obj["type"]
+    return _READERS.get(obj["type"], _morph)(obj, _JsonPath(path))
 
-    def p(k):
-        return f"{path}.{k}"
 
-    def sub(o, where):
-        return field_from_json(o, where, validated=True)
+class _JsonPath:
+    """Where a field object sits in a document: ``at(key)`` names a key of it, and
+    ``sub(obj, key)`` reads a field nested under that key (already validated)."""
 
-    if kind == "constant":
-        return Constant(vector(obj["force"], p("force")))
-    if kind == "squeeze":
-        return Squeeze(
-            number(obj["angle"], p("angle")),
-            vector(obj["through"], p("through")),
-            number(obj["magnitude"], p("magnitude")),
+    def __init__(self, path):
+        self.path = path
+
+    def at(self, key):
+        return f"{self.path}.{key}"
+
+    def sub(self, obj, key):
+        return field_from_json(obj, self.at(key), validated=True)
+
+
+def _squeeze(o, p):
+    return Squeeze(number(o["angle"], p.at("angle")), vector(o["through"], p.at("through")),
+                   number(o["magnitude"], p.at("magnitude")))
+
+
+def _skewed(o, p):
+    eps = number(o["epsilon"], p.at("epsilon"))
+    return Skewed(number(o["angle"], p.at("angle")), vector(o["through"], p.at("through")), eps,
+                  number(o["magnitude"], p.at("magnitude")))
+
+
+def _elliptic(o, p):
+    return Elliptic(vector(o["center"], p.at("center")), vector(o["gains"], p.at("gains")),
+                    number(o["angle"], p.at("angle")))
+
+
+def _tiled(o, p):
+    return Tiled(p.sub(o["field"], "field"), vector(o["origin"], p.at("origin")),
+                 vector(o["cell"], p.at("cell")), o["shape"])
+
+
+def _zoned(o, p):
+    zones, edges = o["fields"], o["edges"]
+    if len(edges) != len(zones) + 1:
+        raise ValueError(
+            f"{p.at('edges')}: expected {len(zones) + 1} numbers (one more than the fields)"
         )
-    if kind == "skewed":
-        eps = number(obj["epsilon"], p("epsilon"))
-        return Skewed(
-            number(obj["angle"], p("angle")),
-            vector(obj["through"], p("through")),
-            eps,
-            number(obj["magnitude"], p("magnitude")),
-        )
-    if kind == "radial":
-        return Radial(vector(obj["center"], p("center")), number(obj["magnitude"], p("magnitude")))
-    if kind == "coarse_radial":
-        return CoarseRadial(
-            vector(obj["center"], p("center")), number(obj["magnitude"], p("magnitude"))
-        )
-    if kind == "linear_radial":
-        return LinearRadial(vector(obj["center"], p("center")), number(obj["gain"], p("gain")))
-    if kind == "elliptic":
-        return Elliptic(
-            vector(obj["center"], p("center")),
-            vector(obj["gains"], p("gains")),
-            number(obj["angle"], p("angle")),
-        )
-    if kind == "nodal":
-        return Nodal(
-            json_points(obj["curve"], p("curve")), number(obj["magnitude"], p("magnitude"))
-        )
-    if kind == "sum":
-        terms = obj["terms"]
-        return Sum([sub(t, f"{path}.terms[{i}]") for i, t in enumerate(terms)])
-    if kind == "scaled":
-        return Scaled(
-            number(obj["factor"], p("factor")), sub(obj["field"], p("field"))
-        )
-    if kind == "tiled":
-        shape = obj["shape"]
-        return Tiled(
-            sub(obj["field"], p("field")),
-            vector(obj["origin"], p("origin")),
-            vector(obj["cell"], p("cell")),
-            shape,
-        )
-    if kind == "zoned":
-        zones = obj["fields"]
-        edges = obj["edges"]
-        if len(edges) != len(zones) + 1:
-            raise ValueError(
-                f"{p('edges')}: expected {len(zones) + 1} numbers (one more than the fields)"
-            )
-        y_range = vector(obj["y_range"], p("y_range"))
-        return Zoned(
-            [number(e, f"{path}.edges[{i}]") for i, e in enumerate(edges)],
-            [sub(f, f"{path}.fields[{i}]") for i, f in enumerate(zones)],
-            y_range[0],
-            y_range[1],
-        )
-    return Morph(sub(obj["from"], p("from")), sub(obj["to"], p("to")))
+    y_range = vector(o["y_range"], p.at("y_range"))
+    return Zoned(
+        [number(e, f"{p.path}.edges[{i}]") for i, e in enumerate(edges)],
+        [p.sub(f, f"fields[{i}]") for i, f in enumerate(zones)],
+        y_range[0],
+        y_range[1],
+    )
+
+
+def _morph(o, p):
+    return Morph(p.sub(o["from"], "from"), p.sub(o["to"], "to"))
+
+
+def _centred(cls, key):
+    """A reader of ``{center, <key>}`` fields (radial, coarse radial, linear radial)."""
+    return lambda o, p: cls(vector(o["center"], p.at("center")), number(o[key], p.at(key)))
+
+
+_READERS = {
+    "constant": lambda o, p: Constant(vector(o["force"], p.at("force"))),
+    "squeeze": _squeeze,
+    "skewed": _skewed,
+    "radial": _centred(Radial, "magnitude"),
+    "coarse_radial": _centred(CoarseRadial, "magnitude"),
+    "linear_radial": _centred(LinearRadial, "gain"),
+    "elliptic": _elliptic,
+    "nodal": lambda o, p: Nodal(json_points(o["curve"], p.at("curve")),
+                                number(o["magnitude"], p.at("magnitude"))),
+    "sum": lambda o, p: Sum([p.sub(t, f"terms[{i}]") for i, t in enumerate(o["terms"])]),
+    "scaled": lambda o, p: Scaled(number(o["factor"], p.at("factor")), p.sub(o["field"], "field")),
+    "tiled": _tiled,
+    "zoned": _zoned,
+    "morph": _morph,
+}
 
 
 def field_label(field):

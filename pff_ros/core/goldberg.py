@@ -188,6 +188,24 @@ def _largest_margin(spans, period, length, lo):
     return lo
 
 
+def _next_level(level, angles, squeeze, seen, max_candidates):
+    """One breadth-first step: every set of orientations ``level`` holds (but one
+    orientation) squeezed at every angle; ``{new set: sequences (at most max_candidates)}``
+    for the sets not reached sooner."""
+    nxt = {}
+    for state, seqs in level.items():
+        if len(state) == 1:
+            continue
+        theta = np.array(state)
+        for a in angles:
+            new = squeeze(theta, a)
+            if new in seen and new not in nxt:
+                continue  # reached sooner by another sequence
+            room = nxt.setdefault(new, [])
+            room.extend(seq + [float(a)] for seq in seqs[: max(0, max_candidates - len(room))])
+    return nxt
+
+
 def plan_orienting_on(func: SqueezeFunction, allowed, min_clearance=None, max_steps=8,
                       max_candidates=256):
     """The shortest squeeze sequence using only the squeeze-line angles ``allowed`` (rad,
@@ -225,18 +243,11 @@ def plan_orienting_on(func: SqueezeFunction, allowed, min_clearance=None, max_st
             shortest = shortest or depth
         if shortest and (min_clearance is None or depth == shortest + 2):
             break
-        nxt = {}
-        for state, seqs in level.items():
-            if len(state) == 1 or depth == max_steps:
-                continue
-            theta = np.array(state)
-            for a in angles:
-                new = key(a + func(theta - a))
-                if new in seen and new not in nxt:
-                    continue  # reached sooner by another sequence
-                best_size = min(best_size, len(new))
-                room = nxt.setdefault(new, [])
-                room.extend(seq + [float(a)] for seq in seqs[: max(0, max_candidates - len(room))])
+        if depth == max_steps:
+            break
+        nxt = _next_level(level, angles, lambda theta, a: key(a + func(theta - a)), seen,
+                          max_candidates)
+        best_size = min([best_size] + [len(state) for state in nxt])
         seen.update(nxt)
         level = nxt
         if not level:

@@ -277,23 +277,13 @@ def _build_table(
         done += 1
         if progress:
             progress(done / total)
-    notes = []
     # equilibria added late get their own rows
-    for i in range(m):
-        for e in range(len(eqs[i])):
-            for j, op in enumerate(operators):
-                if outcomes[i][e][j]:
-                    continue
-                final, _ = _run_operator(
-                    op, part, eqs[i][e][None] + turns, dynamics, settle, margin, durations[j]
-                )
-                outcomes[i][e][j].update(
-                    int(t)
-                    for t in _match(part, final, eqs[j], k, pos_tol, angle_tol, per_op[j])
-                )
-                notes.append(
-                    f"operator {operators[i].name}: equilibrium {e} found only as an outcome"
-                )
+    def late_row(i, e, j):
+        final, _ = _run_operator(operators[j], part, eqs[i][e][None] + turns, dynamics, settle,
+                                 margin, durations[j])
+        return _match(part, final, eqs[j], k, pos_tol, angle_tol, per_op[j])
+
+    notes = _fill_late_rows(outcomes, operators, late_row)
     fragile = sum(len(o) > 1 for row in outcomes for eqrow in row for o in eqrow)
     if fragile:
         notes.append(
@@ -304,6 +294,23 @@ def _build_table(
         [[tuple(sorted(o - {-1})) or (0,) for o in eqrow] for eqrow in row] for row in outcomes
     ]
     return TransitionTable(part, list(operators), eqs, table, durations, k, notes)
+
+
+def _fill_late_rows(outcomes, operators, outcome_of):
+    """Fill every transition not yet tried (an equilibrium found only as an outcome) with
+    ``outcome_of(i, e, j)``: the equilibria of operator ``j`` that equilibrium ``e`` of
+    operator ``i`` goes to.  Returns a note per equilibrium row filled."""
+    notes = []
+    for i, rows in enumerate(outcomes):
+        for e, row in enumerate(rows):
+            for j, cell in enumerate(row):
+                if cell:
+                    continue
+                cell.update(int(t) for t in outcome_of(i, e, j))
+                notes.append(
+                    f"operator {operators[i].name}: equilibrium {e} found only as an outcome"
+                )
+    return notes
 
 
 def _per_operator(fixed, m):

@@ -212,6 +212,39 @@ def may_follow(prev: Operator, op: Operator):
     return True
 
 
+def _into_corner(level, pushes, period):
+    """Every plan of ``level`` that leaves one orientation after a push, finished by a
+    push at right angles into the corner: ``[(steps, clearance, plan), ...]``."""
+    out = []
+    for (state, _), (path, states, clears) in level.items():
+        last = path[-1]
+        if len(state) != 1 or last.kind != "push":
+            continue
+        for b in pushes:
+            if not _right_angle(b.angle, last.angle):
+                continue
+            new, c = _step(b, state, period)
+            plan_ = PushPlan(path + (b,), states + (new,), clears + (c,), period)
+            out.append((len(plan_.steps), plan_.clearance, plan_))
+    return out
+
+
+def _next_level(level, ops, period):
+    """One breadth-first step: every sequence of ``level`` followed by every step that may
+    follow its last; per (set, last step) the sequence of largest clearance."""
+    nxt = {}
+    for (state, _), (path, states, clears) in level.items():
+        for op in ops:
+            if op is path[-1] or not may_follow(path[-1], op):
+                continue
+            new, c = _step(op, state, period)
+            cand = (path + (op,), states + (new,), clears + (c,))
+            key = (new, id(op))
+            if key not in nxt or min(nxt[key][2]) < min(cand[2]):
+                nxt[key] = cand
+    return nxt
+
+
 def search_pushes(ops, period, min_clearance=0.0, max_steps=MAX_PUSHES, floor=0.0):
     """The step sequences that leave one orientation and then push at right angles to
     the last push (both coordinates fixed by the two walls): the shortest keeping
@@ -233,32 +266,12 @@ def search_pushes(ops, period, min_clearance=0.0, max_steps=MAX_PUSHES, floor=0.
     found = []  # (length, clearance, plan)
     shortest = None
     for length in range(1, max_steps):
-        for (state, _), (path, states, clears) in level.items():
-            last = path[-1]
-            if len(state) != 1 or last.kind != "push":
-                continue
-            for b in pushes:
-                if not _right_angle(b.angle, last.angle):
-                    continue
-                new, c = _step(b, state, period)
-                plan_ = PushPlan(path + (b,), states + (new,), clears + (c,), period)
-                if plan_.clearance >= floor:
-                    found.append((len(plan_.steps), plan_.clearance, plan_))
+        found.extend(f for f in _into_corner(level, pushes, period) if f[1] >= floor)
         if found and shortest is None:
             shortest = min(f[0] for f in found)
         if shortest is not None and length + 1 >= shortest + 2:
             break
-        nxt = {}
-        for (state, _), (path, states, clears) in level.items():
-            for op in ops:
-                if op is path[-1] or not may_follow(path[-1], op):
-                    continue
-                new, c = _step(op, state, period)
-                cand = (path + (op,), states + (new,), clears + (c,))
-                key = (new, id(op))
-                if key not in nxt or min(nxt[key][2]) < min(cand[2]):
-                    nxt[key] = cand
-        level = nxt
+        level = _next_level(level, ops, period)
     if not found:
         return None, False
     good = [f for f in found if f[1] >= min_clearance - 1e-12]

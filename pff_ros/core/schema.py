@@ -71,38 +71,54 @@ def _describe(error, root):
     if kind == "const":
         return f"{path}: expected {value!r}, got {inst!r}"
     if kind in ("minItems", "maxItems"):
-        lo, hi = error.schema.get("minItems"), error.schema.get("maxItems")
-        items = error.schema.get("items", {})
-        noun = ("numbers" if items.get("type") == "number"
-                else "[x, y] points" if items.get("$ref") == "#/$defs/point" else "items")
-        if lo == hi:
-            return f"{path}: expected a list of {lo} {noun}, got {len(inst)}"
-        if kind == "maxItems":
-            return f"{path}: {len(inst)} items, more than the {value} allowed"
-        if value == 1:
-            return f"{path}: expected a non-empty list"
-        return f"{path}: expected a list of at least {value} {noun}, got {len(inst)}"
+        return _describe_length(error, path)
     if kind == "exclusiveMinimum":
         return f"{path}: must be > {value:g}, got {inst!r}"
     if kind in ("minimum", "maximum"):
         return f"{path}: must be {'>=' if kind == 'minimum' else '<='} {value:g}, got {inst!r}"
     if kind in ("anyOf", "oneOf"):
-        what = error.schema.get("description")
-        if what:
-            return f"{path}: expected {what}"
-        options = [o.get("type") for o in value]
-        if "null" in options:
-            if inst is not None and isinstance(inst, dict):  # the object branch failed
-                from jsonschema.exceptions import best_match
-
-                null = options.index("null")
-                sub = best_match(e for e in error.context if e.relative_schema_path[0] != null)
-                if sub is not None:
-                    return _describe(sub, root)
-            return f"{path}: expected an object or null, got {type(inst).__name__}"
+        text = _describe_alternatives(error, root, path)
+        if text:
+            return text
     if kind == "not":
         return f"{path}: must be nonzero"
     return f"{path}: {error.message}"
+
+
+def _describe_length(error, path):
+    """A list of the wrong length: exactly N, at most, at least, or non-empty."""
+    kind, value, inst = error.validator, error.validator_value, error.instance
+    lo, hi = error.schema.get("minItems"), error.schema.get("maxItems")
+    items = error.schema.get("items", {})
+    noun = ("numbers" if items.get("type") == "number"
+            else "[x, y] points" if items.get("$ref") == "#/$defs/point" else "items")
+    if lo == hi:
+        return f"{path}: expected a list of {lo} {noun}, got {len(inst)}"
+    if kind == "maxItems":
+        return f"{path}: {len(inst)} items, more than the {value} allowed"
+    if value == 1:
+        return f"{path}: expected a non-empty list"
+    return f"{path}: expected a list of at least {value} {noun}, got {len(inst)}"
+
+
+def _describe_alternatives(error, root, path):
+    """No alternative matched: what the schema says was expected, or (an object or
+    null) why the object failed; None when neither applies."""
+    what = error.schema.get("description")
+    if what:
+        return f"{path}: expected {what}"
+    options = [o.get("type") for o in error.validator_value]
+    if "null" not in options:
+        return None
+    inst = error.instance
+    if inst is not None and isinstance(inst, dict):  # the object branch failed
+        from jsonschema.exceptions import best_match
+
+        null = options.index("null")
+        sub = best_match(e for e in error.context if e.relative_schema_path[0] != null)
+        if sub is not None:
+            return _describe(sub, root)
+    return f"{path}: expected an object or null, got {type(inst).__name__}"
 
 
 def check(obj, ref=None, root=""):
