@@ -54,22 +54,9 @@ def array_rate(parts=50, duration=3.0):
     dev = load_device("microcilia")
     centre = compile_field(CoarseRadial(), dev)
     proc = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "pff_ros.nodes.array_sim_node",
-            "--ros-args",
-            "-p",
-            "part.name:=chip_1x1mm",
-            "-p",
-            f"parts:={parts}",
-            "-p",
-            "rate_hz:=100.0",
-            "-p",
-            "watchdog_timeout:=60.0",
-            "--log-level",
-            "warn",
-        ],
+        [sys.executable, "-m", "pff_ros.nodes.array_sim_node", "--ros-args",
+         "-p", "part.name:=chip_1x1mm", "-p", f"parts:={parts}", "-p", "rate_hz:=100.0",
+         "-p", "watchdog_timeout:=60.0", "--log-level", "warn"],
         env=dict(os.environ),
     )
     ctx = rclpy.Context()

@@ -35,6 +35,14 @@ def brute_force_cost_per_sample(part, samples=6):
 def run(quick=False):
     rows = []
     p100 = star(100)
+    _analysis_rows(rows, p100)
+    _planning_rows(rows, p100)
+    _growth_rows(rows, quick)
+    return rows
+
+
+def _analysis_rows(rows, p100):
+    """The squeeze function of 100- and 1,000-vertex parts against shapely brute force."""
     t_fast, an = best_time(lambda: squeeze_analysis(p100), repeat=3)
     t_base, ref = best_time(
         lambda: reference.squeeze_equilibria(p100, samples=360, iterations=36), repeat=1
@@ -71,6 +79,10 @@ def run(quick=False):
             note=f"{len(an1000.equilibria)} equilibria over 2 pi",
         )
     )
+
+
+def _planning_rows(rows, p100):
+    """Radial planning and verification of a 100-vertex part."""
     opts = PlanOptions(verify=False)
     plan(p100, family="radial", options=opts)  # warm caches and imports
     t_plan, res = best_time(lambda: plan(p100, family="radial", options=opts), repeat=3)
@@ -95,7 +107,10 @@ def run(quick=False):
             note=f"success rate {ver.success_rate:.3f}",
         )
     )
-    # growth with n: analysis + Goldberg (what the paper's bounds count)
+
+
+def _growth_rows(rows, quick):
+    """Growth with n: analysis + Goldberg (what the paper's bounds count)."""
     ns = [50, 100, 200, 400, 800] + ([] if quick else [1600, 3200])
     for name, analyse, bound in (
         ("squeeze", squeeze_analysis, "O(k^2 n^4)"),
@@ -123,7 +138,6 @@ def run(quick=False):
                 "times " + ", ".join(f"{n}: {t * 1e3:.0f} ms" for n, t in zip(ns, times)),
             )
         )
-    return rows
 
 
 if __name__ == "__main__":

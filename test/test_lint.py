@@ -48,3 +48,24 @@ def test_no_code_outside_the_devices_package_asks_a_device_its_kind_or_control(t
     (tmp_path / "core" / "devices").mkdir()
     (tmp_path / "core" / "devices" / "ok.py").write_text("def g(dev):\n    return dev.kind\n")
     assert device_branches(tmp_path) == [("core/m.py", 2, "ctx.device.kind")]
+
+
+def long_functions(roots=("pff_ros", "benchmarks", "scripts", "launch"), limit=80):
+    """``(file, function, lines)`` of every function longer than ``limit`` lines
+    (docstring included) outside the tests."""
+    import ast
+
+    found = []
+    for name in roots:
+        for path in sorted((ROOT / name).rglob("*.py")):
+            for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+                if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                    n = node.end_lineno - node.lineno + 1
+                    if n > limit:
+                        found.append((path.relative_to(ROOT).as_posix(), node.name, n))
+    return found
+
+
+def test_no_function_outside_the_tests_is_over_80_lines():
+    assert long_functions() == []
+    assert long_functions(limit=20), "the check finds functions over a lower limit"

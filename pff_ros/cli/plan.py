@@ -104,11 +104,7 @@ def run(args):
     if s.metadata.get("complete") is False:
         print(f"  incomplete: {s.metadata.get('reason')}")
     if result.verification:
-        v = result.verification
-        print(
-            f"  verified: {v.successes}/{v.trials} random starts, worst error "
-            f"{v.worst_position_error * 1e3:.4f} mm / {math.degrees(v.worst_angle_error):.3f} deg"
-        )
+        print(f"  verified: {result.verification.describe()}")
     for note in result.notes:
         print(f"  note: {note}")
     if args.output:

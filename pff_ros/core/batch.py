@@ -174,14 +174,14 @@ def _trap_duration(part, trap: TrapArray, trap_real, device, opts):
     )
 
 
-def plan_batch(
-    part: Part,
-    device,
-    options: PlanOptions | None = None,
-    single: Strategy | None = None,
-    progress=None,
-    capacity=True,
-) -> BatchPlan:
+def _tiled(field, trap, centre):
+    """``field`` (planned about the device ``centre``) repeated in every trap cell."""
+    return Tiled(field_from_json(translate_field_json(field.to_json(), centre)),
+                 trap.field.origin, trap.field.cell, (trap.field.rows, trap.field.cols))
+
+
+def plan_batch(part: Part, device, options: PlanOptions | None = None,
+               single: Strategy | None = None, progress=None, capacity=True) -> BatchPlan:
     """Plan singulation and parallel orienting of many ``part`` on ``device``.
 
     Parameters
@@ -211,15 +211,7 @@ def plan_batch(
     if single.predicted is None:
         raise PlanningError("batch: the single-part strategy has no prediction")
     centre = DeviceContext(dev).centre
-    tiled = [
-        Tiled(
-            field_from_json(translate_field_json(s.field.to_json(), centre)),
-            trap.field.origin,
-            trap.field.cell,
-            (trap.field.rows, trap.field.cols),
-        )
-        for s in single.steps
-    ]
+    tiled = [_tiled(s.field, trap, centre) for s in single.steps]
     try:
         fields, realised = realise_exactly(single_command(dev), [trap.field, *tiled])
     except NotRealisableError as exc:
@@ -239,8 +231,7 @@ def plan_batch(
     notes = [
         f"trap array: {trap.describe()}",
         f"trap step: coarse radial field in every cell, {trap_time:.2f} s (every start, also "
-        "beside "
-        "the lines between cells, reaches a cell)",
+        "beside the lines between cells, reaches a cell)",
         f"then the {single.family} strategy of {len(single.steps)} step(s) in every cell at once",
         f"each cell ends at {single.predicted.describe()}",
     ]
@@ -618,6 +609,63 @@ def plan_feeder(
     )
 
 
+def _outlet_orientations(part, realised, dev, inlet, transit, seed, n):
+    """``(orientations, n)``: where ``n`` parts, one at a time (no contacts) from random
+    states at the inlet, leave the lane's outlet.
+
+    Raises
+    ------
+    PlanningError
+        When some part does not reach the outlet in 1.5 transit times.
+    """
+    ws, r = dev.workspace, part.mass.radius
+    rng = np.random.default_rng(seed)
+    th = rng.uniform(0.0, 2.0 * math.pi, n)
+    ys = rng.uniform(ws.ymin + r, ws.ymax - r, n)
+    cents = np.column_stack([np.full(n, inlet), ys])
+    res = simulate(realised, part, part.pose_from_centroid(cents, th), 1.5 * transit,
+                   dev.dynamics, PLANNING_SETTLE, stop_when_settled=False, record=True)
+    outlet = []
+    for traj in res.trajectories:
+        cx = part.centroid_world(traj[:, 1:4])[:, 0]
+        hit = np.flatnonzero(cx >= ws.xmax - r)
+        if hit.size:
+            outlet.append(traj[hit[0], 3])
+    if len(outlet) < n:
+        raise PlanningError(
+            f"feed: {n - len(outlet)} of {n} parts did not reach the outlet in "
+            f"{1.5 * transit:.1f} s"
+        )
+    return outlet, n
+
+
+def _lane_lines(angles, step_deg):
+    """The plan's squeeze-line angles (rad, relative to its first) turned as a whole, in
+    steps of ``step_deg``, so that every line leans least from the lane (+x): in
+    (-pi / 2, pi / 2].
+
+    Raises
+    ------
+    PlanningError
+        When some line would lean more than 60 deg: parts are not transported along it.
+    """
+    def lean(phi):
+        return np.remainder(angles - angles[0] + phi + 0.5 * math.pi, math.pi) - 0.5 * math.pi
+
+    best = None
+    for phi in np.radians(np.arange(0.0, 180.0, step_deg)):
+        worst = np.abs(lean(phi)).max()
+        if best is None or worst < best[0]:
+            best = (worst, phi)
+    lean_max, phi = best
+    if lean_max > math.radians(60.0):
+        raise PlanningError(
+            f"feed: the plan needs a squeeze line {math.degrees(lean_max):.0f} deg from the lane; "
+            "parts cannot be transported along it"
+        )
+    return lean(phi)
+
+
 def _plan_feeder(part, device, options, transport):
     from .equilibria import squeeze_analysis
     from .families import orienting_plan
@@ -626,22 +674,7 @@ def _plan_feeder(part, device, options, transport):
     dev = device if isinstance(device, DeviceProfile) else load_device(device)
     analysis = squeeze_analysis(part)
     period, k, func, goldberg = orienting_plan(part, analysis, "feed")
-    angles = np.asarray(goldberg.angles, dtype=float)
-    # turn the whole plan (its angles are relative) so every line leans least from the lane
-    best = None
-    for phi in np.radians(np.arange(0.0, 180.0, dev.line_angle_step_deg)):
-        lean = np.abs(
-            np.remainder(angles - angles[0] + phi + 0.5 * math.pi, math.pi) - 0.5 * math.pi
-        )
-        if best is None or lean.max() < best[0]:
-            best = (lean.max(), phi)
-    lean_max, phi = best
-    if lean_max > math.radians(60.0):
-        raise PlanningError(
-            f"feed: the plan needs a squeeze line {math.degrees(lean_max):.0f} deg from the lane; "
-            "parts cannot be transported along it"
-        )
-    lines = np.remainder(angles - angles[0] + phi + 0.5 * math.pi, math.pi) - 0.5 * math.pi
+    lines = _lane_lines(np.asarray(goldberg.angles, dtype=float), dev.line_angle_step_deg)
     ws = dev.workspace
     m = dev.force_per_area
     r = part.mass.radius
@@ -687,34 +720,9 @@ def _plan_feeder(part, device, options, transport):
             )
     speed = dev.dynamics.translational_mobility * transport * m
     transit = length / speed
-    # the outlet orientation: one part at a time (no contacts) from random inlet states
-    rng = np.random.default_rng(opts.seed + 7)
-    n = max(24, opts.duration_samples)
-    th = rng.uniform(0.0, 2.0 * math.pi, n)
-    ys = rng.uniform(ws.ymin + r, ws.ymax - r, n)
-    cents = np.column_stack([np.full(n, inlet), ys])
-    res = simulate(
-        realised,
-        part,
-        part.pose_from_centroid(cents, th),
-        1.5 * transit,
-        dev.dynamics,
-        PLANNING_SETTLE,
-        stop_when_settled=False,
-        record=True,
-    )
     _, ang_tol = plan_tolerances(part, opts)
-    outlet = []
-    for traj in res.trajectories:
-        cx = part.centroid_world(traj[:, 1:4])[:, 0]
-        hit = np.flatnonzero(cx >= ws.xmax - r)
-        if hit.size:
-            outlet.append(traj[hit[0], 3])
-    if len(outlet) < n:
-        raise PlanningError(
-            f"feed: {n - len(outlet)} of {n} parts did not reach the outlet in "
-            f"{1.5 * transit:.1f} s"
-        )
+    outlet, n = _outlet_orientations(part, realised, dev, inlet, transit, opts.seed + 7,
+                                     max(24, opts.duration_samples))
     period = 2.0 * math.pi / k
     ref = float(np.remainder(outlet[0], period))
     spread = np.abs(np.remainder(np.asarray(outlet) - ref + 0.5 * period, period) - 0.5 * period)

@@ -620,19 +620,16 @@ REST_TOL = 1e-3
 REST_DWELL_TAUS = 2.0
 
 
-def run_independent(
-    part: Part,
-    starts,
-    fields,
-    durations,
-    workspace: Workspace,
-    boundary="wall",
-    dynamics=Dynamics(),
-    fences=(),
-    cap=None,
-    record=False,
-    progress=None,
-):
+def _moved(now, prev, radius):
+    """Which parts moved more than ``REST_TOL`` part radii (or radians) between two
+    ``[x, y, theta]`` states."""
+    return np.maximum(np.hypot(*(now[:, :2] - prev[:, :2]).T) / radius,
+                      np.abs(now[:, 2] - prev[:, 2])) > REST_TOL
+
+
+def run_independent(part: Part, starts, fields, durations, workspace: Workspace,
+                    boundary="wall", dynamics=Dynamics(), fences=(), cap=None, record=False,
+                    progress=None):
     """Each start alone on its own copy of the device (rim and fences, no other part),
     through a strategy's steps with contacts: how verification and duration sizing run
     strategies that push parts against walls.
@@ -685,8 +682,7 @@ def run_independent(
         for k in range(ticks):
             world.advance(fld, h)
             now = np.column_stack([world.centroids(), world.angles()])
-            moved = np.maximum(np.hypot(*(now[:, :2] - prev[:, :2]).T) / r,
-                               np.abs(now[:, 2] - prev[:, 2])) > REST_TOL
+            moved = _moved(now, prev, r)
             last_moved[moved] = world.time - t0
             prev = now
             if record:

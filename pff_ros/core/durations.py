@@ -137,19 +137,8 @@ def size_strategy(
             poses, weights = poses[arrive <= need], weights[arrive <= need]
         step_orientations.append(orientation_set(poses[:, 2], k, ang_tol))
         if i + 1 < len(realised):
-            # the states a step leaves: its equilibria.  Where they collapse to a few, the
-            # next step starts from each of them and from perturbed copies
-            reps = cluster_poses(part, poses, k, 0.1 * pos_tol, 0.1 * ang_tol, weights)
-            if len(reps) * 5 <= len(poses):
-                rep = np.array([r[0] for r in reps])
-                jitter = np.array(
-                    [[0, 0, 0], [0, 0, 1], [0, 0, -1], [1, 0, 0], [0, 1, 0]], dtype=float
-                )
-                jitter *= np.array([0.5 * pos_tol, 0.5 * pos_tol, 0.5 * ang_tol])
-                poses = (rep[:, None, :] + jitter[None]).reshape(-1, 3)
-                weights = np.repeat([r[3] / len(jitter) for r in reps], len(jitter))
-            elif len(poses) > LATER_STEP_STATES:
-                poses, weights = _spread_subset(part, poses, weights, ctx.centre, rng)
+            poses, weights = _next_step_states(part, poses, weights, k, pos_tol, ang_tol,
+                                               ctx.centre, rng)
         if progress:
             progress((i + 1) / len(realised))
     reps, rare = served_clusters(
@@ -175,15 +164,24 @@ def size_strategy(
     }
     if isinstance(ctx.device, ArrayDevice):  # how its pixel grid changes the plan
         meta["notes"] = notes + [discrete_report(part, fields, durations, predicted, ctx, opts)]
-    return Strategy(
-        part,
-        [Step(f, d) for f, d in zip(fields, durations)],
-        ctx.name,
-        family,
-        ctx.dynamics,
-        predicted,
-        meta,
-    )
+    return Strategy(part, [Step(f, d) for f, d in zip(fields, durations)], ctx.name, family,
+                    ctx.dynamics, predicted, meta)
+
+
+def _next_step_states(part, poses, weights, k, pos_tol, ang_tol, centre, rng):
+    """The states the next step starts from: the equilibria the last one left.  Where
+    they collapse to a few, each of them and perturbed copies; where they spread (along a
+    line), ``LATER_STEP_STATES`` of them.  Returns ``(poses, weights)``."""
+    reps = cluster_poses(part, poses, k, 0.1 * pos_tol, 0.1 * ang_tol, weights)
+    if len(reps) * 5 <= len(poses):
+        rep = np.array([r[0] for r in reps])
+        jitter = np.array([[0, 0, 0], [0, 0, 1], [0, 0, -1], [1, 0, 0], [0, 1, 0]], dtype=float)
+        jitter *= np.array([0.5 * pos_tol, 0.5 * pos_tol, 0.5 * ang_tol])
+        return ((rep[:, None, :] + jitter[None]).reshape(-1, 3),
+                np.repeat([r[3] / len(jitter) for r in reps], len(jitter)))
+    if len(poses) > LATER_STEP_STATES:
+        return _spread_subset(part, poses, weights, centre, rng)
+    return poses, weights
 
 
 def duty_note(cycles, strays, ctx):

@@ -414,19 +414,10 @@ def drive(
     return stats
 
 
-def simulate(
-    field: Field,
-    part: Part,
-    start_poses,
-    duration=None,
-    dynamics: Dynamics = Dynamics(),
-    settle: SettleRule = DEFAULT_SETTLE,
-    record=False,
-    stop_when_settled=None,
-    progress=None,
-    max_iterations=MAX_ITERATIONS,
-    arrival_band=None,
-):
+def simulate(field: Field, part: Part, start_poses, duration=None,
+             dynamics: Dynamics = Dynamics(), settle: SettleRule = DEFAULT_SETTLE, record=False,
+             stop_when_settled=None, progress=None, max_iterations=MAX_ITERATIONS,
+             arrival_band=None):
     """Batch-simulate parts from many start poses under one field.
 
     Parameters
@@ -449,32 +440,20 @@ def simulate(
     max_iterations : int
         Iteration cap; reaching it sets ``capped`` in the result.
     arrival_band : (float, float), optional
-        ``(position m, angle rad)``: also report, per part, the time from which its
-        centroid and orientation stay within these distances of where the run leaves
-        them (``arrival_times``): when the pose is as good as final, which a part that
-        creeps or is still slow within the band reaches long before it settles.
+        ``(position m, angle rad)``: also report per part when its centroid and angle
+        come to stay within these of where the run leaves them (``arrival_times``): as
+        good as final, long before a part that creeps within the band settles.
 
     Returns
     -------
     SimulationResult
     """
-    starts = np.atleast_2d(np.asarray(start_poses, dtype=float))
-    if starts.ndim != 2 or starts.shape[1] != 3 or not np.all(np.isfinite(starts)):
-        raise ValueError(f"start poses must be finite with shape (P, 3), got {starts.shape}")
-    if field.time_varying and duration is None:
-        raise ValueError("a time-varying (morph) field needs a step duration")
-    if duration is not None and not (math.isfinite(duration) and duration >= 0):
-        raise ValueError(f"duration must be finite and >= 0, got {duration}")
+    starts = _checked_starts(start_poses, field, duration)
     if stop_when_settled is None:
         stop_when_settled = not field.time_varying
     n = len(starts)
     r = part.mass.radius
-    tau = characteristic_time(field, part, dynamics)
-    if not math.isfinite(tau):  # a zero field: nothing moves
-        tau = 1.0 if duration is None else max(duration, 1e-12)
-    speed_tol = settle.speed_tol if settle.speed_tol is not None else 1e-4 * r / tau
-    dwell = settle.dwell if settle.dwell is not None else 2.0 * tau
-    t_end = duration if duration is not None else settle.max_time_factor * tau
+    tau, speed_tol, dwell, t_end = _time_scales(field, part, dynamics, settle, duration)
     rhs = FieldRHS(field, part, dynamics, duration=duration if field.time_varying else None)
     scale = np.array([r, r, 1.0])  # positions count in part radii, angles in radians
     stepper = BogackiShampine() if field.time_varying else Rosenbrock2(n, scale)
@@ -493,49 +472,69 @@ def simulate(
         if arrival_band is not None:
             visits.append((acc.copy(), t[acc].copy(), y[acc].copy()))
         if record:
-            poses_now = part.pose_from_centroid(y[acc, :2], y[acc, 2])
-            for j, i in enumerate(acc):
-                trajectories[i].append(np.array([t[i], *poses_now[j]]))
+            _record(trajectories, part, y, t, acc)
         if progress is not None:
-            still = active.copy()
-            still[acc[done]] = not stop_when_settled
-            still[acc[t[acc] >= t_end - 1e-12 * max(1.0, t_end)]] = False
-            progress(float(np.mean(np.where(still, t / t_end if t_end > 0 else 1.0, 1.0))))
+            progress(_share_done(active, acc, done, t, t_end, stop_when_settled))
         return done if stop_when_settled else np.zeros_like(done)
 
-    stats = drive(
-        stepper,
-        rhs,
-        y,
-        t,
-        f,
-        h,
-        t_end,
-        active,
-        tol=settle.rtol,
-        scale=scale,
-        h_min=1e-9 * tau,
-        h_max=h_max,
-        on_accept=on_accept,
-        max_iterations=max_iterations,
-        max_move=MAX_MOVE,
-    )
-    final = part.pose_from_centroid(y[:, :2], y[:, 2]) if n else np.zeros((0, 3))
+    stats = drive(stepper, rhs, y, t, f, h, t_end, active, tol=settle.rtol, scale=scale,
+                  h_min=1e-9 * tau, h_max=h_max, on_accept=on_accept,
+                  max_iterations=max_iterations, max_move=MAX_MOVE)
+    final = _final_poses(part, y)
     settled, settle_times = tracker.finish(t)
-    final = final.copy()
-    final[:, 2] = wrap_angle(final[:, 2])
     trajs = [np.vstack(tr) for tr in trajectories] if record else []
     arrivals = _arrival_times(visits, y, arrival_band) if arrival_band is not None else None
-    return SimulationResult(
-        final=final,
-        settled=settled,
-        settle_times=settle_times,
-        end_time=float(t.max()) if n else 0.0,
-        trajectories=trajs,
-        steps=stats.steps,
-        capped=stats.capped,
-        arrival_times=arrivals,
-    )
+    return SimulationResult(final=final, settled=settled, settle_times=settle_times,
+                            end_time=float(t.max()) if n else 0.0, trajectories=trajs,
+                            steps=stats.steps, capped=stats.capped, arrival_times=arrivals)
+
+
+def _record(trajectories, part, y, t, acc):
+    """Append the accepted parts' poses ``[t, x, y, theta]`` to their trajectories."""
+    poses_now = part.pose_from_centroid(y[acc, :2], y[acc, 2])
+    for j, i in enumerate(acc):
+        trajectories[i].append(np.array([t[i], *poses_now[j]]))
+
+
+def _final_poses(part, y):
+    """Body-origin poses of centroid states ``y`` (P, 3), angles wrapped."""
+    final = (part.pose_from_centroid(y[:, :2], y[:, 2]) if len(y) else np.zeros((0, 3))).copy()
+    final[:, 2] = wrap_angle(final[:, 2])
+    return final
+
+
+def _time_scales(field, part, dynamics, settle, duration):
+    """``(tau, speed_tol, dwell, t_end)`` of a run (s, m/s, s, s): the field's
+    characteristic time and the settle rule's figures at that scale."""
+    r = part.mass.radius
+    tau = characteristic_time(field, part, dynamics)
+    if not math.isfinite(tau):  # a zero field: nothing moves
+        tau = 1.0 if duration is None else max(duration, 1e-12)
+    speed_tol = settle.speed_tol if settle.speed_tol is not None else 1e-4 * r / tau
+    dwell = settle.dwell if settle.dwell is not None else 2.0 * tau
+    t_end = duration if duration is not None else settle.max_time_factor * tau
+    return tau, speed_tol, dwell, t_end
+
+
+def _share_done(active, acc, done, t, t_end, stop_when_settled):
+    """The share of the run done: finished parts count whole, the others by time."""
+    still = active.copy()
+    still[acc[done]] = not stop_when_settled
+    still[acc[t[acc] >= t_end - 1e-12 * max(1.0, t_end)]] = False
+    return float(np.mean(np.where(still, t / t_end if t_end > 0 else 1.0, 1.0)))
+
+
+def _checked_starts(start_poses, field, duration):
+    """``start_poses`` as a finite ``(P, 3)`` array; ValueError for bad poses, a morph
+    without a duration, or a duration that is not finite and non-negative."""
+    starts = np.atleast_2d(np.asarray(start_poses, dtype=float))
+    if starts.ndim != 2 or starts.shape[1] != 3 or not np.all(np.isfinite(starts)):
+        raise ValueError(f"start poses must be finite with shape (P, 3), got {starts.shape}")
+    if field.time_varying and duration is None:
+        raise ValueError("a time-varying (morph) field needs a step duration")
+    if duration is not None and not (math.isfinite(duration) and duration >= 0):
+        raise ValueError(f"duration must be finite and >= 0, got {duration}")
+    return starts
 
 
 def _arrival_times(visits, y_end, band):

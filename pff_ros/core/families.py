@@ -224,16 +224,7 @@ def _positioning(part, ctx, opts, analysis, alpha, theta_f):
         "from its unstable orientation"
     )
     step = ctx.device.line_angle_step_deg  # 45 deg on arrays (edges and diagonals), else 5
-    gammas = np.radians(np.arange(step, 180.0, step))
-    best = None
-    for g in gammas:
-        rel1 = theta_f - (alpha + g)
-        m1 = margin(rel1)
-        new_theta = alpha + g + float(func(np.array([rel1]))[0])
-        m2 = margin(new_theta - (alpha + g + 0.5 * math.pi))
-        score = min(m1, m2)
-        if best is None or score > best[0]:
-            best = (score, g)
+    best = _rotated_pair(func, margin, alpha, theta_f, np.radians(np.arange(step, 180.0, step)))
     if best is not None and best[0] >= MIN_MARGIN:
         g = best[1]
         pair = [Squeeze(alpha + g, c, m), Squeeze(alpha + g + 0.5 * math.pi, c, m)]
@@ -247,13 +238,9 @@ def _positioning(part, ctx, opts, analysis, alpha, theta_f):
             )
         except PlanningError as exc:
             tried.append(f"rotated pair: {exc}")
-    for name, fld in (
-        ("unit radial", Radial(c, m)),
-        (
-            "coarse radial on the last squeeze's axes (Claim 1)",
-            Squeeze(alpha, c, m) + Squeeze(orth, c, m),
-        ),
-    ):
+    for name, fld in (("unit radial", Radial(c, m)),
+                      ("coarse radial on the last squeeze's axes (Claim 1)",
+                       Squeeze(alpha, c, m) + Squeeze(orth, c, m))):
         try:
             _, (real,) = ctx.realise([fld])
         except PlanningError as exc:
@@ -269,11 +256,23 @@ def _positioning(part, ctx, opts, analysis, alpha, theta_f):
             f"orthogonal squeeze appended although FRAGILE: the part arrives only "
             f"{math.degrees(m0):.2f} deg from its unstable orientation ({'; '.join(tried)})"
         )
-    raise PlanningError(
-        "squeeze: no realisable positioning step is robust from the oriented state ("
-        + "; ".join(tried)
-        + ")"
-    )
+    raise PlanningError("squeeze: no realisable positioning step is robust from the oriented "
+                        f"state ({'; '.join(tried)})")
+
+
+def _rotated_pair(func, margin, alpha, theta_f, gammas):
+    """``(margin, gamma)`` of the squeeze pair at ``alpha + gamma`` and its orthogonal
+    whose two arrivals stay furthest from instability (``margin(relative angle)``)."""
+    best = None
+    for g in gammas:
+        rel1 = theta_f - (alpha + g)
+        m1 = margin(rel1)
+        new_theta = alpha + g + float(func(np.array([rel1]))[0])
+        m2 = margin(new_theta - (alpha + g + 0.5 * math.pi))
+        score = min(m1, m2)
+        if best is None or score > best[0]:
+            best = (score, g)
+    return best
 
 
 def _same_outcome(part, ctx, opts, field, alpha, theta_f, jitter_deg=2.0):

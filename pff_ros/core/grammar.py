@@ -204,21 +204,9 @@ def plan_table(part, operators, ctx, opts, progress=None, fixed=None) -> Transit
                        opts.duration_margin, progress, fixed=fixed)
 
 
-def _build_table(
-    part: Part,
-    operators,
-    workspace,
-    dynamics=Dynamics(),
-    settle=PLANNING_SETTLE,
-    samples=48,
-    seed=0,
-    position_tol=None,
-    angle_tol=0.02,
-    margin=0.25,
-    progress=None,
-    jitter_deg=2.0,
-    fixed=None,
-) -> TransitionTable:
+def _build_table(part: Part, operators, workspace, dynamics=Dynamics(), settle=PLANNING_SETTLE,
+                 samples=48, seed=0, position_tol=None, angle_tol=0.02, margin=0.25,
+                 progress=None, jitter_deg=2.0, fixed=None) -> TransitionTable:
     """Equilibria of every operator from ``samples`` random starts, then where every
     equilibrium of every operator goes under every operator, by simulation.
 
@@ -250,11 +238,7 @@ def _build_table(
         final, needed = _run_operator(
             op, part, starts, dynamics, settle, margin, jitter=shake(len(starts))
         )
-        reps = np.zeros((0, 3))
-        for pose in final:
-            if _match(part, pose[None], reps, k, pos_tol, angle_tol, per_op[j])[0] < 0:
-                reps = np.vstack([reps, pose])
-        eqs.append(reps)
+        eqs.append(_distinct(part, final, np.zeros((0, 3)), k, pos_tol, angle_tol, per_op[j]))
         durations.append(needed)
         done += 1
         if progress:
@@ -294,6 +278,14 @@ def _build_table(
         [[tuple(sorted(o - {-1})) or (0,) for o in eqrow] for eqrow in row] for row in outcomes
     ]
     return TransitionTable(part, list(operators), eqs, table, durations, k, notes)
+
+
+def _distinct(part, poses, reps, k, pos_tol, angle_tol, fixed):
+    """``reps`` (N, 3) with every pose of ``poses`` that matches none of them added."""
+    for pose in poses:
+        if _match(part, pose[None], reps, k, pos_tol, angle_tol, fixed)[0] < 0:
+            reps = np.vstack([reps, pose])
+    return reps
 
 
 def _fill_late_rows(outcomes, operators, outcome_of):

@@ -139,8 +139,7 @@ def _plan_batch(part, ctx, opts, progress):
     result = _plan_whole("batch", part, ctx, opts, progress)
     ver = result.verification
     if ver is not None:
-        result.notes.append(f"verification: one seeded drop of {ver.parts} parts: "
-                            f"{ver.summary}")
+        result.notes.append(f"verification: {ver.describe()}")
     result.strategy.metadata["notes"] = result.notes
     return result
 

@@ -418,6 +418,22 @@ def plan_operators(part: Part, ctx: DeviceContext):
     return pf, ops
 
 
+def _no_push_plan(part, pf, ops, period):
+    """Why no push plan keeps the clearance floor: a centrally symmetric hull, plans
+    that keep less, or none at all."""
+    if centrally_symmetric_hull(pf):
+        return (f"push: the convex hull of {part.name} is centrally symmetric about its "
+                "centroid, so pushes leave two orientations a half turn apart")
+    thin, _ = search_pushes(ops, period)
+    if thin is not None:
+        return (f"push: the sequences of up to {MAX_PUSHES} pushes and squeezes that leave "
+                f"one orientation keep at most {math.degrees(thin.clearance):.3g} deg of "
+                f"clearance, under the {math.degrees(PUSH_CLEARANCE_FLOOR):g} deg within "
+                "which contact decides the outcome; none is reliable")
+    return (f"push: no sequence of up to {MAX_PUSHES} pushes and squeezes leaves one "
+            "orientation")
+
+
 def push_family(part: Part, ctx: DeviceContext, opts=PlanOptions()):
     """Pushes against the device's walls (and squeezes) until one orientation is left,
     then one push at right angles into the corner: one pose for any part whose hull is
@@ -443,21 +459,7 @@ def push_family(part: Part, ctx: DeviceContext, opts=PlanOptions()):
             f"{math.degrees(want):.3g} deg; the largest is {math.degrees(plan_.clearance):.3g} deg"
         )
     if plan_ is None:
-        if centrally_symmetric_hull(pf):
-            raise PlanningError(
-                f"push: the convex hull of {part.name} is centrally symmetric about its "
-                "centroid, so pushes leave two orientations a half turn apart"
-            )
-        thin, _ = search_pushes(ops, period)
-        if thin is not None:
-            raise PlanningError(
-                f"push: the sequences of up to {MAX_PUSHES} pushes and squeezes that leave "
-                f"one orientation keep at most {math.degrees(thin.clearance):.3g} deg of "
-                f"clearance, under the {math.degrees(PUSH_CLEARANCE_FLOOR):g} deg within "
-                "which contact decides the outcome; none is reliable"
-            )
-        raise PlanningError(f"push: no sequence of up to {MAX_PUSHES} pushes and squeezes "
-                            "leaves one orientation")
+        raise PlanningError(_no_push_plan(part, pf, ops, period))
     from .fields import Squeeze
 
     wanted = [push_field(o.angle, ctx.magnitude) if o.kind == "push"

@@ -3,6 +3,7 @@ its device realises."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -26,6 +27,12 @@ class Verification:
     @property
     def success_rate(self):
         return self.successes / self.trials if self.trials else 0.0
+
+    def describe(self):
+        """One line: how many starts reached the prediction, and the worst errors."""
+        return (f"{self.successes}/{self.trials} random starts, worst error "
+                f"{self.worst_position_error * 1e3:.4f} mm / "
+                f"{math.degrees(self.worst_angle_error):.3f} deg")
 
     def to_json(self):
         return {
@@ -58,8 +65,16 @@ class BatchVerification:
         return self.parts
 
     @property
+    def successes(self):
+        return self.oriented
+
+    @property
     def success_rate(self):
         return self.oriented / self.parts if self.parts else 0.0
+
+    def describe(self):
+        """One line: the drop and where its parts ended."""
+        return f"one seeded drop of {self.parts} parts: {self.summary}"
 
     def to_json(self):
         return {

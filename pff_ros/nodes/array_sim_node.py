@@ -83,31 +83,31 @@ def start_poses_from(values):
     return arr.reshape(-1, 3)
 
 
-class ArraySimNode(Node):
-    def __init__(self, **kwargs):
-        super().__init__("pff_array", **kwargs)
-        d = self.declare_parameter
-        d(
+def parameters():
+    """The node's parameters, in the order it declares them: ``(name, default value or
+    type, descriptor)`` (msg_docs/nodes.md documents each)."""
+    return [
+        (
             "device",
             DEFAULT_DEVICE,
             describe("device profile", constraints="one of: " + ", ".join(device_names())),
-        )
-        d("part.name", default_part_name(), describe("part from config/parts.yaml"))
-        d(
+        ),
+        ("part.name", default_part_name(), describe("part from config/parts.yaml")),
+        (
             "part.names",
             Parameter.Type.STRING_ARRAY,
             describe(
                 "a mixed batch: one library part per entry (overrides part.name and parts "
                 "when set)"
             ),
-        )
-        d(
+        ),
+        (
             "parts",
             1,
             describe("number of parts on the array", minimum=1, maximum=MAX_PARTS, integer=True),
-        )
-        d("seed", 0, describe("seed of the random start poses", minimum=0, integer=True))
-        d(
+        ),
+        ("seed", 0, describe("seed of the random start poses", minimum=0, integer=True)),
+        (
             "start_poses",
             Parameter.Type.DOUBLE_ARRAY,
             describe(
@@ -115,8 +115,8 @@ class ArraySimNode(Node):
                 "on the array, "
                 "not overlapping"
             ),
-        )
-        d(
+        ),
+        (
             "rate_hz",
             100.0,
             describe(
@@ -124,8 +124,8 @@ class ArraySimNode(Node):
                 minimum=1.0,
                 maximum=2000.0,
             ),
-        )
-        d(
+        ),
+        (
             "watchdog_timeout",
             1.0,
             describe(
@@ -134,23 +134,29 @@ class ArraySimNode(Node):
                 minimum=0.01,
                 maximum=3600.0,
             ),
-        )
-        d(
+        ),
+    ] + _fault_and_clock_parameters()
+
+
+def _fault_and_clock_parameters():
+    """Injected faults, the simulated clock and the frame (see :func:`parameters`)."""
+    return [
+        (
             "dead_rows",
             Parameter.Type.INTEGER_ARRAY,
             describe("fault: rows whose actuators never fire"),
-        )
-        d(
+        ),
+        (
             "dead_actuators",
             Parameter.Type.INTEGER_ARRAY,
             describe("fault: flat indices into the command tensor that never fire"),
-        )
-        d(
+        ),
+        (
             "drop_probability",
             0.0,
             describe("fault: probability that a command is lost", minimum=0.0, maximum=1.0),
-        )
-        d(
+        ),
+        (
             "pose_noise",
             0.0,
             describe(
@@ -158,13 +164,13 @@ class ArraySimNode(Node):
                 minimum=0.0,
                 maximum=1.0,
             ),
-        )
-        d(
+        ),
+        (
             "publish_clock",
             False,
             describe("publish /clock (sim time) - set use_sim_time on the other nodes"),
-        )
-        d(
+        ),
+        (
             "time_scale",
             1.0,
             describe(
@@ -173,8 +179,16 @@ class ArraySimNode(Node):
                 minimum=0.01,
                 maximum=MAX_TIME_SCALE,
             ),
-        )
-        d("frame_id", DEFAULT_FRAME, describe("frame of the published poses"))
+        ),
+        ("frame_id", DEFAULT_FRAME, describe("frame of the published poses")),
+    ]
+
+
+class ArraySimNode(Node):
+    def __init__(self, **kwargs):
+        super().__init__("pff_array", **kwargs)
+        for name, value, descriptor in parameters():
+            self.declare_parameter(name, value, descriptor)
         self.lock = threading.Lock()
         self._read_parameters()
         reason = tick_refusal(self.publish_clock, self.time_scale, self.rate_hz)

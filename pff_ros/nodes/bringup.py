@@ -327,7 +327,7 @@ def main(argv=None):
         return 143
 
 
-def _main(argv=None):
+def _parser():
     ap = argparse.ArgumentParser(prog="pff_bringup", description=__doc__)
     ap.add_argument("--part", help="library part (default: the library default)")
     ap.add_argument("--device", help=f"device profile (default: {DEFAULT_DEVICE})")
@@ -351,7 +351,11 @@ def _main(argv=None):
                     help="PNG of the run ('' for none); checked before the run starts")
     ap.add_argument("--json", action="store_true")
     ap.add_argument("--verbose", action="store_true", help="show the nodes' INFO logs")
-    args, ros_args = ap.parse_known_args(argv)
+    return ap
+
+
+def _main(argv=None):
+    args, ros_args = _parser().parse_known_args(argv)
     network_guard()
     os.environ.setdefault("ROS_DOMAIN_ID", str(20 + os.getpid() % 80))
     try:
@@ -393,20 +397,16 @@ def _main(argv=None):
     )
     wall = time.monotonic() - t0
     if args.json:
-        print(
-            json.dumps(
-                {
-                    "strategy": strategy.to_json(),
-                    "starts": starts.tolist(),
-                    "final": final.tolist(),
-                    "position_errors": dpos.tolist(),
-                    "angle_errors": dang.tolist(),
-                    "all_within_tolerance": bool(ok.all()),
-                    "picture": picture,
-                    "wall_time_s": wall,
-                }
-            )
-        )
+        print(json.dumps({
+            "strategy": strategy.to_json(),
+            "starts": starts.tolist(),
+            "final": final.tolist(),
+            "position_errors": dpos.tolist(),
+            "angle_errors": dang.tolist(),
+            "all_within_tolerance": bool(ok.all()),
+            "picture": picture,
+            "wall_time_s": wall,
+        }))
     else:
         print(text)
         if picture:

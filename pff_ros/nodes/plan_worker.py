@@ -68,7 +68,8 @@ def handle(request):
     except Exception as exc:  # noqa: BLE001 - one bad request must not end the worker
         return {"ok": False, "payload": f"internal error {type(exc).__name__}: {exc}",
                 "verification": None}
-    ver = result.verification.to_json() if result.verification else None
+    v = result.verification  # a single part's or a batch's: both say their success rate
+    ver = {**v.to_json(), "success_rate": v.success_rate} if v is not None else None
     return {"ok": True, "payload": result.strategy.dumps(), "verification": ver}
 
 

@@ -67,22 +67,23 @@ def part_from_vertices(values, name="part.vertices"):
     return Part([vals.reshape(-1, 2)], name="custom")
 
 
-class PlannerNode(Node):
-    def __init__(self, **kwargs):
-        super().__init__("pff_planner", **kwargs)
-        self.declare_parameter(
+def parameters():
+    """The node's parameters, in the order it declares them: ``(name, default value or
+    type, descriptor)`` (msg_docs/nodes.md documents each)."""
+    return [
+        (
             "device",
             DEFAULT_DEVICE,
             describe(
                 "device profile to plan for", constraints="one of: " + ", ".join(device_names())
             ),
-        )
-        self.declare_parameter(
+        ),
+        (
             "family",
             "auto",
             describe("planner family", constraints="auto or one of: " + ", ".join(FAMILIES)),
-        )
-        self.declare_parameter(
+        ),
+        (
             "goal",
             "pose",
             describe(
@@ -90,20 +91,17 @@ class PlannerNode(Node):
                 "the device cannot fix it (row-controlled arrays give their best either way)",
                 constraints="pose or orientation",
             ),
-        )
-        self.declare_parameter(
-            "verify", True, describe("verify every strategy by batch simulation")
-        )
-        self.declare_parameter(
+        ),
+        ("verify", True, describe("verify every strategy by batch simulation")),
+        (
             "trials",
             200,
-            describe("random starts of the verification", minimum=1, maximum=MAX_TRIALS,
-                     integer=True),
-        )
-        self.declare_parameter(
-            "seed", 0, describe("seed of durations and verification", minimum=0, integer=True)
-        )
-        self.declare_parameter(
+            describe(
+                "random starts of the verification", minimum=1, maximum=MAX_TRIALS, integer=True
+            ),
+        ),
+        ("seed", 0, describe("seed of durations and verification", minimum=0, integer=True)),
+        (
             "position_tolerance",
             0.0,
             describe(
@@ -111,15 +109,15 @@ class PlannerNode(Node):
                 minimum=0.0,
                 maximum=1.0,
             ),
-        )
-        self.declare_parameter(
+        ),
+        (
             "angle_tolerance",
             0.0,
             describe(
                 "prediction tolerance on angle, rad (0: 0.02 rad)", minimum=0.0, maximum=math.pi
             ),
-        )
-        self.declare_parameter(
+        ),
+        (
             "min_clearance",
             2.0,
             describe(
@@ -129,8 +127,14 @@ class PlannerNode(Node):
                 minimum=0.0,
                 maximum=89.0,
             ),
-        )
-        self.declare_parameter(
+        ),
+    ] + _service_and_part_parameters()
+
+
+def _service_and_part_parameters():
+    """Service timeouts and the part (see :func:`parameters`)."""
+    return [
+        (
             "plan_timeout",
             300.0,
             describe(
@@ -139,8 +143,8 @@ class PlannerNode(Node):
                 minimum=1.0,
                 maximum=86400.0,
             ),
-        )
-        self.declare_parameter(
+        ),
+        (
             "ack_timeout",
             10.0,
             describe(
@@ -150,20 +154,30 @@ class PlannerNode(Node):
                 minimum=0.0,
                 maximum=600.0,
             ),
-        )
-        self.declare_parameter(
+        ),
+        (
             "part.name",
             default_part_name(),
-            describe("part: a name from config/parts.yaml or a file in the part folders "
-                     "(config/parts, $PFF_PART_DIRS)"),
-        )
-        self.declare_parameter(
+            describe(
+                "part: a name from config/parts.yaml or a file in the part folders "
+                "(config/parts, $PFF_PART_DIRS)"
+            ),
+        ),
+        (
             "part.vertices",
             Parameter.Type.DOUBLE_ARRAY,
             describe(
                 "one polygon as [x0, y0, x1, y1, ...] in metres (overrides part.name when set)"
             ),
-        )
+        ),
+    ]
+
+
+class PlannerNode(Node):
+    def __init__(self, **kwargs):
+        super().__init__("pff_planner", **kwargs)
+        for name, value, descriptor in parameters():
+            self.declare_parameter(name, value, descriptor)
         self.diag = Diagnostics(self, "pff_planner", "planner")
         node_device(self.get_parameter("device").value)
         self.part = node_part(self.get_parameter("part.name").value)

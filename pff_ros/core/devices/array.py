@@ -39,6 +39,14 @@ class ArrayDevice(DeviceProfile):
         return self.rows * self.cols * len(self.directions)
 
     @property
+    def magnitude_steps(self):
+        """Steps of an actuator's magnitude above off (1 binary, N - 1 for N levels), or
+        None when it is continuous."""
+        if self.magnitude_mode == "continuous":
+            return None
+        return 1 if self.magnitude_mode == "binary" else self.levels - 1
+
+    @property
     def controlled_as(self):
         return f"{self.control}-controlled"
 
@@ -167,11 +175,7 @@ class ArrayDevice(DeviceProfile):
             )
         scale = 1.0
         top = float(coef.max()) if coef.size else 0.0
-        levels = (
-            None
-            if self.magnitude_mode == "continuous"
-            else (1 if self.magnitude_mode == "binary" else self.levels - 1)
-        )
+        levels = self.magnitude_steps
 
         def on_levels(c):
             return levels is None or np.abs(np.round(c * levels) / levels - c).max() <= 1e-9
@@ -190,11 +194,8 @@ class ArrayDevice(DeviceProfile):
             reasons.append(
                 f"{describe_field(field)} needs finer magnitude control; {self.name} is {mode}"
             )
-        variants = [False] + (
-            [True]
-            if levels is not None and self.control == "pixel" and not on_levels(scaled)
-            else []
-        )
+        diffusable = levels is not None and self.control == "pixel" and not on_levels(scaled)
+        variants = [False, True] if diffusable else [False]
         best = None
         ideal_scaled = scale * field if scale != 1.0 else field
         for diffuse in variants:
