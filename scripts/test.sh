@@ -16,7 +16,7 @@ for arg in "$@"; do
   case "$arg" in -n|-n*|--numprocesses*|no:xdist) parallel=0 ;; esac
 done
 if [ "$parallel" -eq 1 ]; then
-  set -- -n "${PFF_TEST_WORKERS:-auto}" --dist loadfile "$@"
+  set -- -n "${PFF_TEST_WORKERS:-auto}" --dist loadgroup "$@"
 fi
 python -m pytest -ra "$@"
 rc=$?

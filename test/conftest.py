@@ -41,3 +41,17 @@ def l_part():
     return Part(
         [[[0, 0], [3e-3, 0], [3e-3, 1e-3], [1e-3, 1e-3], [1e-3, 2e-3], [0, 2e-3]]], name="L"
     )
+
+
+def pytest_collection_modifyitems(config, items):
+    """Tests that share a module- or class-scoped fixture (a planned strategy, a colcon
+    build) run on one pytest-xdist worker, so it is made once (``--dist loadgroup`` in
+    scripts/test.sh); every other test goes to whichever worker is free."""
+    for item in items:
+        info = getattr(item, "_fixtureinfo", None)
+        if info is None:
+            continue
+        shared = any(d.scope in ("module", "class", "package")
+                     for defs in info.name2fixturedefs.values() for d in defs)
+        if shared:
+            item.add_marker(pytest.mark.xdist_group(item.module.__name__))

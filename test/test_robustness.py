@@ -58,11 +58,13 @@ def test_prop4_diagonally_skewed_square_has_no_equilibrium():
         to_force, to_line = connector_angles(square, eps, theta)
         assert np.degrees(to_line.min()) > 83.0  # the paper's figure
         assert np.degrees(to_force.min()) > 30.0  # so never parallel to the force
+    # 1.5 s turns the square about 11 rad: no orientation holds it (30 s turned it 217 rad
+    # in 39 s of CPU time, for the same two facts)
     res = simulate(
         Skewed(math.pi / 2, (0, 0), 1.0),
         square,
         square.pose_from_centroid([[0.4e-3, 0.0]], [0.2]),
-        duration=30.0,
+        duration=1.5,
         record=True,
     )
     assert not res.settled[0]

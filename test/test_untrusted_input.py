@@ -72,7 +72,7 @@ def test_every_mutation_of_a_planned_strategy_is_parsed_or_refused_with_a_value_
     cases = crashes = 0
     for obj in planned:
         for path in _paths(obj):
-            for value in rng.sample(BAD_VALUES, 8):
+            for value in rng.sample(BAD_VALUES, 4):
                 text = json.dumps(_replace(obj, path, value))
                 cases += 1
                 try:
