@@ -63,7 +63,11 @@ def test_plate_strategy_is_verified_and_rests_on_the_squeeze_equilibria(name):
     assert sum(p["share"] for p in s.metadata["reachable"]["poses"]) == pytest.approx(1.0)
 
 
-def test_a_two_fold_part_gets_a_unique_orientation_on_the_plate():
+def test_a_two_fold_part_gets_a_unique_orientation_on_the_plate(monkeypatch):
+    from pff_ros.core import grammar
+
+    # a table another test built in this process would come from the cache, not report
+    monkeypatch.setattr(grammar, "_TABLES", {})
     seen = []  # progress: the transition table, then the verification, never backwards
     res = plan(library_part("plate_bar"), device="vibratory_plate",
                options=PlanOptions(trials=200, goal="orientation"), progress=seen.append)
