@@ -159,8 +159,10 @@ def core_200(duration=10.0):
 def capacity_speedup():
     from pff_ros.core.batch import plan_batch, run_batch, run_drops
     from pff_ros.core.library import load_part
+    from pff_ros.core.planner import plan_for_cells
 
-    bp = plan_batch(load_part("chip_4x2mm"), "microcilia", capacity=False)
+    die = load_part("chip_4x2mm")
+    bp = plan_batch(die, "microcilia", plan_for_cells(die, "microcilia"), capacity=False)
     t = time.perf_counter()
     together = run_drops(bp, 6, range(20))
     t_together = time.perf_counter() - t

@@ -16,9 +16,12 @@ from pff_ros.core.batch import (
 )
 from pff_ros.core.compiler import compile_field
 from pff_ros.core.devices import load_device
-from pff_ros.core.fields import CoarseRadial, Squeeze, Tiled, field_from_json
+from pff_ros.core.field_json import field_from_json
+from pff_ros.core.fields import CoarseRadial, Squeeze
+from pff_ros.core.layouts import Tiled
 from pff_ros.core.library import load_part
 from pff_ros.core.plan_context import PlanningError
+from pff_ros.core.planner import plan_for_cells
 from pff_ros.core.strategy import Strategy
 
 DEV = load_device("microcilia")
@@ -27,7 +30,7 @@ DIE = load_part("chip_4x2mm")
 
 @pytest.fixture(scope="module")
 def die_plan():
-    return plan_batch(DIE, DEV, capacity=False)
+    return plan_batch(DIE, DEV, plan_for_cells(DIE, DEV), capacity=False)
 
 
 def test_trap_array_cells_fit_a_turning_part_on_pixel_corners():

@@ -6,13 +6,15 @@ import pytest
 from pff_ros.core.batch import CAPACITY_DROPS, plan_batch, run_batch
 from pff_ros.core.devices import load_device
 from pff_ros.core.library import load_part
+from pff_ros.core.planner import plan_for_cells
 
 pytestmark = pytest.mark.slow
 
 
 @pytest.fixture(scope="module")
 def die_plan():
-    return plan_batch(load_part("chip_4x2mm"), load_device("microcilia"))
+    part, dev = load_part("chip_4x2mm"), load_device("microcilia")
+    return plan_batch(part, dev, plan_for_cells(part, dev))
 
 
 def test_seeded_20_drop_singulation_up_to_the_capacity(die_plan):

@@ -26,9 +26,11 @@ from pff_ros.core.batch import (
     singulation_capacity,
 )
 from pff_ros.core.devices import load_device
-from pff_ros.core.fields import MAX_STRATEGY_SAMPLES, Squeeze, Tiled, field_samples
+from pff_ros.core.fields import MAX_STRATEGY_SAMPLES, Squeeze, field_samples
 from pff_ros.core.jsonpath import load_yaml
+from pff_ros.core.layouts import Tiled
 from pff_ros.core.library import load_part
+from pff_ros.core.planner import plan_for_cells
 from pff_ros.core.strategy import Strategy
 from pff_ros.progress import Progress
 
@@ -71,7 +73,7 @@ def test_the_alias_bomb_is_refused_at_once_by_every_yaml_reader(tmp_path):
     # without anchors the same structure parses (and shipped files have none)
     plain = load_yaml("polygons: [[[0, 0], [1, 0], [0, 1]]]\n", "x")
     assert plain == {"polygons": [[[0, 0], [1, 0], [0, 1]]]}
-    from pff_ros.core.library import config_dir
+    from pff_ros.core.resources import config_dir
 
     for f in list(config_dir().glob("*.yaml")) + list((config_dir() / "devices").glob("*.yaml")):
         load_yaml(f.read_text(), f.name)
@@ -79,7 +81,7 @@ def test_the_alias_bomb_is_refused_at_once_by_every_yaml_reader(tmp_path):
 
 def test_a_device_profile_with_an_alias_is_refused(tmp_path):
     from pff_ros.core.devices.loading import _load
-    from pff_ros.core.library import config_dir
+    from pff_ros.core.resources import config_dir
 
     src = (config_dir() / "devices" / "microcilia.yaml").read_text()
     f = tmp_path / "dev.yaml"
@@ -177,7 +179,8 @@ def test_two_names_that_make_one_file_name_get_two_files(tmp_path):
 # ------------------------------------------------------------------ capacity cache
 @pytest.fixture(scope="module")
 def die_batch():
-    return plan_batch(load_part("chip_4x2mm"), load_device("microcilia"), capacity=False)
+    part, dev = load_part("chip_4x2mm"), load_device("microcilia")
+    return plan_batch(part, dev, plan_for_cells(part, dev), capacity=False)
 
 
 @pytest.mark.slow
@@ -205,7 +208,8 @@ def test_the_capacity_key_follows_the_content_it_depends_on(die_batch):
     key = _capacity_key(die_batch, 20)
     assert key == _capacity_key(die_batch, 20)
     assert key != _capacity_key(die_batch, 19)
-    other = plan_batch(load_part("rect_3x1"), load_device("microcilia"), capacity=False)
+    part, dev = load_part("rect_3x1"), load_device("microcilia")
+    other = plan_batch(part, dev, plan_for_cells(part, dev), capacity=False)
     assert key != _capacity_key(other, 20)
 
 

@@ -10,6 +10,7 @@ from shapely.geometry import box
 from shapes import random_polygon, regular_polygon
 
 from pff_ros.core.dynamics import simulate
+from pff_ros.core.field_json import field_from_json
 from pff_ros.core.fields import (
     CoarseRadial,
     Constant,
@@ -21,7 +22,6 @@ from pff_ros.core.fields import (
     Radial,
     Skewed,
     Squeeze,
-    field_from_json,
 )
 from pff_ros.core.part import Part
 

@@ -69,3 +69,64 @@ def long_functions(roots=("pff_ros", "benchmarks", "scripts", "launch"), limit=8
 def test_no_function_outside_the_tests_is_over_80_lines():
     assert long_functions() == []
     assert long_functions(limit=20), "the check finds functions over a lower limit"
+
+
+def import_cycles(package=ROOT / "pff_ros"):
+    """Groups of modules of ``package`` that import each other, directly or through
+    others (module-level and function-level imports alike): strongly connected
+    components of the import graph with more than one module."""
+    import ast
+
+    modules = {}
+    for path in package.rglob("*.py"):
+        parts = list(path.relative_to(package.parent).with_suffix("").parts)
+        modules[".".join(parts[:-1] if parts[-1] == "__init__" else parts)] = path
+    graph = {name: set() for name in modules}
+    for name, path in modules.items():
+        base = name.split(".") if path.name == "__init__.py" else name.split(".")[:-1]
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.ImportFrom):
+                head = base[:len(base) - node.level + 1] if node.level else []
+                target = ".".join(head + ([node.module] if node.module else []))
+                names = [target] + [f"{target}.{a.name}" for a in node.names]
+            elif isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            else:
+                continue
+            graph[name].update(n for n in names if n in modules and n != name)
+    # Tarjan's strongly connected components
+    index, low, stack, on, out = {}, {}, [], set(), []
+
+    def visit(v):
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on.add(v)
+        for w in graph[v]:
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            group = set()
+            while not group or v not in group:
+                group.add(stack.pop())
+            on.difference_update(group)
+            if len(group) > 1:
+                out.append(sorted(group))
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    return out
+
+
+def test_the_import_graph_has_no_circles(tmp_path):
+    assert import_cycles() == []
+    # the check sees a circle through a function-level import
+    pkg = tmp_path / "demo"
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text("")
+    (pkg / "a.py").write_text("from .b import x\n")
+    (pkg / "b.py").write_text("x = 1\n\n\ndef f():\n    from .a import x\n    return x\n")
+    assert import_cycles(pkg) == [["demo.a", "demo.b"]]

@@ -298,7 +298,7 @@ def test_parameter_yaml_loads_through_rcl():
     """config/pff_ros.yaml is a valid --params-file for all three nodes."""
     import rclpy
 
-    from pff_ros.core.library import config_dir
+    from pff_ros.core.resources import config_dir
     from pff_ros.nodes.array_sim_node import ArraySimNode
     from pff_ros.nodes.field_compiler_node import FieldCompilerNode
     from pff_ros.nodes.planner_node import PlannerNode

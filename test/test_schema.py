@@ -75,11 +75,14 @@ def test_the_schema_bounds_are_the_ones_the_code_enforces():
 
     assert SCHEMA["properties"]["steps"]["maxItems"] == MAX_STEPS
     assert SCHEMA["$defs"]["step"]["properties"]["duration"]["maximum"] == MAX_STEP_DURATION
-    # every field type pff_ros.core.fields names (its classes are what a strategy holds;
-    # abstract helpers name none), and no other, is in the schema
+    # every field type pff_ros.core.fields and .layouts name (their classes are what a
+    # strategy holds; abstract helpers name none), and no other, is in the schema
+    import pff_ros.core.layouts  # noqa: F401 - its classes must be subclasses by now
+
     def leaves(cls):
         return {c for sub in cls.__subclasses__() for c in {sub} | leaves(sub)}
 
+    modules = ("pff_ros.core.fields", "pff_ros.core.layouts")
     names = {c.type_name for c in leaves(Field)
-             if c.__module__ == "pff_ros.core.fields" and "type_name" in vars(c)}
+             if c.__module__ in modules and "type_name" in vars(c)}
     assert set(SCHEMA["$defs"]["field"]["properties"]["type"]["enum"]) == names

@@ -38,12 +38,13 @@ def add_parser(sub):
 def run(args):
     from ..core.batch import plan_batch, run_batch
     from ..core.devices import load_device
-    from ..core.planner import PlanOptions
+    from ..core.planner import PlanOptions, plan_for_cells
 
     part = load_part(args.part)
     device = load_device(args.device or DEFAULT_DEVICE)
     bar = Progress("batch: planning and measuring the capacity", not args.json)
-    bp = plan_batch(part, device, PlanOptions(seed=args.seed), progress=bar)
+    opts = PlanOptions(seed=args.seed)
+    bp = plan_batch(part, device, plan_for_cells(part, device, opts, bar), opts)
     bar.done()
     n = args.parts if args.parts is not None else bp.capacity or 1
     bar = Progress(f"batch: {n} parts with contacts", not args.json)

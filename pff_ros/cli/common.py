@@ -55,6 +55,7 @@ def load_sized_part(spec):
 def parse_field(spec):
     """A field from JSON text, a JSON file, or a shorthand: squeeze[:DEG], skewed[:DEG],
     radial, coarse_radial, linear_radial, elliptic (centred at the origin, unit strength)."""
+    from ..core.field_json import field_from_json
     from ..core.fields import (
         CoarseRadial,
         Elliptic,
@@ -62,7 +63,6 @@ def parse_field(spec):
         Radial,
         Skewed,
         Squeeze,
-        field_from_json,
     )
 
     text = spec.strip()

@@ -20,7 +20,9 @@ from .compiler import NotRealisableError, compile_field, realise_exactly, single
 from .contact import TICK_TAUS, ContactWorld, advance_together, random_drop
 from .devices import ArrayDevice, DeviceProfile, Workspace, load_device
 from .dynamics import PLANNING_SETTLE, characteristic_time, simulate
-from .fields import CoarseRadial, Constant, Squeeze, Tiled, Zoned, field_from_json
+from .field_json import field_from_json
+from .fields import CoarseRadial, Constant, Squeeze
+from .layouts import Tiled, Zoned
 from .part import Part
 from .plan_context import DeviceContext, PlanningError, PlanOptions, plan_tolerances
 from .strategy import Prediction, Step, Strategy
@@ -180,18 +182,18 @@ def _tiled(field, trap, centre):
                  trap.field.origin, trap.field.cell, (trap.field.rows, trap.field.cols))
 
 
-def plan_batch(part: Part, device, options: PlanOptions | None = None,
-               single: Strategy | None = None, progress=None, capacity=True) -> BatchPlan:
+def plan_batch(part: Part, device, single: Strategy, options: PlanOptions | None = None,
+               capacity=True) -> BatchPlan:
     """Plan singulation and parallel orienting of many ``part`` on ``device``.
 
     Parameters
     ----------
     part : Part
     device : str or DeviceProfile
+    single : Strategy
+        The single-part strategy to tile, planned on the device commanding one frame per
+        field (:func:`pff_ros.core.planner.plan_for_cells`).
     options : PlanOptions, optional
-    single : Strategy, optional
-        The single-part strategy to tile (default: planned here with :func:`plan`).
-    progress : callable, optional
     capacity : bool or "cached"
         Measure the singulation capacity (:func:`singulation_capacity`); ``"cached"``:
         only when it was measured before (the ROS planner does not wait minutes).
@@ -201,13 +203,9 @@ def plan_batch(part: Part, device, options: PlanOptions | None = None,
     PlanningError
         Naming what the device cannot do or why no strategy exists.
     """
-    from .planner import plan
-
     opts = options or PlanOptions()
     dev = device if isinstance(device, DeviceProfile) else load_device(device)
     trap = plan_trap_array(part, dev)
-    if single is None:  # tiled over the cells, each step must be one command
-        single = plan(part, device=single_command(dev), options=opts, progress=progress).strategy
     if single.predicted is None:
         raise PlanningError("batch: the single-part strategy has no prediction")
     centre = DeviceContext(dev).centre

@@ -32,7 +32,7 @@ def catalogue_entries(spec) -> list[Entry]:
     """The parts named by ``spec``: ``library`` (every library part), a folder of part
     files (``*.json``, ``*.yaml``, ``*.yml``), or a YAML catalogue with a ``parts``
     mapping like ``config/parts.yaml``."""
-    from .library import config_dir
+    from .resources import config_dir
 
     if spec == "library":
         spec = str(config_dir() / "parts.yaml")

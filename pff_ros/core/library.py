@@ -1,4 +1,4 @@
-"""Configuration files: where they live, and the part library (``config/parts.yaml``)."""
+"""The part library (``config/parts.yaml``) and part files."""
 
 from __future__ import annotations
 
@@ -11,28 +11,7 @@ import numpy as np
 
 from .jsonpath import load_yaml
 from .part import Part
-
-
-def config_dir() -> Path:
-    """The ``config/`` directory: ``$PFF_ROS_CONFIG``, the source tree, or the
-    installed ``share/pff_ros/config`` (ament index, then the Python prefix)."""
-    env = os.environ.get("PFF_ROS_CONFIG")
-    if env:
-        return Path(env)
-    here = Path(__file__).resolve().parents[2] / "config"
-    if (here / "parts.yaml").is_file():
-        return here
-    try:
-        from ament_index_python.packages import get_package_share_directory
-
-        share = Path(get_package_share_directory("pff_ros")) / "config"
-        if share.is_dir():
-            return share
-    except Exception:  # noqa: BLE001 - not installed through ament: fall through
-        pass
-    import sys
-
-    return Path(sys.prefix) / "share" / "pff_ros" / "config"
+from .resources import config_dir
 
 
 def random_star(vertices, r_min, r_max, seed):

@@ -136,7 +136,7 @@ def _plan_whole(name, part, ctx, opts, progress, **kwargs):
 def _plan_batch(part, ctx, opts, progress):
     """``family: batch``: the trap array and the single-part strategy in every cell,
     checked by one seeded drop of as many parts as fit (at most 8) with contacts."""
-    result = _plan_whole("batch", part, ctx, opts, progress)
+    result = _plan_whole("batch", part, ctx, opts, progress, plan_single=plan_for_cells)
     ver = result.verification
     if ver is not None:
         result.notes.append(f"verification: {ver.describe()}")
@@ -198,6 +198,18 @@ def _rank(result):
 #: verification and 10,000 over half an hour.  Analysis (``pff orient``, ``equilibria``)
 #: takes parts of up to ``Part``'s 10,000 vertices.
 MAX_PLAN_VERTICES = 500
+
+
+def plan_for_cells(part: Part, device, options=None, progress=None) -> Strategy:
+    """The single-part strategy a trap array repeats in every cell
+    (:func:`~pff_ros.core.batch.plan_batch`): planned on ``device`` commanding one frame
+    per field, since each tiled step is one command."""
+    from .compiler import single_command
+    from .devices import DeviceProfile, load_device
+
+    dev = device if isinstance(device, DeviceProfile) else load_device(device)
+    return plan(part, device=single_command(dev), options=options or PlanOptions(),
+                progress=progress).strategy
 
 
 def vertex_refusal(part: Part):

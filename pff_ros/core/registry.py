@@ -148,12 +148,14 @@ def _grammar(part, ctx, opts, progress=None):
     return grammar_family(part, ctx, opts, progress=progress)
 
 
-def _batch(part, ctx, opts, progress=None):
+def _batch(part, ctx, opts, progress=None, *, plan_single):
     """The trap array and the single-part strategy in every cell (its capacity as far as
-    the cache knows it)."""
+    the cache knows it); ``plan_single(part, device, opts, progress)`` plans the latter
+    (the planner passes its own: a family does not import the planner)."""
     from .batch import plan_batch
 
-    bp = plan_batch(part, ctx.device, opts, progress=progress, capacity="cached")
+    bp = plan_batch(part, ctx.device, plan_single(part, ctx.device, opts, progress), opts,
+                    capacity="cached")
     bp.strategy.metadata["notes"] = list(bp.notes)
     return bp.strategy
 

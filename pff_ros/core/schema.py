@@ -6,19 +6,8 @@ from __future__ import annotations
 
 import json
 from functools import lru_cache
-from pathlib import Path
 
-SCHEMA_FILE = "strategy.schema.json"
-
-
-def schema_path() -> Path:
-    """``msg_docs/strategy.schema.json`` of the source tree, or of the installed share."""
-    here = Path(__file__).resolve().parents[2] / "msg_docs" / SCHEMA_FILE
-    if here.is_file():
-        return here
-    from .library import config_dir
-
-    return config_dir().parent / "msg_docs" / SCHEMA_FILE
+from .resources import schema_path
 
 
 @lru_cache(maxsize=1)

@@ -15,7 +15,8 @@ from dataclasses import field as dc_field
 import numpy as np
 
 from .dynamics import Dynamics
-from .fields import Field, field_from_json, samples_refusal
+from .field_json import field_from_json
+from .fields import Field, samples_refusal
 from .jsonpath import loads_untrusted, number, vector
 from .part import Part
 from .schema import check

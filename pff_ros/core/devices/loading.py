@@ -19,9 +19,9 @@ from pathlib import Path
 import numpy as np
 
 from ..dynamics import Dynamics
-from ..fields import field_from_json
+from ..field_json import field_from_json
 from ..jsonpath import load_yaml, number
-from ..library import config_dir
+from ..resources import config_dir
 from .array import ArrayDevice
 from .ideal import IdealDevice
 from .plate import PlateDevice
