@@ -19,6 +19,7 @@ from pff_ros.core.devices import load_device
 from pff_ros.core.dynamics import Dynamics, SettleRule, Stepper, simulate
 from pff_ros.core.fields import Constant, Radial, Squeeze
 from pff_ros.core.library import load_part
+from pff_ros.core.part import Part
 
 WS = load_device("microcilia").workspace
 
@@ -108,3 +109,22 @@ def test_max_overlap_fraction_against_a_closed_form():
     sq = load_part("square")  # 2 mm: shifted by 0.5 mm the overlap is 1.5 x 2 mm of 4 mm^2
     frac, pair = max_overlap_fraction([sq, sq], np.array([[0.0, 0.0, 0.0], [0.5e-3, 0.0, 0.0]]))
     assert frac == pytest.approx(0.75) and pair == (0, 1)
+
+
+def test_jams_are_touching_parts_that_do_not_move_while_driven():
+    """Two squares side by side touch; the one that did not move in a second of a field
+    is jammed, the one that moved is not; a lost part counts in no pair; undriven, none
+    is jammed."""
+    from pff_ros.core.contact import jams
+
+    sq = Part([[[-1e-3, -1e-3], [1e-3, -1e-3], [1e-3, 1e-3], [-1e-3, 1e-3]]], name="sq")
+    poses = np.array([[0.0, 0.0, 0.0], [2.0e-3, 0.0, 0.0], [9e-3, 9e-3, 0.0]])
+    before = poses.copy()
+    before[1, 0] += 1e-4  # part 1 moved 0.1 mm in the second: not jammed
+    lost = np.array([False, False, True])
+    pairs, jammed = jams([sq] * 3, poses, lost, before, 1.0, 1e-5, True)
+    assert len(pairs) == 1 and jammed == [0]
+    assert jams([sq] * 3, poses, lost, before, 1.0, 1e-5, False)[1] == []
+    far = poses.copy()
+    far[1, 0] = 5e-3
+    assert jams([sq] * 3, far, lost, far, 1.0, 1e-5, True) == ([], [])

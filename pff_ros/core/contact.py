@@ -110,6 +110,20 @@ def overlap_stats(parts, poses):
     return float(frac[k]), float(inter.max()), (int(left[k]), int(right[k]))
 
 
+def jams(parts, poses, lost, previous, elapsed, gap, driven):
+    """``(pairs, jammed)``: the touching pairs among the parts still on the device, and
+    the parts that touch another and do not move - slower than a thousandth of their
+    radius per simulated second since ``previous`` poses, ``elapsed`` s ago, while a field
+    ``driven`` them.  What the simulated array reports on ``/diagnostics``."""
+    active = np.flatnonzero(~np.asarray(lost, dtype=bool))
+    pairs = touching_pairs([parts[i] for i in active], poses[active], gap)
+    touching = sorted({int(active[i]) for pair in pairs for i in pair})
+    radius = np.array([p.mass.radius for p in parts])
+    speed = np.linalg.norm(poses[:, :2] - previous[:, :2], axis=1) / elapsed
+    still = (speed < 1e-3 * radius) & driven
+    return pairs, [i for i in touching if still[i]]
+
+
 def touching_pairs(parts, poses, gap):
     """Pairs of parts closer than ``gap`` (m): in contact (``contact_gap`` of a world)."""
     if len(poses) < 2:
@@ -470,7 +484,7 @@ class ContactWorld:
             st.y = np.column_stack([cents[idx], thetas[idx]])
             st.advance(field, dt, s)
             targets[idx] = st.y
-        self._move(cents, thetas, targets, field, dt)
+        self.move_towards(cents, thetas, targets, field, dt)
 
     def advance_in_ticks(self, field, dt, s=None):
         """Advance ``dt`` seconds in ticks of at most ``TICK_TAUS`` characteristic times
@@ -484,7 +498,7 @@ class ContactWorld:
         for _ in range(n):
             self.advance(field, dt / n, s)
 
-    def _move(self, cents, thetas, targets, field, dt):
+    def move_towards(self, cents, thetas, targets, field, dt):
         """The contact-resolved part of a tick: from ``(cents, thetas)`` towards the free
         ``targets`` (rows ``[cx, cy, theta]``)."""
         L = self.length
@@ -540,7 +554,7 @@ def advance_together(worlds, field, dt, stepper=None):
     lo = 0
     for w, c, th in zip(worlds, cents, thetas):
         hi = lo + len(c)
-        w._move(c, th, stepper.y[lo:hi], field, dt)
+        w.move_towards(c, th, stepper.y[lo:hi], field, dt)
         lo = hi
     return stepper
 

@@ -80,7 +80,7 @@ def exact_squeeze_angles(ctx: DeviceContext):
 
     if ctx.device.realises_any_field:
         return None
-    cache = ctx.__dict__.setdefault("_exact_angles", {})
+    cache = ctx.cache.setdefault("exact_angles", {})
     if "angles" not in cache:
         c, m = tuple(ctx.centre), ctx.magnitude
         faithful, approximate = [], []

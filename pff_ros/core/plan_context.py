@@ -105,6 +105,8 @@ class DeviceContext:
         self.centre = device.grid_node_near(self.workspace.centre)
         self.magnitude = device.force_per_area
         self.dynamics = device.dynamics
+        #: what families work out once per device and reuse (e.g. the exact squeeze angles)
+        self.cache = {}
 
     @property
     def name(self):

@@ -28,7 +28,7 @@ from std_srvs.srv import SetBool, Trigger
 
 from ..argtypes import MAX_PARTS
 from ..core.compiler import realised_from_command
-from ..core.contact import ContactWorld, max_overlap_fraction, random_drop, touching_pairs
+from ..core.contact import ContactWorld, jams, max_overlap_fraction, random_drop
 from ..core.devices import DEFAULT_DEVICE, device_names
 from ..core.library import default_part_name
 from .common import (
@@ -479,17 +479,10 @@ class ArraySimNode(Node):
             world = self.world
             poses, lost = world.poses, world.lost.copy()
             moving = self.enabled and self.field is not None
-        active = np.flatnonzero(~lost)
-        pairs = touching_pairs([world.parts[i] for i in active], poses[active], world.contact_gap)
-        touching = sorted({int(active[i]) for pair in pairs for i in pair})
         prev = self._previous if len(self._previous) == len(poses) else poses
         elapsed = max(world.time - self._previous_time, 1e-9)  # simulated s
         self._previous, self._previous_time = poses, world.time
-        radius = np.array([p.mass.radius for p in world.parts])
-        # not moving: slower than a thousandth of its radius per simulated second
-        speed = np.linalg.norm(poses[:, :2] - prev[:, :2], axis=1) / elapsed
-        still = (speed < 1e-3 * radius) & moving
-        jammed = [i for i in touching if still[i]]
+        pairs, jammed = jams(world.parts, poses, lost, prev, elapsed, world.contact_gap, moving)
         self.diag.values.update(
             contacts=str(len(pairs)),
             jammed=str(len(jammed)),

@@ -400,7 +400,7 @@ def _cell_targets(field, device, s=None):
     if isinstance(field, Constant):
         return np.broadcast_to(field.force, (device.rows, device.cols, 2)).copy(), None
     if isinstance(field, CoarseRadial):
-        return combine([_cell_targets(t, device, s) for t in field._parts], [1.0, 1.0])
+        return combine([_cell_targets(t, device, s) for t in field.children], [1.0, 1.0])
     if isinstance(field, (Squeeze, Skewed)):
         n = field.normal
         frac = rect_fraction_positive(*_cell_edges(device), n[0], n[1], -float(n @ field.through))
