@@ -130,3 +130,18 @@ def test_the_import_graph_has_no_circles(tmp_path):
     (pkg / "a.py").write_text("from .b import x\n")
     (pkg / "b.py").write_text("x = 1\n\n\ndef f():\n    from .a import x\n    return x\n")
     assert import_cycles(pkg) == [["demo.a", "demo.b"]]
+
+
+def test_core_messages_name_concepts_not_command_line_flags():
+    """The core's refusals reach planner-node and library users too: none names a
+    ``--flag`` of the pff command line."""
+    import re
+
+    flag = re.compile(r"""["'][^"'\n]*\s--[a-z][a-z-]+""")
+    core = sorted((ROOT / "pff_ros" / "core").rglob("*.py"))
+    found = [f"{p.relative_to(ROOT)}:{i}" for p in core
+             for i, line in enumerate(p.read_text(encoding="utf-8").splitlines(), 1)
+             if flag.search(line) and not line.lstrip().startswith(("#", '"""'))
+             and "``pff " not in line]
+    assert found == []
+    assert flag.search('raise ValueError(f"Use --family grammar")')

@@ -424,7 +424,7 @@ class BatchOutcome:
 def check_capacity(plan: BatchPlan, n):
     """ValueError with the capacity when ``n`` parts are more than the cells."""
     if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
-        raise ValueError(f"--parts must be a whole number >= 1, got {n!r}")
+        raise ValueError(f"the number of parts must be a whole number >= 1, got {n!r}")
     if n > plan.cells:
         cap = (
             f"capacity {plan.capacity} (singulated in every seeded drop), "

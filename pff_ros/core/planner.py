@@ -279,7 +279,7 @@ def plan(
             return _plan_partial(part, ctx, family, opts, progress)
         raise PlanningError(
             f"{family}: not realisable on {ctx.name}; {cannot_fix_reason(ctx.device)}. "
-            f"Use --family {' or '.join(allowed[1:])} or auto for the best partial pose"
+            f"plan with family {' or '.join(allowed[1:])}, or auto, for the best partial pose"
         )
     planning = _Planning(part, ctx, opts, executor, progress, family)
     return planning.auto() if family == "auto" else planning.one()
