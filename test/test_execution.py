@@ -212,3 +212,53 @@ def test_strategy_workspace_falls_back_to_the_ideal_area():
     ws = strategy_workspace(s)
     assert (ws.xmin, ws.xmax) == (-0.01, 0.01)
     assert strategy_workspace(_strategy()) == load_device("microcilia").workspace
+
+
+def test_the_compilers_intake_keeps_the_newest_and_queues_behind_a_run():
+    """Without ROS: strategies arrive 1, 2, 3; only the newest loads, one that compiled
+    for another device or arrived during a run does not, and ~/execute says why not."""
+    from pff_ros.core.run_control import Intake, execute_refusal
+
+    class Compiled:
+        def __init__(self, device):
+            self.device = device
+
+    dev, other = object(), object()
+    intake = Intake()
+    first, second = intake.arrive(), intake.arrive()
+    assert intake.outcome(second) is None  # still compiling
+    assert intake.decide(first, Compiled(dev), dev, False)[0] == "superseded"
+    assert intake.decide(second, Compiled(other), dev, False)[0] == "superseded"
+    assert intake.decide(second, Compiled(dev), dev, True)[0] == "queued"
+    assert intake.decide(second, ValueError("bad field"), dev, False) == ("refused", "bad field")
+    intake.record(second, ("refused", "bad field"))
+    assert intake.outcome(first) == ("none", "") and intake.outcome(second)[0] == "refused"
+    assert "was refused: bad field" in execute_refusal(intake.outcome(second), 30, True, False)
+    assert "still compiling" in execute_refusal(None, 30, True, False)
+    assert "no strategy loaded" in execute_refusal(("loaded", ""), 30, False, False)
+    assert execute_refusal(("loaded", ""), 30, True, False) is None
+    third = intake.arrive()
+    assert intake.decide(third, Compiled(dev), dev, False)[0] == "loaded"
+
+
+def test_run_control_reports_the_end_of_a_run_before_loading_what_came_during_it():
+    from pff_ros.core.run_control import RunControl
+
+    dev = load_device("microcilia")
+    ctl = RunControl(max_restarts=2)
+    assert (ctl.state, ctl.loaded) == ("idle", None)
+    report = ctl.load(CompiledStrategy(_strategy(), dev), dev.name)
+    assert ctl.state == "ready" and report.message.startswith("loaded a squeeze strategy: 3")
+    assert ctl.start(0.0, False, dev.name) is None and ctl.running
+    ctl.queued = CompiledStrategy(_strategy(durations=(1.0,)), dev)
+    ctl.stop("aborted", "aborted on request")
+    assert (ctl.state, ctl.message, ctl.run) == ("aborted", "aborted on request", None)
+    assert ctl.load_queued(dev).values["steps"] == 1 and ctl.state == "ready"
+    assert ctl.queued is None and len(ctl.loaded.steps) == 1
+    # a strategy queued behind a run is the one the next start runs
+    ctl.start(0.0, False, dev.name)
+    ctl.queued = CompiledStrategy(_strategy(durations=(2.0, 2.0)), dev)
+    assert ctl.start(5.0, True, dev.name).values["steps"] == 2
+    assert len(ctl.run.compiled.steps) == 2 and ctl.run.monitor is not None
+    assert "unchecked" in ctl.finish(type("D", (), {"action": "unknown"})())
+    assert ctl.checked is False

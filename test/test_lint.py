@@ -145,3 +145,32 @@ def test_core_messages_name_concepts_not_command_line_flags():
              and "``pff " not in line]
     assert found == []
     assert flag.search('raise ValueError(f"Use --family grammar")')
+
+
+def test_the_core_exports_its_public_api_and_says_what_it_needs():
+    import importlib
+
+    import pff_ros.core as core
+
+    for name in core.__all__:
+        module = importlib.import_module(f"pff_ros.core.{core._EXPORTS[name]}")
+        assert getattr(core, name) is getattr(module, name), name
+    # what it imports from outside the standard library is what its docstring names
+    import ast
+    import sys
+
+    named = {"numpy": "numpy", "shapely": "shapely", "scipy": "scipy", "yaml": "PyYAML",
+             "jsonschema": "jsonschema", "pymunk": "pymunk", "dask": "Dask",
+             "distributed": "Dask", "ament_index_python": "ament"}
+    used = set()
+    for path in (ROOT / "pff_ros" / "core").rglob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.Import):
+                used.update(a.name.split(".")[0] for a in node.names)
+            elif isinstance(node, ast.ImportFrom) and not node.level:
+                used.add(node.module.split(".")[0])
+    third_party = used - set(sys.stdlib_module_names) - {"pff_ros", "__future__"}
+    assert third_party <= set(named), third_party - set(named)
+    for need in {named[m] for m in third_party} - {"ament"}:
+        assert need in core.__doc__, need
+    assert "rclpy" in core.__doc__ and "matplotlib" in core.__doc__  # "never ..."

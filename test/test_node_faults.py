@@ -560,7 +560,7 @@ def test_a_compiler_that_stalls_as_a_run_starts_still_runs_every_step_its_full_l
         changes = []  # (array's simulated time, command) at each change of command
 
         def stall_once():
-            if b.compiler.run is not None and not stalled.is_set():
+            if b.compiler.ctl.run is not None and not stalled.is_set():
                 stalled.set()
                 time.sleep(0.02)
             tick()

@@ -420,8 +420,8 @@ def test_monitor_checks_every_step():
         w.strategy_pub.publish(String(data=json.dumps(tampered)))
         assert b.client.wait_for(
             lambda: (
-                b.compiler.loaded is not None
-                and b.compiler.loaded.strategy.metadata["step_orientations"][0] == [1.0]
+                b.compiler.ctl.loaded is not None
+                and b.compiler.ctl.loaded.strategy.metadata["step_orientations"][0] == [1.0]
             ),
             10.0,
         )

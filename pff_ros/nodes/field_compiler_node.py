@@ -2,7 +2,8 @@
 ``strategy`` for its device and streams it as ``array/command`` at every step change and
 at ``heartbeat_hz``; ``strategy/status``, ``field/markers``, ``~/execute``, ``~/abort``
 (msg_docs/nodes.md).  Compiling, timing and the monitor's decisions live in
-:mod:`pff_ros.core.execution`; this node only moves messages."""
+:mod:`pff_ros.core.execution`, which strategy is loaded, queued or refused and the run's
+state in :mod:`pff_ros.core.run_control`; this node only moves messages and timers."""
 from __future__ import annotations
 
 import json
@@ -22,6 +23,7 @@ from visualization_msgs.msg import MarkerArray
 from ..core import execution
 from ..core.compiler import NotRealisableError
 from ..core.devices import DEFAULT_DEVICE, device_names
+from ..core.run_control import Intake, RunControl, execute_refusal
 from ..core.strategy import Strategy, strategy_id
 from .common import (
     ACK_TOPIC,
@@ -54,48 +56,51 @@ COMPILE_WAIT = 30.0
 CLOCK_JUMP_S = 0.5
 
 
+def parameters():
+    """The node's parameters, in the order it declares them: ``(name, default value or
+    type, descriptor)`` (msg_docs/nodes.md documents each)."""
+    return [
+        ("device", DEFAULT_DEVICE, describe("device profile to compile for",
+                                            constraints="one of: " + ", ".join(device_names()))),
+        ("heartbeat_hz", 10.0, describe("command heartbeat rate, Hz", minimum=0.1, maximum=1e3)),
+        ("nearest", False, describe(
+            "approximate fields the device cannot realise (the error figures say how near)")),
+        ("frame_id", DEFAULT_FRAME, describe("frame of the field markers")),
+        ("marker_stride", 1, describe("draw every n-th pixel's arrow", minimum=1, maximum=1000,
+                                      integer=True)),
+        ("monitor.enabled", False, describe(
+            "watch parts/poses (a camera) after each step and at the end of the strategy; "
+            "restart it when a part is outside the predicted equilibrium set")),
+        ("monitor.max_restarts", 3, describe("restarts before giving up", minimum=0,
+                                             maximum=1000, integer=True)),
+        ("array_timeout", 3.0, describe(
+            "a run fails when no parts/poses arrive for this long, s of steady wall time "
+            "(the array is gone); 0: do not watch (a driver without pose feedback)",
+            minimum=0.0, maximum=3600.0)),
+    ]
+
+
+#: Parameters applied as they are set: ``name -> (attribute, type)``.
+SIMPLE = {"array_timeout": ("array_timeout", float), "nearest": ("nearest", bool),
+          "frame_id": ("frame_id", str), "marker_stride": ("marker_stride", int),
+          "monitor.enabled": ("monitor_enabled", bool)}
+
+
 class FieldCompilerNode(Node):
     def __init__(self, **kwargs):
         super().__init__("pff_field_compiler", **kwargs)
-        d = self.declare_parameter
-        d("device", DEFAULT_DEVICE, describe("device profile to compile for",
-                                             constraints="one of: " + ", ".join(device_names())))
-        d("heartbeat_hz", 10.0, describe("command heartbeat rate, Hz", minimum=0.1, maximum=1e3))
-        d("nearest", False, describe(
-            "approximate fields the device cannot realise (the error figures say how near)"))
-        d("frame_id", DEFAULT_FRAME, describe("frame of the field markers"))
-        d("marker_stride", 1, describe("draw every n-th pixel's arrow", minimum=1, maximum=1000,
-                                       integer=True))
-        d("monitor.enabled", False, describe(
-            "watch parts/poses (a camera) after each step and at the end of the strategy; "
-            "restart it when a part is outside the predicted equilibrium set"))
-        d("monitor.max_restarts", 3, describe("restarts before giving up", minimum=0, maximum=1000,
-                                              integer=True))
-        d("array_timeout", 3.0, describe(
-            "a run fails when no parts/poses arrive for this long, s of steady wall time "
-            "(the array is gone); 0: do not watch (a driver without pose feedback)",
-            minimum=0.0, maximum=3600.0))
+        for name, value, descriptor in parameters():
+            self.declare_parameter(name, value, descriptor)
         g = self.get_parameter
         self.device = node_device(g("device").value)
-        self.array_timeout = float(g("array_timeout").value)
-        self.nearest = bool(g("nearest").value)
-        self.frame_id = g("frame_id").value
-        self.marker_stride = int(g("marker_stride").value)
-        self.monitor_enabled = bool(g("monitor.enabled").value)
-        self.policy = execution.RestartPolicy(int(g("monitor.max_restarts").value))
+        for name, (attr, kind) in SIMPLE.items():
+            setattr(self, attr, kind(g(name).value))
+        self.ctl = RunControl(int(g("monitor.max_restarts").value))
         self.diag = Diagnostics(self, "pff_field_compiler", self.device.name)
-        self.loaded = None       # CompiledStrategy
-        self.run = None          # StrategyRun while running
-        self.state = "idle"
-        self.message = "waiting for a strategy"
-        self.checked = None      # the monitor's verdict on the last run's end
-        self.observed = None
-        self.next = None         # a strategy that arrived while running: loaded after the run
+        self.intake = Intake()   # which strategy arrived last, and what became of each
+        self.observed = None     # the last parts/poses
         self._last_poses = None  # steady time of the last parts/poses
         self._run_started = 0.0
-        self._arrivals = 0       # strategy messages received (the newest compile wins)
-        self._settled = 0        # the newest arrival compiled, refused or superseded
-        self._outcomes = {}      # arrival -> (result, message), the last 64
         self._compiled = {}      # (arrival, id) -> CompiledStrategy, the refusal, SUPERSEDED
         self._waiters = []       # (arrival, Future) of ~/execute requests waiting on it
         self._pending = {}
@@ -114,10 +119,10 @@ class FieldCompilerNode(Node):
         self.boundary = self.frames = None
         self.timer = self.create_timer(1.0 / g("heartbeat_hz").value, self._tick)
         self.create_timer(1.0, self.diag.publish)
-        # the array is watched on the steady clock: with sim time, a dead array also stops
-        # /clock, and sim-time timers would never fire again
         self._compile_done = self.create_guard_condition(self._on_compiled)
         self.compiles = LatestOnly(self._compile, self._handed_over, "pff_compile")
+        # the array is watched on the steady clock: with sim time, a dead array also stops
+        # /clock, and sim-time timers would never fire again
         self.create_timer(0.25, self._watch_array,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
         # time this node did not see (its executor stalled while /clock ran on) counts as
@@ -126,49 +131,41 @@ class FieldCompilerNode(Node):
             JumpThreshold(min_forward=Duration(seconds=CLOCK_JUMP_S), min_backward=None,
                           on_clock_change=False),
             post_callback=self._on_clock_jump)
-        self.diag.report(OK, self.message, device=self.device.name)
+        self.diag.report(OK, self.ctl.message, device=self.device.name)
 
     # ------------------------------------------------------------ parameters
     @guarded_parameters
     def _check_parameters(self, params):
         """Validate the whole request; nothing is applied here (see _apply_parameters)."""
         self._pending = {}
-        for p in params:
-            if p.name == "device":
-                if self.state == "running":
-                    return refuse(self.diag.reject("parameter device",
-                                                   "cannot change the device while running"))
-                try:
-                    dev = node_device(p.value)
-                    nearest = next((q.value for q in params if q.name == "nearest"), self.nearest)
-                    loaded = (execution.CompiledStrategy(self.loaded.strategy, dev, nearest,
-                                                         self.loaded.strategy_id)
-                              if self.loaded else None)
-                except ValueError as exc:
-                    return refuse(self.diag.reject(f"parameter device={p.value!r}", exc))
-                self._pending["device"] = (dev, loaded)
+        for p in (p for p in params if p.name == "device"):
+            if self.ctl.running:
+                return refuse(self.diag.reject("parameter device",
+                                               "cannot change the device while running"))
+            try:
+                dev = node_device(p.value)
+                nearest = next((q.value for q in params if q.name == "nearest"), self.nearest)
+                old = self.ctl.loaded
+                loaded = (execution.CompiledStrategy(old.strategy, dev, nearest, old.strategy_id)
+                          if old else None)
+            except ValueError as exc:
+                return refuse(self.diag.reject(f"parameter device={p.value!r}", exc))
+            self._pending["device"] = (dev, loaded)
         return accept()
 
     def _apply_parameters(self, params):
         for p in params:
             if p.name == "device" and "device" in self._pending:
-                self.device, self.loaded = self._pending.pop("device")
+                self.device, self.ctl.loaded = self._pending.pop("device")
                 self.diag.hardware_id = self.device.name
             elif p.name == "heartbeat_hz":
                 self.timer.timer_period_ns = int(1e9 / p.value)  # the same timer, re-timed
                 self.timer.reset()
-            elif p.name == "array_timeout":
-                self.array_timeout = float(p.value)
-            elif p.name == "nearest":
-                self.nearest = bool(p.value)
-            elif p.name == "frame_id":
-                self.frame_id = p.value
-            elif p.name == "marker_stride":
-                self.marker_stride = int(p.value)
-            elif p.name == "monitor.enabled":
-                self.monitor_enabled = bool(p.value)
             elif p.name == "monitor.max_restarts":
-                self.policy.limit = int(p.value)
+                self.ctl.policy.limit = int(p.value)
+            elif p.name in SIMPLE:
+                attr, kind = SIMPLE[p.name]
+                setattr(self, attr, kind(p.value))
 
     # ------------------------------------------------------------ inputs
     def _now(self):
@@ -178,8 +175,7 @@ class FieldCompilerNode(Node):
     def _on_strategy(self, msg: String):
         """Parse and compile off the executor thread (a large strategy takes a while and
         abort must stay responsive), one at a time: the newest arrival wins."""
-        self._arrivals += 1
-        key = (self._arrivals, strategy_id(msg.data))
+        key = (self.intake.arrive(), strategy_id(msg.data))
         self.compiles.submit(key, key[1], msg.data, self.device, self.nearest)
 
     @staticmethod
@@ -199,37 +195,30 @@ class FieldCompilerNode(Node):
         for key in sorted(self._compiled):
             arrival, sid = key
             result = self._compiled.pop(key)
-            if result is SUPERSEDED or arrival != self._arrivals:
-                outcome = ("superseded", "a newer strategy arrived first")
-            elif isinstance(result, Exception):
+            outcome = self.intake.decide(arrival, result, self.device, self.ctl.running,
+                                         superseded=result is SUPERSEDED)
+            if outcome[0] == "refused":
                 self.diag.reject("strategy", result)
-                outcome = ("refused", str(result))
-            elif result.device is not self.device:
-                outcome = ("superseded", "the device changed while it compiled")
-            elif self.state == "running":
-                # a plan requested before this run must not abort it: it waits
-                self.next = result
-                outcome = ("queued", "loaded when this run ends, or run at once by ~/execute")
+            elif outcome[0] == "queued":
+                self.ctl.queued = result
                 self.diag.report(WARN, "a new strategy arrived while running; it is loaded "
                                        "when this run ends (call ~/execute or ~/abort to "
                                        "switch now)")
-            else:
+            elif outcome[0] == "loaded":
                 self._load(result)
-                outcome = ("loaded", self.message)
-            self._settled = max(self._settled, arrival)
-            self._outcomes[arrival] = outcome
-            self._outcomes.pop(arrival - 64, None)
+                outcome = ("loaded", self.ctl.message)
+            self.intake.record(arrival, outcome)
             self.ack_pub.publish(String(data=json.dumps(
                 {"node": self.get_fully_qualified_name(), "strategy_id": sid,
                  "result": outcome[0], "message": outcome[1]})))
         for target, fut in list(self._waiters):
-            if target <= self._settled and not fut.done():
+            if target <= self.intake.settled and not fut.done():
                 fut.set_result(None)
 
     async def _settle(self, arrival, timeout):
         """Wait (at most ``timeout`` s of steady time) until strategy ``arrival`` is
         compiled or refused; its outcome, or None when it is still compiling."""
-        if 0 < arrival and self._settled < arrival and timeout > 0:
+        if 0 < arrival and self.intake.outcome(arrival) is None and timeout > 0:
             fut = Future(executor=self.executor)
             entry = (arrival, fut)
             self._waiters.append(entry)
@@ -240,28 +229,20 @@ class FieldCompilerNode(Node):
             finally:
                 self.destroy_timer(timer)
                 self._waiters.remove(entry)
-        if self._settled < arrival:
-            return None
-        return self._outcomes.get(arrival, ("none", ""))
+        return self.intake.outcome(arrival)
 
     def _load(self, compiled):
-        strategy = compiled.strategy
-        self.loaded = compiled
-        self.state = "ready"
-        self.message = (f"loaded a {strategy.family} strategy: {len(strategy.steps)} steps, "
-                        f"{compiled.total:.2f} s simulated, for {self.device.name}")
-        reports = compiled.analyses()
-        without = [i + 1 for i, r in enumerate(reports) if not r.potential]
-        lemma4 = [i + 1 for i, r in enumerate(reports) if r.lemma4]
-        self.diag.report(OK if compiled.exact else WARN, self.message, steps=len(strategy.steps),
-                         exact="yes" if compiled.exact else "approximated",
-                         steps_without_potential=",".join(map(str, without)) or "none",
-                         steps_with_lemma4_guarantee=",".join(map(str, lemma4)) or "none")
-        self.get_logger().info(self.message)
+        self._report_load(self.ctl.load(compiled, self.device.name))
+
+    def _report_load(self, report):
+        if report is None:
+            return
+        self.diag.report(OK if report.exact else WARN, report.message, **report.values)
+        self.get_logger().info(report.message)
         self._publish_status()
 
     def _watch_array(self):
-        if self.state != "running" or self.array_timeout <= 0:
+        if not self.ctl.running or self.array_timeout <= 0:
             return
         quiet = time.monotonic() - max(self._last_poses or 0.0, self._run_started)
         if quiet > self.array_timeout:
@@ -282,50 +263,35 @@ class FieldCompilerNode(Node):
         behind a run replaces that run; one refused fails the request with the reason (the
         previous good strategy stays loaded but never runs in its place)."""
         deadline = time.monotonic() + COMPILE_WAIT
-        newest = self._arrivals
+        newest = self.intake.arrivals
         outcome = await self._settle(newest, COMPILE_WAIT)
-        while outcome is not None and self._arrivals > newest:  # a newer one came meanwhile
-            newest = self._arrivals
+        while outcome is not None and self.intake.arrivals > newest:  # a newer one came
+            newest = self.intake.arrivals
             outcome = await self._settle(newest, deadline - time.monotonic())
-        if outcome is None:
-            response.success = False
-            response.message = (f"the newest strategy is still compiling after "
-                                f"{COMPILE_WAIT:g} s; call ~/execute again")
-        elif outcome[0] == "refused":
-            response.success = False
-            response.message = (f"the newest strategy was refused: {outcome[1]}; the previous "
-                                "one is not run in its place (publish it again to run it)")
-        elif self.loaded is None and self.next is None:
-            response.success = False
-            response.message = "no strategy loaded (publish one on 'strategy' first)"
-        else:
-            self._start_run()
-            response.success = True
-            response.message = (f"executing {len(self.loaded.steps)} steps "
-                                f"({self.loaded.total:.2f} s simulated)")
+        refusal = execute_refusal(outcome, COMPILE_WAIT, self.ctl.loaded is not None,
+                                  self.ctl.queued is not None)
+        if refusal:
+            response.success, response.message = False, refusal
+            self.diag.report(WARN, refusal)
             return response
-        self.diag.report(WARN, response.message)
+        self._start_run()
+        response.success = True
+        response.message = (f"executing {len(self.ctl.loaded.steps)} steps "
+                            f"({self.ctl.loaded.total:.2f} s simulated)")
         return response
 
     def _start_run(self):
-        if self.next is not None:  # the newest strategy waited behind a run: it runs now
-            nxt, self.next = self.next, None
-            self.run = None
+        if self.ctl.queued is not None:
             self._cancel_boundary()
-            self._load(nxt)
-        self.policy.reset()
-        monitor = (execution.ExecutionMonitor(self.loaded.strategy, self.policy)
-                   if self.monitor_enabled else None)
-        self.run = execution.StrategyRun(self.loaded, monitor)
         self._run_started = time.monotonic()
-        self.run.start(self._now())
-        self.state, self.message, self.checked = "running", "executing", None
+        self._report_load(self.ctl.start(self._now(), self.monitor_enabled, self.device.name))
         self._tick()
 
     @guarded("abort request")
     def _on_abort(self, request, response):
-        if self.state != "running":
-            response.success, response.message = False, f"nothing to abort (state {self.state})"
+        if not self.ctl.running:
+            response.success = False
+            response.message = f"nothing to abort (state {self.ctl.state})"
             return response
         self._stop("aborted", "aborted on request")
         response.success, response.message = True, "aborted; all actuators off"
@@ -349,69 +315,64 @@ class FieldCompilerNode(Node):
         self._tick()
 
     def _on_clock_jump(self, jump):
-        if self.run is not None:
-            self.run.shift(jump.delta.nanoseconds * 1e-9)
+        if self.ctl.run is not None:
+            self.ctl.run.shift(jump.delta.nanoseconds * 1e-9)
 
     def _stop(self, state, message):
-        self.state, self.message = state, message
-        self.run = None
+        self.ctl.stop(state, message)
         self._cancel_boundary()
         self._publish_off()
         self._publish_status()
-        if self.next is not None:  # a strategy that arrived during the run
-            nxt, self.next = self.next, None
-            if nxt.device is self.device:
-                self._load(nxt)
+        self._report_load(self.ctl.load_queued(self.device))  # one that came meanwhile
 
     def _tick(self):
-        if self.state != "running":
+        if not self.ctl.running:
             self._publish_off()
             self._publish_status()
             return
-        tick = self.run.tick(self._now(), self.observed)
+        tick = self.ctl.run.tick(self._now(), self.observed)
         d = tick.decision
         if d is not None and d.message:
-            self.diag.report(LEVELS[d.level], d.message, restarts=self.policy.used)
+            self.diag.report(LEVELS[d.level], d.message, restarts=self.ctl.policy.used)
         if tick.kind == "restart":
-            self.message = f"restarted by the monitor ({self.policy.used})"
+            self.ctl.message = f"restarted by the monitor ({self.ctl.policy.used})"
             self._publish_off()
             self._tick()
             return
         if tick.kind == "done":
-            # the monitor checks the end; "unknown": it saw nothing to check against
-            self.checked = None if d is None else d.action != "unknown"
-            text = "strategy complete; all actuators off"
-            if self.checked is False:
-                text += "; the result is unchecked (the monitor observed no poses)"
-            self._stop("done", text)
+            self._stop("done", self.ctl.finish(d))
             if d is None:
                 self.diag.report(OK, "strategy complete")
             return
         if d is not None and d.action == "restart":
-            self.message = f"restarted by the monitor ({self.policy.used})"
+            self.ctl.message = f"restarted by the monitor ({self.ctl.policy.used})"
         shape, labels = self.device.unit_shape()
         self.cmd_pub.publish(command_to_msg(np.asarray(tick.command).reshape(shape), labels))
         if not tick.new_step and self.boundary is None:  # a boundary that fired early
             self.boundary = self.create_timer(max(tick.boundary_in, 1e-6), self._on_boundary)
         if tick.new_step:
-            stamp = self.get_clock().now().to_msg()
-            shown = getattr(tick.realised, "average", tick.realised)  # a duty cycle's mean
-            self.marker_pub.publish(field_markers(shown, self.device, self.frame_id,
-                                                  self.marker_stride, stamp))
-            self.get_logger().info(f"step {tick.step + 1}/{len(self.loaded.steps)}")
-            # a one-shot timer at the step's end switches exactly there, whatever the heartbeat
-            self._cancel_boundary()
-            self.boundary = self.create_timer(max(tick.boundary_in, 1e-6), self._on_boundary)
-            frame_s = self.run.compiled.duty_frame_s(tick.step)
-            if frame_s:  # a duty cycle: one command per frame, at the device's update rate
-                self.frames = self.create_timer(frame_s, self._tick)
+            self._begin_step(tick)
         self._publish_status(tick.t, tick.step)
 
-    def _publish_status(self, t=None, i=None):
-        st = execution.status_record(self.state, self.message, self.device.name, self.loaded, t, i,
-                                     self.checked)
-        self.status_pub.publish(String(data=json.dumps(st)))
+    def _begin_step(self, tick):
+        """Markers of the step's field, and its timers: a one-shot at its end switches
+        exactly there, whatever the heartbeat; a duty cycle commands once per frame."""
+        stamp = self.get_clock().now().to_msg()
+        shown = getattr(tick.realised, "average", tick.realised)  # a duty cycle's mean
+        self.marker_pub.publish(field_markers(shown, self.device, self.frame_id,
+                                              self.marker_stride, stamp))
+        self.get_logger().info(f"step {tick.step + 1}/{len(self.ctl.loaded.steps)}")
+        self._cancel_boundary()
+        self.boundary = self.create_timer(max(tick.boundary_in, 1e-6), self._on_boundary)
+        frame_s = self.ctl.run.compiled.duty_frame_s(tick.step)
+        if frame_s:
+            self.frames = self.create_timer(frame_s, self._tick)
 
+    def _publish_status(self, t=None, i=None):
+        c = self.ctl
+        st = execution.status_record(c.state, c.message, self.device.name, c.loaded, t, i,
+                                     c.checked)
+        self.status_pub.publish(String(data=json.dumps(st)))
 
     def destroy_node(self):
         self.compiles.close()
