@@ -6,9 +6,8 @@ import json
 import math
 
 from ..argtypes import PARTS, SEED
-from ..core.devices import DEFAULT_DEVICE
-from ..core.library import load_part
 from ..progress import Progress
+from .common import part_and_device
 
 
 def add_parser(sub):
@@ -37,11 +36,9 @@ def add_parser(sub):
 
 def run(args):
     from ..core.batch import plan_batch, run_batch
-    from ..core.devices import load_device
     from ..core.planner import PlanOptions, plan_for_cells
 
-    part = load_part(args.part)
-    device = load_device(args.device or DEFAULT_DEVICE)
+    part, device = part_and_device(args)
     bar = Progress("batch: planning and measuring the capacity", not args.json)
     opts = PlanOptions(seed=args.seed)
     bp = plan_batch(part, device, plan_for_cells(part, device, opts, bar), opts)

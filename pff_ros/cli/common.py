@@ -9,6 +9,7 @@ import math
 import numpy as np
 
 from ..argtypes import COUNT
+from ..core.devices import DEFAULT_DEVICE
 from ..core.library import load_part
 
 #: A part larger than this (m) is taken for one given in millimetres.
@@ -121,3 +122,11 @@ def add_cluster_options(s):
     g.add_argument("--jobs", type=COUNT, help="local worker processes (default: one per core; "
                    "1: in this process)")
     g.add_argument("--scheduler", help="address of a running Dask scheduler, tcp://HOST:PORT")
+
+
+def part_and_device(args):
+    """``(part, device)`` of a command with a PART argument and ``--device`` (default: the
+    default device)."""
+    from ..core.devices import load_device
+
+    return load_part(args.part), load_device(args.device or DEFAULT_DEVICE)

@@ -5,9 +5,8 @@ from __future__ import annotations
 import json
 
 from ..argtypes import FEED_DURATION, FEED_RATE, MAX_FEED_DURATION, MAX_FEED_RATE, SEED
-from ..core.devices import DEFAULT_DEVICE
-from ..core.library import load_part
 from ..progress import Progress
+from .common import part_and_device
 
 
 def add_parser(sub):
@@ -32,11 +31,9 @@ def add_parser(sub):
 
 def run(args):
     from ..core.batch import plan_feeder, run_feeder
-    from ..core.devices import load_device
     from ..core.planner import PlanOptions
 
-    part = load_part(args.part)
-    device = load_device(args.device or DEFAULT_DEVICE)
+    part, device = part_and_device(args)
     fp = plan_feeder(part, device, PlanOptions(seed=args.seed))
     bar = Progress("feed", not args.json)
     out = run_feeder(
