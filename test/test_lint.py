@@ -174,3 +174,17 @@ def test_the_core_exports_its_public_api_and_says_what_it_needs():
     for need in {named[m] for m in third_party} - {"ament"}:
         assert need in core.__doc__, need
     assert "rclpy" in core.__doc__ and "matplotlib" in core.__doc__  # "never ..."
+
+
+def test_the_examples_in_the_core_docstrings_run():
+    import doctest
+    import importlib
+
+    attempted = 0
+    for path in sorted((ROOT / "pff_ros" / "core").rglob("*.py")):
+        parts = path.relative_to(ROOT).with_suffix("").parts
+        name = ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+        result = doctest.testmod(importlib.import_module(name))
+        assert result.failed == 0, name
+        attempted += result.attempted
+    assert attempted >= 5  # the examples of the core, the registry and Field.lift

@@ -69,15 +69,68 @@ class Field:
     time_varying = False
 
     def __call__(self, points, s=None):
+        """The force per area at ``points``.
+
+        Parameters
+        ----------
+        points : array_like (..., 2)
+            World coordinates (m).
+        s : float, optional
+            Fraction of the step elapsed, in [0, 1] (time-varying fields only).
+
+        Returns
+        -------
+        ndarray (..., 2)
+            Force per area (N/m^2).
+        """
         raise NotImplementedError
 
     def potential(self, points, s=None):
+        """The potential ``U`` with ``f = -grad U`` at ``points`` (m): ``(...,)`` in N/m.
+
+        Raises
+        ------
+        NoPotentialError
+            For a field without one (skewed fields, grids, ...).
+        """
         raise NoPotentialError(f"{self.type_name} field has no potential")
 
     def lift(self, part: Part, poses, s=None) -> Wrench:
+        """The field integrated over the part at each pose (Def. 6, eqs. 12-15).
+
+        Parameters
+        ----------
+        part : Part
+        poses : array_like (P, 3)
+            Body-origin poses ``(x, y, theta)`` (m, rad).
+        s : float, optional
+            Fraction of the step elapsed (time-varying fields only).
+
+        Returns
+        -------
+        Wrench
+            ``force`` (P, 2) in N, ``moment`` (P,) in N m about the part's centroid, and
+            ``error`` (P,), a bound on the integration error where it is not exact.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from pff_ros.core import Squeeze, load_part
+        >>> w = Squeeze(0.0).lift(load_part("square"), np.array([[0.0, 1e-3, 0.0]]))
+        >>> bool(w.force[0, 1] < 0)  # above the line: pushed down towards it
+        True
+        """
         raise NotImplementedError
 
     def lifted_potential(self, part: Part, poses, s=None):
+        """The potential integrated over the part at each pose (P,), in N m: its
+        minima are the stable poses (§5).
+
+        Raises
+        ------
+        NoPotentialError
+            For a field without a potential.
+        """
         raise NoPotentialError(f"{self.type_name} field has no potential")
 
     def magnitude_scale(self, part: Part) -> float:
@@ -85,6 +138,8 @@ class Field:
         raise NotImplementedError
 
     def to_json(self) -> dict:
+        """The field's object of the strategy schema (``#/$defs/field``); read back with
+        :func:`pff_ros.core.field_json.field_from_json`."""
         raise NotImplementedError
 
     @property
