@@ -102,3 +102,21 @@ def test_execute_and_pose_errors_up_to_symmetry(square):
     dpos, dang = pose_errors(square, final, s.predicted)
     assert dpos.max() < 1e-5 and dang.max() < 1e-3
     assert len(results) == 3
+
+
+def test_the_typed_report_reads_what_the_planner_wrote():
+    from pff_ros.core.strategy import PlanReport
+
+    meta = {"notes": ["a", "b"], "clearance": {"min": 0.05, "steps": [0.05, 3.14]},
+            "step_orientations": [[0.1, 3.2], [0.1]], "durations": {"sample": 2000},
+            "complete": False, "reason": "x is free",
+            "reachable": {"poses": [{"pose": [0.001, 0.0, 0.5], "share": 0.75}]},
+            "cells": 16, "capacity": 6}
+    r = PlanReport.of(meta)
+    assert r.notes == ("a", "b") and r.clearance == 0.05 and r.durations_sample == 2000
+    assert r.step_orientations == ((0.1, 3.2), (0.1,)) and r.complete is False
+    assert r.reason == "x is free" and r.pose_shares == {(0.001, 0.0, 0.5): 0.75}
+    assert (r.cells, r.capacity) == (16, 6)
+    empty = PlanReport.of({})
+    assert empty.clearance is None and empty.complete is None and empty.pose_shares == {}
+    assert PlanReport.of({"capacity": "6"}).capacity is None

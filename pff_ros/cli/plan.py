@@ -86,23 +86,21 @@ def run(args):
     for i, st in enumerate(s.steps):
         print(f"  {i + 1}. {st.duration:8.2f} s  {json.dumps(st.field.to_json())}")
     print(f"  predicted: {s.predicted.describe()}")
-    reach = s.metadata.get("reachable", {}).get("poses", [])
-    shares = {tuple(p["pose"]): p["share"] for p in reach}
+    report = s.report
     for pose in s.predicted.poses:
-        share = shares.get(tuple(float(v) for v in pose))
+        share = report.pose_shares.get(tuple(float(v) for v in pose))
         print(
             f"  predicted pose x {pose[0] * 1e3:+.4f} mm  y {pose[1] * 1e3:+.4f} mm  "
             f"theta {math.degrees(pose[2]):.3f} deg (mod {360 / s.predicted.symmetry_order:g})"
             + ("" if share is None else f"  share {share:.1%}")
         )
-    clearance = s.metadata.get("clearance")
-    if clearance:
+    if report.clearance is not None:
         print(
-            f"  clearance: {math.degrees(clearance['min']):.3f} deg of orientation error "
+            f"  clearance: {math.degrees(report.clearance):.3f} deg of orientation error "
             + ("before every step" if s.family == "push" else "before every squeeze")
         )
-    if s.metadata.get("complete") is False:
-        print(f"  incomplete: {s.metadata.get('reason')}")
+    if report.complete is False:
+        print(f"  incomplete: {report.reason}")
     if result.verification:
         print(f"  verified: {result.verification.describe()}")
     for note in result.notes:

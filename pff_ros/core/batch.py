@@ -361,7 +361,7 @@ def batch_plan_from_strategy(strategy: Strategy, device=None) -> BatchPlan:
         _, realised = realise_exactly(single_command(dev), [s.field for s in strategy.steps])
     except NotRealisableError as exc:
         raise ValueError(f"{dev.name} cannot realise the batch strategy: {exc}") from None
-    cap = strategy.metadata.get("capacity")
+    cap = strategy.report.capacity
     return BatchPlan(
         strategy,
         TrapArray(trap_field, k),

@@ -86,7 +86,7 @@ def plan_entry(entry: Entry, device, family, options):
             steps=len(s.steps),
             total_duration=s.total_duration,
             verification_rate=None if ver is None else ver.success_rate,
-            clearance=(s.metadata.get("clearance") or {}).get("min"),
+            clearance=s.report.clearance,
             outcome=s.predicted.describe() if s.predicted is not None else None,
         )
         text = s.dumps(indent=1)

@@ -300,7 +300,7 @@ class ExecutionMonitor:
 
     def after_step(self, i, observed):
         """Decision at the end of step ``i`` (0-based) from the observed poses (P, 3)."""
-        expected = self.strategy.metadata.get("step_orientations")
+        expected = self.strategy.report.step_orientations
         pred = self.strategy.predicted
         if not expected or i >= len(expected) or pred is None or not self._usable(observed):
             return MonitorDecision("continue", "ok", "")
@@ -486,7 +486,7 @@ def run_report(strategy: Strategy, starts, final, title):
             else f"{len(pred.poses)} poses, one per cell"
         )
         lines.append(f"predicted final: {outcome}")
-        cells = strategy.metadata.get("cells") if strategy.family == "batch" else None
+        cells = strategy.report.cells if strategy.family == "batch" else None
         if cells:
             lines.append(
                 f"  one predicted pose in each of {cells} cells; a part counts when it ends at one"

@@ -317,8 +317,9 @@ class _Planning:
     def full_size(self, result):
         """Size a screened result on the full sample (the same family's plan again);
         False when that fails."""
-        if not self.screen or result.strategy.metadata.get("durations", {}).get(
-                "sample", self.opts.sizing_starts) >= self.opts.sizing_starts:
+        sample = result.strategy.report.durations_sample
+        full = self.opts.sizing_starts
+        if not self.screen or (full if sample is None else sample) >= full:
             return True
         fam, strat, reason = _family_job((self.part, self.ctx.device, self.ctx.workspace,
                                           result.strategy.family, self.opts, self.here))

@@ -150,6 +150,58 @@ class Prediction:
         return ""
 
 
+@dataclass(frozen=True)
+class PlanReport:
+    """What the planner reports about a strategy, typed: a read-only view of
+    ``Strategy.metadata`` (its JSON keys, msg_docs/strategy.md, are the contract).
+
+    Attributes
+    ----------
+    notes : tuple of str
+    clearance : float or None
+        Orientation error (rad) tolerated before every step (``clearance.min``).
+    step_orientations : tuple of tuple or None
+        The orientations (rad) each step leaves, modulo the part's symmetry.
+    durations_sample : int or None
+        Uniformly random starts the first step was sized on.
+    complete : bool or None
+        Whether the goal is met (partial-pose devices); ``reason`` why not.
+    reason : str or None
+    pose_shares : dict
+        Predicted pose ``(x, y, theta)`` -> share of the verification's random starts.
+    cells, capacity : int or None
+        A batch strategy's trap cells, and the parts it singulates in every drop.
+    """
+
+    notes: tuple = ()
+    clearance: float | None = None
+    step_orientations: tuple | None = None
+    durations_sample: int | None = None
+    complete: bool | None = None
+    reason: str | None = None
+    pose_shares: dict = dc_field(default_factory=dict)
+    cells: int | None = None
+    capacity: int | None = None
+
+    @classmethod
+    def of(cls, metadata):
+        """The report in ``metadata`` (missing keys: None or empty)."""
+        m = metadata or {}
+        steps = m.get("step_orientations")
+        return cls(
+            notes=tuple(m.get("notes", ())),
+            clearance=(m.get("clearance") or {}).get("min"),
+            step_orientations=None if steps is None else tuple(tuple(s) for s in steps),
+            durations_sample=(m.get("durations") or {}).get("sample"),
+            complete=m.get("complete"),
+            reason=m.get("reason"),
+            pose_shares={tuple(float(v) for v in p["pose"]): p["share"]
+                         for p in (m.get("reachable") or {}).get("poses", [])},
+            cells=m.get("cells"),
+            capacity=m.get("capacity") if isinstance(m.get("capacity"), int) else None,
+        )
+
+
 @dataclass
 class Strategy:
     """A field sequence for one part on one device."""
@@ -165,6 +217,11 @@ class Strategy:
     @property
     def total_duration(self):
         return float(sum(s.duration for s in self.steps))
+
+    @property
+    def report(self) -> PlanReport:
+        """What the planner reported (``metadata``), typed."""
+        return PlanReport.of(self.metadata)
 
     def time_basis(self):
         """What the durations mean, in one line: simulated seconds at the mobilities the
