@@ -576,24 +576,10 @@ def plot_architecture(path):
     return _save(fig, path)
 
 
-def plot_sorting(
-    parts, sequence, starts, path, workspace, colors=("#e66101", "#5e3c99"), dynamics=None
-):
-    """Fig. 1: the parts at random starts, then after each field of the sorting sequence."""
-    from .core.dynamics import ANALYSIS_SETTLE, Dynamics, simulate
-
-    dyn = dynamics or Dynamics()
+def plot_sorting(parts, sequence, states, path, workspace, colors=("#e66101", "#5e3c99")):
+    """Fig. 1: the parts at random starts, then after each field of the sorting sequence
+    (``states``: :func:`pff_ros.core.sorting.sorting_stages`)."""
     stages = [("random starts", None)] + [(name, f) for name, f, _ in sequence]
-    states = [list(starts)]
-    for name, f, dur in sequence:
-        states.append(
-            [
-                simulate(
-                    f, part, p, dur, dyn, ANALYSIS_SETTLE, stop_when_settled=f.has_potential
-                ).final
-                for part, p in zip(parts, states[-1])
-            ]
-        )
     ext = (workspace.xmin, workspace.ymin, workspace.xmax, workspace.ymax)
     fig, axes = plt.subplots(1, len(stages), figsize=(4.2 * len(stages), 4.4), squeeze=False)
     for k, (ax, (label, f), state) in enumerate(zip(axes[0], stages, states)):

@@ -186,7 +186,7 @@ def test_command_map_arrows_sit_at_cell_middles_off_the_squeeze_lines(monkeypatc
 
 
 def test_the_sorting_picture_shows_the_strip_and_small_parts_on_top(tmp_path):
-    from pff_ros.core.sorting import separating_field
+    from pff_ros.core.sorting import separating_field, sorting_stages
 
     f = separating_field(0.5e-3, (0.0, 0.0))
     assert f.band == (-0.5e-3, 0.5e-3)
@@ -194,6 +194,8 @@ def test_the_sorting_picture_shows_the_strip_and_small_parts_on_top(tmp_path):
     ws = load_device("ideal").workspace
     rng = np.random.default_rng(0)
     starts = [ws.random_starts(small, 3, rng), ws.random_starts(large, 3, rng)]
-    out = viz.plot_sorting([small, large], [("separate", f, 1.0)], starts,
+    sequence = [("separate", f, 1.0)]
+    out = viz.plot_sorting([small, large], sequence,
+                           sorting_stages([small, large], sequence, starts),
                            str(tmp_path / "s.png"), ws)
     assert Image.open(out).size[0] > 0

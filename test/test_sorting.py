@@ -7,7 +7,7 @@ from PIL import Image
 from pff_ros import viz
 from pff_ros.core.devices import load_device
 from pff_ros.core.part import Part
-from pff_ros.core.sorting import fig1_sorter, plan_sorting
+from pff_ros.core.sorting import fig1_sorter, plan_sorting, sorting_stages
 
 
 def squares():
@@ -72,7 +72,8 @@ def test_sorting_picture_puts_the_parts_on_their_sides(tmp_path):
     rng = np.random.default_rng(3)
     starts = [ws.random_starts(small, 6, rng), ws.random_starts(large, 6, rng)]
     path = tmp_path / "sort.png"
-    viz.plot_sorting([small, large], vocabulary[:2], starts, path, ws)
+    stages = sorting_stages([small, large], vocabulary[:2], starts)
+    viz.plot_sorting([small, large], vocabulary[:2], stages, path, ws)
     img = np.asarray(Image.open(path).convert("RGB")).astype(int)
     (x0, y0, w, h), _, _ = viz.LAYOUT[str(path)][-1]
     H = img.shape[0]

@@ -72,7 +72,7 @@ def run(args):
         viz.plot_vocabulary(part, dev, nodes, out)
     elif kind == "sorting":
         from ..core.devices import load_device
-        from ..core.sorting import fig1_sorter, plan_sorting
+        from ..core.sorting import fig1_sorter, plan_sorting, sorting_stages
 
         ws = load_device("ideal").workspace
         small, large = load_part(args.part or "chip_1x1mm"), load_part(args.part2 or "die_3x3mm")
@@ -85,7 +85,8 @@ def run(args):
             ws.random_starts(small, args.starts, rng),
             ws.random_starts(large, args.starts, rng),
         ]
-        viz.plot_sorting([small, large], result.sequence, starts, out, ws)
+        stages = sorting_stages([small, large], result.sequence, starts)
+        viz.plot_sorting([small, large], result.sequence, stages, out, ws)
     emit(args, {"picture": out}, f"picture written to {out}")
     return 0
 

@@ -73,6 +73,24 @@ def _ends_in(part, poses, region):
     return shapely.contains_xy(region, c[:, 0], c[:, 1])
 
 
+def sorting_step(parts, states, field, duration, dynamics=Dynamics(), settle=ANALYSIS_SETTLE):
+    """Where the poses of each part type (``states[i]`` of ``parts[i]``, (P, 3)) end after
+    ``field`` for ``duration`` s; a field without potential runs its whole duration."""
+    return [simulate(field, part, p, duration, dynamics, settle,
+                     stop_when_settled=field.has_potential).final
+            for part, p in zip(parts, states)]
+
+
+def sorting_stages(parts, sequence, starts, dynamics=Dynamics()):
+    """The poses of every part type at ``starts`` and after each ``(name, field,
+    duration)`` of ``sequence``: a list of ``len(sequence) + 1`` states (what Fig. 1
+    shows)."""
+    states = [list(starts)]
+    for _, f, dur in sequence:
+        states.append(sorting_step(parts, states[-1], f, dur, dynamics))
+    return states
+
+
 def plan_sorting(
     parts,
     regions,
@@ -101,12 +119,7 @@ def plan_sorting(
                 if prefix and prefix[-1] == k:
                     continue
                 explored += 1
-                new = [
-                    simulate(
-                        fld, part, p, dur, dynamics, settle, stop_when_settled=fld.has_potential
-                    ).final
-                    for part, p in zip(parts, states)
-                ]
+                new = sorting_step(parts, states, fld, dur, dynamics, settle)
                 seq = prefix + (k,)
                 nxt[seq] = new
                 success = {
