@@ -6,8 +6,6 @@ from __future__ import annotations
 import json
 import math
 
-import numpy as np
-
 from ..argtypes import COUNT
 from ..core.devices import DEFAULT_DEVICE
 from ..core.library import load_part
@@ -100,21 +98,15 @@ def parse_field(spec):
 
 
 def run_strategy(args, progress=None):
-    from ..core.execution import execute, realised_fields, strategy_workspace
+    """The strategy file ``args.strategy`` run from ``args.starts`` seeded starts (a
+    batch strategy: that many parts dropped at once): ``(strategy, starts, final,
+    trajectories, realised fields, workspace)``."""
+    from ..core.execution import run_sample, strategy_workspace
 
     strategy = load_strategy(args.strategy)
-    ws = strategy_workspace(strategy)
-    if strategy.family == "batch":
-        # many parts at once, with contacts: --starts is the number of parts dropped
-        from ..core.batch import batch_plan_from_strategy, run_batch
-
-        bp = batch_plan_from_strategy(strategy)
-        out = run_batch(bp, args.starts, seed=args.seed, record=True, progress=progress)
-        return strategy, out.starts, out.final, out.trajectories, bp.realised, ws
-    starts = ws.random_starts(strategy.part, args.starts, np.random.default_rng(args.seed))
-    fields = realised_fields(strategy)
-    final, runs = execute(strategy, starts, fields=fields, record=True, progress=progress)
-    return strategy, starts, final, [r.trajectories for r in runs], fields, ws
+    run = run_sample(strategy, args.starts, args.seed, progress)
+    return (strategy, run.starts, run.final, run.trajectories, run.realised,
+            strategy_workspace(strategy))
 
 
 def add_cluster_options(s):
