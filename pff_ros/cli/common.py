@@ -101,7 +101,8 @@ def run_strategy(args, progress=None):
     """The strategy file ``args.strategy`` run from ``args.starts`` seeded starts (a
     batch strategy: that many parts dropped at once): ``(strategy, starts, final,
     trajectories, realised fields, workspace)``."""
-    from ..core.execution import run_sample, strategy_workspace
+    from ..core.execution import strategy_workspace
+    from ..core.samples import run_sample
 
     strategy = load_strategy(args.strategy)
     run = run_sample(strategy, args.starts, args.seed, progress)

@@ -18,7 +18,7 @@ Where things are (see the README's table for every module):
 - planning: :mod:`.planner`, :mod:`.registry`, :mod:`.plan_context`, :mod:`.families`,
   :mod:`.push_plans`, :mod:`.partial`, :mod:`.grammar`, :mod:`.durations`
 - running: :mod:`.execution`, :mod:`.run_control`, :mod:`.verification`,
-  :mod:`.robustness`, :mod:`.sorting`
+  :mod:`.robustness`, :mod:`.sorting`, :mod:`.samples` (runs for pictures)
 - many parts and machines: :mod:`.batch`, :mod:`.catalogue`, :mod:`.distributed`
 
 The names below are the public API, imported on first use (``from pff_ros.core import
