@@ -128,3 +128,12 @@ def test_jams_are_touching_parts_that_do_not_move_while_driven():
     far = poses.copy()
     far[1, 0] = 5e-3
     assert jams([sq] * 3, far, lost, far, 1.0, 1e-5, True) == ([], [])
+
+
+def test_one_tick_rule_for_every_contact_run():
+    from pff_ros.core.contact import TICK_TAUS, tick_count
+
+    assert TICK_TAUS == 0.2
+    assert tick_count(1.0, 0.1) == 50 and tick_count(1.01, 0.1) == 51
+    assert tick_count(1e-9, 0.1) == 1 and tick_count(5.0, math.inf) == 1
+    assert tick_count(1.0, 0.1, taus=0.1) == 100

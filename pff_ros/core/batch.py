@@ -17,7 +17,7 @@ from dataclasses import field as dc_field
 import numpy as np
 
 from .compiler import NotRealisableError, compile_field, realise_exactly, single_command
-from .contact import TICK_TAUS, ContactWorld, advance_together, random_drop
+from .contact import ContactWorld, advance_together, random_drop, tick_count
 from .devices import ArrayDevice, DeviceProfile, Workspace, load_device
 from .dynamics import PLANNING_SETTLE, characteristic_time, simulate
 from .field_json import field_from_json
@@ -256,6 +256,8 @@ def plan_batch(part: Part, device, single: Strategy, options: PlanOptions | None
     return bp
 
 
+#: A feeder's tick (characteristic times): half a drop's.
+FEED_TICK_TAUS = 0.1
 #: Seeded drops of the singulation test that sets a trap array's capacity.
 CAPACITY_DROPS = 20
 #: Bumped whenever the contact model or the trap changes what a drop does.
@@ -505,12 +507,7 @@ def run_drops(
     total, done = s.total_duration, 0.0
     stepper = None  # one integrator for the whole run, as each world keeps its own
     for step, real in zip(s.steps, plan.realised):
-        taus = characteristic_time(real, s.part, s.dynamics)
-        ticks = (
-            max(1, int(math.ceil(step.duration / (TICK_TAUS * taus))))
-            if math.isfinite(taus)
-            else 1
-        )
+        ticks = tick_count(step.duration, characteristic_time(real, s.part, s.dynamics))
         h = step.duration / ticks
         rec = (
             [[[np.concatenate([[w.time], p])] for p in w.poses] for w in worlds]
@@ -777,9 +774,9 @@ def run_feeder(
     )
     from .dynamics import characteristic_time
 
-    tau = characteristic_time(plan.realised, part, dev.dynamics)
-    dt = 0.1 * tau
-    ticks = int(math.ceil(duration / dt))
+    # a feeder ticks twice as finely: parts enter at the lane's edge every few ticks
+    ticks = tick_count(duration, characteristic_time(plan.realised, part, dev.dynamics),
+                       FEED_TICK_TAUS)
     dt = duration / ticks
     gap = 60.0 / rate_per_min
     next_arrival, waiting = 0.0, 0

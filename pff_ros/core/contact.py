@@ -41,6 +41,17 @@ SKIN = 0.02
 #: motion over a tick is the implicit integrator's (accurate at any tick); contacts are
 #: resolved in the tick's sub-steps.
 TICK_TAUS = 0.2
+
+
+def tick_count(duration, tau, taus=TICK_TAUS):
+    """Ticks a contact run takes for ``duration`` s (at least one): ticks of at most
+    ``taus`` characteristic times ``tau`` (s); one tick when nothing moves (``tau``
+    infinite).  The one tick rule of every contact run: drops, feeders, pushes, the
+    simulated array."""
+    if not math.isfinite(tau):
+        return 1
+    return max(1, int(math.ceil(duration / (taus * tau))))
+
 #: Fraction of a penetration left after one sub-step (pymunk's collision bias, per step).
 BIAS_REMAINING = 0.1
 #: Coulomb friction of a fence (a smooth rail) against parts.
@@ -494,7 +505,7 @@ class ContactWorld:
         against it and can end in the wrong basin; in ticks of one it ended 0.1 mm off."""
         taus = [characteristic_time(field, p, self.dynamics) for p, _ in self._types.values()]
         taus = [t for t in taus if math.isfinite(t)] if field is not None else []
-        n = max(1, int(math.ceil(dt / (TICK_TAUS * min(taus))))) if taus else 1
+        n = tick_count(dt, min(taus)) if taus else 1
         for _ in range(n):
             self.advance(field, dt / n, s)
 
@@ -604,8 +615,9 @@ def simulate_batch(
     if dt is None:
         taus = [characteristic_time(field, p, world.dynamics) for p in set(world.parts)]
         taus = [t for t in taus if math.isfinite(t)]
-        dt = TICK_TAUS * min(taus) if taus else duration
-    ticks = max(1, int(math.ceil(duration / dt)))
+        ticks = tick_count(duration, min(taus)) if taus else 1
+    else:
+        ticks = max(1, int(math.ceil(duration / dt)))
     h = duration / ticks
     trajectories = (
         [[np.concatenate([[world.time], p])] for p in world.poses] if record_every else []
@@ -686,9 +698,8 @@ def run_independent(part: Part, starts, fields, durations, workspace: Workspace,
             traj = [[np.array([world.time, *p[:2], a])]
                     for p, a in zip(world.poses, world.angles())]
         tau = characteristic_time(fld, part, dynamics)
-        h = TICK_TAUS * tau
         limit = duration if duration is not None else (cap or 1e4 * tau)
-        ticks = max(1, int(math.ceil(limit / h)))
+        ticks = tick_count(limit, tau)
         h = limit / ticks
         t0 = world.time
         last_moved = np.zeros(len(starts))
