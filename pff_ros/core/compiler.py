@@ -86,7 +86,7 @@ def single_command(device: DeviceProfile) -> DeviceProfile:
         else device
 
 
-def realise_exactly(device: DeviceProfile, fields, planning=False):
+def realise_exactly(device: DeviceProfile, fields, planning=False, realise_one=None):
     """``(strategy_fields, realised_fields)``: see
     :meth:`~pff_ros.core.devices.DeviceProfile.realise_exactly`.
 
@@ -95,7 +95,7 @@ def realise_exactly(device: DeviceProfile, fields, planning=False):
     NotRealisableError
         Naming the first field the device cannot realise (or a morph it cannot stream).
     """
-    return device.realise_exactly(fields, planning)
+    return device.realise_exactly(fields, planning, realise_one)
 
 
 def realised_from_command(device: DeviceProfile, command):

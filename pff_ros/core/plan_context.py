@@ -118,9 +118,21 @@ class DeviceContext:
         reproduces it faithfully, a duty cycle's time average; verification runs on the
         grid and its frames).  PlanningError names the first refusal."""
         try:
-            return realise_exactly(self.device, fields, planning=True)
+            return realise_exactly(self.device, fields, planning=True, realise_one=self.compile)
         except NotRealisableError as exc:
             raise PlanningError(str(exc)) from None
+
+    def compile(self, field):
+        """``device.compile(field)``, once per field for this context: sizing asks for a
+        plan's duty cycles after realising its fields, and a duty cycle's ripple is
+        simulated."""
+        import json
+
+        done = self.cache.setdefault("compiled", {})
+        key = json.dumps(field.to_json(), sort_keys=True)
+        if key not in done:
+            done[key] = self.device.compile(field)
+        return done[key]
 
 
     def duty_cycles(self, fields):
@@ -131,7 +143,7 @@ class DeviceContext:
         if not self.device.duty_cycle_frames:  # only binary pixel arrays declare one
             return [None] * len(fields)
         try:
-            real = realise_exactly(self.device, fields)[1]
+            real = realise_exactly(self.device, fields, realise_one=self.compile)[1]
         except NotRealisableError as exc:
             raise PlanningError(str(exc)) from None
         return [r if isinstance(r, DutyCycle) else None for r in real]

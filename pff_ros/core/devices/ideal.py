@@ -26,7 +26,7 @@ class IdealDevice(DeviceProfile):
         return CompiledField(self, field, np.zeros((0,)), ("field",), field, 1.0, True, False,
                              exact_errors())
 
-    def realise_exactly(self, fields, planning=False):
+    def realise_exactly(self, fields, planning=False, realise_one=None):
         return list(fields), list(fields)
 
     def realised_from_command(self, command):

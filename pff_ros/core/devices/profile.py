@@ -281,7 +281,7 @@ class DeviceProfile:
     def _morph_obstacle(self):
         return f"its actuators are {self.magnitude_mode}"
 
-    def realise_exactly(self, fields, planning=False):
+    def realise_exactly(self, fields, planning=False, realise_one=None):
         """``(strategy_fields, realised_fields)``: the multiple of each field that the
         device realises exactly, and what it produces (a
         :class:`~pff_ros.core.duty.DutyCycle` where it cycles binary actuators for
@@ -295,8 +295,13 @@ class DeviceProfile:
         NotRealisableError
             Naming the first field the device cannot realise (or a morph it cannot
             stream).
+
+        ``realise_one(field)`` realises one field (default :meth:`compile`; a caller that
+        asks again for the same fields passes a cached one).
         """
         from .realisation import FAITHFUL_RMS
+
+        realise_one = realise_one or self.compile
 
         out, real = [], []
         for f in fields:
@@ -304,7 +309,7 @@ class DeviceProfile:
                 reason = self.morph_refusal()
                 if reason:
                     raise NotRealisableError(reason)
-                ends = (self.compile(f.start), self.compile(f.end))
+                ends = (realise_one(f.start), realise_one(f.end))
                 if any(c.scale != 1.0 for c in ends):
                     raise NotRealisableError(
                         f"{self.name} realises the ends of a morph step only scaled"
@@ -312,7 +317,7 @@ class DeviceProfile:
                 out.append(f)
                 real.append(type(f)(ends[0].realised, ends[1].realised))
                 continue
-            c = self.compile(f)
+            c = realise_one(f)
             out.append(f if c.scale == 1.0 else c.scale * f)
             faithful = (planning and c.exact and self.boundary == "wall"
                         and c.errors.get("relative_rms", 1.0) <= FAITHFUL_RMS)
