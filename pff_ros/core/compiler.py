@@ -35,20 +35,12 @@ __all__ = [
     "command_layout",
     "compile_field",
     "decode_command",
-    "default_reference_part",
     "exact_errors",
     "morph_refusal",
     "realise_exactly",
     "realised_from_command",
     "single_command",
 ]
-
-
-def default_reference_part(device: DeviceProfile) -> Part:
-    """The part whose lifted forces measure a realisation's error on ``device``: a square
-    of about four pixels' width on arrays (the scale of parts they move), 1/20 of the
-    workspace elsewhere."""
-    return device.default_reference_part()
 
 
 def compile_field(
