@@ -205,3 +205,15 @@ def test_a_batch_plan_carries_a_verification_like_every_other_family():
     assert ver.success_rate == meta["oriented"] / meta["parts"]
     assert any(n.startswith(f"verification: one seeded drop of {meta['parts']} parts")
                for n in r.notes)
+
+
+def test_a_batch_on_a_device_without_per_pixel_control_is_refused_before_any_planning(
+        monkeypatch):
+    from pff_ros.core import planner
+
+    def never(*args, **kwargs):
+        raise AssertionError("the single-part strategy was planned")
+
+    monkeypatch.setattr(planner, "plan_for_cells", never)
+    with pytest.raises(PlanningError, match="per-pixel control; m_chip_gen1 is row-controlled"):
+        plan(library_part("chip_4x2mm"), device="m_chip_gen1", family="batch")

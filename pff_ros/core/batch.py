@@ -80,6 +80,15 @@ class TrapArray:
         )
 
 
+def trap_array_refusal(device: DeviceProfile):
+    """Why ``device`` cannot hold a trap array (None when it can): every cell is a sink
+    of its own, so every pixel needs a command of its own."""
+    if getattr(device, "controls_each_pixel", False):
+        return None
+    return (f"batch: a trap array needs per-pixel control; {device.name} is "
+            f"{device.controlled_as}")
+
+
 def plan_trap_array(part: Part, device: DeviceProfile, margin=CELL_MARGIN) -> TrapArray:
     """The densest trap array for ``part`` on ``device``: square cells of whole pixels, at
     least ``(1 + margin)`` part diameters across so a part turns freely in its cell.
@@ -89,11 +98,9 @@ def plan_trap_array(part: Part, device: DeviceProfile, margin=CELL_MARGIN) -> Tr
     PlanningError
         When the device is not a pixel-controlled array or the part does not fit a cell.
     """
-    if not getattr(device, "controls_each_pixel", False):
-        raise PlanningError(
-            f"batch: a trap array needs per-pixel control; {device.name} is "
-            f"{device.controlled_as}"
-        )
+    refusal = trap_array_refusal(device)
+    if refusal:
+        raise PlanningError(refusal)
     need = 2.0 * part.mass.radius * (1.0 + margin)
     k = int(math.ceil(need / float(device.pitch.max()) - 1e-9))
     k += (

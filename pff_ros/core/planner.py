@@ -264,21 +264,24 @@ def plan(
     ctx = device_context(device, workspace)
     if family != "auto":
         registry.family(family)  # refuses a name it does not know
-    from .partial import cannot_fix_reason, check_goal, partial_device
+    from .partial import check_goal
 
     check_goal(opts.goal)
     too_big = ctx.workspace.fit_refusal(part, ctx.name) or vertex_refusal(part)
     if too_big:
         raise PlanningError(too_big)
     if family == "batch":
+        refusal = REGISTRY["batch"].refusal(ctx)  # before the single-part plan it tiles
+        if refusal:
+            raise PlanningError(refusal)
         return _plan_batch(part, ctx, opts, progress)
-    if partial_device(ctx.device):
+    if REGISTRY["partial"].refusal(ctx) is None:  # a device that fixes part of the pose
         allowed = ("auto", "grammar") if ctx.device.vocabulary else (
             "auto", "squeeze", "grammar")
         if family in allowed:
             return _plan_partial(part, ctx, family, opts, progress)
         raise PlanningError(
-            f"{family}: not realisable on {ctx.name}; {cannot_fix_reason(ctx.device)}. "
+            f"{family}: not realisable on {ctx.name}; {REGISTRY[family].refusal(ctx)}. "
             f"plan with family {' or '.join(allowed[1:])}, or auto, for the best partial pose"
         )
     planning = _Planning(part, ctx, opts, executor, progress, family)

@@ -60,10 +60,9 @@ def _partial_pose(ctx):
 
 
 def _trap_array(ctx):
-    if getattr(ctx.device, "controls_each_pixel", False):
-        return None
-    return (f"batch: a trap array needs per-pixel control; {ctx.name} is "
-            f"{ctx.device.controlled_as}")
+    from .batch import trap_array_refusal
+
+    return trap_array_refusal(ctx.device)
 
 
 @dataclass(frozen=True)
