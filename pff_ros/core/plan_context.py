@@ -3,6 +3,7 @@ context (workspace, centre, magnitude, mobilities, exact realisation)."""
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import dataclass
 from dataclasses import field as dc_field
@@ -126,8 +127,6 @@ class DeviceContext:
         """``device.compile(field)``, once per field for this context: sizing asks for a
         plan's duty cycles after realising its fields, and a duty cycle's ripple is
         simulated."""
-        import json
-
         done = self.cache.setdefault("compiled", {})
         key = json.dumps(field.to_json(), sort_keys=True)
         if key not in done:

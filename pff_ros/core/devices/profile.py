@@ -13,7 +13,7 @@ import numpy as np
 
 from ..dynamics import Dynamics
 from ..fields import Field
-from .realisation import CompiledField, NotRealisableError
+from .realisation import FAITHFUL_RMS, CompiledField, NotRealisableError
 
 CONTROLS = ("field", "global", "row", "column", "pixel")
 MAGNITUDE_MODES = ("binary", "levels", "continuous")
@@ -299,8 +299,6 @@ class DeviceProfile:
         ``realise_one(field)`` realises one field (default :meth:`compile`; a caller that
         asks again for the same fields passes a cached one).
         """
-        from .realisation import FAITHFUL_RMS
-
         realise_one = realise_one or self.compile
 
         out, real = [], []
