@@ -44,11 +44,11 @@ def array_rate(parts=50, duration=3.0):
     from rclpy.executors import SingleThreadedExecutor
     from std_msgs.msg import Float32MultiArray
 
-    from pff_ros.core.compiler import compile_field
-    from pff_ros.core.contact import max_overlap_fraction, overlap_stats
     from pff_ros.core.devices import load_device
-    from pff_ros.core.fields import CoarseRadial
-    from pff_ros.core.library import load_part
+    from pff_ros.core.devices.compiler import compile_field
+    from pff_ros.core.fields.fields import CoarseRadial
+    from pff_ros.core.geometry.library import load_part
+    from pff_ros.core.physics.contact import max_overlap_fraction, overlap_stats
     from pff_ros.nodes.common import STREAM_QOS, command_to_msg, poses_from_msg
 
     dev = load_device("microcilia")
@@ -133,11 +133,11 @@ def pff_batch_times(parts=20):
 
 
 def core_200(duration=10.0):
-    from pff_ros.core.compiler import compile_field
-    from pff_ros.core.contact import random_drop, simulate_batch
     from pff_ros.core.devices import load_device
-    from pff_ros.core.fields import CoarseRadial
-    from pff_ros.core.library import load_part
+    from pff_ros.core.devices.compiler import compile_field
+    from pff_ros.core.fields.fields import CoarseRadial
+    from pff_ros.core.geometry.library import load_part
+    from pff_ros.core.physics.contact import random_drop, simulate_batch
 
     dev = load_device("m_chip_pixel")
     part = load_part("chip_1x1mm")
@@ -157,9 +157,10 @@ def core_200(duration=10.0):
 
 
 def capacity_speedup():
-    from pff_ros.core.batch import plan_batch, run_batch, run_drops
-    from pff_ros.core.library import load_part
-    from pff_ros.core.planner import plan_for_cells
+    from pff_ros.core.geometry.library import load_part
+    from pff_ros.core.planning.batch import plan_batch
+    from pff_ros.core.planning.planner import plan_for_cells
+    from pff_ros.core.run.batches import run_batch, run_drops
 
     die = load_part("chip_4x2mm")
     bp = plan_batch(die, "microcilia", plan_for_cells(die, "microcilia"), capacity=False)

@@ -11,10 +11,10 @@ from shapely import affinity
 from shapely.geometry import box
 
 from benchmarks.common import Row, best_time
-from pff_ros.core.fields import Squeeze
-from pff_ros.core.grid import GridField
-from pff_ros.core.library import random_star
-from pff_ros.core.part import Part
+from pff_ros.core.fields.fields import Squeeze
+from pff_ros.core.fields.grid import GridField
+from pff_ros.core.geometry.library import random_star
+from pff_ros.core.geometry.part import Part
 
 
 def naive_squeeze_lift(part, field, poses):

@@ -10,12 +10,12 @@ import numpy as np
 from scipy.optimize import nnls
 
 from benchmarks.common import Row, best_time
-from pff_ros.core.compiler import compile_field
 from pff_ros.core.devices import load_device, parse_device
-from pff_ros.core.dynamics import Dynamics
-from pff_ros.core.fields import Radial, Squeeze
-from pff_ros.core.grammar import Operator, build_table
-from pff_ros.core.library import library_part
+from pff_ros.core.devices.compiler import compile_field
+from pff_ros.core.fields.fields import Radial, Squeeze
+from pff_ros.core.geometry.library import library_part
+from pff_ros.core.physics.dynamics import Dynamics
+from pff_ros.core.planning.grammar import Operator, build_table
 
 
 def big_array():

@@ -8,11 +8,11 @@ import tempfile
 import time
 
 from benchmarks.common import Row
-from pff_ros.core.catalogue import catalogue_entries, run_catalogue
-from pff_ros.core.distributed import local_workers, work_executor
-from pff_ros.core.library import load_part
-from pff_ros.core.planner import PlanOptions, plan
-from pff_ros.core.robustness import Uncertainty, monte_carlo
+from pff_ros.core.geometry.library import load_part
+from pff_ros.core.planning.planner import PlanOptions, plan
+from pff_ros.core.run.robustness import Uncertainty, monte_carlo
+from pff_ros.core.scale.catalogue import catalogue_entries, run_catalogue
+from pff_ros.core.scale.distributed import local_workers, work_executor
 
 #: star_1000 is over the planner's MAX_PLAN_VERTICES (refused at once): left out
 SLOW = {"star_1000"}

@@ -17,11 +17,11 @@ import time
 import numpy as np
 
 from benchmarks.common import Row
-from pff_ros.core.dynamics import simulate
-from pff_ros.core.library import load_part
-from pff_ros.core.part import Part
-from pff_ros.core.plan_context import PlanningError, PlanOptions, device_context
-from pff_ros.core.planner import plan
+from pff_ros.core.geometry.library import load_part
+from pff_ros.core.geometry.part import Part
+from pff_ros.core.physics.dynamics import simulate
+from pff_ros.core.planning.plan_context import PlanningError, PlanOptions, device_context
+from pff_ros.core.planning.planner import plan
 
 PARTS = ("chip_4x2mm", "rect_3x1", "triangle", "trapezoid", "l_shape", "washer")
 FAMILIES = ("squeeze", "radial", "elliptic", "ufo")

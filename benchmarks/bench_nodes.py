@@ -38,9 +38,9 @@ def array_figures(duration=3.0, trials=20):
     from rclpy.parameter import Parameter
     from std_msgs.msg import Float32MultiArray
 
-    from pff_ros.core.compiler import compile_field
     from pff_ros.core.devices import load_device
-    from pff_ros.core.fields import CoarseRadial, Constant
+    from pff_ros.core.devices.compiler import compile_field
+    from pff_ros.core.fields.fields import CoarseRadial, Constant
     from pff_ros.nodes.array_sim_node import ArraySimNode
     from pff_ros.nodes.common import STREAM_QOS, command_to_msg
 
@@ -104,11 +104,11 @@ def array_figures(duration=3.0, trials=20):
 
 def tick_baseline(parts=10):
     """Per-tick cost of the simple loop (a fresh simulate() per tick) vs the Stepper."""
-    from pff_ros.core.compiler import compile_field
     from pff_ros.core.devices import load_device
-    from pff_ros.core.dynamics import SettleRule, Stepper, simulate
-    from pff_ros.core.fields import CoarseRadial
-    from pff_ros.core.library import load_part
+    from pff_ros.core.devices.compiler import compile_field
+    from pff_ros.core.fields.fields import CoarseRadial
+    from pff_ros.core.geometry.library import load_part
+    from pff_ros.core.physics.dynamics import SettleRule, Stepper, simulate
 
     dev = load_device("microcilia")
     part = load_part("chip_4x2mm")
@@ -130,7 +130,7 @@ def plan_round_trip():
     from rclpy.parameter import Parameter
     from std_srvs.srv import Trigger
 
-    from pff_ros.core.library import random_star
+    from pff_ros.core.geometry.library import random_star
     from pff_ros.nodes.planner_node import PlannerNode
 
     verts = np.asarray(random_star(50, 0.5e-3, 1.5e-3, 11)[0]).ravel().tolist()
@@ -181,7 +181,7 @@ def back_to_back(pairs=50, burners=2):
     from std_msgs.msg import String
     from std_srvs.srv import Trigger
 
-    from pff_ros.core.strategy import strategy_id
+    from pff_ros.core.run.strategy import strategy_id
     from pff_ros.nodes.common import STREAM_QOS
     from pff_ros.nodes.field_compiler_node import FieldCompilerNode
     from pff_ros.nodes.harness import wait_on

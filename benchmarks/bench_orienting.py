@@ -20,10 +20,14 @@ from shapely import affinity
 
 from benchmarks.bench_planning import brute_force_cost_per_sample
 from benchmarks.common import Row
-from pff_ros.core.equilibria import gripper_squeeze_function, squeeze_analysis, symmetry_period
-from pff_ros.core.goldberg import _angles, _chain, _spans, plan_clearance, plan_orienting
-from pff_ros.core.library import part_library, random_star
-from pff_ros.core.part import Part
+from pff_ros.core.analysis.equilibria import (
+    gripper_squeeze_function,
+    squeeze_analysis,
+    symmetry_period,
+)
+from pff_ros.core.analysis.goldberg import _angles, _chain, _spans, plan_clearance, plan_orienting
+from pff_ros.core.geometry.library import part_library, random_star
+from pff_ros.core.geometry.part import Part
 
 
 def star(n, seed=7):

@@ -11,12 +11,16 @@ import numpy as np
 
 from benchmarks.common import Row, best_time
 from pff_ros import reference
-from pff_ros.core.equilibria import radial_squeeze_analysis, squeeze_analysis, symmetry_period
-from pff_ros.core.goldberg import plan_orienting
-from pff_ros.core.library import random_star
-from pff_ros.core.part import Part
-from pff_ros.core.planner import PlanOptions, plan
-from pff_ros.core.verification import verify
+from pff_ros.core.analysis.equilibria import (
+    radial_squeeze_analysis,
+    squeeze_analysis,
+    symmetry_period,
+)
+from pff_ros.core.analysis.goldberg import plan_orienting
+from pff_ros.core.geometry.library import random_star
+from pff_ros.core.geometry.part import Part
+from pff_ros.core.planning.planner import PlanOptions, plan
+from pff_ros.core.run.verification import verify
 
 
 def star(n, seed=7):

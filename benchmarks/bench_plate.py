@@ -13,10 +13,10 @@ import numpy as np
 
 from benchmarks.bench_nodes import Rig
 from benchmarks.common import Row
-from pff_ros.core.fields import Nodal
-from pff_ros.core.library import library_part, random_star
-from pff_ros.core.part import Part
-from pff_ros.core.planner import PlanOptions, plan
+from pff_ros.core.fields.fields import Nodal
+from pff_ros.core.geometry.library import library_part, random_star
+from pff_ros.core.geometry.part import Part
+from pff_ros.core.planning.planner import PlanOptions, plan
 
 
 def bent_curve(segments=5, length=0.1, seed=3):
@@ -62,8 +62,8 @@ def plate_rate(duration=3.0, parts=10):
     from rclpy.parameter import Parameter
     from std_msgs.msg import Float32MultiArray
 
-    from pff_ros.core.compiler import compile_field
     from pff_ros.core.devices import load_device
+    from pff_ros.core.devices.compiler import compile_field
     from pff_ros.nodes.array_sim_node import ArraySimNode
     from pff_ros.nodes.common import STREAM_QOS, command_to_msg
 

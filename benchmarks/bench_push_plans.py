@@ -11,10 +11,10 @@ import time
 import numpy as np
 
 from benchmarks.common import Row
-from pff_ros.core.library import load_part
-from pff_ros.core.part import Part
-from pff_ros.core.plan_context import PlanningError
-from pff_ros.core.planner import plan
+from pff_ros.core.geometry.library import load_part
+from pff_ros.core.geometry.part import Part
+from pff_ros.core.planning.plan_context import PlanningError
+from pff_ros.core.planning.planner import plan
 
 LIBRARY = ("triangle", "trapezoid", "l_shape", "washer", "dumbbell")
 

@@ -10,9 +10,9 @@ import numpy as np
 import shapely
 
 from benchmarks.common import Row, best_time
-from pff_ros.core.library import random_star
-from pff_ros.core.part import Part
-from pff_ros.core.pushing import push_function
+from pff_ros.core.geometry.library import random_star
+from pff_ros.core.geometry.part import Part
+from pff_ros.core.physics.pushing import push_function
 
 
 def sampled_push(part, starts, n=36000):

@@ -7,12 +7,12 @@ import sys
 import time
 
 from benchmarks.common import Row
-from pff_ros.core.fields import Squeeze
-from pff_ros.core.library import random_star
-from pff_ros.core.part import Part
-from pff_ros.core.planner import PlanOptions, plan
-from pff_ros.core.robustness import Uncertainty, monte_carlo
-from pff_ros.core.strategy import Step, Strategy
+from pff_ros.core.fields.fields import Squeeze
+from pff_ros.core.geometry.library import random_star
+from pff_ros.core.geometry.part import Part
+from pff_ros.core.planning.planner import PlanOptions, plan
+from pff_ros.core.run.robustness import Uncertainty, monte_carlo
+from pff_ros.core.run.strategy import Step, Strategy
 
 
 def five_step_strategy():

@@ -7,10 +7,10 @@ from __future__ import annotations
 import numpy as np
 
 from .core.devices import DEFAULT_DEVICE, load_device
-from .core.execution import execute, realised_fields, run_report
-from .core.fields import field_label
-from .core.library import default_part_name, load_part
-from .core.planner import PlanOptions, plan
+from .core.fields.fields import field_label
+from .core.geometry.library import default_part_name, load_part
+from .core.planning.planner import PlanOptions, plan
+from .core.run.execution import execute, realised_fields, run_report
 
 
 def run_main_job(

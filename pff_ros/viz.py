@@ -13,8 +13,8 @@ from matplotlib.patches import PathPatch  # noqa: E402
 from matplotlib.path import Path as MplPath  # noqa: E402
 
 from .core.devices import ArrayDevice  # noqa: E402
-from .core.fields import Field  # noqa: E402
-from .core.part import Part  # noqa: E402
+from .core.fields.fields import Field  # noqa: E402
+from .core.geometry.part import Part  # noqa: E402
 
 MM = 1e3  # pictures are drawn in millimetres
 
@@ -184,7 +184,7 @@ def _save(fig, path):
 def plot_field(part: Part, field: Field, pose, path, extent=None, title=None):
     """A part on a field: quiver of the field, the part outline (filled), its centroid
     (black x) and its pivot in a unit radial field (white o)."""
-    from .core.equilibria import pivot_point
+    from .core.analysis.equilibria import pivot_point
 
     pose = np.asarray(pose, dtype=float)
     r = part.mass.radius
@@ -234,7 +234,11 @@ def plot_squeeze_functions(part: Part, path):
     """Fig. 12 b, c and Fig. 13: the field's turn function (normalised moment at the
     bisector) with stable (green) and unstable (red) equilibria, its squeeze function, and
     the parallel-jaw gripper's squeeze function beside it."""
-    from .core.equilibria import gripper_squeeze_function, squeeze_analysis, squeeze_moment
+    from .core.analysis.equilibria import (
+        gripper_squeeze_function,
+        squeeze_analysis,
+        squeeze_moment,
+    )
 
     an = squeeze_analysis(part)
     psi = np.linspace(0, 2 * math.pi, 1441)
@@ -275,7 +279,7 @@ def plot_squeeze_functions(part: Part, path):
 def plot_potential_moment(parts, path, colors=("#1b9e77", "#d95f02", "#7570b3")):
     """Fig. 20: lifted potential U and moment M over theta for parts with their reference
     point (centroid) held at the origin of a unit squeeze along the y axis."""
-    from .core.fields import Squeeze
+    from .core.fields.fields import Squeeze
 
     field = Squeeze(math.pi / 2)
     theta = np.linspace(-math.pi, math.pi, 721)
@@ -400,7 +404,7 @@ def animate_run(
     ``progress(fraction)`` after each frame written."""
     from matplotlib.animation import FuncAnimation, PillowWriter
 
-    from .core.execution import step_starts
+    from .core.run.execution import step_starts
 
     bounds = step_starts([s.duration for s in strategy.steps])
     fields = fields or [s.field for s in strategy.steps]
@@ -578,7 +582,7 @@ def plot_architecture(path):
 
 def plot_sorting(parts, sequence, states, path, workspace, colors=("#e66101", "#5e3c99")):
     """Fig. 1: the parts at random starts, then after each field of the sorting sequence
-    (``states``: :func:`pff_ros.core.sorting.sorting_stages`)."""
+    (``states``: :func:`pff_ros.core.planning.sorting.sorting_stages`)."""
     stages = [("random starts", None)] + [(name, f) for name, f, _ in sequence]
     ext = (workspace.xmin, workspace.ymin, workspace.xmax, workspace.ymax)
     fig, axes = plt.subplots(1, len(stages), figsize=(4.2 * len(stages), 4.4), squeeze=False)

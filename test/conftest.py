@@ -23,7 +23,7 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 from shapes import regular_polygon  # noqa: E402
 
-from pff_ros.core.part import Part  # noqa: E402
+from pff_ros.core.geometry.part import Part  # noqa: E402
 
 
 @pytest.fixture

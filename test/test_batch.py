@@ -6,23 +6,17 @@ import math
 import numpy as np
 import pytest
 
-from pff_ros.core.batch import (
-    batch_plan_from_strategy,
-    check_capacity,
-    plan_batch,
-    plan_feeder,
-    plan_trap_array,
-    run_feeder,
-)
-from pff_ros.core.compiler import compile_field
 from pff_ros.core.devices import load_device
-from pff_ros.core.field_json import field_from_json
-from pff_ros.core.fields import CoarseRadial, Squeeze
-from pff_ros.core.layouts import Tiled
-from pff_ros.core.library import load_part
-from pff_ros.core.plan_context import PlanningError
-from pff_ros.core.planner import plan_for_cells
-from pff_ros.core.strategy import Strategy
+from pff_ros.core.devices.compiler import compile_field
+from pff_ros.core.fields.field_json import field_from_json
+from pff_ros.core.fields.fields import CoarseRadial, Squeeze
+from pff_ros.core.fields.layouts import Tiled
+from pff_ros.core.geometry.library import load_part
+from pff_ros.core.planning.batch import plan_batch, plan_feeder, plan_trap_array
+from pff_ros.core.planning.plan_context import PlanningError
+from pff_ros.core.planning.planner import plan_for_cells
+from pff_ros.core.run.batches import batch_plan_from_strategy, check_capacity, run_feeder
+from pff_ros.core.run.strategy import Strategy
 
 DEV = load_device("microcilia")
 DIE = load_part("chip_4x2mm")

@@ -3,10 +3,11 @@ measured capacity holds in every drop, and one part more does not (with contacts
 
 import pytest
 
-from pff_ros.core.batch import CAPACITY_DROPS, plan_batch, run_batch
 from pff_ros.core.devices import load_device
-from pff_ros.core.library import load_part
-from pff_ros.core.planner import plan_for_cells
+from pff_ros.core.geometry.library import load_part
+from pff_ros.core.planning.batch import CAPACITY_DROPS, plan_batch
+from pff_ros.core.planning.planner import plan_for_cells
+from pff_ros.core.run.batches import run_batch
 
 pytestmark = pytest.mark.slow
 

@@ -17,21 +17,21 @@ import numpy as np
 import pytest
 from runpff import pff
 
-from pff_ros.core import catalogue
-from pff_ros.core.batch import (
+from pff_ros.core.devices import load_device
+from pff_ros.core.fields.fields import MAX_STRATEGY_SAMPLES, Squeeze, field_samples
+from pff_ros.core.fields.layouts import Tiled
+from pff_ros.core.formats.jsonpath import load_yaml
+from pff_ros.core.geometry.library import load_part
+from pff_ros.core.planning.batch import (
     _cached_capacity,
     _capacity_key,
     _capacity_record,
     plan_batch,
     singulation_capacity,
 )
-from pff_ros.core.devices import load_device
-from pff_ros.core.fields import MAX_STRATEGY_SAMPLES, Squeeze, field_samples
-from pff_ros.core.jsonpath import load_yaml
-from pff_ros.core.layouts import Tiled
-from pff_ros.core.library import load_part
-from pff_ros.core.planner import plan_for_cells
-from pff_ros.core.strategy import Strategy
+from pff_ros.core.planning.planner import plan_for_cells
+from pff_ros.core.run.strategy import Strategy
+from pff_ros.core.scale import catalogue
 from pff_ros.progress import Progress
 
 #: 511 bytes that expand to 9^9 = 387,420,489 leaves when walked.
@@ -73,7 +73,7 @@ def test_the_alias_bomb_is_refused_at_once_by_every_yaml_reader(tmp_path):
     # without anchors the same structure parses (and shipped files have none)
     plain = load_yaml("polygons: [[[0, 0], [1, 0], [0, 1]]]\n", "x")
     assert plain == {"polygons": [[[0, 0], [1, 0], [0, 1]]]}
-    from pff_ros.core.resources import config_dir
+    from pff_ros.core.formats.resources import config_dir
 
     for f in list(config_dir().glob("*.yaml")) + list((config_dir() / "devices").glob("*.yaml")):
         load_yaml(f.read_text(), f.name)
@@ -81,7 +81,7 @@ def test_the_alias_bomb_is_refused_at_once_by_every_yaml_reader(tmp_path):
 
 def test_a_device_profile_with_an_alias_is_refused(tmp_path):
     from pff_ros.core.devices.loading import _load
-    from pff_ros.core.resources import config_dir
+    from pff_ros.core.formats.resources import config_dir
 
     src = (config_dir() / "devices" / "microcilia.yaml").read_text()
     f = tmp_path / "dev.yaml"
@@ -120,7 +120,7 @@ def test_a_zoned_field_with_a_sliver_height_is_bounded_too():
 
 
 def test_a_part_much_smaller_than_a_pixel_is_refused_in_one_line():
-    from pff_ros.core.part import Part
+    from pff_ros.core.geometry.part import Part
 
     tiny = Part([[[-2e-6, -1e-6], [2e-6, -1e-6], [2e-6, 1e-6], [-2e-6, 1e-6]]], name="um")
     for name in ("microcilia", "m_chip_pixel", "m_chip_gen1"):
@@ -345,7 +345,7 @@ def test_a_scheduler_that_accepts_and_never_answers_is_one_line(tmp_path):
 
 
 def test_parts_over_the_planners_vertex_limit_are_refused_at_once():
-    from pff_ros.core.planner import MAX_PLAN_VERTICES, PlanningError, plan
+    from pff_ros.core.planning.planner import MAX_PLAN_VERTICES, PlanningError, plan
 
     star = load_part("star_1000")
     assert star.n_vertices > MAX_PLAN_VERTICES == 500
@@ -355,7 +355,7 @@ def test_parts_over_the_planners_vertex_limit_are_refused_at_once():
         plan(star, device="microcilia")
     assert time.monotonic() - t0 < 5.0
     # simplified to within 20 um (a 60th of a pixel), it is a valid part under the limit
-    from pff_ros.core.part import Part
+    from pff_ros.core.geometry.part import Part
 
     outline = star.geometry.simplify(2e-5)
     small = Part([np.asarray(outline.exterior.coords)[:-1]], name="star_simplified")

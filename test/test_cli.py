@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 from runpff import pff as run_pff
 
-from pff_ros.core.equilibria import squeeze_analysis
-from pff_ros.core.library import library_part
-from pff_ros.core.strategy import Strategy
+from pff_ros.core.analysis.equilibria import squeeze_analysis
+from pff_ros.core.geometry.library import library_part
+from pff_ros.core.run.strategy import Strategy
 
 
 def pff(*args, check=True):

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from runpff import pff
 
-from pff_ros.core.contact import max_overlap_fraction
-from pff_ros.core.strategy import Strategy
+from pff_ros.core.physics.contact import max_overlap_fraction
+from pff_ros.core.run.strategy import Strategy
 
 pytestmark = pytest.mark.slow
 

@@ -10,10 +10,10 @@ import pytest
 from runpff import pff as run_pff
 from shapely import affinity
 
-from pff_ros.core.dynamics import simulate
-from pff_ros.core.fields import Squeeze
-from pff_ros.core.library import library_part, random_star
-from pff_ros.core.part import Part
+from pff_ros.core.fields.fields import Squeeze
+from pff_ros.core.geometry.library import library_part, random_star
+from pff_ros.core.geometry.part import Part
+from pff_ros.core.physics.dynamics import simulate
 
 
 def pff(*args, check=True):

@@ -14,7 +14,7 @@ from rosprobe import NodeProcess, ProbeRig
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
-from pff_ros.core.strategy import Strategy, strategy_id
+from pff_ros.core.run.strategy import Strategy, strategy_id
 from pff_ros.nodes.common import ACK_TOPIC, STRATEGY_QOS, STREAM_QOS
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]

@@ -7,7 +7,11 @@ import numpy as np
 import pytest
 import shapely
 
-from pff_ros.core.contact import (
+from pff_ros.core.devices import load_device
+from pff_ros.core.fields.fields import Constant, Radial, Squeeze
+from pff_ros.core.geometry.library import load_part
+from pff_ros.core.geometry.part import Part
+from pff_ros.core.physics.contact import (
     ContactWorld,
     convex_pieces,
     max_overlap_fraction,
@@ -15,11 +19,7 @@ from pff_ros.core.contact import (
     simulate_batch,
     touching_pairs,
 )
-from pff_ros.core.devices import load_device
-from pff_ros.core.dynamics import Dynamics, SettleRule, Stepper, simulate
-from pff_ros.core.fields import Constant, Radial, Squeeze
-from pff_ros.core.library import load_part
-from pff_ros.core.part import Part
+from pff_ros.core.physics.dynamics import Dynamics, SettleRule, Stepper, simulate
 
 WS = load_device("microcilia").workspace
 
@@ -115,7 +115,7 @@ def test_jams_are_touching_parts_that_do_not_move_while_driven():
     """Two squares side by side touch; the one that did not move in a second of a field
     is jammed, the one that moved is not; a lost part counts in no pair; undriven, none
     is jammed."""
-    from pff_ros.core.contact import jams
+    from pff_ros.core.physics.contact import jams
 
     sq = Part([[[-1e-3, -1e-3], [1e-3, -1e-3], [1e-3, 1e-3], [-1e-3, 1e-3]]], name="sq")
     poses = np.array([[0.0, 0.0, 0.0], [2.0e-3, 0.0, 0.0], [9e-3, 9e-3, 0.0]])
@@ -131,7 +131,7 @@ def test_jams_are_touching_parts_that_do_not_move_while_driven():
 
 
 def test_one_tick_rule_for_every_contact_run():
-    from pff_ros.core.contact import TICK_TAUS, tick_count
+    from pff_ros.core.physics.contact import TICK_TAUS, tick_count
 
     assert TICK_TAUS == 0.2
     assert tick_count(1.0, 0.1) == 50 and tick_count(1.01, 0.1) == 51

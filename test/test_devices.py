@@ -6,21 +6,21 @@ import math
 import numpy as np
 import pytest
 
-from pff_ros.core.compiler import (
+from pff_ros.core.devices import device_names, load_device, parse_device, rect_fraction_positive
+from pff_ros.core.devices.compiler import (
     NotRealisableError,
     command_layout,
     compile_field,
     decode_command,
     realised_from_command,
 )
-from pff_ros.core.devices import device_names, load_device, parse_device, rect_fraction_positive
-from pff_ros.core.families import grammar_family
-from pff_ros.core.fields import CoarseRadial, Radial, Squeeze
-from pff_ros.core.grammar import Operator, TransitionTable, search
-from pff_ros.core.library import library_part
-from pff_ros.core.plan_context import DeviceContext
-from pff_ros.core.planner import PlanningError, plan
-from pff_ros.core.verification import verify
+from pff_ros.core.fields.fields import CoarseRadial, Radial, Squeeze
+from pff_ros.core.geometry.library import library_part
+from pff_ros.core.planning.families import grammar_family
+from pff_ros.core.planning.grammar import Operator, TransitionTable, search
+from pff_ros.core.planning.plan_context import DeviceContext
+from pff_ros.core.planning.planner import PlanningError, plan
+from pff_ros.core.run.verification import verify
 
 
 def test_shipped_profiles_load_with_their_geometry():

@@ -10,11 +10,11 @@ import time
 
 import pytest
 
-from pff_ros.core.catalogue import Entry, catalogue_entries, plan_entry, run_catalogue
-from pff_ros.core.distributed import work_executor
-from pff_ros.core.library import load_part
-from pff_ros.core.planner import PlanOptions, plan
-from pff_ros.core.robustness import Uncertainty, monte_carlo
+from pff_ros.core.geometry.library import load_part
+from pff_ros.core.planning.planner import PlanOptions, plan
+from pff_ros.core.run.robustness import Uncertainty, monte_carlo
+from pff_ros.core.scale.catalogue import Entry, catalogue_entries, plan_entry, run_catalogue
+from pff_ros.core.scale.distributed import work_executor
 
 pytestmark = pytest.mark.slow
 

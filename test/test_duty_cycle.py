@@ -11,12 +11,12 @@ import math
 import numpy as np
 import pytest
 
-from pff_ros.core.compiler import compile_field, realised_from_command
 from pff_ros.core.devices import cell_targets, decompose, load_device, parse_device
-from pff_ros.core.duty import DutyCycle, frame_pattern, ripple, run_frames
-from pff_ros.core.dynamics import PLANNING_SETTLE, simulate
-from pff_ros.core.fields import Radial, Squeeze
-from pff_ros.core.library import load_part
+from pff_ros.core.devices.compiler import compile_field, realised_from_command
+from pff_ros.core.devices.duty import DutyCycle, frame_pattern, ripple, run_frames
+from pff_ros.core.fields.fields import Radial, Squeeze
+from pff_ros.core.geometry.library import load_part
+from pff_ros.core.physics.dynamics import PLANNING_SETTLE, simulate
 
 
 @pytest.mark.parametrize("n", [2, 5, 8, 16])

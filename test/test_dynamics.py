@@ -5,9 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from pff_ros.core.dynamics import Dynamics, SettleRule, simulate
-from pff_ros.core.fields import Constant, Morph, Squeeze
-from pff_ros.core.part import Part
+from pff_ros.core.fields.fields import Constant, Morph, Squeeze
+from pff_ros.core.geometry.part import Part
+from pff_ros.core.physics.dynamics import Dynamics, SettleRule, simulate
 
 
 def test_rectangle_approach_to_squeeze_line_matches_closed_form():

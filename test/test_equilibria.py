@@ -8,8 +8,7 @@ import pytest
 from shapes import random_polygon, regular_polygon
 
 from pff_ros import reference
-from pff_ros.core.dynamics import simulate
-from pff_ros.core.equilibria import (
+from pff_ros.core.analysis.equilibria import (
     bisector_offsets,
     elliptic_equilibria,
     gripper_squeeze_function,
@@ -19,10 +18,11 @@ from pff_ros.core.equilibria import (
     squeeze_moment,
     symmetry_period,
 )
-from pff_ros.core.fields import Elliptic, Squeeze
-from pff_ros.core.goldberg import apply_plan, plan_orienting
-from pff_ros.core.library import library_part
-from pff_ros.core.part import Part
+from pff_ros.core.analysis.goldberg import apply_plan, plan_orienting
+from pff_ros.core.fields.fields import Elliptic, Squeeze
+from pff_ros.core.geometry.library import library_part
+from pff_ros.core.geometry.part import Part
+from pff_ros.core.physics.dynamics import simulate
 
 
 def stable_per_pi(part):
@@ -138,7 +138,7 @@ def test_nearly_regular_part_keeps_its_symmetry_in_planning(rng):
 
 def test_pivot_minimises_the_distance_integral(l_part):
     v, stiffness = pivot_point(l_part)
-    from pff_ros.core.fields import Radial
+    from pff_ros.core.fields.fields import Radial
 
     base = Radial(v).lifted_potential(l_part, np.zeros((1, 3)))[0]
     for d in ([1e-5, 0], [0, 1e-5], [-7e-6, 7e-6]):

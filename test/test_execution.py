@@ -6,9 +6,12 @@ import math
 import numpy as np
 import pytest
 
-from pff_ros.core.compiler import NotRealisableError, morph_refusal
 from pff_ros.core.devices import load_device
-from pff_ros.core.execution import (
+from pff_ros.core.devices.compiler import NotRealisableError, morph_refusal
+from pff_ros.core.fields.fields import Morph, Squeeze
+from pff_ros.core.geometry.library import load_part
+from pff_ros.core.planning.plan_context import DeviceContext, PlanningError
+from pff_ros.core.run.execution import (
     CompiledStrategy,
     ExecutionMonitor,
     RestartPolicy,
@@ -17,10 +20,7 @@ from pff_ros.core.execution import (
     step_starts,
     strategy_workspace,
 )
-from pff_ros.core.fields import Morph, Squeeze
-from pff_ros.core.library import load_part
-from pff_ros.core.plan_context import DeviceContext, PlanningError
-from pff_ros.core.strategy import Prediction, Step, Strategy
+from pff_ros.core.run.strategy import Prediction, Step, Strategy
 
 
 def _strategy(device="microcilia", durations=(2.0, 3.0, 5.0)):
@@ -217,7 +217,7 @@ def test_strategy_workspace_falls_back_to_the_ideal_area():
 def test_the_compilers_intake_keeps_the_newest_and_queues_behind_a_run():
     """Without ROS: strategies arrive 1, 2, 3; only the newest loads, one that compiled
     for another device or arrived during a run does not, and ~/execute says why not."""
-    from pff_ros.core.run_control import Intake, execute_refusal
+    from pff_ros.core.run.run_control import Intake, execute_refusal
 
     class Compiled:
         def __init__(self, device):
@@ -242,7 +242,7 @@ def test_the_compilers_intake_keeps_the_newest_and_queues_behind_a_run():
 
 
 def test_run_control_reports_the_end_of_a_run_before_loading_what_came_during_it():
-    from pff_ros.core.run_control import RunControl
+    from pff_ros.core.run.run_control import RunControl
 
     dev = load_device("microcilia")
     ctl = RunControl(max_restarts=2)

@@ -9,9 +9,8 @@ from shapely import affinity
 from shapely.geometry import box
 from shapes import random_polygon, regular_polygon
 
-from pff_ros.core.dynamics import simulate
-from pff_ros.core.field_json import field_from_json
-from pff_ros.core.fields import (
+from pff_ros.core.fields.field_json import field_from_json
+from pff_ros.core.fields.fields import (
     CoarseRadial,
     Constant,
     Elliptic,
@@ -23,7 +22,8 @@ from pff_ros.core.fields import (
     Skewed,
     Squeeze,
 )
-from pff_ros.core.part import Part
+from pff_ros.core.geometry.part import Part
+from pff_ros.core.physics.dynamics import simulate
 
 
 def sample_integrals(field, part, pose, n=1500, s=None):

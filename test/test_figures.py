@@ -6,11 +6,11 @@ from PIL import Image
 from scipy import ndimage
 
 from pff_ros import viz
-from pff_ros.core.compiler import compile_field
 from pff_ros.core.devices import load_device
-from pff_ros.core.fields import Squeeze
-from pff_ros.core.library import library_part
-from pff_ros.core.part import Part
+from pff_ros.core.devices.compiler import compile_field
+from pff_ros.core.fields.fields import Squeeze
+from pff_ros.core.geometry.library import library_part
+from pff_ros.core.geometry.part import Part
 
 
 def pixels(path):
@@ -98,8 +98,8 @@ def test_command_map_shows_which_actuators_fire(tmp_path):
 
 @pytest.mark.slow
 def test_strategy_snapshots_and_animation(tmp_path):
-    from pff_ros.core.execution import execute
-    from pff_ros.core.planner import PlanOptions, plan
+    from pff_ros.core.planning.planner import PlanOptions, plan
+    from pff_ros.core.run.execution import execute
 
     part = library_part("rect_3x1")
     s = plan(part, family="elliptic", options=PlanOptions(verify=False)).strategy
@@ -139,9 +139,14 @@ def test_architecture_picture_has_the_three_nodes(tmp_path):
 def test_animation_frames_are_spaced_by_motion_not_by_time():
     """The L-shape's squeeze strategy rests for most of its 1,700 s of model time: frames
     spaced by time show parts at rest; spaced by motion, most frames show them moving."""
-    from pff_ros.core.execution import execute, realised_fields, step_starts, strategy_workspace
-    from pff_ros.core.library import load_part
-    from pff_ros.core.planner import PlanOptions, plan
+    from pff_ros.core.geometry.library import load_part
+    from pff_ros.core.planning.planner import PlanOptions, plan
+    from pff_ros.core.run.execution import (
+        execute,
+        realised_fields,
+        step_starts,
+        strategy_workspace,
+    )
     from pff_ros.viz import motion_frame_times, trajectory_sampler
 
     s = plan(load_part("l_shape"), device="ideal", family="squeeze",
@@ -186,7 +191,7 @@ def test_command_map_arrows_sit_at_cell_middles_off_the_squeeze_lines(monkeypatc
 
 
 def test_the_sorting_picture_shows_the_strip_and_small_parts_on_top(tmp_path):
-    from pff_ros.core.sorting import separating_field, sorting_stages
+    from pff_ros.core.planning.sorting import separating_field, sorting_stages
 
     f = separating_field(0.5e-3, (0.0, 0.0))
     assert f.band == (-0.5e-3, 0.5e-3)

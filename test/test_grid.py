@@ -8,9 +8,9 @@ import pytest
 from shapely.geometry import box
 from shapes import random_polygon, regular_polygon
 
-from pff_ros.core.fields import Radial, Squeeze
-from pff_ros.core.grid import GridField
-from pff_ros.core.part import Part
+from pff_ros.core.fields.fields import Radial, Squeeze
+from pff_ros.core.fields.grid import GridField
+from pff_ros.core.geometry.part import Part
 
 
 def shapely_cells(grid, part, pose):

@@ -5,7 +5,9 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from pff_ros.core.dynamics import (
+from pff_ros.core.fields.fields import Radial, Squeeze
+from pff_ros.core.geometry.library import load_part
+from pff_ros.core.physics.dynamics import (
     STREAMING_RTOL,
     Dynamics,
     FieldRHS,
@@ -14,8 +16,6 @@ from pff_ros.core.dynamics import (
     characteristic_time,
     simulate,
 )
-from pff_ros.core.fields import Radial, Squeeze
-from pff_ros.core.library import load_part
 
 STARTS = np.array([[1.2e-3, 2.5e-3, 0.4], [-2.0e-3, 1.7e-3, 2.9], [0.3e-3, -1.9e-3, 5.1]])
 CASES = [("squeeze", Squeeze(0.3, (0.0, 0.0), 1.0)), ("radial", Radial((0.0, 0.0), 1.0))]

@@ -188,3 +188,49 @@ def test_the_examples_in_the_core_docstrings_run():
         assert result.failed == 0, name
         attempted += result.attempted
     assert attempted >= 5  # the examples of the core, the registry and Field.lift
+
+
+def layer_violations(core=ROOT / "pff_ros" / "core"):
+    """Imports from one subpackage of the core into another that is not above it in the
+    layer order the core's docstring lists (``- :mod:`.name```, top first): each layer
+    builds only on the ones before it, so the folders read as the architecture."""
+    import ast
+    import re
+
+    doc = ast.get_docstring(ast.parse((core / "__init__.py").read_text(encoding="utf-8")))
+    order = re.findall(r"^- :mod:`\.(\w+)`", doc, flags=re.M)
+    rank = {name: i for i, name in enumerate(order)}
+    found = []
+    for path in sorted(core.rglob("*.py")):
+        rel = path.relative_to(core).parts
+        if len(rel) == 1:
+            continue
+        layer = rel[0]
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.ImportFrom) and node.level >= 2 and node.module:
+                target = node.module.split(".")[0]
+            elif isinstance(node, ast.ImportFrom) and not node.level and node.module:
+                names = node.module.split(".")
+                if names[:2] != ["pff_ros", "core"] or len(names) < 3:
+                    continue
+                target = names[2]
+            else:
+                continue
+            if target != layer and rank.get(target, len(order)) >= rank.get(layer, -1):
+                found.append(f"{'/'.join(rel)}:{node.lineno} imports {target}")
+    return order, found
+
+
+def test_each_layer_of_the_core_imports_only_the_layers_above_it(tmp_path):
+    order, found = layer_violations()
+    assert found == []
+    subpackages = sorted(p.parent.name for p in (ROOT / "pff_ros" / "core").glob("*/__init__.py"))
+    assert sorted(order) == subpackages  # every subpackage has its place in the order
+    # the check sees an import of a lower layer
+    core = tmp_path / "core"
+    for name in ("geometry", "run"):
+        (core / name).mkdir(parents=True)
+        (core / name / "__init__.py").write_text("")
+    (core / "__init__.py").write_text('"""\n- :mod:`.geometry`: a\n- :mod:`.run`: b\n"""\n')
+    (core / "geometry" / "part.py").write_text("from ..run.strategy import Strategy\n")
+    assert layer_violations(core) == (["geometry", "run"], ["geometry/part.py:1 imports run"])

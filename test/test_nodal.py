@@ -8,10 +8,10 @@ import math
 import numpy as np
 import pytest
 
-from pff_ros.core import integrals
-from pff_ros.core.fields import Nodal
-from pff_ros.core.library import random_star
-from pff_ros.core.part import Part
+from pff_ros.core.fields.fields import Nodal
+from pff_ros.core.geometry import integrals
+from pff_ros.core.geometry.library import random_star
+from pff_ros.core.geometry.part import Part
 
 
 def sampled_lift(part, poses, curve, panels=4000):
@@ -106,7 +106,7 @@ def test_the_overlap_zone_of_a_bent_curve_falls_back_and_stays_right():
 def test_straight_curve_is_a_squeeze_and_a_far_part_feels_a_pull():
     """Across a straight node the field is the unit squeeze; far away, beyond its end, it
     is the unit radial field about the end point: force = area toward it."""
-    from pff_ros.core.fields import Radial, Squeeze
+    from pff_ros.core.fields.fields import Radial, Squeeze
 
     part = Part(random_star(9, 0.003, 0.01, 1))
     curve = np.array([[-1.0, 0.0], [1.0, 0.0]])

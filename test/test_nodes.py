@@ -13,7 +13,7 @@ from rclpy.parameter import Parameter
 from std_msgs.msg import Float32MultiArray, MultiArrayDimension, String
 from std_srvs.srv import SetBool, Trigger
 
-from pff_ros.core.strategy import Strategy, pose_errors
+from pff_ros.core.run.strategy import Strategy, pose_errors
 from pff_ros.nodes.bringup import Bringup
 from pff_ros.nodes.common import STRATEGY_QOS, STREAM_QOS
 
@@ -73,7 +73,7 @@ def test_batch_over_dds_singulates_and_orients_every_part_without_overlap():
     """Five dies dropped at random: the planner plans family batch, the compiler streams
     the tiled fields, the array simulates the five with contacts; every die ends at the
     predicted pose of its own cell and no two ever overlap."""
-    from pff_ros.core.contact import max_overlap_fraction
+    from pff_ros.core.physics.contact import max_overlap_fraction
 
     with Bringup(parts=5, seed=3, time_scale=10.0, family="batch") as b:
         strategy, starts, final, trajectory = b.run_once()
@@ -298,7 +298,7 @@ def test_parameter_yaml_loads_through_rcl():
     """config/pff_ros.yaml is a valid --params-file for all three nodes."""
     import rclpy
 
-    from pff_ros.core.resources import config_dir
+    from pff_ros.core.formats.resources import config_dir
     from pff_ros.nodes.array_sim_node import ArraySimNode
     from pff_ros.nodes.field_compiler_node import FieldCompilerNode
     from pff_ros.nodes.planner_node import PlannerNode
@@ -326,10 +326,10 @@ def test_array_resolves_and_reports_contacts_and_refuses_bad_batches():
     (touching, not moving) and they never overlap; overlapping start poses, an unknown
     part in part.names and too many parts are refused with one clear reason, and the
     array keeps serving."""
-    from pff_ros.core.compiler import compile_field
-    from pff_ros.core.contact import max_overlap_fraction
     from pff_ros.core.devices import load_device
-    from pff_ros.core.fields import CoarseRadial
+    from pff_ros.core.devices.compiler import compile_field
+    from pff_ros.core.fields.fields import CoarseRadial
+    from pff_ros.core.physics.contact import max_overlap_fraction
     from pff_ros.nodes.common import command_to_msg
 
     poses = [0.0, 4e-3, 0.0, 0.0, -4e-3, 0.0]  # two dies, one above the other
@@ -437,10 +437,10 @@ def test_array_runs_the_feeder_layout_from_one_command():
     """The feeder's zoned field compiled once and published once: two dies at the inlet are
     carried to the outlet end (microcilia has a rim there, so they stop at it) and arrive
     in the feeder's outlet orientation."""
-    from pff_ros.core.batch import plan_feeder
-    from pff_ros.core.compiler import compile_field, single_command
     from pff_ros.core.devices import load_device
-    from pff_ros.core.library import load_part
+    from pff_ros.core.devices.compiler import compile_field, single_command
+    from pff_ros.core.geometry.library import load_part
+    from pff_ros.core.planning.batch import plan_feeder
     from pff_ros.nodes.common import command_to_msg
 
     dev = load_device("microcilia")

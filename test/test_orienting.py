@@ -8,14 +8,14 @@ import numpy as np
 import pytest
 from shapes import random_polygon, regular_polygon
 
-from pff_ros.core.equilibria import (
+from pff_ros.core.analysis.equilibria import (
     gripper_squeeze_function,
     squeeze_analysis,
     symmetry_period,
 )
-from pff_ros.core.goldberg import _angles, _chain, _spans, plan_clearance, plan_orienting
-from pff_ros.core.library import random_star
-from pff_ros.core.part import Part
+from pff_ros.core.analysis.goldberg import _angles, _chain, _spans, plan_clearance, plan_orienting
+from pff_ros.core.geometry.library import random_star
+from pff_ros.core.geometry.part import Part
 
 
 def _jittered(func, angles, theta0, deltas):
@@ -212,8 +212,8 @@ def test_line_clip_agrees_with_the_edge_by_edge_clip(name, rng):
     """The line clip (whole edges by one matrix product, crossed edges one by one) against
     :func:`halfplane_moments`, for a nonconvex star, a pad with a hole and four pads; and
     moving the line without meeting a vertex against clipping it again."""
-    from pff_ros.core.integrals import halfplane_moments
-    from pff_ros.core.library import library_part
+    from pff_ros.core.geometry.integrals import halfplane_moments
+    from pff_ros.core.geometry.library import library_part
 
     part = Part(random_star(300, 0.4e-3, 1e-3, 5)) if name == "star" else library_part(name)
     a, b = part.centered_edges
@@ -246,7 +246,7 @@ def test_plans_on_a_devices_angles_orient_and_keep_their_clearance(model, seed, 
     """Squeezes only at multiples of 45 deg: the plan orients every start in the 2Phase
     map, uses only those angles, is never shorter than the unrestricted Goldberg plan
     (which is shortest over all angles), and its clearance passes the brute-force test."""
-    from pff_ros.core.goldberg import apply_plan, plan_orienting_on
+    from pff_ros.core.analysis.goldberg import apply_plan, plan_orienting_on
 
     try:
         plan = plan_orienting_on(func, GRID)
@@ -271,7 +271,7 @@ def test_plans_on_a_devices_angles_orient_and_keep_their_clearance(model, seed, 
 def test_too_few_angles_name_the_smallest_set():
     """Two stable orientations per half turn and squeezes only at 0 and 90 deg: the two
     orientations swap places for ever (checked by hand on the squeeze function)."""
-    from pff_ros.core.goldberg import plan_orienting_on
+    from pff_ros.core.analysis.goldberg import plan_orienting_on
 
     part = Part(random_star(16, 0.3e-3, 1.4e-3, 102))
     period, _ = symmetry_period(part)

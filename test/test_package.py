@@ -58,7 +58,7 @@ def test_ament_index_and_executables(colcon_install):
     env, site = installed_env(colcon_install)
     code = (
         "from ament_index_python.packages import get_package_prefix, get_package_share_directory;"
-        "import pff_ros, pff_ros.core.library as lib;"
+        "import pff_ros, pff_ros.core.geometry.library as lib;"
         "print(get_package_prefix('pff_ros'));print(get_package_share_directory('pff_ros'));"
         "print(pff_ros.__file__);print(lib.config_dir())"
     )

@@ -7,7 +7,7 @@ import pytest
 from shapely.geometry import Polygon
 from shapes import random_polygon, regular_polygon
 
-from pff_ros.core.part import Part
+from pff_ros.core.geometry.part import Part
 
 
 def test_rectangle_mass_properties_match_closed_form():

@@ -7,12 +7,12 @@ import math
 import numpy as np
 import pytest
 
-from pff_ros.core import execution
 from pff_ros.core.devices import load_device
-from pff_ros.core.execution import ExecutionMonitor, RestartPolicy, execute, realised_fields
-from pff_ros.core.library import load_part
-from pff_ros.core.planner import PlanningError, PlanOptions, plan
-from pff_ros.core.strategy import Prediction, Strategy, nearest_prediction
+from pff_ros.core.geometry.library import load_part
+from pff_ros.core.planning.planner import PlanningError, PlanOptions, plan
+from pff_ros.core.run import execution
+from pff_ros.core.run.execution import ExecutionMonitor, RestartPolicy, execute, realised_fields
+from pff_ros.core.run.strategy import Prediction, Strategy, nearest_prediction
 
 DEVICE = "m_chip_gen1"
 

@@ -7,15 +7,15 @@ import numpy as np
 import pytest
 from shapes import comet, random_polygon
 
-from pff_ros.core.dynamics import simulate
-from pff_ros.core.equilibria import pivot_point
-from pff_ros.core.execution import IDEAL_WORKSPACE, execute
-from pff_ros.core.families import ufo_equilibria
-from pff_ros.core.library import library_part
-from pff_ros.core.part import Part
-from pff_ros.core.planner import PlanningError, PlanOptions, plan
-from pff_ros.core.strategy import Step, Strategy
-from pff_ros.core.verification import verify
+from pff_ros.core.analysis.equilibria import pivot_point
+from pff_ros.core.geometry.library import library_part
+from pff_ros.core.geometry.part import Part
+from pff_ros.core.physics.dynamics import simulate
+from pff_ros.core.planning.families import ufo_equilibria
+from pff_ros.core.planning.planner import PlanningError, PlanOptions, plan
+from pff_ros.core.run.execution import IDEAL_WORKSPACE, execute
+from pff_ros.core.run.strategy import Step, Strategy
+from pff_ros.core.run.verification import verify
 
 
 def check_unique(result, trials=200, seed=11):
@@ -110,8 +110,8 @@ def test_universal_feeder_orienter_equilibria():
 def test_morph_variant_reaches_the_same_pose():
     part = library_part("l_shape")
     from pff_ros.core.devices import load_device
-    from pff_ros.core.families import radial_family
-    from pff_ros.core.plan_context import DeviceContext
+    from pff_ros.core.planning.families import radial_family
+    from pff_ros.core.planning.plan_context import DeviceContext
 
     ctx = DeviceContext(load_device("ideal"))
     static = radial_family(part, ctx)
@@ -157,7 +157,7 @@ def test_binary_array_squeezes_only_at_the_angles_it_commands(tmp_path):
     """A part whose Goldberg plan needs a diagonal squeeze on microcilia (binary, four
     directions): the squeeze family plans on 0/45/90/135 deg, says the diagonal is
     realised with a field error, and the verification on the realised grid holds."""
-    from pff_ros.core.library import random_star
+    from pff_ros.core.geometry.library import random_star
 
     pts = np.asarray(random_star(16, 0.3e-3, 1.4e-3, 102)[0]) * 3.0
     part = Part([pts], name="star102x3")
@@ -176,8 +176,8 @@ def test_binary_array_squeezes_only_at_the_angles_it_commands(tmp_path):
 
 
 def test_the_registry_is_the_one_list_of_families_and_what_auto_does_with_them():
-    from pff_ros.core import registry
-    from pff_ros.core.planner import FAMILIES as planner_families
+    from pff_ros.core.planning import registry
+    from pff_ros.core.planning.planner import FAMILIES as planner_families
 
     assert planner_families == registry.FAMILIES
     assert "partial" in registry.REGISTRY and "partial" not in registry.FAMILIES
@@ -194,7 +194,7 @@ def test_the_registry_is_the_one_list_of_families_and_what_auto_does_with_them()
 
 @pytest.mark.slow
 def test_a_batch_plan_carries_a_verification_like_every_other_family():
-    from pff_ros.core.verification import BatchVerification
+    from pff_ros.core.run.verification import BatchVerification
 
     r = plan(library_part("chip_4x2mm"), device="microcilia", family="batch")
     ver = r.verification
@@ -209,7 +209,7 @@ def test_a_batch_plan_carries_a_verification_like_every_other_family():
 
 def test_a_batch_on_a_device_without_per_pixel_control_is_refused_before_any_planning(
         monkeypatch):
-    from pff_ros.core import planner
+    from pff_ros.core.planning import planner
 
     def never(*args, **kwargs):
         raise AssertionError("the single-part strategy was planned")

@@ -9,13 +9,13 @@ import numpy as np
 import pytest
 from runpff import pff
 
+from pff_ros.core.analysis.equilibria import squeeze_analysis
 from pff_ros.core.devices import load_device
-from pff_ros.core.equilibria import squeeze_analysis
-from pff_ros.core.library import library_part
-from pff_ros.core.partial import vocabulary_equilibria
-from pff_ros.core.plan_context import DeviceContext
-from pff_ros.core.planner import PlanOptions, plan
-from pff_ros.core.strategy import pose_errors
+from pff_ros.core.geometry.library import library_part
+from pff_ros.core.planning.partial import vocabulary_equilibria
+from pff_ros.core.planning.plan_context import DeviceContext
+from pff_ros.core.planning.planner import PlanOptions, plan
+from pff_ros.core.run.strategy import pose_errors
 
 
 def _stable_orientations(part, line_angle):
@@ -64,7 +64,7 @@ def test_plate_strategy_is_verified_and_rests_on_the_squeeze_equilibria(name):
 
 
 def test_a_two_fold_part_gets_a_unique_orientation_on_the_plate(monkeypatch):
-    from pff_ros.core import grammar
+    from pff_ros.core.planning import grammar
 
     # a table another test built in this process would come from the cache, not report
     monkeypatch.setattr(grammar, "_TABLES", {})
@@ -109,7 +109,7 @@ def test_plate_strategy_over_dds(part, parts):
     predicted line in a predicted orientation, and no two ever overlap."""
     from std_msgs.msg import Float32MultiArray
 
-    from pff_ros.core.contact import max_overlap_fraction
+    from pff_ros.core.physics.contact import max_overlap_fraction
     from pff_ros.nodes.bringup import Bringup
     from pff_ros.nodes.common import STREAM_QOS
 
@@ -138,7 +138,7 @@ def test_plate_strategy_over_dds(part, parts):
     # the prediction is a lone part's: a nut pressed against a neighbour on the line may
     # be held turned (the array node keeps the contact engine's 0.2 characteristic-time
     # tick, as the planner's contact runs do; coarser ticks rattled them straight)
-    from pff_ros.core.contact import touching_pairs
+    from pff_ros.core.physics.contact import touching_pairs
 
     held = {i for pair in touching_pairs([strategy.part] * parts, final,
                                          0.06 * strategy.part.mass.radius) for i in pair}

@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 
 from pff_ros.core.devices import load_device
-from pff_ros.core.families import squeeze_family
-from pff_ros.core.library import load_part
-from pff_ros.core.part import Part
-from pff_ros.core.plan_context import DeviceContext, PlanOptions
-from pff_ros.core.push_plans import push_family
+from pff_ros.core.geometry.library import load_part
+from pff_ros.core.geometry.part import Part
+from pff_ros.core.planning.families import squeeze_family
+from pff_ros.core.planning.plan_context import DeviceContext, PlanOptions
+from pff_ros.core.planning.push_plans import push_family
 
 pytestmark = pytest.mark.slow
 

@@ -10,17 +10,18 @@ import numpy as np
 import pytest
 from shapes import regular_polygon
 
-from pff_ros.core.contact import TICK_TAUS, ContactWorld, run_independent
+from pff_ros.core.analysis.equilibria import squeeze_analysis
 from pff_ros.core.devices import load_device, parse_device
-from pff_ros.core.dynamics import characteristic_time
-from pff_ros.core.equilibria import squeeze_analysis
-from pff_ros.core.fields import Constant
-from pff_ros.core.grid import GridField
-from pff_ros.core.library import load_part
-from pff_ros.core.part import Part
-from pff_ros.core.plan_context import DeviceContext, PlanningError
-from pff_ros.core.planner import plan
-from pff_ros.core.push_plans import (
+from pff_ros.core.fields.fields import Constant
+from pff_ros.core.fields.grid import GridField
+from pff_ros.core.geometry.library import load_part
+from pff_ros.core.geometry.part import Part
+from pff_ros.core.physics.contact import TICK_TAUS, ContactWorld, run_independent
+from pff_ros.core.physics.dynamics import characteristic_time
+from pff_ros.core.physics.pushing import push_function
+from pff_ros.core.planning.plan_context import DeviceContext, PlanningError
+from pff_ros.core.planning.planner import plan
+from pff_ros.core.planning.push_plans import (
     Operator,
     centrally_symmetric_hull,
     plan_operators,
@@ -29,8 +30,7 @@ from pff_ros.core.push_plans import (
     search_pushes,
     wall_ahead,
 )
-from pff_ros.core.pushing import push_function
-from pff_ros.core.verification import verify
+from pff_ros.core.run.verification import verify
 
 TWO_PI = 2 * math.pi
 

@@ -14,7 +14,7 @@ def test_three_nodes_bring_an_asymmetric_part_to_its_one_pose_over_dds():
     """Issue 24 over ROS: planner, field compiler and simulated array (contacts with the
     rim) on microcilia; the part starts at a seeded random pose and ends at the single
     predicted pose."""
-    from pff_ros.core.strategy import pose_errors
+    from pff_ros.core.run.strategy import pose_errors
     from pff_ros.nodes.bringup import Bringup
 
     # bringup's default 5x: at 40x the pipeline's latency (a tick is 0.4 s of simulated

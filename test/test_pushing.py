@@ -8,13 +8,13 @@ import pytest
 import shapely
 from shapes import regular_polygon
 
-from pff_ros.core.contact import TICK_TAUS, ContactWorld
 from pff_ros.core.devices import load_device
-from pff_ros.core.dynamics import characteristic_time
-from pff_ros.core.fields import Constant
-from pff_ros.core.library import load_part, random_star
-from pff_ros.core.part import Part
-from pff_ros.core.pushing import push_function
+from pff_ros.core.fields.fields import Constant
+from pff_ros.core.geometry.library import load_part, random_star
+from pff_ros.core.geometry.part import Part
+from pff_ros.core.physics.contact import TICK_TAUS, ContactWorld
+from pff_ros.core.physics.dynamics import characteristic_time
+from pff_ros.core.physics.pushing import push_function
 
 
 def wrap(a):

@@ -6,12 +6,12 @@ import numpy as np
 import pytest
 from shapely.geometry import Point
 
-from pff_ros.core.analysis import analyse, connector_angles
-from pff_ros.core.dynamics import simulate
-from pff_ros.core.fields import Constant, Elliptic, Radial, Scaled, Skewed, Squeeze, Sum
-from pff_ros.core.library import library_part
-from pff_ros.core.planner import PlanOptions, plan
-from pff_ros.core.robustness import (
+from pff_ros.core.analysis.analysis import analyse, connector_angles
+from pff_ros.core.fields.fields import Constant, Elliptic, Radial, Scaled, Skewed, Squeeze, Sum
+from pff_ros.core.geometry.library import library_part
+from pff_ros.core.physics.dynamics import simulate
+from pff_ros.core.planning.planner import PlanOptions, plan
+from pff_ros.core.run.robustness import (
     RotatedField,
     Uncertainty,
     harden,

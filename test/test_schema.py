@@ -9,10 +9,10 @@ from pathlib import Path
 import jsonschema
 import pytest
 
-from pff_ros.core.fields import Field
-from pff_ros.core.library import load_part
-from pff_ros.core.planner import PlanOptions, plan
-from pff_ros.core.strategy import Strategy
+from pff_ros.core.fields.fields import Field
+from pff_ros.core.geometry.library import load_part
+from pff_ros.core.planning.planner import PlanOptions, plan
+from pff_ros.core.run.strategy import Strategy
 
 DOCS = Path(__file__).resolve().parents[1] / "msg_docs"
 SCHEMA = json.loads((DOCS / "strategy.schema.json").read_text())
@@ -71,18 +71,18 @@ def test_part_files_are_checked_against_the_part_definition(tmp_path):
 
 
 def test_the_schema_bounds_are_the_ones_the_code_enforces():
-    from pff_ros.core.strategy import MAX_STEP_DURATION, MAX_STEPS
+    from pff_ros.core.run.strategy import MAX_STEP_DURATION, MAX_STEPS
 
     assert SCHEMA["properties"]["steps"]["maxItems"] == MAX_STEPS
     assert SCHEMA["$defs"]["step"]["properties"]["duration"]["maximum"] == MAX_STEP_DURATION
-    # every field type pff_ros.core.fields and .layouts name (their classes are what a
+    # every field type pff_ros.core.fields.fields and .layouts name (their classes are what a
     # strategy holds; abstract helpers name none), and no other, is in the schema
-    import pff_ros.core.layouts  # noqa: F401 - its classes must be subclasses by now
+    import pff_ros.core.fields.layouts  # noqa: F401 - its classes must be subclasses by now
 
     def leaves(cls):
         return {c for sub in cls.__subclasses__() for c in {sub} | leaves(sub)}
 
-    modules = ("pff_ros.core.fields", "pff_ros.core.layouts")
+    modules = ("pff_ros.core.fields.fields", "pff_ros.core.fields.layouts")
     names = {c.type_name for c in leaves(Field)
              if c.__module__ in modules and "type_name" in vars(c)}
     assert set(SCHEMA["$defs"]["field"]["properties"]["type"]["enum"]) == names

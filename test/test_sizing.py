@@ -14,17 +14,17 @@ import math
 import numpy as np
 import pytest
 
+from pff_ros.core.analysis.equilibria import squeeze_analysis, symmetry_period
+from pff_ros.core.analysis.goldberg import ClearanceError, plan_orienting
 from pff_ros.core.devices import Workspace
-from pff_ros.core.durations import served_clusters
-from pff_ros.core.dynamics import DEFAULT_SETTLE, PLANNING_SETTLE, Dynamics, simulate
-from pff_ros.core.equilibria import squeeze_analysis, symmetry_period
-from pff_ros.core.families import orienting_plan
-from pff_ros.core.fields import Squeeze
-from pff_ros.core.goldberg import ClearanceError, plan_orienting
-from pff_ros.core.library import load_part
-from pff_ros.core.part import Part
-from pff_ros.core.plan_context import PlanningError, PlanOptions
-from pff_ros.core.planner import plan
+from pff_ros.core.fields.fields import Squeeze
+from pff_ros.core.geometry.library import load_part
+from pff_ros.core.geometry.part import Part
+from pff_ros.core.physics.dynamics import DEFAULT_SETTLE, PLANNING_SETTLE, Dynamics, simulate
+from pff_ros.core.planning.durations import served_clusters
+from pff_ros.core.planning.families import orienting_plan
+from pff_ros.core.planning.plan_context import PlanningError, PlanOptions
+from pff_ros.core.planning.planner import plan
 
 #: A perturbed pentagon: its shortest field plan (2 squeezes) keeps 0.24 deg; one more
 #: squeeze keeps 11.4 deg.

@@ -6,8 +6,8 @@ from PIL import Image
 
 from pff_ros import viz
 from pff_ros.core.devices import load_device
-from pff_ros.core.part import Part
-from pff_ros.core.sorting import fig1_sorter, plan_sorting, sorting_stages
+from pff_ros.core.geometry.part import Part
+from pff_ros.core.planning.sorting import fig1_sorter, plan_sorting, sorting_stages
 
 
 def squares():
@@ -33,7 +33,7 @@ def test_fig1_sorts_small_and_large_squares_from_random_starts():
     check = plan_sorting(
         [small, large], regions, plan.sequence, ws, max_length=1, starts=1, seed=99
     )
-    from pff_ros.core.dynamics import ANALYSIS_SETTLE, simulate
+    from pff_ros.core.physics.dynamics import ANALYSIS_SETTLE, simulate
 
     rng = np.random.default_rng(7)
     for part, region in zip((small, large), regions):
@@ -93,7 +93,7 @@ def test_sorting_picture_puts_the_parts_on_their_sides(tmp_path):
 
 
 def test_contacts_are_detected():
-    from pff_ros.core.contact import touching_pairs
+    from pff_ros.core.physics.contact import touching_pairs
 
     small, large = squares()
     poses = [[0, 0, 0], [1.6e-3, 0, 0.3], [6e-3, 0, 0]]

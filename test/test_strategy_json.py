@@ -7,10 +7,10 @@ import math
 import numpy as np
 import pytest
 
-from pff_ros.core.dynamics import Dynamics
-from pff_ros.core.execution import execute
-from pff_ros.core.fields import Radial, Squeeze
-from pff_ros.core.strategy import Prediction, Step, Strategy, pose_errors
+from pff_ros.core.fields.fields import Radial, Squeeze
+from pff_ros.core.physics.dynamics import Dynamics
+from pff_ros.core.run.execution import execute
+from pff_ros.core.run.strategy import Prediction, Step, Strategy, pose_errors
 
 
 def sample_strategy(part):
@@ -105,7 +105,7 @@ def test_execute_and_pose_errors_up_to_symmetry(square):
 
 
 def test_the_typed_report_reads_what_the_planner_wrote():
-    from pff_ros.core.strategy import PlanReport
+    from pff_ros.core.run.strategy import PlanReport
 
     meta = {"notes": ["a", "b"], "clearance": {"min": 0.05, "steps": [0.05, 3.14]},
             "step_orientations": [[0.1, 3.2], [0.1]], "durations": {"sample": 2000},

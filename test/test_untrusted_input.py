@@ -8,12 +8,12 @@ import random
 
 import pytest
 
-from pff_ros.core import execution
-from pff_ros.core.compiler import NotRealisableError
 from pff_ros.core.devices import load_device
-from pff_ros.core.library import load_part
-from pff_ros.core.planner import PlanOptions, plan
-from pff_ros.core.strategy import MAX_STEP_DURATION, MAX_STEPS, Strategy
+from pff_ros.core.devices.compiler import NotRealisableError
+from pff_ros.core.geometry.library import load_part
+from pff_ros.core.planning.planner import PlanOptions, plan
+from pff_ros.core.run import execution
+from pff_ros.core.run.strategy import MAX_STEP_DURATION, MAX_STEPS, Strategy
 
 #: replacement values: wrong types, huge and tiny numbers, empty and nested containers
 BAD_VALUES = [

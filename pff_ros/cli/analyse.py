@@ -21,7 +21,7 @@ def add_parser(sub):
 
 
 def run(args):
-    from ..core.analysis import analyse
+    from ..core.analysis.analysis import analyse
     from ..core.devices import load_device
 
     dev = load_device(args.device or DEFAULT_DEVICE)

@@ -35,8 +35,9 @@ def add_parser(sub):
 
 
 def run(args):
-    from ..core.batch import plan_batch, run_batch
-    from ..core.planner import PlanOptions, plan_for_cells
+    from ..core.planning.batch import plan_batch
+    from ..core.planning.planner import PlanOptions, plan_for_cells
+    from ..core.run.batches import run_batch
 
     part, device = part_and_device(args)
     bar = Progress("batch: planning and measuring the capacity", not args.json)
@@ -96,7 +97,7 @@ def run(args):
 
 
 def _batch_pictures(args, strategy, bp, out, ws):
-    from ..core.fields import field_label
+    from ..core.fields.fields import field_label
 
     written = []
     extent = (ws.xmin, ws.ymin, ws.xmax, ws.ymax)

@@ -36,8 +36,8 @@ def add_parser(sub):
 def run(args):
     from tqdm import tqdm
 
-    from ..core.catalogue import RESULTS, catalogue_entries, finished, run_catalogue, summary
-    from ..core.distributed import work_executor
+    from ..core.scale.catalogue import RESULTS, catalogue_entries, finished, run_catalogue, summary
+    from ..core.scale.distributed import work_executor
 
     entries = catalogue_entries(args.parts)
     device = args.device

@@ -8,7 +8,7 @@ import math
 
 from ..argtypes import COUNT
 from ..core.devices import DEFAULT_DEVICE
-from ..core.library import load_part
+from ..core.geometry.library import load_part
 
 #: A part larger than this (m) is taken for one given in millimetres.
 MAX_PART_SIZE = 1.0
@@ -24,8 +24,8 @@ def emit(args, obj, text):
 def load_strategy(path):
     """A strategy file, refused in one line when its part cannot fit its device (a part
     in millimetres where metres are expected)."""
-    from ..core.execution import strategy_workspace
-    from ..core.strategy import Strategy
+    from ..core.run.execution import strategy_workspace
+    from ..core.run.strategy import Strategy
 
     try:
         with open(path, encoding="utf-8") as fh:
@@ -54,8 +54,8 @@ def load_sized_part(spec):
 def parse_field(spec):
     """A field from JSON text, a JSON file, or a shorthand: squeeze[:DEG], skewed[:DEG],
     radial, coarse_radial, linear_radial, elliptic (centred at the origin, unit strength)."""
-    from ..core.field_json import field_from_json
-    from ..core.fields import (
+    from ..core.fields.field_json import field_from_json
+    from ..core.fields.fields import (
         CoarseRadial,
         Elliptic,
         LinearRadial,
@@ -101,8 +101,8 @@ def run_strategy(args, progress=None):
     """The strategy file ``args.strategy`` run from ``args.starts`` seeded starts (a
     batch strategy: that many parts dropped at once): ``(strategy, starts, final,
     trajectories, realised fields, workspace)``."""
-    from ..core.execution import strategy_workspace
-    from ..core.samples import run_sample
+    from ..core.run.execution import strategy_workspace
+    from ..core.run.samples import run_sample
 
     strategy = load_strategy(args.strategy)
     run = run_sample(strategy, args.starts, args.seed, progress)

@@ -27,8 +27,8 @@ def add_parser(sub):
 
 
 def run(args):
-    from ..core.compiler import compile_field
     from ..core.devices import load_device
+    from ..core.devices.compiler import compile_field
 
     device = load_device(args.device)
     field = parse_field(args.field)

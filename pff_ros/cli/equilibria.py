@@ -34,7 +34,11 @@ def add_parser(sub):
 
 
 def run(args):
-    from ..core.equilibria import elliptic_equilibria, radial_squeeze_equilibria, squeeze_analysis
+    from ..core.analysis.equilibria import (
+        elliptic_equilibria,
+        radial_squeeze_equilibria,
+        squeeze_analysis,
+    )
 
     part = load_sized_part(args.part)
     a = args.angle_rad if args.angle_rad is not None else math.radians(args.angle)

@@ -30,8 +30,9 @@ def add_parser(sub):
 
 
 def run(args):
-    from ..core.batch import plan_feeder, run_feeder
-    from ..core.planner import PlanOptions
+    from ..core.planning.batch import plan_feeder
+    from ..core.planning.planner import PlanOptions
+    from ..core.run.batches import run_feeder
 
     part, device = part_and_device(args)
     fp = plan_feeder(part, device, PlanOptions(seed=args.seed))

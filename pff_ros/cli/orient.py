@@ -37,7 +37,7 @@ def run(args):
 
     import scipy.spatial  # noqa: F401 - loaded once here, not inside the first part's time
 
-    from ..core.orienting import orient
+    from ..core.analysis.orienting import orient
 
     results = []
     for spec in args.parts:

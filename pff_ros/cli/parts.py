@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from ..core.library import load_part, part_library
+from ..core.geometry.library import load_part, part_library
 from .common import emit
 
 

@@ -7,7 +7,7 @@ import math
 
 from ..argtypes import CLEARANCE, SEED, TRIALS
 from ..core.devices import DEFAULT_DEVICE
-from ..core.library import default_part_name, load_part
+from ..core.geometry.library import default_part_name, load_part
 from ..progress import Progress
 
 
@@ -53,7 +53,7 @@ def add_parser(sub):
 
 def run(args):
     from ..core.devices import load_device
-    from ..core.planner import PlanOptions, plan
+    from ..core.planning.planner import PlanOptions, plan
 
     part = load_part(args.part or default_part_name())
     device = load_device(args.device)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..argtypes import FINITE, SEED, STARTS
-from ..core.library import default_part_name, load_part
+from ..core.geometry.library import default_part_name, load_part
 from .common import emit, parse_field, run_strategy
 
 
@@ -51,8 +51,8 @@ def run(args):
         names = [args.part] if args.part else ["s_part_10", "s_part_5", "s_part_1"]
         viz.plot_potential_moment([load_part(n) for n in names], out)
     elif kind == "command":
-        from ..core.compiler import compile_field
         from ..core.devices import DEFAULT_DEVICE, load_device
+        from ..core.devices.compiler import compile_field
 
         dev = load_device(args.device or DEFAULT_DEVICE)
         viz.plot_command_map(
@@ -62,8 +62,8 @@ def run(args):
         return _plot_run(args, out)
     elif kind == "vocabulary":
         from ..core.devices import load_device
-        from ..core.partial import vocabulary_equilibria
-        from ..core.plan_context import DeviceContext
+        from ..core.planning.partial import vocabulary_equilibria
+        from ..core.planning.plan_context import DeviceContext
 
         dev = load_device(args.device or "vibratory_plate")
         part = load_part(args.part or "plate_trapezoid")
@@ -72,7 +72,7 @@ def run(args):
         viz.plot_vocabulary(part, dev, nodes, out)
     elif kind == "sorting":
         from ..core.devices import load_device
-        from ..core.sorting import fig1_sorter, plan_sorting, sorting_stages
+        from ..core.planning.sorting import fig1_sorter, plan_sorting, sorting_stages
 
         ws = load_device("ideal").workspace
         small, large = load_part(args.part or "chip_1x1mm"), load_part(args.part2 or "die_3x3mm")
@@ -92,7 +92,7 @@ def run(args):
 
 
 def _plot_run(args, out):
-    from ..core.fields import field_label
+    from ..core.fields.fields import field_label
     from ..viz import free_line_of, plot_run
 
     if not args.strategy:

@@ -32,7 +32,7 @@ def add_parser(sub):
 
 
 def run(args):
-    from ..core.robustness import Uncertainty, monte_carlo
+    from ..core.run.robustness import Uncertainty, monte_carlo
 
     strategy = load_strategy(args.strategy)
     unc = Uncertainty(
@@ -43,7 +43,7 @@ def run(args):
         stuck_fraction=args.stuck_fraction,
         command_loss=args.command_loss,
     )
-    from ..core.distributed import work_executor
+    from ..core.scale.distributed import work_executor
 
     bar = Progress("monte carlo", not args.json)
     with work_executor(args.jobs, args.scheduler) as executor:

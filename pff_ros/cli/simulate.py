@@ -19,13 +19,13 @@ def add_parser(sub):
 
 
 def run(args):
-    from ..core.execution import execute, run_report
+    from ..core.run.execution import execute, run_report
 
     strategy = load_strategy(args.strategy)
     if not args.start:
         raise ValueError("give at least one --start x y theta")
     starts = np.array(args.start, dtype=float)  # finite: argparse checked each value
-    from ..core.execution import strategy_workspace
+    from ..core.run.execution import strategy_workspace
 
     ws = strategy_workspace(strategy)
     inside = ws.contains(strategy.part.centroid_world(starts))

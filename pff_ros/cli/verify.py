@@ -21,7 +21,7 @@ def add_parser(sub):
 
 
 def run(args):
-    from ..core.verification import verify
+    from ..core.run.verification import verify
 
     strategy = load_strategy(args.strategy)
     bar = Progress("verify", not args.json)

@@ -7,19 +7,19 @@ the part library), jsonschema (strategy and part files), pymunk (contact between
 and with walls: batches, pushes) and, only for ``catalogue`` and distributed Monte Carlo,
 Dask.  Never rclpy or matplotlib.
 
-Where things are (see the README's table for every module):
+Where things are: one subpackage per layer, each importing only from the layers above
+it in this list (a lint test keeps it so):
 
-- geometry of parts: :mod:`.part`, :mod:`.integrals`, :mod:`.library`
-- fields: :mod:`.fields`, :mod:`.grid` (actuator grids), :mod:`.layouts` (tiled and
-  zoned), :mod:`.nodal` (the plate), :mod:`.duty` (duty cycles), :mod:`.field_json`
-- physics: :mod:`.dynamics` (free parts), :mod:`.contact` (pymunk), :mod:`.pushing`
-- analysis: :mod:`.equilibria`, :mod:`.analysis`, :mod:`.goldberg`, :mod:`.orienting`
-- devices: :mod:`.devices` (types), :mod:`.compiler` (entry points, wire layout)
-- planning: :mod:`.planner`, :mod:`.registry`, :mod:`.plan_context`, :mod:`.families`,
-  :mod:`.push_plans`, :mod:`.partial`, :mod:`.grammar`, :mod:`.durations`
-- running: :mod:`.execution`, :mod:`.run_control`, :mod:`.verification`,
-  :mod:`.robustness`, :mod:`.sorting`, :mod:`.samples` (runs for pictures)
-- many parts and machines: :mod:`.batch`, :mod:`.catalogue`, :mod:`.distributed`
+- :mod:`.formats`: files anyone could have written (schema, JSON paths, resources)
+- :mod:`.geometry`: parts, exact integrals, the part library, workspaces and fences
+- :mod:`.fields`: fields and lifted forces, actuator grids, layouts, nodal lines, JSON
+- :mod:`.physics`: free-part dynamics, contacts (pymunk), push functions
+- :mod:`.analysis`: equilibria, turn and squeeze functions, guarantees, Goldberg
+- :mod:`.devices`: device types, the field compiler's entry points, duty cycles
+- :mod:`.run`: strategies, execution, verification, robustness, run control, batch runs
+- :mod:`.planning`: the planner, its family registry and families, durations, batch
+  and feeder planning, sorters
+- :mod:`.scale`: catalogues on Dask workers
 
 The names below are the public API, imported on first use (``from pff_ros.core import
 plan`` loads the planner, not pymunk).
@@ -38,48 +38,48 @@ import importlib
 
 #: public name -> the module that defines it
 _EXPORTS = {
-    "Part": "part",
-    "load_part": "library",
-    "Field": "fields",
-    "Constant": "fields",
-    "Squeeze": "fields",
-    "Skewed": "fields",
-    "Radial": "fields",
-    "CoarseRadial": "fields",
-    "LinearRadial": "fields",
-    "Elliptic": "fields",
-    "Nodal": "fields",
-    "Sum": "fields",
-    "Scaled": "fields",
-    "Morph": "fields",
-    "Wrench": "fields",
-    "Tiled": "layouts",
-    "Zoned": "layouts",
-    "GridField": "grid",
-    "field_from_json": "field_json",
+    "Part": "geometry.part",
+    "load_part": "geometry.library",
+    "Field": "fields.fields",
+    "Constant": "fields.fields",
+    "Squeeze": "fields.fields",
+    "Skewed": "fields.fields",
+    "Radial": "fields.fields",
+    "CoarseRadial": "fields.fields",
+    "LinearRadial": "fields.fields",
+    "Elliptic": "fields.fields",
+    "Nodal": "fields.fields",
+    "Sum": "fields.fields",
+    "Scaled": "fields.fields",
+    "Morph": "fields.fields",
+    "Wrench": "fields.fields",
+    "Tiled": "fields.layouts",
+    "Zoned": "fields.layouts",
+    "GridField": "fields.grid",
+    "field_from_json": "fields.field_json",
     "DeviceProfile": "devices",
     "IdealDevice": "devices",
     "ArrayDevice": "devices",
     "PlateDevice": "devices",
     "load_device": "devices",
-    "compile_field": "compiler",
+    "compile_field": "devices.compiler",
     "NotRealisableError": "devices",
-    "Dynamics": "dynamics",
-    "simulate": "dynamics",
-    "ContactWorld": "contact",
-    "squeeze_analysis": "equilibria",
-    "plan": "planner",
-    "PlanResult": "planner",
-    "PlanOptions": "plan_context",
-    "PlanningError": "plan_context",
-    "FAMILIES": "registry",
-    "Strategy": "strategy",
-    "Step": "strategy",
-    "Prediction": "strategy",
-    "execute": "execution",
-    "verify": "verification",
-    "plan_batch": "batch",
-    "run_batch": "batch",
+    "Dynamics": "physics.dynamics",
+    "simulate": "physics.dynamics",
+    "ContactWorld": "physics.contact",
+    "squeeze_analysis": "analysis.equilibria",
+    "plan": "planning.planner",
+    "PlanResult": "planning.planner",
+    "PlanOptions": "planning.plan_context",
+    "PlanningError": "planning.plan_context",
+    "FAMILIES": "planning.registry",
+    "Strategy": "run.strategy",
+    "Step": "run.strategy",
+    "Prediction": "run.strategy",
+    "execute": "run.execution",
+    "verify": "run.verification",
+    "plan_batch": "planning.batch",
+    "run_batch": "run.batches",
 }
 
 __all__ = sorted(_EXPORTS)

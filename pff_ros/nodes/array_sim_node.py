@@ -4,7 +4,7 @@ stand-in for the M-CHIP or microcilia driver.
 Subscribes ``array/command`` and checks it against its own device profile; simulates up
 to 200 parts (one type, or a mixed batch from ``part.names``) with the core first-order
 dynamics on the realised grid field, with contacts between parts and against the rim
-(:mod:`pff_ros.core.contact`), at ``rate_hz``; publishes ``parts/poses``
+(:mod:`pff_ros.core.physics.contact`), at ``rate_hz``; publishes ``parts/poses``
 (geometry_msgs/PoseArray), ``part/pose`` (PoseStamped, the first part) and
 ``/diagnostics`` (contacts, jams, lost parts).  Services ``~/reset`` (std_srvs/Trigger)
 and ``~/set_enabled`` (std_srvs/SetBool).  With ``publish_clock`` it publishes ``/clock``
@@ -27,10 +27,10 @@ from std_msgs.msg import Float32MultiArray
 from std_srvs.srv import SetBool, Trigger
 
 from ..argtypes import MAX_PARTS
-from ..core.compiler import realised_from_command
-from ..core.contact import ContactWorld, jams, max_overlap_fraction, random_drop
 from ..core.devices import DEFAULT_DEVICE, device_names
-from ..core.library import default_part_name
+from ..core.devices.compiler import realised_from_command
+from ..core.geometry.library import default_part_name
+from ..core.physics.contact import ContactWorld, jams, max_overlap_fraction, random_drop
 from .common import (
     DEFAULT_FRAME,
     ERROR,

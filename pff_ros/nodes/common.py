@@ -27,9 +27,9 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from std_msgs.msg import ColorRGBA, Float32MultiArray, MultiArrayDimension
 from visualization_msgs.msg import Marker, MarkerArray
 
-from ..core.compiler import command_layout, decode_command
 from ..core.devices import load_device
-from ..core.library import load_part, part_dirs
+from ..core.devices.compiler import command_layout, decode_command
+from ..core.geometry.library import load_part, part_dirs
 
 #: ``strategy``: reliable, transient-local, depth 1 - a late subscriber gets the latest.
 STRATEGY_QOS = QoSProfile(

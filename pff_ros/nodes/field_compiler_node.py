@@ -2,8 +2,8 @@
 ``strategy`` for its device and streams it as ``array/command`` at every step change and
 at ``heartbeat_hz``; ``strategy/status``, ``field/markers``, ``~/execute``, ``~/abort``
 (msg_docs/nodes.md).  Compiling, timing and the monitor's decisions live in
-:mod:`pff_ros.core.execution`, which strategy is loaded, queued or refused and the run's
-state in :mod:`pff_ros.core.run_control`; this node only moves messages and timers."""
+:mod:`pff_ros.core.run.execution`, which strategy is loaded, queued or refused and the run's
+state in :mod:`pff_ros.core.run.run_control`; this node only moves messages and timers."""
 from __future__ import annotations
 
 import json
@@ -20,11 +20,11 @@ from std_msgs.msg import Float32MultiArray, String
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 
-from ..core import execution
-from ..core.compiler import NotRealisableError
 from ..core.devices import DEFAULT_DEVICE, device_names
-from ..core.run_control import Intake, RunControl, execute_refusal
-from ..core.strategy import Strategy, strategy_id
+from ..core.devices.compiler import NotRealisableError
+from ..core.run import execution
+from ..core.run.run_control import Intake, RunControl, execute_refusal
+from ..core.run.strategy import Strategy, strategy_id
 from .common import (
     ACK_TOPIC,
     DEFAULT_FRAME,

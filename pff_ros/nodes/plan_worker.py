@@ -15,9 +15,9 @@ import sys
 import threading
 import time
 
-from ..core.distributed import local_workers
-from ..core.part import Part
-from ..core.planner import PlanningError, PlanOptions, plan
+from ..core.geometry.part import Part
+from ..core.planning.planner import PlanningError, PlanOptions, plan
+from ..core.scale.distributed import local_workers
 
 _POOL = None
 

@@ -27,11 +27,11 @@ from std_srvs.srv import Trigger
 
 from ..argtypes import MAX_TRIALS
 from ..core.devices import DEFAULT_DEVICE, device_names
-from ..core.library import default_part_name
-from ..core.part import Part
-from ..core.partial import check_goal
-from ..core.planner import FAMILIES
-from ..core.strategy import Strategy, strategy_id
+from ..core.geometry.library import default_part_name
+from ..core.geometry.part import Part
+from ..core.planning.partial import check_goal
+from ..core.planning.planner import FAMILIES
+from ..core.run.strategy import Strategy, strategy_id
 from .common import (
     ACK_TOPIC,
     OK,

@@ -17,6 +17,7 @@ Outside this package no code asks a device its ``kind`` or ``control``: it asks 
 device.
 """
 
+from ..geometry.workspace import MAX_FENCES, Workspace, fence_segments
 from .array import ArrayDevice, cell_targets, decompose, quantise, rect_fraction_positive
 from .ideal import IdealDevice
 from .loading import device_names, devices_dir, load_device, parse_device
@@ -27,11 +28,8 @@ from .profile import (
     DEFAULT_DEVICE,
     KINDS,
     MAGNITUDE_MODES,
-    MAX_FENCES,
     DeviceProfile,
     VocabularyEntry,
-    Workspace,
-    fence_segments,
 )
 from .realisation import (
     FAITHFUL_RMS,

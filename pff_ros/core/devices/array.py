@@ -21,8 +21,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..fields import Field
-from ..grid import GridField
+from ..fields.fields import Field
+from ..fields.grid import GridField
 from .profile import DeviceProfile
 from .realisation import CompiledField, NotRealisableError, describe_field
 
@@ -93,7 +93,7 @@ class ArrayDevice(DeviceProfile):
 
     def default_reference_part(self):
         """A square of about four pixels' width, the scale of parts arrays move."""
-        from ..part import Part
+        from ..geometry.part import Part
 
         half = 2.0 * float(self.pitch.max())
         return Part(
@@ -124,10 +124,10 @@ class ArrayDevice(DeviceProfile):
 
     def realised_from_command(self, command):
         """A tensor with one more leading axis than the unit shape is a duty cycle of
-        frames (a :class:`~pff_ros.core.duty.DutyCycle`)."""
+        frames (a :class:`~pff_ros.core.devices.duty.DutyCycle`)."""
         command = np.asarray(command, dtype=float)
         if command.ndim == len(self.unit_shape()[0]) + 1:
-            from ..duty import DutyCycle
+            from .duty import DutyCycle
 
             frames = [self.realised_from_command(c) for c in command]
             average = self.realised_from_command(command.mean(axis=0))
@@ -254,9 +254,9 @@ class ArrayDevice(DeviceProfile):
 
     def _compile_duty_cycle(self, field, ref, scale, scaled, unit_target, samples):
         """A field that needs finer magnitude than a binary pixel array has, as a repeating
-        sequence of ``self.duty_cycle_frames`` frames (`pff_ros.core.duty`): each
+        sequence of ``self.duty_cycle_frames`` frames (`pff_ros.core.devices.duty`): each
         actuator on for the rounded share of the frames its coefficient asks for."""
-        from ..duty import duty_cycle_from_levels, ripple
+        from .duty import duty_cycle_from_levels, ripple
 
         n = self.duty_cycle_frames
         ideal_scaled = scale * field if scale != 1.0 else field
@@ -374,7 +374,7 @@ def _cell_targets(field, device, s=None):
     """``(averages, gauss_samples or None)``: the field at the 2 x 2 Gauss points of every
     pixel, ``(rows, 2, cols, 2, 2)``, when a quadrature was needed (reused for the error
     figures)."""
-    from ..fields import CoarseRadial, Constant, Morph, Scaled, Skewed, Squeeze, Sum
+    from ..fields.fields import CoarseRadial, Constant, Morph, Scaled, Skewed, Squeeze, Sum
 
     def combine(parts, weights):
         avg = sum(w * p[0] for w, p in zip(weights, parts))

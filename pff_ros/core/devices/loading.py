@@ -18,10 +18,11 @@ from pathlib import Path
 
 import numpy as np
 
-from ..dynamics import Dynamics
-from ..field_json import field_from_json
-from ..jsonpath import load_yaml, number
-from ..resources import config_dir
+from ..fields.field_json import field_from_json
+from ..formats.jsonpath import load_yaml, number
+from ..formats.resources import config_dir
+from ..geometry.workspace import describe_length, fence_segments
+from ..physics.dynamics import Dynamics
 from .array import ArrayDevice
 from .ideal import IdealDevice
 from .plate import PlateDevice
@@ -32,8 +33,6 @@ from .profile import (
     MAGNITUDE_MODES,
     DeviceProfile,
     VocabularyEntry,
-    _length,
-    fence_segments,
 )
 
 
@@ -137,7 +136,7 @@ def _duty_frames(duty, where, binary_pixels):
     if not binary_pixels:
         raise ValueError(f"{where}: only binary pixel-controlled arrays cycle "
                          "their actuators for magnitude")
-    from ..duty import DEFAULT_FRAMES, MAX_FRAMES
+    from .duty import DEFAULT_FRAMES, MAX_FRAMES
 
     frames = duty.get("frames", DEFAULT_FRAMES)
     whole = isinstance(frames, int) and not isinstance(frames, bool)
@@ -174,7 +173,7 @@ def _array(data, geo, where, common, scale_given):
         # a part within one pixel feels one force: no field turns or centres it
         common.update(min_part_size=float(pitch.max()), scale_hint=(
             f"an array moves parts that span at least one pixel, "
-            f"{_length(float(pitch.max()))}; the parts are in metres"))
+            f"{describe_length(float(pitch.max()))}; the parts are in metres"))
     return ArrayDevice(size=pitch * [cols, rows], pitch=pitch, rows=rows, cols=cols,
                        directions=dirs, direction_names=names, **common)
 
@@ -215,7 +214,7 @@ def load_device(name_or_path, *, files=True) -> DeviceProfile:
     (``files=False``, as the nodes ask: profile names only)."""
     if isinstance(name_or_path, DeviceProfile):
         return name_or_path
-    from ..library import check_name
+    from ..geometry.library import check_name
 
     spec = check_name(str(name_or_path), "device")
     p = Path(spec)

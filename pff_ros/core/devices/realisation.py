@@ -10,7 +10,7 @@ from dataclasses import field as dc_field
 
 import numpy as np
 
-from ..fields import Field
+from ..fields.fields import Field
 
 #: Relative rms vector error (realised grid against the ideal field over the array) below
 #: which a realisation counts as faithful: the grid is the field.
@@ -60,7 +60,7 @@ class CompiledField:
     def analyse(self, part_radius, s=None):
         """The field analysis (potential, inward criterion, Lemma 4) of the realised field
         over the device area, for parts of ``part_radius``."""
-        from ..analysis import analyse
+        from ..analysis.analysis import analyse
 
         field = getattr(self.realised, "average", self.realised)  # a duty cycle: its mean
         return analyse(field, self.device.workspace, part_radius, s=s)

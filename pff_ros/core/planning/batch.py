@@ -1,0 +1,459 @@
+"""Batches of parts (§1, §2, §7 "massively parallel"): a trap array that singulates
+parts into cells, the orienting strategy realised in every cell at once, and a
+continuous feeder whose orienting strategy is laid out in space along a transport lane.
+
+Everything runs with contact physics (:mod:`.contact`): parts never pass through each
+other or through the device's rim.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+
+import numpy as np
+
+from ..devices import DeviceProfile, load_device
+from ..devices.compiler import NotRealisableError, compile_field, realise_exactly, single_command
+from ..fields.field_json import field_from_json
+from ..fields.fields import CoarseRadial, Constant, Squeeze
+from ..fields.layouts import Tiled, Zoned
+from ..geometry.part import Part
+from ..physics.dynamics import PLANNING_SETTLE, simulate
+from ..run.batches import BatchPlan, FeederPlan, TrapArray, run_drops
+from ..run.strategy import Prediction, Step, Strategy
+from .plan_context import DeviceContext, PlanningError, PlanOptions, plan_tolerances
+
+#: Room around a part in its cell: the cell is at least (1 + margin) part diameters.
+CELL_MARGIN = 0.05
+
+
+def translate_field_json(obj, offset):
+    """A field's JSON with every ``through``/``center`` point moved by ``-offset`` (m):
+    the field about the origin instead of about ``offset``."""
+    if isinstance(obj, dict):
+        out = {}
+        for k, v in obj.items():
+            if k in ("through", "center") and isinstance(v, list) and len(v) == 2:
+                out[k] = [float(v[0]) - float(offset[0]), float(v[1]) - float(offset[1])]
+            else:
+                out[k] = translate_field_json(v, offset)
+        return out
+    if isinstance(obj, list):
+        return [translate_field_json(v, offset) for v in obj]
+    return obj
+
+
+def trap_array_refusal(device: DeviceProfile):
+    """Why ``device`` cannot hold a trap array (None when it can): every cell is a sink
+    of its own, so every pixel needs a command of its own."""
+    if getattr(device, "controls_each_pixel", False):
+        return None
+    return (f"batch: a trap array needs per-pixel control; {device.name} is "
+            f"{device.controlled_as}")
+
+
+def plan_trap_array(part: Part, device: DeviceProfile, margin=CELL_MARGIN) -> TrapArray:
+    """The densest trap array for ``part`` on ``device``: square cells of whole pixels, at
+    least ``(1 + margin)`` part diameters across so a part turns freely in its cell.
+
+    Raises
+    ------
+    PlanningError
+        When the device is not a pixel-controlled array or the part does not fit a cell.
+    """
+    refusal = trap_array_refusal(device)
+    if refusal:
+        raise PlanningError(refusal)
+    need = 2.0 * part.mass.radius * (1.0 + margin)
+    k = int(math.ceil(need / float(device.pitch.max()) - 1e-9))
+    k += (
+        k % 2
+    )  # even: the cell centre is a pixel corner, so every line of the field runs along pixel edges
+    cols, rows = device.cols // k, device.rows // k
+    if rows < 1 or cols < 1:
+        raise PlanningError(
+            f"batch: {part.name} (diameter {2e3 * part.mass.radius:.2f} mm) needs cells of "
+            f"{k} pixels; "
+            f"{device.name} has {device.rows} x {device.cols}"
+        )
+    cell = device.pitch * k
+    used = np.array([cols, rows]) * cell
+    origin = device.grid_node_near(np.asarray(device.origin) + 0.5 * (device.size - used))
+    trap = Tiled(CoarseRadial((0.0, 0.0), device.force_per_area), origin, cell, (rows, cols))
+    return TrapArray(trap, k)
+
+
+def _trap_duration(part, trap: TrapArray, trap_real, device, opts):
+    """How long the trap step lasts: the shortest of ``T0 * 2^j`` (``T0`` the time to
+    cross a cell at full speed) after which one part, from starts all over the device and
+    right beside the separating lines, has its centroid within a tenth of a cell of a
+    sink; times ``1 + margin``.  The orienting steps after it were sized from anywhere,
+    so the trap only has to bring every part into a cell."""
+    rng = np.random.default_rng(opts.seed + 104729)
+    ws = device.workspace
+    starts = ws.random_starts(part, max(opts.duration_samples, 32), rng)
+    # beside the lines between cells (unstable: the slowest departures)
+    edges = trap.field.origin[0] + trap.field.cell[0] * np.arange(1, trap.field.cols)
+    if edges.size:
+        ys = ws.centre[1] + 0.3 * trap.field.cell[1] * rng.uniform(-1, 1, 2 * edges.size)
+        xs = np.repeat(edges, 2) + 0.01 * trap.field.cell[0] * np.tile([-1.0, 1.0], edges.size)
+        th = rng.uniform(0, 2 * math.pi, xs.size)
+        near = part.pose_from_centroid(np.column_stack([xs, ys]), th)
+        starts = np.vstack([starts, near[ws.contains(part.centroid_world(near))]])
+    centres = trap.centres
+    speed = device.dynamics.translational_mobility * device.force_per_area
+    t0 = float(trap.field.cell.max()) / speed
+    for j in range(8):
+        t = t0 * 2**j
+        res = simulate(
+            trap_real, part, starts, t, device.dynamics, opts.settle, stop_when_settled=False
+        )
+        c = part.centroid_world(res.final)
+        d = np.linalg.norm(c[:, None, :] - centres[None, :, :], axis=-1).min(axis=1)
+        if np.all(d <= 0.1 * float(trap.field.cell.min())):
+            return t * (1.0 + opts.duration_margin)
+    raise PlanningError(
+        f"batch: the trap field does not bring every start into a cell within {t:.0f} s"
+    )
+
+
+def _tiled(field, trap, centre):
+    """``field`` (planned about the device ``centre``) repeated in every trap cell."""
+    return Tiled(field_from_json(translate_field_json(field.to_json(), centre)),
+                 trap.field.origin, trap.field.cell, (trap.field.rows, trap.field.cols))
+
+
+def plan_batch(part: Part, device, single: Strategy, options: PlanOptions | None = None,
+               capacity=True) -> BatchPlan:
+    """Plan singulation and parallel orienting of many ``part`` on ``device``.
+
+    Parameters
+    ----------
+    part : Part
+    device : str or DeviceProfile
+    single : Strategy
+        The single-part strategy to tile, planned on the device commanding one frame per
+        field (:func:`pff_ros.core.planning.planner.plan_for_cells`).
+    options : PlanOptions, optional
+    capacity : bool or "cached"
+        Measure the singulation capacity (:func:`singulation_capacity`); ``"cached"``:
+        only when it was measured before (the ROS planner does not wait minutes).
+
+    Raises
+    ------
+    PlanningError
+        Naming what the device cannot do or why no strategy exists.
+    """
+    opts = options or PlanOptions()
+    dev = device if isinstance(device, DeviceProfile) else load_device(device)
+    trap = plan_trap_array(part, dev)
+    if single.predicted is None:
+        raise PlanningError("batch: the single-part strategy has no prediction")
+    centre = DeviceContext(dev).centre
+    tiled = [_tiled(s.field, trap, centre) for s in single.steps]
+    try:
+        fields, realised = realise_exactly(single_command(dev), [trap.field, *tiled])
+    except NotRealisableError as exc:
+        raise PlanningError(
+            f"batch: {dev.name} cannot realise the tiled strategy: {exc}"
+        ) from None
+    trap_time = _trap_duration(part, trap, realised[0], dev, opts)
+    steps = [Step(fields[0], trap_time)] + [
+        Step(f, s.duration) for f, s in zip(fields[1:], single.steps)
+    ]
+    pos_tol, ang_tol = single.predicted.position_tol, single.predicted.angle_tol
+    shift = trap.centres - centre
+    poses = np.array(
+        [p + np.array([d[0], d[1], 0.0]) for d in shift for p in single.predicted.poses]
+    )
+    predicted = Prediction(poses, single.predicted.symmetry_order, pos_tol, ang_tol)
+    notes = [
+        f"trap array: {trap.describe()}",
+        f"trap step: coarse radial field in every cell, {trap_time:.2f} s (every start, also "
+        "beside the lines between cells, reaches a cell)",
+        f"then the {single.family} strategy of {len(single.steps)} step(s) in every cell at once",
+        f"each cell ends at {single.predicted.describe()}",
+    ]
+    meta = {
+        "notes": notes,
+        "cells": trap.cells,
+        "cell_size": trap.field.cell.tolist(),
+        "cell_grid": [trap.field.rows, trap.field.cols],
+        "single_strategy_family": single.family,
+    }
+    if "clearance" in single.metadata:  # the cells' squeeze plan tolerates what it did alone
+        meta["clearance"] = single.metadata["clearance"]
+    strategy = Strategy(part, steps, dev.name, "batch", dev.dynamics, predicted, meta)
+    bp = BatchPlan(strategy, trap, single, realised, notes)
+    if capacity:
+        bp.capacity = singulation_capacity(bp, cached_only=capacity == "cached")
+    if bp.capacity is not None:
+        meta["capacity"] = bp.capacity
+        notes.insert(
+            1,
+            f"capacity {bp.capacity} parts: every one of {CAPACITY_DROPS} seeded random drops of "
+            f"{bp.capacity} ends singulated and oriented (more parts may share a cell)",
+        )
+    return bp
+
+
+#: Seeded drops of the singulation test that sets a trap array's capacity.
+CAPACITY_DROPS = 20
+#: Bumped whenever the contact model or the trap changes what a drop does.
+CAPACITY_MODEL = "batch-3"
+
+
+def _capacity_cache():
+    import os
+    from pathlib import Path
+
+    base = os.environ.get("PFF_CACHE_DIR") or os.path.join(
+        os.environ.get("XDG_CACHE_HOME", os.path.expanduser("~/.cache")), "pff_ros"
+    )
+    return Path(base) / "capacity.json"
+
+
+def _capacity_key(plan: BatchPlan, drops):
+    """Cache key: a hash of everything a capacity measurement depends on - the contact
+    model's version, the drops, the part, the strategy's steps and dynamics, and the
+    device profile's content (not only its name)."""
+    s = plan.strategy
+    try:
+        dev = load_device(s.device)
+        device = [dev.summary(), dev.dynamics.to_json(), dev.boundary, dev.force_per_area]
+    except ValueError:  # a device file that is gone: the name is all there is
+        device = s.device
+    text = json.dumps([CAPACITY_MODEL, drops, s.part.to_json(), device, s.dynamics.to_json(),
+                       [st.to_json() for st in s.steps]], sort_keys=True, default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:24]
+
+
+def _capacity_record(key, capacity, cells):
+    """A cache entry, with a checksum over its key and values."""
+    check = hashlib.sha256(f"{key}:{capacity}:{cells}".encode()).hexdigest()[:16]
+    return {"capacity": int(capacity), "cells": int(cells), "check": check}
+
+
+def _cached_capacity(cache, key, cells):
+    """The cached capacity for ``key``, or None when there is none or it is in doubt:
+    not a record of this form, a checksum that does not match (edited by hand), another
+    cell count, or a capacity outside 0..cells."""
+    rec = cache.get(key)
+    if not isinstance(rec, dict):
+        return None
+    cap = rec.get("capacity")
+    if (not isinstance(cap, int) or isinstance(cap, bool) or rec.get("cells") != cells
+            or not 0 <= cap <= cells or rec != _capacity_record(key, cap, cells)):
+        return None
+    return cap
+
+
+def singulation_capacity(plan: BatchPlan, drops=CAPACITY_DROPS, progress=None, cached_only=False):
+    """The most parts for which the whole batch strategy singulates and orients every
+    part in each of ``drops`` seeded random drops (seeds 0, 1, ...), with contacts:
+    a binary search over 1..cells, each candidate run as ``drops`` drops at once
+    (:func:`run_drops`).  The answer is cached on disk (``$PFF_CACHE_DIR`` or
+    ``~/.cache/pff_ros``), keyed by the content it depends on (:func:`_capacity_key`)
+    and checked when read (:func:`_cached_capacity`): an entry in doubt is measured
+    again.  With ``cached_only`` nothing is measured (None when not cached).
+
+    Random drops put two parts in one cell more often the fuller the array (the
+    orienting steps push a second part out of a cell into a free neighbour while there is
+    one), so the capacity is below the number of cells."""
+    key = _capacity_key(plan, drops)
+    path = _capacity_cache()
+    try:
+        cache = json.loads(path.read_text())
+    except (OSError, ValueError):
+        cache = {}
+    if not isinstance(cache, dict):
+        cache = {}
+    cached = _cached_capacity(cache, key, plan.trap.cells)
+    if cached is not None or cached_only:
+        return cached
+    lo, hi = 0, plan.trap.cells  # lo: the largest count known to pass (0 trivially)
+    checks, expected = 0, max(1.0, math.log2(plan.trap.cells + 1))
+    while lo < hi:
+        n = (lo + hi + 1) // 2
+        ok = all(o.oriented.all() for o in run_drops(plan, n, range(drops)))
+        lo, hi = (n, hi) if ok else (lo, n - 1)
+        checks += 1
+        if progress is not None:
+            progress(min(0.99, checks / expected))
+    cache[key] = _capacity_record(key, lo, plan.trap.cells)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(cache))
+    except OSError:
+        pass  # a read-only home: measured again next time
+    return lo
+
+
+# ------------------------------------------------------------------ continuous feeder
+
+
+#: Transport pushes tried, fastest first (relative to the squeeze strength).
+TRANSPORTS = (1.0, 0.5, 0.25)
+
+
+def plan_feeder(
+    part: Part, device, options: PlanOptions | None = None, transport=None
+) -> FeederPlan:
+    """Lay Goldberg's squeeze plan for ``part`` out as zones along the device's x axis.
+
+    ``transport`` is the push along the lane relative to the squeeze strength (a squeeze
+    line holds the part against the push's normal component).  By default the fastest
+    of ``TRANSPORTS`` whose outlet orientation is unique: a part has to cross the device
+    no faster than it turns onto the line.  On a binary array a push below 1 is dithered
+    over the pixels by the compiler (the notes give the realised error).
+
+    Raises
+    ------
+    PlanningError
+        When the part has no orienting squeeze plan, the device cannot approximate the
+        layout, or no transport gives a unique outlet orientation.
+    """
+    if transport is not None:
+        return _plan_feeder(part, device, options, float(transport))
+    reasons = []
+    for tr in TRANSPORTS:
+        try:
+            return _plan_feeder(part, device, options, tr)
+        except PlanningError as exc:
+            reasons.append(f"transport {tr:g}: {exc}")
+    raise PlanningError(
+        "feed: no transport push gives one outlet orientation (" + "; ".join(reasons) + ")"
+    )
+
+
+def _outlet_orientations(part, realised, dev, inlet, transit, seed, n):
+    """``(orientations, n)``: where ``n`` parts, one at a time (no contacts) from random
+    states at the inlet, leave the lane's outlet.
+
+    Raises
+    ------
+    PlanningError
+        When some part does not reach the outlet in 1.5 transit times.
+    """
+    ws, r = dev.workspace, part.mass.radius
+    rng = np.random.default_rng(seed)
+    th = rng.uniform(0.0, 2.0 * math.pi, n)
+    ys = rng.uniform(ws.ymin + r, ws.ymax - r, n)
+    cents = np.column_stack([np.full(n, inlet), ys])
+    res = simulate(realised, part, part.pose_from_centroid(cents, th), 1.5 * transit,
+                   dev.dynamics, PLANNING_SETTLE, stop_when_settled=False, record=True)
+    outlet = []
+    for traj in res.trajectories:
+        cx = part.centroid_world(traj[:, 1:4])[:, 0]
+        hit = np.flatnonzero(cx >= ws.xmax - r)
+        if hit.size:
+            outlet.append(traj[hit[0], 3])
+    if len(outlet) < n:
+        raise PlanningError(
+            f"feed: {n - len(outlet)} of {n} parts did not reach the outlet in "
+            f"{1.5 * transit:.1f} s"
+        )
+    return outlet, n
+
+
+def _lane_lines(angles, step_deg):
+    """The plan's squeeze-line angles (rad, relative to its first) turned as a whole, in
+    steps of ``step_deg``, so that every line leans least from the lane (+x): in
+    (-pi / 2, pi / 2].
+
+    Raises
+    ------
+    PlanningError
+        When some line would lean more than 60 deg: parts are not transported along it.
+    """
+    def lean(phi):
+        return np.remainder(angles - angles[0] + phi + 0.5 * math.pi, math.pi) - 0.5 * math.pi
+
+    best = None
+    for phi in np.radians(np.arange(0.0, 180.0, step_deg)):
+        worst = np.abs(lean(phi)).max()
+        if best is None or worst < best[0]:
+            best = (worst, phi)
+    lean_max, phi = best
+    if lean_max > math.radians(60.0):
+        raise PlanningError(
+            f"feed: the plan needs a squeeze line {math.degrees(lean_max):.0f} deg from the lane; "
+            "parts cannot be transported along it"
+        )
+    return lean(phi)
+
+
+def _plan_feeder(part, device, options, transport):
+    from ..analysis.equilibria import squeeze_analysis
+    from .families import orienting_plan
+
+    opts = options or PlanOptions()
+    dev = device if isinstance(device, DeviceProfile) else load_device(device)
+    analysis = squeeze_analysis(part)
+    period, k, func, goldberg = orienting_plan(part, analysis, "feed")
+    lines = _lane_lines(np.asarray(goldberg.angles, dtype=float), dev.line_angle_step_deg)
+    ws = dev.workspace
+    m = dev.force_per_area
+    r = part.mass.radius
+    length = ws.xmax - ws.xmin
+    inlet = ws.xmin + 2.0 * r
+    edges = np.concatenate(
+        [[ws.xmin], inlet + (length - 2.0 * r) * np.arange(1, len(lines) + 1) / len(lines)]
+    )
+    edges[-1] = ws.xmax
+    centre = DeviceContext(dev).centre
+    y = float(centre[1])
+    zone_fields = []
+    for i, a in enumerate(lines):
+        x0 = edges[i]
+        zone_fields.append(
+            Squeeze(float(a), (float(x0), y), m)
+            + Constant((transport * m * math.cos(a), transport * m * math.sin(a)))
+        )
+        y += (edges[i + 1] - x0) * math.tan(a)
+        if not (ws.ymin + r <= y <= ws.ymax - r):
+            raise PlanningError(
+                "feed: the zones' squeeze lines leave the device; it is too short for the plan"
+            )
+    field = Zoned(edges, zone_fields, ws.ymin, ws.ymax)
+    exact = True
+    realised = field
+    notes = [
+        f"feeder: {len(lines)} zone(s) along +x with squeeze lines at "
+        f"{', '.join(f'{math.degrees(a):.0f}' for a in lines)} deg and a transport push of "
+        f"{transport:g} x the squeeze strength"
+    ]
+    if not dev.realises_any_field:
+        try:
+            compiled = compile_field(field, single_command(dev))
+        except NotRealisableError:
+            compiled = compile_field(field, single_command(dev), nearest=True)
+        exact = compiled.exact
+        realised = compiled.realised
+        if not exact:
+            notes.append(
+                f"{dev.name} approximates the layout (realised rms error "
+                f"{compiled.errors.get('relative_rms', float('nan')):.2f} of full force)"
+            )
+    speed = dev.dynamics.translational_mobility * transport * m
+    transit = length / speed
+    _, ang_tol = plan_tolerances(part, opts)
+    outlet, n = _outlet_orientations(part, realised, dev, inlet, transit, opts.seed + 7,
+                                     max(24, opts.duration_samples))
+    period = 2.0 * math.pi / k
+    ref = float(np.remainder(outlet[0], period))
+    spread = np.abs(np.remainder(np.asarray(outlet) - ref + 0.5 * period, period) - 0.5 * period)
+    if spread.max() > 2.0 * ang_tol:
+        raise PlanningError(
+            f"feed: parts leave the outlet in more than one orientation (spread "
+            f"{math.degrees(spread.max()):.1f} deg)"
+        )
+    notes.append(
+        f"outlet orientation {math.degrees(ref):.1f} deg modulo {math.degrees(period):.0f} "
+        "deg from "
+        f"{n} single-part runs; transit about {transit:.1f} s"
+    )
+    return FeederPlan(part, dev, field, realised, ref, k, 2.0 * ang_tol, exact, transit, notes)
+

@@ -1,0 +1,396 @@
+"""Running batches of parts with contacts (§1, §7 "massively parallel"): seeded drops on
+a trap array, each part's outcome (singulated and oriented, jammed, left between cells),
+and a continuous stream of parts through a feeder lane.  What the runs need of the plans
+(:class:`BatchPlan`, :class:`FeederPlan`) is here; how they are made is in
+:mod:`pff_ros.core.planning.batch`."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from dataclasses import field as dc_field
+
+import numpy as np
+
+from ..devices import ArrayDevice, DeviceProfile, load_device
+from ..devices.compiler import NotRealisableError, realise_exactly, single_command
+from ..fields.layouts import Tiled, Zoned
+from ..geometry.part import Part
+from ..geometry.workspace import Workspace
+from ..physics.contact import ContactWorld, advance_together, random_drop, tick_count
+from ..physics.dynamics import characteristic_time
+from .strategy import Strategy
+
+
+@dataclass
+class TrapArray:
+    """Cells of whole pixels tiling the device, each a sink (a coarse radial field about
+    its centre, Claim 1) that holds one part; between two cells the fields point apart,
+    a separating line no part rests on.
+
+    Attributes
+    ----------
+    field : Tiled
+    cell_pixels : int
+        Pixels per cell side.
+    """
+
+    field: Tiled
+    cell_pixels: int
+
+    @property
+    def cells(self):
+        return self.field.rows * self.field.cols
+
+    @property
+    def centres(self):
+        return self.field.centres()
+
+    def describe(self):
+        sx, sy = self.field.cell * 1e3
+        return (
+            f"{self.cells} cells ({self.field.rows} x {self.field.cols} of {sx:.3g} mm x "
+            f"{sy:.3g} mm, "
+            f"{self.cell_pixels} x {self.cell_pixels} pixels)"
+        )
+
+
+@dataclass
+class BatchPlan:
+    """A batch strategy and what it was made of.
+
+    Attributes
+    ----------
+    strategy : Strategy
+        ``family: batch``: the trap step, then every step of the single-part strategy
+        tiled over the cells; ``predicted.poses`` lists one pose per cell.
+    trap : TrapArray
+    single : Strategy
+        The single-part orienting strategy realised in each cell.
+    realised : list of Field
+        What the device produces for each step.
+    """
+
+    strategy: Strategy
+    trap: TrapArray
+    single: Strategy
+    realised: list
+    notes: list = dc_field(default_factory=list)
+
+    capacity: int | None = None
+
+    @property
+    def cells(self):
+        return self.trap.cells
+
+
+#: A feeder's tick (characteristic times): half a drop's.
+FEED_TICK_TAUS = 0.1
+
+
+def batch_plan_from_strategy(strategy: Strategy, device=None) -> BatchPlan:
+    """The :class:`BatchPlan` of a ``family: batch`` strategy read back from JSON (its
+    first step is the trap array; the capacity is not re-measured), on ``device`` (default:
+    the profile the strategy names)."""
+    if strategy.family != "batch" or not isinstance(strategy.steps[0].field, Tiled):
+        raise ValueError("not a batch strategy: its first step must be a tiled trap field")
+    dev = device if isinstance(device, DeviceProfile) else load_device(strategy.device)
+    trap_field = strategy.steps[0].field
+    k = int(round(float(trap_field.cell[0] / dev.pitch[0]))) if isinstance(dev, ArrayDevice) else 0
+    try:
+        _, realised = realise_exactly(single_command(dev), [s.field for s in strategy.steps])
+    except NotRealisableError as exc:
+        raise ValueError(f"{dev.name} cannot realise the batch strategy: {exc}") from None
+    cap = strategy.report.capacity
+    return BatchPlan(
+        strategy,
+        TrapArray(trap_field, k),
+        strategy,
+        realised,
+        list(strategy.metadata.get("notes", [])),
+        cap if isinstance(cap, int) else None,
+    )
+
+
+@dataclass
+class BatchOutcome:
+    """What a batch run did, part by part.
+
+    Attributes
+    ----------
+    starts, final : ndarray (N, 3)
+    oriented : ndarray (N,) of bool
+        Within the strategy's tolerance of one of its predicted poses.
+    cell : ndarray (N,) of int
+        Cell holding the part's centroid (-1: outside every cell).
+    jammed : ndarray (N,) of bool
+        Shares its cell with another part.
+    between : ndarray (N,) of bool
+        Neither oriented nor jammed: left between cells (or lost).
+    lost : ndarray (N,) of bool
+    max_overlap : float
+        Largest overlap over the smaller part's area during the run.
+    max_overlap_m2 : float
+    trajectories : list of list of ndarray
+        Per step, per part ``[t, x, y, theta]`` rows, when recorded.
+    """
+
+    starts: np.ndarray
+    final: np.ndarray
+    oriented: np.ndarray
+    cell: np.ndarray
+    jammed: np.ndarray
+    between: np.ndarray
+    lost: np.ndarray
+    max_overlap: float
+    max_overlap_m2: float
+    trajectories: list
+
+    @property
+    def success_fraction(self):
+        return float(self.oriented.mean()) if len(self.oriented) else 1.0
+
+    def summary(self):
+        n = len(self.oriented)
+        return (
+            f"{int(self.oriented.sum())}/{n} parts singulated and oriented, "
+            f"{int(self.jammed.sum())} jammed "
+            f"(sharing a cell), {int(self.between.sum())} left between cells or lost; largest "
+            "overlap "
+            f"{100 * self.max_overlap:.2f} % of a part"
+        )
+
+
+def check_capacity(plan: BatchPlan, n):
+    """ValueError with the capacity when ``n`` parts are more than the cells."""
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
+        raise ValueError(f"the number of parts must be a whole number >= 1, got {n!r}")
+    if n > plan.cells:
+        cap = (
+            f"capacity {plan.capacity} (singulated in every seeded drop), "
+            if plan.capacity is not None
+            else ""
+        )
+        raise ValueError(
+            f"{n} parts are more than the {plan.cells} cells of the trap array for "
+            f"{plan.strategy.part.name} "
+            f"on {plan.strategy.device}: {cap}{plan.trap.describe()}"
+        )
+
+
+def _outcome(plan, starts, world, worst, worst_m2, trajectories):
+    s = plan.strategy
+    final = world.poses
+    cents = s.part.centroid_world(final)
+    oriented = s.predicted.within(s.part, final) & ~world.lost
+    cell = plan.trap.field.cell_of(cents)
+    counts = np.bincount(cell[cell >= 0], minlength=plan.trap.cells)
+    jammed = (cell >= 0) & (counts[np.maximum(cell, 0)] > 1)
+    between = ~oriented & ~jammed
+    return BatchOutcome(
+        np.asarray(starts),
+        final,
+        oriented,
+        cell,
+        jammed,
+        between,
+        world.lost.copy(),
+        worst,
+        worst_m2,
+        trajectories,
+    )
+
+
+def run_batch(
+    plan: BatchPlan, n, seed=0, record=False, progress=None, starts=None
+) -> BatchOutcome:
+    """Drop ``n`` parts at random (non-overlapping, seeded) and run the batch strategy
+    with contacts on the fields the device realises (exactly what drop ``seed`` of
+    :func:`run_drops` does)."""
+    return run_drops(
+        plan,
+        n,
+        [seed],
+        record=record,
+        progress=progress,
+        starts=None if starts is None else [starts],
+    )[0]
+
+
+def run_drops(
+    plan: BatchPlan, n, seeds, check_every=10, record=False, progress=None, starts=None
+) -> list:
+    """Run the batch strategy for many seeded drops at once: independent worlds (one
+    pymunk space each) whose free motion is one batched integrator call per tick.  A drop
+    ends the same whichever other drops run beside it.
+
+    Returns
+    -------
+    list of BatchOutcome, one per seed (``trajectories`` per step and part when
+    ``record``).
+    """
+    check_capacity(plan, n)
+    s = plan.strategy
+    dev = load_device(s.device)
+    ws = dev.workspace
+    parts = [s.part] * n
+    seeds = list(seeds)
+    if starts is None:
+        starts = [random_drop(parts, ws, np.random.default_rng(seed)) for seed in seeds]
+    worlds = [ContactWorld(parts, st, ws, dev.boundary, s.dynamics, fences=dev.fences)
+              for st in starts]
+    worst = np.zeros(len(worlds))
+    worst_m2 = np.zeros(len(worlds))
+    trajectories = [[] for _ in worlds]
+    total, done = s.total_duration, 0.0
+    stepper = None  # one integrator for the whole run, as each world keeps its own
+    for step, real in zip(s.steps, plan.realised):
+        ticks = tick_count(step.duration, characteristic_time(real, s.part, s.dynamics))
+        h = step.duration / ticks
+        rec = (
+            [[[np.concatenate([[w.time], p])] for p in w.poses] for w in worlds]
+            if record
+            else None
+        )
+        for k in range(ticks):
+            stepper = advance_together(worlds, real, h, stepper)
+            if k % check_every == 0 or k == ticks - 1:
+                for i, w in enumerate(worlds):
+                    frac, area = w.overlap()
+                    worst[i], worst_m2[i] = max(worst[i], frac), max(worst_m2[i], area)
+            if record and (k % 2 == 0 or k == ticks - 1):
+                for i, w in enumerate(worlds):
+                    for j, p in enumerate(w.poses):
+                        rec[i][j].append(np.concatenate([[w.time], p]))
+            if progress is not None:
+                progress((done + (k + 1) * h) / total)
+        if record:
+            for i in range(len(worlds)):
+                trajectories[i].append([np.vstack(t) for t in rec[i]])
+        done += step.duration
+    return [
+        _outcome(plan, st, w, float(a), float(b), tr)
+        for st, w, a, b, tr in zip(starts, worlds, worst, worst_m2, trajectories)
+    ]
+
+
+@dataclass
+class FeederPlan:
+    """An orienting strategy laid out in space along +x: zone k holds a squeeze line at
+    the plan's k-th angle (continuing where the last ended) plus a transport push along
+    the lane, so parts entering at the inlet (left) leave at the outlet (right) in one
+    orientation, with one constant field.
+
+    Attributes
+    ----------
+    field : Zoned
+    realised : Field
+        What the device produces (the compiled grid on arrays).
+    orientation : float
+        Predicted outlet orientation (rad, modulo ``2 pi / k``).
+    symmetry_order : int
+    angle_tol : float
+    exact : bool
+        The device realises the layout exactly.
+    notes : list of str
+    """
+
+    part: Part
+    device: DeviceProfile
+    field: Zoned
+    realised: object
+    orientation: float
+    symmetry_order: int
+    angle_tol: float
+    exact: bool
+    transit_time: float
+    notes: list
+
+
+@dataclass
+class FeedOutcome:
+    entered: int
+    delivered: int
+    oriented: int
+    jammed: int
+    duration: float
+    max_overlap: float
+    outlet_angles: list
+    trajectories: list
+
+    @property
+    def throughput_per_min(self):
+        return 60.0 * self.delivered / self.duration if self.duration > 0 else 0.0
+
+
+def run_feeder(
+    plan: FeederPlan, rate_per_min=30.0, duration=60.0, seed=0, record=False, progress=None
+) -> FeedOutcome:
+    """A stream of parts at ``rate_per_min`` entering at the inlet (random lateral place
+    and orientation) for ``duration`` seconds, with contacts; a part is delivered when its
+    centroid reaches the outlet, and jammed when it is still on the device after three
+    nominal transits."""
+    if not (math.isfinite(rate_per_min) and rate_per_min > 0):
+        raise ValueError(
+            f"the feed rate must be a positive number of parts per minute, got {rate_per_min!r}"
+        )
+    if not (math.isfinite(duration) and duration > 0):
+        raise ValueError(
+            f"the feed duration must be a positive number of seconds, got {duration!r}")
+    part, dev = plan.part, plan.device
+    ws: Workspace = dev.workspace
+    r = part.mass.radius
+    rng = np.random.default_rng(seed)
+    world = ContactWorld(
+        [], np.zeros((0, 3)), ws, "wall", dev.dynamics, open_sides=("right",), length=r,
+        fences=dev.fences,
+    )
+    from ..physics.dynamics import characteristic_time
+
+    # a feeder ticks twice as finely: parts enter at the lane's edge every few ticks
+    ticks = tick_count(duration, characteristic_time(plan.realised, part, dev.dynamics),
+                       FEED_TICK_TAUS)
+    dt = duration / ticks
+    gap = 60.0 / rate_per_min
+    next_arrival, waiting = 0.0, 0
+    entered_at, outlet, delivered_idx = [], [], set()
+    worst = 0.0
+    trajectories = []
+    for k in range(ticks):
+        t = k * dt
+        while next_arrival <= t:
+            waiting += 1
+            next_arrival += gap
+        if waiting:
+            pose_c = np.array(
+                [ws.xmin + 1.05 * r, rng.uniform(ws.ymin + 1.05 * r, ws.ymax - 1.05 * r)]
+            )
+            pose = part.pose_from_centroid(pose_c[None], np.array([rng.uniform(0, 2 * math.pi)]))[
+                0
+            ]
+            if world.add(part, pose):
+                waiting -= 1
+                entered_at.append(t)
+        world.advance(plan.realised, dt)
+        if world.bodies:
+            cents = world.centroids()
+            for i in np.flatnonzero((cents[:, 0] >= ws.xmax) & ~world.lost):
+                outlet.append(float(world.poses[i, 2]))
+                delivered_idx.add(int(i))
+                world.remove(int(i))
+        if k % 10 == 0:
+            worst = max(worst, world.overlap()[0])
+        if record and k % 4 == 0:
+            trajectories.append((t, world.poses.copy(), world.lost.copy()))
+        if progress is not None:
+            progress((k + 1) / ticks)
+    period = 2.0 * math.pi / plan.symmetry_order
+    gaps = np.abs(
+        np.remainder(np.asarray(outlet) - plan.orientation + 0.5 * period, period) - 0.5 * period
+    )
+    oriented = int((gaps <= plan.angle_tol).sum())
+    on_device = [i for i in range(len(world.bodies)) if not world.lost[i]]
+    jammed = sum(1 for i in on_device if duration - entered_at[i] > 3.0 * plan.transit_time)
+    return FeedOutcome(
+        len(entered_at), len(outlet), oriented, jammed, duration, worst, outlet, trajectories
+    )
