@@ -5,6 +5,7 @@ status in between; every wait in a check is a condition with a timeout."""
 import json
 import subprocess
 import sys
+import threading
 import time
 
 import pytest
@@ -95,30 +96,58 @@ def test_back_to_back_plan_execute_pairs_beside_two_cpu_burners(rig):
 
 
 def test_execute_waits_for_a_strategy_still_compiling_and_fails_on_its_refusal(rig):
-    """Strategies published straight to the compiler (no planner to wait for acks):
-    ``~/execute`` sent right behind one runs it once compiled; sent right behind one the
-    compiler refuses, it fails with the reason, not with the previous strategy; every
-    strategy is acknowledged on strategy/ack with its id."""
+    """Strategies published straight to the compiler (no planner to wait for acks): the
+    first ``~/execute``, sent right behind the first strategy, runs it once compiled (the
+    compiler waits for a first strategy that may still be on its way); a client that
+    replaces a strategy waits for its acknowledgement (msg_docs/nodes.md), and then
+    ``~/execute`` runs the new one, or fails with the reason when the compiler refused
+    it, not with the previous strategy; every strategy is acknowledged with its id."""
     p = rig.probe
     _, acks, pub = lone_compiler(p)
     from test_node_faults import squeeze_strategy
 
+    def acked(text, result=None):
+        return p.wait_for(lambda: any(a["strategy_id"] == strategy_id(text)
+                                      and result in (None, a["result"]) for a in acks), 10.0)
+
     for steps in (3, 5):
         text = squeeze_strategy(steps=steps, duration=50.0)
         pub.publish(String(data=text))
+        if steps == 5:  # replacing the running one: as the docs say, after its ack
+            assert acked(text, "queued")
         ex = p.call(Trigger, "/pff_field_compiler/execute")
         assert ex.success and ex.message.startswith(f"executing {steps} steps"), ex.message
-        assert p.wait_for(lambda: any(a["strategy_id"] == strategy_id(text) for a in acks), 10.0)
+        assert acked(text)
     bad = json.loads(squeeze_strategy(steps=2))
     squeeze = {"type": "squeeze", "angle": 0.0, "through": [0.0, 0.0], "magnitude": 1.0}
     bad["steps"][0]["field"] = {"type": "morph", "from": squeeze, "to": {**squeeze, "angle": 1.0}}
     text = json.dumps(bad)
     assert p.call(Trigger, "/pff_field_compiler/abort").success
     pub.publish(String(data=text))
+    assert acked(text, "refused")
     ex = p.call(Trigger, "/pff_field_compiler/execute")
     assert not ex.success and "refused" in ex.message and "morph" in ex.message, ex.message
-    assert p.wait_for(lambda: any(a["strategy_id"] == strategy_id(text)
-                                  and a["result"] == "refused" for a in acks), 10.0)
+
+
+def test_execute_with_nothing_received_waits_for_a_first_strategy_then_says_none(rig):
+    """Nothing published: ``~/execute`` answers ``no strategy loaded`` after its short
+    wait.  A strategy published while the request is in flight (either may arrive first)
+    is the one it runs."""
+    p = rig.probe
+    _, acks, pub = lone_compiler(p)
+    from test_node_faults import squeeze_strategy
+
+    ex = p.call(Trigger, "/pff_field_compiler/execute")
+    assert not ex.success and ex.message.startswith("no strategy loaded"), ex.message
+    replies = []
+    caller = threading.Thread(
+        target=lambda: replies.append(p.call(Trigger, "/pff_field_compiler/execute")))
+    caller.start()
+    pub.publish(String(data=squeeze_strategy(steps=2, duration=50.0)))
+    caller.join(60.0)
+    assert replies and replies[0].success, replies
+    assert replies[0].message.startswith("executing 2 steps"), replies[0].message
+    assert p.call(Trigger, "/pff_field_compiler/abort").success
 
 
 def test_plan_fails_with_the_reason_when_the_last_part_shape_was_refused(rig):

@@ -262,3 +262,24 @@ def test_run_control_reports_the_end_of_a_run_before_loading_what_came_during_it
     assert len(ctl.run.compiled.steps) == 2 and ctl.run.monitor is not None
     assert "unchecked" in ctl.finish(type("D", (), {"action": "unknown"})())
     assert ctl.checked is False
+
+
+def test_run_control_says_the_array_is_gone_after_its_timeout_of_silence_in_a_run():
+    from pff_ros.core.run.run_control import RunControl
+
+    dev = load_device("microcilia")
+    ctl = RunControl()
+    ctl.load(CompiledStrategy(_strategy(), dev), dev.name)
+    assert ctl.array_gone(100.0, 2.0) is None  # not running: not watched
+    ctl.start(0.0, False, dev.name, steady_now=10.0)
+    assert ctl.array_gone(11.9, 2.0) is None  # the run began 1.9 s ago
+    ctl.heard_from_array(11.5)
+    assert ctl.last_heard == 11.5
+    assert ctl.array_gone(13.4, 2.0) is None
+    text = ctl.array_gone(13.6, 2.0)
+    assert text.startswith("run failed: the array is gone (no parts/poses for 2.1 s")
+    assert ctl.array_gone(1e6, 0.0) is None  # 0: not watched
+    # the device changes: the loaded strategy compiles again for the new one
+    again = ctl.recompiled(load_device("m_chip_pixel"), False)
+    assert again.device.name == "m_chip_pixel" and again.strategy is ctl.loaded.strategy
+    assert RunControl().recompiled(dev, False) is None

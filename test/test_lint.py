@@ -234,3 +234,19 @@ def test_each_layer_of_the_core_imports_only_the_layers_above_it(tmp_path):
     (core / "__init__.py").write_text('"""\n- :mod:`.geometry`: a\n- :mod:`.run`: b\n"""\n')
     (core / "geometry" / "part.py").write_text("from ..run.strategy import Strategy\n")
     assert layer_violations(core) == (["geometry", "run"], ["geometry/part.py:1 imports run"])
+
+
+def test_every_module_of_the_package_imports():
+    """A name imported from a module that no longer defines it fails here, in the fast
+    tests, not first in a node process."""
+    import importlib
+
+    names = []
+    for path in sorted((ROOT / "pff_ros").rglob("*.py")):
+        parts = path.relative_to(ROOT).with_suffix("").parts
+        if parts[-1] == "__main__":  # runs the command line
+            continue
+        names.append(".".join(parts[:-1] if parts[-1] == "__init__" else parts))
+    for name in names:
+        importlib.import_module(name)
+    assert "pff_ros.nodes.bringup" in names and len(names) > 60

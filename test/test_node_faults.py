@@ -295,8 +295,8 @@ def test_the_compiler_fails_a_run_when_the_array_process_dies(rig):
         assert p.call(Trigger, "/pff_field_compiler/execute").success
         assert p.wait_for(lambda: p.status.get("state") == "running", 10.0)
         # the array's poses keep arriving during the run, and the run goes on
-        started = compiler._run_started
-        assert _wait(lambda: (compiler._last_poses or 0.0) > started + 1.0, 20.0)
+        started = time.monotonic()
+        assert _wait(lambda: (compiler.ctl.last_heard or 0.0) > started + 1.0, 20.0)
         assert p.status.get("state") == "running"
         array.stop(signal.SIGKILL)
         killed = time.monotonic()

@@ -27,12 +27,9 @@ from std_msgs.msg import Float32MultiArray
 from std_srvs.srv import SetBool, Trigger
 
 from ..argtypes import MAX_PARTS
-from ..core.devices import DEFAULT_DEVICE, device_names
 from ..core.devices.compiler import realised_from_command
-from ..core.geometry.library import default_part_name
 from ..core.physics.contact import ContactWorld, jams, max_overlap_fraction, random_drop
 from .common import (
-    DEFAULT_FRAME,
     ERROR,
     OK,
     STREAM_QOS,
@@ -40,7 +37,6 @@ from .common import (
     Diagnostics,
     accept,
     command_from_msg,
-    describe,
     guarded,
     guarded_parameters,
     node_device,
@@ -50,16 +46,11 @@ from .common import (
     refuse,
     run_node,
 )
+from .parameters import MAX_TICK_SIM_S, array_parameters
 
 IDEAL_REFUSAL = (
     "pff_array simulates an actuator array or a plate; the 'ideal' profile has no actuators"
 )
-
-#: Fastest simulation with ``publish_clock`` (simulated s per wall s).
-MAX_TIME_SCALE = 100.0
-#: Longest simulated time one tick may advance (s): commands change only between ticks,
-#: so ``time_scale / rate_hz`` is bounded (a step switch is late by at most this much).
-MAX_TICK_SIM_S = 0.25
 
 
 def tick_refusal(publish_clock, time_scale, rate_hz):
@@ -83,111 +74,10 @@ def start_poses_from(values):
     return arr.reshape(-1, 3)
 
 
-def parameters():
-    """The node's parameters, in the order it declares them: ``(name, default value or
-    type, descriptor)`` (msg_docs/nodes.md documents each)."""
-    return [
-        (
-            "device",
-            DEFAULT_DEVICE,
-            describe("device profile", constraints="one of: " + ", ".join(device_names())),
-        ),
-        ("part.name", default_part_name(), describe("part from config/parts.yaml")),
-        (
-            "part.names",
-            Parameter.Type.STRING_ARRAY,
-            describe(
-                "a mixed batch: one library part per entry (overrides part.name and parts "
-                "when set)"
-            ),
-        ),
-        (
-            "parts",
-            1,
-            describe("number of parts on the array", minimum=1, maximum=MAX_PARTS, integer=True),
-        ),
-        ("seed", 0, describe("seed of the random start poses", minimum=0, integer=True)),
-        (
-            "start_poses",
-            Parameter.Type.DOUBLE_ARRAY,
-            describe(
-                "start poses [x0, y0, theta0, x1, ...] (m, rad); unset: seeded random poses "
-                "on the array, "
-                "not overlapping"
-            ),
-        ),
-        (
-            "rate_hz",
-            100.0,
-            describe(
-                "simulation and pose publication rate (wall clock), Hz",
-                minimum=1.0,
-                maximum=2000.0,
-            ),
-        ),
-        (
-            "watchdog_timeout",
-            1.0,
-            describe(
-                "no command for this long (s of steady wall time, whatever the clock) turns "
-                "every actuator off",
-                minimum=0.01,
-                maximum=3600.0,
-            ),
-        ),
-    ] + _fault_and_clock_parameters()
-
-
-def _fault_and_clock_parameters():
-    """Injected faults, the simulated clock and the frame (see :func:`parameters`)."""
-    return [
-        (
-            "dead_rows",
-            Parameter.Type.INTEGER_ARRAY,
-            describe("fault: rows whose actuators never fire"),
-        ),
-        (
-            "dead_actuators",
-            Parameter.Type.INTEGER_ARRAY,
-            describe("fault: flat indices into the command tensor that never fire"),
-        ),
-        (
-            "drop_probability",
-            0.0,
-            describe("fault: probability that a command is lost", minimum=0.0, maximum=1.0),
-        ),
-        (
-            "pose_noise",
-            0.0,
-            describe(
-                "fault: std of noise on published positions (m) and angles (rad / 1 mm)",
-                minimum=0.0,
-                maximum=1.0,
-            ),
-        ),
-        (
-            "publish_clock",
-            False,
-            describe("publish /clock (sim time) - set use_sim_time on the other nodes"),
-        ),
-        (
-            "time_scale",
-            1.0,
-            describe(
-                "simulated seconds per wall second with publish_clock (time_scale / rate_hz "
-                f"at most {MAX_TICK_SIM_S:g} s per tick)",
-                minimum=0.01,
-                maximum=MAX_TIME_SCALE,
-            ),
-        ),
-        ("frame_id", DEFAULT_FRAME, describe("frame of the published poses")),
-    ]
-
-
 class ArraySimNode(Node):
     def __init__(self, **kwargs):
         super().__init__("pff_array", **kwargs)
-        for name, value, descriptor in parameters():
+        for name, value, descriptor in array_parameters():
             self.declare_parameter(name, value, descriptor)
         self.lock = threading.Lock()
         self._read_parameters()

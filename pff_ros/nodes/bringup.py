@@ -29,10 +29,11 @@ from ..core.geometry.library import default_part_name, load_part
 from ..core.run.execution import run_report, step_starts
 from ..core.run.strategy import Strategy
 from ..progress import Progress
-from .array_sim_node import MAX_PARTS, MAX_TICK_SIM_S, MAX_TIME_SCALE, ArraySimNode
+from .array_sim_node import MAX_PARTS, ArraySimNode
 from .common import STREAM_QOS, network_guard, poses_from_msg
 from .field_compiler_node import FieldCompilerNode
 from .harness import NodeGroup, wait_on
+from .parameters import MAX_TICK_SIM_S, MAX_TIME_SCALE
 from .planner_node import PlannerNode
 
 

@@ -21,6 +21,8 @@ from rcl_interfaces.msg import (
     ParameterDescriptor,
     SetParametersResult,
 )
+from rclpy.clock import JumpThreshold
+from rclpy.duration import Duration
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -180,6 +182,16 @@ class Diagnostics:
     def internal_error(self, what, exc):
         """An unexpected exception while handling ``what``: reported, never fatal."""
         return self.reject(what, f"internal error {type(exc).__name__}: {exc}")
+
+
+def on_clock_jumps(node, min_forward_s, shift):
+    """Call ``shift(seconds)`` whenever ``node``'s clock jumps forward by more than
+    ``min_forward_s`` (time the node did not see, e.g. its executor stalled while /clock
+    ran on); the handle to keep."""
+    return node.get_clock().create_jump_callback(
+        JumpThreshold(min_forward=Duration(seconds=min_forward_s), min_backward=None,
+                      on_clock_change=False),
+        post_callback=lambda jump: shift(jump.delta.nanoseconds * 1e-9))
 
 
 def guarded(what):

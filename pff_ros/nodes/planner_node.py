@@ -25,9 +25,6 @@ from rclpy.task import Future
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
-from ..argtypes import MAX_TRIALS
-from ..core.devices import DEFAULT_DEVICE, device_names
-from ..core.geometry.library import default_part_name
 from ..core.geometry.part import Part
 from ..core.planning.partial import check_goal
 from ..core.planning.planner import FAMILIES
@@ -40,7 +37,6 @@ from .common import (
     WARN,
     Diagnostics,
     accept,
-    describe,
     guarded,
     guarded_parameters,
     node_device,
@@ -50,6 +46,7 @@ from .common import (
     run_node,
     trigger,
 )
+from .parameters import planner_parameters
 from .plan_worker import PlanWorker
 
 #: Most ``~/plan`` requests waiting behind the one being planned; more get "busy".
@@ -67,116 +64,10 @@ def part_from_vertices(values, name="part.vertices"):
     return Part([vals.reshape(-1, 2)], name="custom")
 
 
-def parameters():
-    """The node's parameters, in the order it declares them: ``(name, default value or
-    type, descriptor)`` (msg_docs/nodes.md documents each)."""
-    return [
-        (
-            "device",
-            DEFAULT_DEVICE,
-            describe(
-                "device profile to plan for", constraints="one of: " + ", ".join(device_names())
-            ),
-        ),
-        (
-            "family",
-            "auto",
-            describe("planner family", constraints="auto or one of: " + ", ".join(FAMILIES)),
-        ),
-        (
-            "goal",
-            "pose",
-            describe(
-                "pose: a unique pose; orientation: a unique orientation, position free where "
-                "the device cannot fix it (row-controlled arrays give their best either way)",
-                constraints="pose or orientation",
-            ),
-        ),
-        ("verify", True, describe("verify every strategy by batch simulation")),
-        (
-            "trials",
-            200,
-            describe(
-                "random starts of the verification", minimum=1, maximum=MAX_TRIALS, integer=True
-            ),
-        ),
-        ("seed", 0, describe("seed of durations and verification", minimum=0, integer=True)),
-        (
-            "position_tolerance",
-            0.0,
-            describe(
-                "prediction tolerance on position, m (0: 2% of the part radius)",
-                minimum=0.0,
-                maximum=1.0,
-            ),
-        ),
-        (
-            "angle_tolerance",
-            0.0,
-            describe(
-                "prediction tolerance on angle, rad (0: 0.02 rad)", minimum=0.0, maximum=math.pi
-            ),
-        ),
-        (
-            "min_clearance",
-            2.0,
-            describe(
-                "orientation error, degrees, plans keep before every squeeze (push plans: "
-                "every step after the first) where up to two extra steps buy it; else the "
-                "most within reach, said in the notes.  0: the shortest plan",
-                minimum=0.0,
-                maximum=89.0,
-            ),
-        ),
-    ] + _service_and_part_parameters()
-
-
-def _service_and_part_parameters():
-    """Service timeouts and the part (see :func:`parameters`)."""
-    return [
-        (
-            "plan_timeout",
-            300.0,
-            describe(
-                "longest planning time per request, s (then the worker is stopped and the "
-                "request fails)",
-                minimum=1.0,
-                maximum=86400.0,
-            ),
-        ),
-        (
-            "ack_timeout",
-            10.0,
-            describe(
-                "after publishing a strategy, ~/plan answers once every field compiler has "
-                "acknowledged it (loaded, queued behind a run, or refused), or after this "
-                "long, s of steady time; 0: answer at once",
-                minimum=0.0,
-                maximum=600.0,
-            ),
-        ),
-        (
-            "part.name",
-            default_part_name(),
-            describe(
-                "part: a name from config/parts.yaml or a file in the part folders "
-                "(config/parts, $PFF_PART_DIRS)"
-            ),
-        ),
-        (
-            "part.vertices",
-            Parameter.Type.DOUBLE_ARRAY,
-            describe(
-                "one polygon as [x0, y0, x1, y1, ...] in metres (overrides part.name when set)"
-            ),
-        ),
-    ]
-
-
 class PlannerNode(Node):
     def __init__(self, **kwargs):
         super().__init__("pff_planner", **kwargs)
-        for name, value, descriptor in parameters():
+        for name, value, descriptor in planner_parameters():
             self.declare_parameter(name, value, descriptor)
         self.diag = Diagnostics(self, "pff_planner", "planner")
         node_device(self.get_parameter("device").value)

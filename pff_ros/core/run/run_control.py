@@ -133,6 +133,36 @@ class RunControl:
         self.loaded = self.queued = self.run = None
         self.checked = None
         self.policy = RestartPolicy(max_restarts)
+        self._heard = None  # steady time the array last reported poses, or the run began
+
+    def heard_from_array(self, steady_now):
+        """Poses arrived from the array at ``steady_now`` (s of steady time)."""
+        self._heard = steady_now
+
+    @property
+    def last_heard(self):
+        """Steady time (s) the array last reported poses, or the run began (None: never)."""
+        return self._heard
+
+    def array_gone(self, steady_now, timeout_s):
+        """Why the run failed when the array has been silent for more than
+        ``timeout_s`` seconds of steady time while running (None while it is heard, or
+        when not watched: ``timeout_s`` 0)."""
+        if not self.running or timeout_s <= 0 or self._heard is None:
+            return None
+        quiet = steady_now - self._heard
+        if quiet <= timeout_s:
+            return None
+        return (f"run failed: the array is gone (no parts/poses for {quiet:.1f} s, "
+                f"array_timeout {timeout_s:g} s)")
+
+    def recompiled(self, device, nearest):
+        """The loaded strategy compiled again for ``device`` (None when nothing is
+        loaded); raises what compiling raises."""
+        old = self.loaded
+        if old is None:
+            return None
+        return CompiledStrategy(old.strategy, device, nearest, old.strategy_id)
 
     @property
     def running(self):
@@ -144,11 +174,14 @@ class RunControl:
         self.loaded, self.state, self.message = compiled, "ready", report.message
         return report
 
-    def start(self, now, monitor, device_name):
+    def start(self, now, monitor, device_name, steady_now=None):
         """Start a run of the queued strategy if there is one, else of the loaded one, at
         ``now`` (s), watched by the execution monitor if ``monitor``; the
-        :class:`LoadReport` of a queued strategy loaded for it, else None."""
+        :class:`LoadReport` of a queued strategy loaded for it, else None.  The array is
+        heard from at ``steady_now`` (s of steady time) on, if given."""
         report = None
+        if steady_now is not None:
+            self._heard = steady_now
         if self.queued is not None:  # the newest strategy waited behind a run: it runs now
             nxt, self.queued = self.queued, None
             self.run = None
@@ -159,6 +192,32 @@ class RunControl:
         self.run.start(now)
         self.state, self.message, self.checked = "running", "executing", None
         return report
+
+    def receive(self, outcome, result, device_name):
+        """Act on the intake's ``outcome`` (:meth:`Intake.decide`) for a compiled
+        ``result``: queue it behind the run, or load it.  The outcome to acknowledge, and
+        the :class:`LoadReport` of a load (else None)."""
+        if outcome[0] == "queued":
+            self.queued = result
+        elif outcome[0] == "loaded":
+            report = self.load(result, device_name)
+            return ("loaded", self.message), report
+        return outcome, None
+
+    def tick(self, now, observed):
+        """The running strategy's :class:`~pff_ros.core.run.execution.RunTick` at
+        ``now`` (s) given the ``observed`` poses; a monitor's restart says so in the
+        status message."""
+        tick = self.run.tick(now, observed)
+        d = tick.decision
+        if tick.kind == "restart" or (d is not None and d.action == "restart"):
+            self.message = f"restarted by the monitor ({self.policy.used})"
+        return tick
+
+    def shift(self, seconds):
+        """Time the node did not see counts as the running step's (a clock jump)."""
+        if self.run is not None:
+            self.run.shift(seconds)
 
     def stop(self, state, message):
         """End the run: ``done``, ``aborted`` or ``failed``, with ``message``."""
