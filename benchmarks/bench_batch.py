@@ -137,7 +137,8 @@ def core_200(duration=10.0):
     from pff_ros.core.devices.compiler import compile_field
     from pff_ros.core.fields.fields import CoarseRadial
     from pff_ros.core.geometry.library import load_part
-    from pff_ros.core.physics.contact import random_drop, simulate_batch
+    from pff_ros.core.physics.contact import random_drop
+    from pff_ros.core.run.engine import run_world
 
     dev = load_device("m_chip_pixel")
     part = load_part("chip_1x1mm")
@@ -145,13 +146,13 @@ def core_200(duration=10.0):
     parts = [part] * 200
     starts = random_drop(parts, dev.workspace, np.random.default_rng(4))
     t = time.perf_counter()
-    rep, world = simulate_batch(
+    rep, world = run_world(
         field, parts, starts, duration, dev.workspace, dev.boundary, dev.dynamics
     )
     elapsed = time.perf_counter() - t
     ticks = int(round(world.time / (duration / max(1, int(np.ceil(duration / (0.2 * 1.0)))))))
     t = time.perf_counter()
-    pairwise_overlap_check(parts, rep.poses)
+    pairwise_overlap_check(parts, rep.final)
     naive = time.perf_counter() - t
     return elapsed, rep, naive, ticks
 

@@ -10,7 +10,8 @@ from .core.devices import DEFAULT_DEVICE, load_device
 from .core.fields.fields import field_label
 from .core.geometry.library import default_part_name, load_part
 from .core.planning.planner import PlanOptions, plan
-from .core.run.execution import execute, realised_fields, run_report
+from .core.run.engine import realised_fields
+from .core.run.execution import execute, run_report
 
 
 def run_main_job(

@@ -404,7 +404,7 @@ def animate_run(
     ``progress(fraction)`` after each frame written."""
     from matplotlib.animation import FuncAnimation, PillowWriter
 
-    from .core.run.execution import step_starts
+    from .core.run.engine import step_starts
 
     bounds = step_starts([s.duration for s in strategy.steps])
     fields = fields or [s.field for s in strategy.steps]

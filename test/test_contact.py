@@ -16,10 +16,10 @@ from pff_ros.core.physics.contact import (
     convex_pieces,
     max_overlap_fraction,
     random_drop,
-    simulate_batch,
     touching_pairs,
 )
 from pff_ros.core.physics.dynamics import Dynamics, SettleRule, Stepper, simulate
+from pff_ros.core.run.engine import run_world
 
 WS = load_device("microcilia").workspace
 
@@ -27,33 +27,33 @@ WS = load_device("microcilia").workspace
 def test_two_squares_pushed_together_by_a_squeeze_end_touching_not_overlapping():
     sq = load_part("square")
     starts = np.array([[0.0, 3e-3, 0.0], [0.0, -3e-3, 0.0]])
-    rep, world = simulate_batch(Squeeze(0.0), [sq, sq], starts, 5.0, WS, check_every=1)
+    rep, world = run_world(Squeeze(0.0), [sq, sq], starts, 5.0, WS, check_every=1)
     assert rep.max_overlap == 0.0
-    g = [sq.world_geometry(p) for p in rep.poses]
+    g = [sq.world_geometry(p) for p in rep.final]
     gap = g[0].distance(g[1])
     assert 0.0 < gap <= world.contact_gap  # touching: within the contact skin, never inside
-    cy = sq.centroid_world(rep.poses)[:, 1]
+    cy = sq.centroid_world(rep.final)[:, 1]
     assert cy[0] == pytest.approx(-cy[1], abs=1e-9)  # symmetric about the squeeze line
-    assert touching_pairs([sq, sq], rep.poses, world.contact_gap) == [(0, 1)]
+    assert touching_pairs([sq, sq], rep.final, world.contact_gap) == [(0, 1)]
 
 
 def test_dense_drop_on_a_radial_field_never_overlaps_and_loses_nothing_through_the_wall():
     sq = load_part("square")
     parts = [sq] * 30
     starts = random_drop(parts, WS, np.random.default_rng(5))
-    rep, world = simulate_batch(Radial((0.0, 0.0)), parts, starts, 6.0, WS, check_every=1)
+    rep, world = run_world(Radial((0.0, 0.0)), parts, starts, 6.0, WS, check_every=1)
     assert rep.max_overlap < 0.01
     assert not rep.lost.any()
     inside = shapely.contains(
         shapely.box(WS.xmin, WS.ymin, WS.xmax, WS.ymax),
-        np.array([sq.world_geometry(p) for p in rep.poses]),
+        np.array([sq.world_geometry(p) for p in rep.final]),
     )
     assert inside.all()
     # the radial field packed them into a pile: its mean radius is that of a disk of
     # their total area at a packing density of at least 0.6 (a uniform disk of radius R
     # has mean radius 2R/3)
     disk = math.sqrt(30 * sq.mass.area / (math.pi * 0.6))
-    spread = np.linalg.norm(sq.centroid_world(rep.poses), axis=1).mean()
+    spread = np.linalg.norm(sq.centroid_world(rep.final), axis=1).mean()
     assert spread < 2.0 / 3.0 * disk
 
 
@@ -61,19 +61,19 @@ def test_without_contacts_the_batch_equals_the_single_part_integrator():
     chip = load_part("chip_4x2mm")
     starts = np.array([[-6e-3, -3e-3, 0.4], [6e-3, 3e-3, 2.0]])
     field = Squeeze(math.pi / 4)  # the two end far apart along the line
-    rep, _ = simulate_batch(field, [chip, chip], starts, 3.0, WS, boundary="open", dt=0.01)
+    rep, _ = run_world(field, [chip, chip], starts, 3.0, WS, boundary="open", dt=0.01)
     ticks = Stepper(chip, starts)
     for _ in range(300):
         ticks.advance(field, 0.01)
-    np.testing.assert_allclose(rep.poses[:, :2], ticks.poses[:, :2], atol=1e-12)
+    np.testing.assert_allclose(rep.final[:, :2], ticks.poses[:, :2], atol=1e-12)
     gap = np.abs(
-        np.remainder(rep.poses[:, 2] - ticks.poses[:, 2] + math.pi, 2 * math.pi) - math.pi
+        np.remainder(rep.final[:, 2] - ticks.poses[:, 2] + math.pi, 2 * math.pi) - math.pi
     )
     assert gap.max() < 1e-9
     one = simulate(
         field, chip, starts, 3.0, Dynamics(), SettleRule(rtol=2e-3), stop_when_settled=False
     )
-    d = np.linalg.norm(chip.centroid_world(rep.poses) - chip.centroid_world(one.final), axis=1)
+    d = np.linalg.norm(chip.centroid_world(rep.final) - chip.centroid_world(one.final), axis=1)
     assert d.max() < 1e-2 * chip.mass.radius
 
 
@@ -84,7 +84,7 @@ def test_mixed_nonconvex_batch_with_holes_decomposes_exactly_and_stays_apart():
         assert union.symmetric_difference(part.geometry).area < 1e-9 * part.mass.area
     parts = [washer, ell, ell, washer, ell]
     starts = random_drop(parts, WS, np.random.default_rng(2))
-    rep, _ = simulate_batch(Radial((0.0, 0.0)), parts, starts, 6.0, WS, check_every=1)
+    rep, _ = run_world(Radial((0.0, 0.0)), parts, starts, 6.0, WS, check_every=1)
     assert rep.max_overlap < 0.01
 
 
@@ -97,11 +97,11 @@ def test_overlapping_starts_are_refused_with_the_pair():
 def test_open_boundary_loses_a_part_pushed_off_and_a_wall_keeps_it():
     chip = load_part("chip_4x2mm")
     start = [[8e-3, 0.0, 0.0]]
-    rep, _ = simulate_batch(Constant((1.0, 0.0)), [chip], start, 2.0, WS, boundary="open")
+    rep, _ = run_world(Constant((1.0, 0.0)), [chip], start, 2.0, WS, boundary="open")
     assert rep.lost.all()
-    rep, _ = simulate_batch(Constant((1.0, 0.0)), [chip], start, 2.0, WS, boundary="wall")
+    rep, _ = run_world(Constant((1.0, 0.0)), [chip], start, 2.0, WS, boundary="wall")
     assert not rep.lost.any()
-    edge = np.asarray(chip.world_geometry(rep.poses[0]).exterior.coords)[:, 0].max()
+    edge = np.asarray(chip.world_geometry(rep.final[0]).exterior.coords)[:, 0].max()
     assert WS.xmax - 0.1 * chip.mass.radius < edge <= WS.xmax
 
 

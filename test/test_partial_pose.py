@@ -11,7 +11,8 @@ from pff_ros.core.devices import load_device
 from pff_ros.core.geometry.library import load_part
 from pff_ros.core.planning.planner import PlanningError, PlanOptions, plan
 from pff_ros.core.run import execution
-from pff_ros.core.run.execution import ExecutionMonitor, RestartPolicy, execute, realised_fields
+from pff_ros.core.run.engine import realised_fields
+from pff_ros.core.run.execution import ExecutionMonitor, RestartPolicy, execute
 from pff_ros.core.run.strategy import Prediction, Strategy, nearest_prediction
 
 DEVICE = "m_chip_gen1"

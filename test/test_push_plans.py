@@ -16,7 +16,7 @@ from pff_ros.core.fields.fields import Constant
 from pff_ros.core.fields.grid import GridField
 from pff_ros.core.geometry.library import load_part
 from pff_ros.core.geometry.part import Part
-from pff_ros.core.physics.contact import TICK_TAUS, ContactWorld, run_independent
+from pff_ros.core.physics.contact import TICK_TAUS, ContactWorld
 from pff_ros.core.physics.dynamics import characteristic_time
 from pff_ros.core.physics.pushing import push_function
 from pff_ros.core.planning.plan_context import DeviceContext, PlanningError
@@ -30,6 +30,7 @@ from pff_ros.core.planning.push_plans import (
     search_pushes,
     wall_ahead,
 )
+from pff_ros.core.run.engine import run_independent
 from pff_ros.core.run.verification import verify
 
 TWO_PI = 2 * math.pi

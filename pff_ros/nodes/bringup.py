@@ -26,7 +26,8 @@ from std_srvs.srv import Trigger
 from ..argtypes import SEED, number, output_file
 from ..core.devices import DEFAULT_DEVICE, load_device
 from ..core.geometry.library import default_part_name, load_part
-from ..core.run.execution import run_report, step_starts
+from ..core.run.engine import step_starts
+from ..core.run.execution import run_report
 from ..core.run.strategy import Strategy
 from ..progress import Progress
 from .array_sim_node import MAX_PARTS, ArraySimNode
@@ -250,7 +251,7 @@ def report(strategy, starts, final, name=None):
 def draw(strategy, device_name, starts, final, trajectory, path):
     """Per-step snapshots from the recorded parts/poses stream."""
     from ..core.fields.fields import field_label
-    from ..core.run.execution import realised_fields
+    from ..core.run.engine import realised_fields
     from ..viz import free_line_of, plot_run
 
     if not trajectory:

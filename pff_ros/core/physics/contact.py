@@ -16,7 +16,6 @@ relative to the parts); time unit: seconds.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 import pymunk
@@ -144,31 +143,6 @@ def touching_pairs(parts, poses, gap):
     left, right = tree.query(geoms, predicate="dwithin", distance=gap)
     keep = left < right
     return sorted(zip(left[keep].tolist(), right[keep].tolist()))
-
-
-@dataclass
-class BatchReport:
-    """What a batch run did.
-
-    Attributes
-    ----------
-    poses : ndarray (P, 3)
-        Final poses (body origin, world frame, theta in [0, 2 pi)).
-    lost : ndarray (P,) of bool
-        Centroid left the active area (``boundary: open``).
-    max_overlap : float
-        Largest pairwise overlap area over the smaller part's area at any checked tick.
-    max_overlap_m2 : float
-        Largest pairwise overlap area (m^2) at any checked tick.
-    trajectories : list of ndarray
-        ``[t, x, y, theta]`` rows per part, when recorded.
-    """
-
-    poses: np.ndarray
-    lost: np.ndarray
-    max_overlap: float
-    max_overlap_m2: float
-    trajectories: list
 
 
 class ContactWorld:
@@ -570,162 +544,6 @@ def advance_together(worlds, field, dt, stepper=None):
     return stepper
 
 
-def simulate_batch(
-    field,
-    parts,
-    poses,
-    duration,
-    workspace: Workspace,
-    boundary="wall",
-    dynamics=Dynamics(),
-    dt=None,
-    record_every=None,
-    check_every=10,
-    world=None,
-    progress=None,
-):
-    """Run many parts with contacts under one field for ``duration`` seconds.
-
-    Parameters
-    ----------
-    field : Field
-    parts : list of Part
-    poses : array_like (P, 3)
-    duration : float
-    workspace : Workspace
-    boundary : {"wall", "open"}
-    dynamics : Dynamics
-    dt : float, optional
-        Tick length (s); default ``TICK_TAUS`` characteristic times of the fastest part.
-    record_every : int, optional
-        Record poses every so many ticks.
-    check_every : int
-        Measure the largest overlap every so many ticks (and at the end).
-    world : ContactWorld, optional
-        Continue an existing world instead of building one (``parts``/``poses`` unused).
-    progress : callable, optional
-        ``progress(fraction)`` after each tick.
-
-    Returns
-    -------
-    BatchReport, ContactWorld
-    """
-    if world is None:
-        world = ContactWorld(parts, poses, workspace, boundary, dynamics)
-    if dt is None:
-        taus = [characteristic_time(field, p, world.dynamics) for p in set(world.parts)]
-        taus = [t for t in taus if math.isfinite(t)]
-        ticks = tick_count(duration, min(taus)) if taus else 1
-    else:
-        ticks = max(1, int(math.ceil(duration / dt)))
-    h = duration / ticks
-    trajectories = (
-        [[np.concatenate([[world.time], p])] for p in world.poses] if record_every else []
-    )
-    worst, worst_m2 = world.overlap()
-    for k in range(ticks):
-        world.advance(field, h)
-        if record_every and (k % record_every == 0 or k == ticks - 1):
-            for i, p in enumerate(world.poses):
-                trajectories[i].append(np.concatenate([[world.time], p]))
-        if k % check_every == 0 or k == ticks - 1:
-            frac, area = world.overlap()
-            worst, worst_m2 = max(worst, frac), max(worst_m2, area)
-        if progress is not None:
-            progress((k + 1) / ticks)
-    trajs = [np.vstack(t) for t in trajectories] if record_every else []
-    return BatchReport(world.poses, world.lost.copy(), worst, worst_m2, trajs), world
-
-
-#: A part counts as moving in a tick when it moved more than this many part radii (or
-#: radians): 5e-3 radii per characteristic time at ``TICK_TAUS``.  Below it, what is left
-#: is the contact solver's creep: a part pressed flat on a wall may slide along it at
-#: about 2e-3 radii per characteristic time.
-REST_TOL = 1e-3
-#: A part is at rest once it has not moved for this many characteristic times.
-REST_DWELL_TAUS = 2.0
-
-
-def _moved(now, prev, radius):
-    """Which parts moved more than ``REST_TOL`` part radii (or radians) between two
-    ``[x, y, theta]`` states."""
-    return np.maximum(np.hypot(*(now[:, :2] - prev[:, :2]).T) / radius,
-                      np.abs(now[:, 2] - prev[:, 2])) > REST_TOL
-
-
-def run_independent(part: Part, starts, fields, durations, workspace: Workspace,
-                    boundary="wall", dynamics=Dynamics(), fences=(), cap=None, record=False,
-                    progress=None):
-    """Each start alone on its own copy of the device (rim and fences, no other part),
-    through a strategy's steps with contacts: how verification and duration sizing run
-    strategies that push parts against walls.
-
-    Parameters
-    ----------
-    part : Part
-    starts : array_like (P, 3)
-    fields : list of Field
-        What the device realises in each step.
-    durations : list of float or None
-        Seconds of each step; None: until every part has been at rest for
-        ``REST_DWELL_TAUS`` characteristic times, or ``cap`` seconds.
-    workspace, boundary, dynamics, fences
-        The device (``DeviceProfile.workspace``, ``.boundary``, ``.dynamics``,
-        ``.fences``).
-    cap : float, optional
-        Longest step of unknown duration (s); default 10,000 characteristic times.
-    record : bool
-        Keep every part's ``[t, x, y, theta]`` at every tick (theta unwrapped).
-    progress : callable, optional
-        ``progress(fraction)`` over the steps.
-
-    Returns
-    -------
-    list of SimulationResult
-        One per step: ``settle_times`` is the time into the step (s) at which each part
-        last moved more than ``REST_TOL`` part radii (or radians) in a tick, NaN for a
-        part still moving at the end (``settled`` False).
-    """
-    from .dynamics import SimulationResult
-
-    starts = np.atleast_2d(np.asarray(starts, dtype=float)).reshape(-1, 3)
-    world = ContactWorld([part] * len(starts), starts, workspace, boundary, dynamics,
-                         fences=fences, independent=True)
-    r = part.mass.radius
-    out = []
-    for i, (fld, duration) in enumerate(zip(fields, durations)):
-        if record:
-            traj = [[np.array([world.time, *p[:2], a])]
-                    for p, a in zip(world.poses, world.angles())]
-        tau = characteristic_time(fld, part, dynamics)
-        limit = duration if duration is not None else (cap or 1e4 * tau)
-        ticks = tick_count(limit, tau)
-        h = limit / ticks
-        t0 = world.time
-        last_moved = np.zeros(len(starts))
-        prev = np.column_stack([world.centroids(), world.angles()])
-        for k in range(ticks):
-            world.advance(fld, h)
-            now = np.column_stack([world.centroids(), world.angles()])
-            moved = _moved(now, prev, r)
-            last_moved[moved] = world.time - t0
-            prev = now
-            if record:
-                poses = world.poses
-                for j in range(len(starts)):
-                    traj[j].append(np.array([world.time, *poses[j, :2], now[j, 2]]))
-            if progress is not None:
-                progress((i + (k + 1) / ticks) / len(fields))
-            if duration is None and (world.time - t0 - last_moved).min() >= REST_DWELL_TAUS * tau:
-                break
-        settled = (world.time - t0 - last_moved) >= min(REST_DWELL_TAUS * tau, 0.5 * limit)
-        out.append(SimulationResult(
-            world.poses, settled, np.where(settled, last_moved, np.nan), world.time - t0,
-            [np.vstack(t) for t in traj] if record else [], k + 1, False,
-        ))
-    return out
-
-
 def random_drop(parts, workspace: Workspace, rng, attempts=2000, margin=0.0):
     """Non-overlapping random poses for ``parts`` on the workspace (random sequential
     placement; any orientation, the whole part on the device).
@@ -759,13 +577,10 @@ def random_drop(parts, workspace: Workspace, rng, attempts=2000, margin=0.0):
 
 
 __all__ = [
-    "BatchReport",
     "ContactWorld",
     "convex_pieces",
     "max_overlap_fraction",
     "overlap_stats",
     "random_drop",
-    "run_independent",
-    "simulate_batch",
     "touching_pairs",
 ]

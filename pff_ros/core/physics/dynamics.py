@@ -129,6 +129,11 @@ class SimulationResult:
     arrival_times : ndarray (P,) or None
         With ``arrival_band``: time (s) from which each part stays within the band of its
         final pose (0 for a part that starts inside it).
+    lost : ndarray (P,) of bool or None
+        Contact runs: the part's centroid left the active area (``boundary: open``).
+    max_overlap, max_overlap_m2 : float or None
+        Contact runs that measure it: the largest pairwise overlap so far in the run,
+        over the smaller part's area and in m^2 (None: not measured).
     """
 
     final: np.ndarray
@@ -139,6 +144,9 @@ class SimulationResult:
     steps: int = 0
     capped: bool = False
     arrival_times: np.ndarray | None = None
+    lost: np.ndarray | None = None
+    max_overlap: float | None = None
+    max_overlap_m2: float | None = None
 
 
 def characteristic_time(field: Field, part: Part, dynamics: Dynamics) -> float:

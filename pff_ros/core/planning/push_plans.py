@@ -10,7 +10,7 @@ buy it (Goldberg's planner searches the same monotone step maps, §3.3), then pu
 more at right angles: the part slides into the corner of the two walls with both
 coordinates fixed.
 
-Durations come from contact simulation (:func:`~pff_ros.core.physics.contact.run_independent`)
+Durations come from contact simulation (:func:`~pff_ros.core.run.engine.run_independent`)
 of a large sample, sized for a stated share of uniformly random starts, plus the time to
 cross the device, which a uniform field spends without turning the part.
 """
@@ -25,9 +25,9 @@ import numpy as np
 from ..devices import ArrayDevice, DeviceProfile
 from ..fields.fields import Constant
 from ..geometry.part import Part
-from ..physics.contact import run_independent
 from ..physics.dynamics import characteristic_time
 from ..physics.pushing import PushFunction, has_walls, push_function
+from ..run.engine import run_independent
 from ..run.strategy import Prediction, Step, Strategy
 from .durations import cluster_poses, duration_note, durations_json, orientation_set
 from .plan_context import DeviceContext, PlanningError, PlanOptions, plan_tolerances

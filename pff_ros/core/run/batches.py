@@ -17,8 +17,9 @@ from ..devices.compiler import NotRealisableError, realise_exactly, single_comma
 from ..fields.layouts import Tiled, Zoned
 from ..geometry.part import Part
 from ..geometry.workspace import Workspace
-from ..physics.contact import ContactWorld, advance_together, random_drop, tick_count
+from ..physics.contact import ContactWorld, random_drop
 from ..physics.dynamics import characteristic_time
+from .engine import Schedule, run_contacts
 from .strategy import Strategy
 
 
@@ -239,38 +240,14 @@ def run_drops(
         starts = [random_drop(parts, ws, np.random.default_rng(seed)) for seed in seeds]
     worlds = [ContactWorld(parts, st, ws, dev.boundary, s.dynamics, fences=dev.fences)
               for st in starts]
-    worst = np.zeros(len(worlds))
-    worst_m2 = np.zeros(len(worlds))
-    trajectories = [[] for _ in worlds]
-    total, done = s.total_duration, 0.0
-    stepper = None  # one integrator for the whole run, as each world keeps its own
-    for step, real in zip(s.steps, plan.realised):
-        ticks = tick_count(step.duration, characteristic_time(real, s.part, s.dynamics))
-        h = step.duration / ticks
-        rec = (
-            [[[np.concatenate([[w.time], p])] for p in w.poses] for w in worlds]
-            if record
-            else None
-        )
-        for k in range(ticks):
-            stepper = advance_together(worlds, real, h, stepper)
-            if k % check_every == 0 or k == ticks - 1:
-                for i, w in enumerate(worlds):
-                    frac, area = w.overlap()
-                    worst[i], worst_m2[i] = max(worst[i], frac), max(worst_m2[i], area)
-            if record and (k % 2 == 0 or k == ticks - 1):
-                for i, w in enumerate(worlds):
-                    for j, p in enumerate(w.poses):
-                        rec[i][j].append(np.concatenate([[w.time], p]))
-            if progress is not None:
-                progress((done + (k + 1) * h) / total)
-        if record:
-            for i in range(len(worlds)):
-                trajectories[i].append([np.vstack(t) for t in rec[i]])
-        done += step.duration
+    runs = run_contacts(
+        worlds, Schedule(tuple(plan.realised), tuple(st.duration for st in s.steps)),
+        tau=lambda f: characteristic_time(f, s.part, s.dynamics), together=True,
+        check_every=check_every, record_every=2 if record else None, progress=progress)
     return [
-        _outcome(plan, st, w, float(a), float(b), tr)
-        for st, w, a, b, tr in zip(starts, worlds, worst, worst_m2, trajectories)
+        _outcome(plan, st, w, run[-1].max_overlap, run[-1].max_overlap_m2,
+                 [r.trajectories for r in run] if record else [])
+        for st, w, run in zip(starts, worlds, runs)
     ]
 
 
@@ -345,45 +322,39 @@ def run_feeder(
         [], np.zeros((0, 3)), ws, "wall", dev.dynamics, open_sides=("right",), length=r,
         fences=dev.fences,
     )
-    from ..physics.dynamics import characteristic_time
-
-    # a feeder ticks twice as finely: parts enter at the lane's edge every few ticks
-    ticks = tick_count(duration, characteristic_time(plan.realised, part, dev.dynamics),
-                       FEED_TICK_TAUS)
-    dt = duration / ticks
     gap = 60.0 / rate_per_min
-    next_arrival, waiting = 0.0, 0
-    entered_at, outlet, delivered_idx = [], [], set()
-    worst = 0.0
+    arrivals = {"next": 0.0, "waiting": 0}
+    entered_at, outlet = [], []
     trajectories = []
-    for k in range(ticks):
-        t = k * dt
-        while next_arrival <= t:
-            waiting += 1
-            next_arrival += gap
-        if waiting:
+
+    def enter(k, t):  # parts arrive at the inlet every ``gap`` s, as room allows
+        while arrivals["next"] <= t:
+            arrivals["waiting"] += 1
+            arrivals["next"] += gap
+        if arrivals["waiting"]:
             pose_c = np.array(
-                [ws.xmin + 1.05 * r, rng.uniform(ws.ymin + 1.05 * r, ws.ymax - 1.05 * r)]
-            )
-            pose = part.pose_from_centroid(pose_c[None], np.array([rng.uniform(0, 2 * math.pi)]))[
-                0
-            ]
+                [ws.xmin + 1.05 * r, rng.uniform(ws.ymin + 1.05 * r, ws.ymax - 1.05 * r)])
+            pose = part.pose_from_centroid(pose_c[None],
+                                           np.array([rng.uniform(0, 2 * math.pi)]))[0]
             if world.add(part, pose):
-                waiting -= 1
+                arrivals["waiting"] -= 1
                 entered_at.append(t)
-        world.advance(plan.realised, dt)
+
+    def leave(k, t):  # parts whose centroid reached the outlet are delivered
         if world.bodies:
             cents = world.centroids()
             for i in np.flatnonzero((cents[:, 0] >= ws.xmax) & ~world.lost):
                 outlet.append(float(world.poses[i, 2]))
-                delivered_idx.add(int(i))
                 world.remove(int(i))
-        if k % 10 == 0:
-            worst = max(worst, world.overlap()[0])
         if record and k % 4 == 0:
             trajectories.append((t, world.poses.copy(), world.lost.copy()))
-        if progress is not None:
-            progress((k + 1) / ticks)
+
+    # a feeder ticks twice as finely: parts enter at the lane's edge every few ticks
+    run = run_contacts([world], Schedule((plan.realised,), (duration,)),
+                       tau=lambda f: characteristic_time(f, part, dev.dynamics),
+                       taus=FEED_TICK_TAUS, check_every=10, before_tick=enter,
+                       after_tick=leave, progress=progress)[0][-1]
+    worst = run.max_overlap
     period = 2.0 * math.pi / plan.symmetry_order
     gaps = np.abs(
         np.remainder(np.asarray(outlet) - plan.orientation + 0.5 * period, period) - 0.5 * period

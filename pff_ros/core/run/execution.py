@@ -10,20 +10,16 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..devices import DeviceProfile, load_device
-from ..devices.compiler import NotRealisableError, compile_field, morph_refusal, realise_exactly
-from ..devices.duty import DutyCycle, run_frames
+from ..devices.compiler import NotRealisableError, compile_field, morph_refusal
+from ..devices.duty import DutyCycle
 from ..geometry.part import display_degrees
 from ..geometry.workspace import Workspace
-from ..physics.dynamics import DEFAULT_SETTLE, SettleRule, simulate
+from ..physics.dynamics import DEFAULT_SETTLE, SettleRule
+from .engine import Schedule, run_free, run_independent, step_starts
 from .strategy import Strategy
 
 #: The ideal device's workspace (2 cm x 2 cm), for strategies whose device is unknown here.
 IDEAL_WORKSPACE = Workspace()
-
-
-def step_starts(durations):
-    """Start times of the steps and the end of the last: ``[0, d0, d0 + d1, ...]`` (s)."""
-    return np.concatenate([[0.0], np.cumsum(np.asarray(durations, dtype=float))])
 
 
 def strategy_workspace(strategy: Strategy, device=None) -> Workspace:
@@ -35,27 +31,6 @@ def strategy_workspace(strategy: Strategy, device=None) -> Workspace:
         return load_device(device or strategy.device).workspace
     except ValueError:
         return IDEAL_WORKSPACE
-
-
-def realised_fields(strategy: Strategy, device=None):
-    """What the strategy's device produces for each step: realised grids on arrays,
-    vocabulary fields on plates; None on the ideal device or an unknown one (the ideal
-    fields apply).
-
-    Raises
-    ------
-    NotRealisableError
-        When the device cannot realise a step.
-    """
-    try:
-        dev = (
-            device if isinstance(device, DeviceProfile) else load_device(device or strategy.device)
-        )
-    except ValueError:
-        return None
-    if dev.realises_any_field:
-        return None
-    return realise_exactly(dev, [s.field for s in strategy.steps])[1]
 
 
 def walled_device(strategy: Strategy, device=None):
@@ -84,7 +59,7 @@ def execute(
 
     A strategy that pushes the part against walls (a constant-field step on a device
     with a rim or fences) runs with contacts, each start alone on its copy of the device
-    (:func:`~pff_ros.core.physics.contact.run_independent`); any other runs the single-part
+    (:func:`~pff_ros.core.run.engine.run_independent`); any other runs the single-part
     dynamics.
 
     Parameters
@@ -106,42 +81,18 @@ def execute(
     results : list of SimulationResult, one per step
     """
     poses = np.atleast_2d(np.asarray(start_poses, dtype=float))
+    durations = tuple(s.duration for s in strategy.steps)
+    schedule = Schedule(tuple(s.field for s in strategy.steps) if fields is None
+                        else tuple(fields), durations)
     walled = walled_device(strategy, device)
     if walled is not None:
-        from ..physics.contact import run_independent
-
         results = run_independent(
-            strategy.part, poses,
-            [s.field for s in strategy.steps] if fields is None
-            else [f.average if isinstance(f, DutyCycle) else f for f in fields],
-            [s.duration for s in strategy.steps], walled.workspace, walled.boundary,
-            strategy.dynamics, walled.fences, record=record, progress=progress,
-        )
+            strategy.part, poses, schedule.averaged().fields, durations, walled.workspace,
+            walled.boundary, strategy.dynamics, walled.fences, record=record,
+            progress=progress)
         return results[-1].final, results
-    results = []
-    n_steps = len(strategy.steps)
-    for i, step in enumerate(strategy.steps):
-        fld = step.field if fields is None else fields[i]
-        cb = None if progress is None else (lambda f, i=i: progress((i + f) / n_steps))
-        if isinstance(fld, DutyCycle):  # the actual frames, not their average
-            res = run_frames(fld, strategy.part, poses, step.duration, strategy.dynamics,
-                             record=record)
-            results.append(res)
-            poses = res.final
-            continue
-        res = simulate(
-            fld,
-            strategy.part,
-            poses,
-            step.duration,
-            strategy.dynamics,
-            settle,
-            record=record,
-            progress=cb,
-        )
-        results.append(res)
-        poses = res.final
-    return poses, results
+    return run_free(schedule, strategy.part, poses, strategy.dynamics, settle, record=record,
+                    progress=progress)
 
 
 class CompiledStrategy:

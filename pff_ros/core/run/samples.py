@@ -8,7 +8,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .batches import batch_plan_from_strategy, run_batch
-from .execution import execute, realised_fields, strategy_workspace
+from .engine import realised_fields
+from .execution import execute, strategy_workspace
 from .strategy import Strategy
 
 

@@ -9,7 +9,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..physics.dynamics import PLANNING_SETTLE
-from .execution import execute, realised_fields, strategy_workspace, walled_device
+from .engine import realised_fields
+from .execution import execute, strategy_workspace, walled_device
 from .strategy import Strategy, nearest_prediction
 
 
