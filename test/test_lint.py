@@ -250,3 +250,33 @@ def test_every_module_of_the_package_imports():
     for name in names:
         importlib.import_module(name)
     assert "pff_ros.nodes.bringup" in names and len(names) > 60
+
+
+def stepping_outside_the_engine(package=ROOT / "pff_ros"):
+    """Calls that step parts through time (a contact world's tick, worlds together, a
+    duty cycle's frames) outside the run engine and the physics below it: every run of a
+    strategy goes through ``core/run/engine.py``.  The simulated array, a live driver
+    whose field changes on command, steps its world with the same tick rule
+    (``advance_in_ticks``), which is not listed here."""
+    import ast
+
+    stepping = {"advance", "advance_together", "run_frames"}
+    allowed = {"core/run/engine.py", "core/physics/contact.py", "core/devices/duty.py"}
+    found = []
+    for path in sorted(package.rglob("*.py")):
+        rel = path.relative_to(package).as_posix()
+        if rel in allowed:
+            continue
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.Call):
+                f = node.func
+                name = f.attr if isinstance(f, ast.Attribute) else getattr(f, "id", None)
+                if name in stepping:
+                    found.append(f"{rel}:{node.lineno} {name}")
+    return found
+
+
+def test_one_module_runs_strategies(tmp_path):
+    assert stepping_outside_the_engine() == []
+    (tmp_path / "loop.py").write_text("def f(world, g):\n    world.advance(g, 0.1)\n")
+    assert stepping_outside_the_engine(tmp_path) == ["loop.py:2 advance"]

@@ -18,6 +18,7 @@ from shapely.geometry import box
 
 from ..fields.fields import CoarseRadial, Constant, Scaled, Skewed, Squeeze, Sum
 from ..physics.dynamics import ANALYSIS_SETTLE, Dynamics, simulate
+from ..run.engine import Schedule, run_free
 
 
 def band_push(x0, magnitude=1.0):
@@ -76,8 +77,9 @@ def _ends_in(part, poses, region):
 def sorting_step(parts, states, field, duration, dynamics=Dynamics(), settle=ANALYSIS_SETTLE):
     """Where the poses of each part type (``states[i]`` of ``parts[i]``, (P, 3)) end after
     ``field`` for ``duration`` s; a field without potential runs its whole duration."""
-    return [simulate(field, part, p, duration, dynamics, settle,
-                     stop_when_settled=field.has_potential).final
+    schedule = Schedule((field,), (duration,))
+    return [run_free(schedule, part, p, dynamics, settle,
+                     stop_when_settled=field.has_potential)[0]
             for part, p in zip(parts, states)]
 
 

@@ -111,6 +111,10 @@ def realised_fields(strategy: Strategy, device=None):
     vocabulary fields on plates; None on the ideal device or an unknown one (the ideal
     fields apply).
 
+    Computed once per device and strategy: the strategy carries them
+    (``Strategy.realised``) for as long as its steps are the same field objects, so
+    verification, the main job and pictures of one plan realise its fields once.
+
     Raises
     ------
     NotRealisableError
@@ -119,7 +123,14 @@ def realised_fields(strategy: Strategy, device=None):
     dev = device_profile(strategy, device)
     if dev is None or dev.realises_any_field:
         return None
-    return realise_exactly(dev, [s.field for s in strategy.steps])[1]
+    fields = tuple(s.field for s in strategy.steps)
+    known = strategy.realised.get(id(dev))
+    if known is not None and len(known[1]) == len(fields) and all(
+            a is b for a, b in zip(known[1], fields)):
+        return list(known[2])  # the strategy carries them: its steps are the same objects
+    real = realise_exactly(dev, list(fields))[1]
+    strategy.realised[id(dev)] = (dev, fields, tuple(real))  # dev kept: its id stays its
+    return real
 
 
 class Recorder:
@@ -413,10 +424,13 @@ def run_world(field, parts, poses, duration, workspace: Workspace, boundary="wal
 
 
 def run_free(schedule: Schedule, part: Part, starts, dynamics: Dynamics = Dynamics(),
-             settle: SettleRule = DEFAULT_SETTLE, record=False, progress=None):
+             settle: SettleRule = DEFAULT_SETTLE, record=False, progress=None,
+             stop_when_settled=None):
     """Run free parts (no contact with anything) through a schedule: the free engine.
     Each step is one batched integrator run (:func:`~pff_ros.core.physics.dynamics.simulate`);
-    a duty cycle runs its actual frames, not their average.
+    a duty cycle runs its actual frames, not their average.  ``stop_when_settled`` as
+    :func:`~pff_ros.core.physics.dynamics.simulate` (a field without a potential: False,
+    the whole duration).
 
     Returns
     -------
@@ -432,7 +446,7 @@ def run_free(schedule: Schedule, part: Part, starts, dynamics: Dynamics = Dynami
             res = run_frames(fld, part, poses, duration, dynamics, record=record)
         else:
             res = simulate(fld, part, poses, duration, dynamics, settle, record=record,
-                           progress=cb)
+                           progress=cb, stop_when_settled=stop_when_settled)
         results.append(res)
         poses = res.final
     return poses, results

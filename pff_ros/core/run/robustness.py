@@ -18,7 +18,8 @@ import numpy as np
 from ..devices import ArrayDevice
 from ..fields.fields import Field, Wrench
 from ..geometry.part import Part
-from ..physics.dynamics import ANALYSIS_SETTLE, simulate
+from ..physics.dynamics import ANALYSIS_SETTLE
+from .engine import Schedule, run_free
 
 
 @dataclass(frozen=True)
@@ -178,17 +179,21 @@ def _run_group(strategy, unc, device, ws, n, seed_seq, settle):
     part = jitter_part(strategy.part, unc.vertex_tol, rng)
     fields = _faulty_fields(strategy, None, device, unc, rng)
     poses = ws.random_starts(part, n, rng)
-    previous = None
+    run, durations, previous = [], [], None
     for step, f in zip(strategy.steps, fields):
         delay = 0.0
-        if unc.command_loss:
+        if unc.command_loss:  # lost commands: the previous field runs on until one arrives
             while rng.random() < unc.command_loss and delay < step.duration:
                 delay += unc.heartbeat
         delay = min(delay, step.duration)
         if delay > 0 and previous is not None:
-            poses = simulate(previous, part, poses, delay, strategy.dynamics, settle).final
-        poses = simulate(f, part, poses, step.duration - delay, strategy.dynamics, settle).final
+            run.append(previous)
+            durations.append(delay)
+        run.append(f)
+        durations.append(step.duration - delay)
         previous = f
+    poses, _ = run_free(Schedule(tuple(run), tuple(durations)), part, poses,
+                        strategy.dynamics, settle)
     dpos, dang = strategy.predicted.errors(part, poses)
     good = strategy.predicted.within(part, poses)
     return int(good.sum()), float(dpos.max()), float(dang.max())

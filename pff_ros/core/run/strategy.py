@@ -213,10 +213,19 @@ class Strategy:
     dynamics: Dynamics = dc_field(default_factory=Dynamics)
     predicted: Prediction | None = None
     metadata: dict = dc_field(default_factory=dict)
+    #: What devices produce for the steps, once computed
+    #: (:func:`~pff_ros.core.run.engine.realised_fields`): ``id(device) -> (device,
+    #: step fields, realised fields)``.  Not part of the strategy's value or JSON.
+    realised: dict = dc_field(default_factory=dict, init=False, repr=False, compare=False)
 
     @property
     def total_duration(self):
         return float(sum(s.duration for s in self.steps))
+
+    def __getstate__(self):  # pickles (plan workers, Dask) travel without the realised
+        state = dict(self.__dict__)
+        state["realised"] = {}
+        return state
 
     @property
     def report(self) -> PlanReport:
