@@ -11,13 +11,13 @@ from pff_ros.core.devices.compiler import NotRealisableError, morph_refusal
 from pff_ros.core.fields.fields import Morph, Squeeze
 from pff_ros.core.geometry.library import load_part
 from pff_ros.core.planning.plan_context import DeviceContext, PlanningError
+from pff_ros.core.run.engine import step_starts
 from pff_ros.core.run.execution import (
     CompiledStrategy,
     ExecutionMonitor,
     RestartPolicy,
     StrategyRun,
     run_report,
-    step_starts,
     strategy_workspace,
 )
 from pff_ros.core.run.strategy import Prediction, Step, Strategy

@@ -141,12 +141,8 @@ def test_animation_frames_are_spaced_by_motion_not_by_time():
     spaced by time show parts at rest; spaced by motion, most frames show them moving."""
     from pff_ros.core.geometry.library import load_part
     from pff_ros.core.planning.planner import PlanOptions, plan
-    from pff_ros.core.run.execution import (
-        execute,
-        realised_fields,
-        step_starts,
-        strategy_workspace,
-    )
+    from pff_ros.core.run.engine import realised_fields, step_starts
+    from pff_ros.core.run.execution import execute, strategy_workspace
     from pff_ros.viz import motion_frame_times, trajectory_sampler
 
     s = plan(load_part("l_shape"), device="ideal", family="squeeze",
