@@ -280,3 +280,43 @@ def test_one_module_runs_strategies(tmp_path):
     assert stepping_outside_the_engine() == []
     (tmp_path / "loop.py").write_text("def f(world, g):\n    world.advance(g, 0.1)\n")
     assert stepping_outside_the_engine(tmp_path) == ["loop.py:2 advance"]
+
+
+def undocumented_public_api(api=None):
+    """Names the core exports whose docstring lacks the numpydoc sections of its kind:
+    a function's ``Parameters`` and ``Returns``; a class's ``Parameters`` or
+    ``Attributes`` (or ``See Also`` to the class that documents them); an exception
+    only needs its one line."""
+    import inspect
+
+    import pff_ros.core as core
+
+    if api is None:
+        api = {name: getattr(core, name) for name in core.__all__}
+    missing = []
+    for name, obj in api.items():
+        doc = inspect.getdoc(obj) or ""
+        if not doc.strip():
+            missing.append(f"{name}: no docstring")
+        elif inspect.isclass(obj) and not issubclass(obj, Exception):
+            if not any(f"{h}\n{'-' * len(h)}" in doc for h in ("Parameters", "Attributes",
+                                                                "See Also")):
+                missing.append(f"{name}: no Parameters/Attributes")
+        elif inspect.isfunction(obj):
+            for h in ("Parameters", "Returns"):
+                if f"{h}\n{'-' * len(h)}" not in doc:
+                    missing.append(f"{name}: no {h}")
+    return missing
+
+
+def test_the_public_core_api_is_documented_in_numpydoc_style():
+    assert undocumented_public_api() == []
+
+    def area(part):
+        """The part's area (m^2)."""
+
+    class Tool:
+        """A tool."""
+
+    assert undocumented_public_api({"area": area, "Tool": Tool}) == [
+        "area: no Parameters", "area: no Returns", "Tool: no Parameters/Attributes"]

@@ -355,6 +355,25 @@ def squeeze_analysis(part: Part, magnitude=1.0, samples=None) -> SqueezeAnalysis
     Sampled over one period (pi) with at least ``samples`` points (default
     ``max(720, 4 n)``), subdivided where the bisector crosses a vertex or where a pair
     of roots could hide, refined to 1e-10 rad.
+
+    Parameters
+    ----------
+    part : Part
+    magnitude : float
+        Force per area of the squeeze (N/m^2).
+    samples : int, optional
+
+    Returns
+    -------
+    SqueezeAnalysis
+        The equilibria, their stability, and the turn and squeeze functions.
+
+    Examples
+    --------
+    >>> from pff_ros.core import load_part, squeeze_analysis
+    >>> a = squeeze_analysis(load_part("rect_3x1"))
+    >>> a.part.name
+    'rect_3x1'
     """
     n_samples = samples or max(720, 2 * part.n_vertices)
     known_x, known_off = [], []

@@ -29,7 +29,16 @@ from .realisation import CompiledField, NotRealisableError, describe_field
 
 @dataclass(frozen=True)
 class ArrayDevice(DeviceProfile):
-    """An actuator array; its command has one entry per control unit and direction."""
+    """An actuator array; its command has one entry per control unit and direction.
+
+    A field is realised per pixel, row, column or globally (``control``), with binary,
+    N-level or continuous magnitude, optionally as a duty cycle of ``duty_cycle_frames``
+    frames at ``update_rate_hz``.
+
+    See Also
+    --------
+    DeviceProfile : the attributes every device has
+    """
 
     kind = "array"
     line_angle_step_deg = 45.0  # pixel edges and diagonals

@@ -54,6 +54,26 @@ def compile_field(
 ) -> CompiledField:
     """Compile ``field`` (at step fraction ``s`` for morphs) for ``device``.
 
+    Parameters
+    ----------
+    field : Field
+    device : DeviceProfile
+    s : float, optional
+        Step fraction of a time-varying field.
+    nearest : bool
+        Approximate a field the device cannot realise (the result says how near).
+    allow_scale : bool
+        Let a binary array scale the field to its one force level.
+    reference_part : Part, optional
+        The part the realisation's error is measured on (default: the device's).
+    tol : float
+        Relative error below which the realisation counts as exact.
+
+    Returns
+    -------
+    CompiledField
+        The command tensor, the realised field and its error figures.
+
     Raises
     ------
     NotRealisableError

@@ -13,7 +13,12 @@ from .realisation import CompiledField, exact_errors
 
 @dataclass(frozen=True)
 class IdealDevice(DeviceProfile):
-    """Realises every field as it is: the realised field is the field."""
+    """Realises every field as it is: the realised field is the field.
+
+    See Also
+    --------
+    DeviceProfile : the attributes every device has
+    """
 
     kind = "ideal"
     realises_any_field = True

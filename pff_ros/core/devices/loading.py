@@ -211,7 +211,25 @@ def device_names():
 
 def load_device(name_or_path, *, files=True) -> DeviceProfile:
     """A device by profile name (``config/devices/NAME.yaml``) or by a YAML path
-    (``files=False``, as the nodes ask: profile names only)."""
+    (``files=False``, as the nodes ask: profile names only).
+
+    Parameters
+    ----------
+    name_or_path : str or DeviceProfile
+        A profile name, a YAML path, or a device (returned as it is).
+    files : bool
+        Accept YAML paths.
+
+    Returns
+    -------
+    DeviceProfile
+        An :class:`IdealDevice`, :class:`ArrayDevice` or :class:`PlateDevice`.
+
+    Raises
+    ------
+    ValueError
+        Naming the unknown profile (and the known ones) or what is wrong in the file.
+    """
     if isinstance(name_or_path, DeviceProfile):
         return name_or_path
     from ..geometry.library import check_name

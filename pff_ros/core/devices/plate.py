@@ -13,7 +13,12 @@ from .realisation import CompiledField, NotRealisableError, describe_field, exac
 
 @dataclass(frozen=True)
 class PlateDevice(DeviceProfile):
-    """A plate realises only the fields of its ``vocabulary`` (one command per mode)."""
+    """A plate realises only the fields of its ``vocabulary`` (one command per mode).
+
+    See Also
+    --------
+    DeviceProfile : the attributes every device has
+    """
 
     kind = "plate"
 

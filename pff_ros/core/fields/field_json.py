@@ -29,6 +29,19 @@ def field_from_json(obj, path="field", validated=False) -> Field:
     (``#/$defs/field`` of ``msg_docs/strategy.schema.json``) unless the caller
     ``validated`` it already; numbers are then checked for finiteness.
 
+    Parameters
+    ----------
+    obj : dict
+        The field's JSON object.
+    path : str
+        Its JSON path, for messages.
+    validated : bool
+        The caller checked it against the schema already.
+
+    Returns
+    -------
+    Field
+
     Raises
     ------
     ValueError

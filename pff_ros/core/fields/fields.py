@@ -34,7 +34,14 @@ class NoPotentialError(ValueError):
 
 class Wrench(NamedTuple):
     """Lifted force ``(P, 2)`` (N), moment ``(P,)`` (N m) and an error bound ``(P,)``
-    on the force (N; the moment's bound is ``error * part radius``); zero when exact."""
+    on the force (N; the moment's bound is ``error * part radius``); zero when exact.
+
+    Attributes
+    ----------
+    force : ndarray (P, 2)
+    moment : ndarray (P,)
+    error : ndarray (P,)
+    """
 
     force: np.ndarray
     moment: np.ndarray
@@ -62,7 +69,19 @@ def _zeros_wrench(n):
 class Field:
     """Base class: a force-per-area field ``f(p)`` with optional potential ``U``
     (``f = -grad U``).  Time-varying fields (morph) take ``s`` in [0, 1], the
-    fraction of the step elapsed; others ignore it."""
+    fraction of the step elapsed; others ignore it.
+
+    Every field is called on points, ``field(points, s=None) -> (N, 2)`` forces per
+    area (N/m^2) at ``points`` ``(N, 2)`` (m), and lifted onto parts,
+    :meth:`lift` ``(part, poses, s=None) -> Wrench``; ``to_json`` gives its
+    ``pff_ros/strategy/1`` form (:func:`~pff_ros.core.fields.field_json.field_from_json`
+    reads it back).
+
+    See Also
+    --------
+    Squeeze, Radial, Constant : the paper's fields
+    pff_ros.core.fields.grid.GridField : what an actuator array realises
+    """
 
     type_name = "field"
     has_potential = True
@@ -213,7 +232,14 @@ def samples_refusal(fields, limit=MAX_STRATEGY_SAMPLES):
 
 
 class Constant(Field):
-    """Uniform force per area ``force`` (N/m^2); the gravity-like G of R + delta G."""
+    """Uniform force per area: the gravity-like G of R + delta G, and a push against a
+    wall.
+
+    Parameters
+    ----------
+    force : array_like (2,)
+        Force per area (N/m^2), the same everywhere.
+    """
 
     type_name = "constant"
 
@@ -268,7 +294,17 @@ class _LineField(Field):
 class Squeeze(_LineField):
     """Unit squeeze (Def. 1) scaled by ``magnitude``: ``f = -m sign(s) n``, where
     ``s`` is the signed distance to the line and ``n`` its left normal; zero on the
-    line.  Potential ``U = m |s|``."""
+    line.  Potential ``U = m |s|``.
+
+    Parameters
+    ----------
+    angle : float
+        Direction of the squeeze line (rad).
+    through : array_like (2,)
+        A point of the line (m).
+    magnitude : float
+        ``m``: force per area (N/m^2).
+    """
 
     type_name = "squeeze"
 
@@ -304,7 +340,19 @@ class Squeeze(_LineField):
 class Skewed(_LineField):
     """Skewed squeeze (Def. 5): ``f = -m sign(s) (n - epsilon d)``, ``d`` the line
     direction.  With ``angle = pi/2`` this is the paper's ``-sign(x) (1, epsilon)``.
-    It has no potential (Prop. 11)."""
+    It has no potential (Prop. 11).
+
+    Parameters
+    ----------
+    angle : float
+        Direction of the line (rad).
+    through : array_like (2,)
+        A point of the line (m).
+    epsilon : float
+        The skew: the share of force along the line.
+    magnitude : float
+        ``m``: force per area (N/m^2).
+    """
 
     type_name = "skewed"
     has_potential = False
@@ -348,7 +396,15 @@ class Radial(Field):
     """Unit radial field (Def. 7) scaled by ``magnitude``: ``f = -m (p - c)/|p - c|``,
     zero at the centre; potential ``U = m |p - c|``.  Lifted exactly: by the
     divergence theorem ``F = -m oint |p - c| n ds`` (closed form per edge),
-    ``M = (c - p_c) x F`` and ``U_P = (m/3) oint |p - c| (p - c).n ds``."""
+    ``M = (c - p_c) x F`` and ``U_P = (m/3) oint |p - c| (p - c).n ds``.
+
+    Parameters
+    ----------
+    center : array_like (2,)
+        The sink ``c`` (m).
+    magnitude : float
+        ``m``: force per area (N/m^2).
+    """
 
     type_name = "radial"
 
@@ -445,7 +501,15 @@ class _QuadraticField(Field):
 
 
 class LinearRadial(_QuadraticField):
-    """Continuous radial field R'(p) = -k (p - c) (Cor. 5); pivot = centroid."""
+    """Continuous radial field R'(p) = -k (p - c) (Cor. 5); pivot = centroid.
+
+    Parameters
+    ----------
+    center : array_like (2,)
+        Where the field vanishes (m).
+    gain : float
+        ``k``: force per area per metre from the centre (N/m^3).
+    """
 
     type_name = "linear_radial"
 
@@ -459,7 +523,17 @@ class LinearRadial(_QuadraticField):
 
 class Elliptic(_QuadraticField):
     """Elliptic field (Kavraki): ``f = -K (p - c)``, ``K = R(angle) diag(a, b) R(angle)^T``;
-    its equilibria align the part's principal axes with the field's axes."""
+    its equilibria align the part's principal axes with the field's axes.
+
+    Parameters
+    ----------
+    center : array_like (2,)
+        Where the field vanishes (m).
+    gains : (float, float)
+        ``(a, b)``: force per area per metre along the field's two axes (N/m^3).
+    angle : float
+        Direction of the first axis (rad).
+    """
 
     type_name = "elliptic"
 
@@ -481,7 +555,15 @@ class Elliptic(_QuadraticField):
 
 class CoarseRadial(Field):
     """Coarse radial field of Fig. 1b: ``m (-sign(x - cx), -sign(y - cy))``, the sum of
-    two orthogonal squeezes through ``center``; potential ``m (|x-cx| + |y-cy|)``."""
+    two orthogonal squeezes through ``center``; potential ``m (|x-cx| + |y-cy|)``.
+
+    Parameters
+    ----------
+    center : array_like (2,)
+        The sink (m).
+    magnitude : float
+        Force per area of each squeeze (N/m^2).
+    """
 
     type_name = "coarse_radial"
 
@@ -531,7 +613,17 @@ class Nodal(Field):
     (:class:`~pff_ros.core.fields.nodal.NodalGeometry`), and so is ``U_P``.  Where a part
     reaches the overlap zone of a strongly bent curve they fall back to adaptive
     Gauss-Legendre panels (``U_P``: adaptive triangle quadrature); ``rtol`` bounds those
-    errors relative to ``m * area`` (and ``m * area * r_P`` for moment and potential)."""
+    errors relative to ``m * area`` (and ``m * area * r_P`` for moment and potential).
+
+    Parameters
+    ----------
+    curve : array_like (K, 2)
+        The nodal line, a polyline (m).
+    magnitude : float
+        ``m``: force per area toward the line (N/m^2).
+    rtol : float
+        Bound on the fall-back quadratures' relative error.
+    """
 
     type_name = "nodal"
 
@@ -632,7 +724,13 @@ class Nodal(Field):
 
 
 class Sum(Field):
-    """Superposition of fields."""
+    """Superposition of fields: the force at a point is the sum of the terms' forces,
+    and so are the lifted force and moment.
+
+    Parameters
+    ----------
+    terms : sequence of Field
+    """
 
     type_name = "sum"
 
@@ -670,7 +768,13 @@ class Sum(Field):
 
 
 class Scaled(Field):
-    """``factor * field``."""
+    """``factor * field``.
+
+    Parameters
+    ----------
+    factor : float
+    field : Field
+    """
 
     type_name = "scaled"
 
@@ -706,7 +810,13 @@ class Scaled(Field):
 
 class Morph(Field):
     """Continuous morph ``(1 - s) from + s to`` over a step, ``s`` the elapsed
-    fraction of the step (§5.2, Example 2)."""
+    fraction of the step (§5.2, Example 2).
+
+    Parameters
+    ----------
+    start, end : Field
+        The field at the step's start (``s = 0``) and at its end (``s = 1``).
+    """
 
     type_name = "morph"
     time_varying = True

@@ -116,7 +116,19 @@ class Tiled(Field):
 class Zoned(Field):
     """Different fields side by side along x (a feeder laid out in space): zone k holds
     ``fields[k]`` for ``edges[k] <= x < edges[k + 1]``; zero outside.  The lift is that of
-    the field sampled on a grid of ``samples`` cells across the zones' height."""
+    the field sampled on a grid of ``samples`` cells across the zones' height.
+
+    Parameters
+    ----------
+    edges : array_like (K + 1,)
+        Zone boundaries along x (m), increasing.
+    fields : sequence of Field
+        One per zone.
+    ymin, ymax : float
+        The zones' extent across the lane (m).
+    samples : int
+        Grid cells across the height for the lift.
+    """
 
     type_name = "zoned"
     has_potential = False

@@ -135,6 +135,15 @@ def load_part(spec, *, folders=None) -> Part:
     folders : list of Path, optional
         When given (the nodes pass :func:`part_dirs`), a file must lie inside one of
         them; any other path is refused without reading it.
+
+    Returns
+    -------
+    Part
+
+    Raises
+    ------
+    ValueError
+        Naming the unknown part, the refused path or what is wrong in the file.
     """
     spec = check_name(spec if isinstance(spec, str) else str(spec), "part")
     p = Path(spec)

@@ -141,6 +141,11 @@ def plan_batch(part: Part, device, single: Strategy, options: PlanOptions | None
         Measure the singulation capacity (:func:`singulation_capacity`); ``"cached"``:
         only when it was measured before (the ROS planner does not wait minutes).
 
+    Returns
+    -------
+    BatchPlan
+        The batch strategy, its trap array, and the measured capacity.
+
     Raises
     ------
     PlanningError

@@ -48,6 +48,18 @@ __all__ = ["FAMILIES", "PlanOptions", "PlanResult", "PlanningError", "plan"]
 
 @dataclass
 class PlanResult:
+    """What :func:`plan` returns.
+
+    Attributes
+    ----------
+    strategy : Strategy
+        The shortest verified strategy (fewest predicted poses first).
+    verification : Verification or BatchVerification or None
+        How it did from random starts on the realised device (None: not verified).
+    notes : list of str
+        What the planner tried and why it chose this one.
+    """
+
     strategy: Strategy
     verification: Verification | None
     notes: list = dc_field(default_factory=list)
@@ -254,6 +266,10 @@ def plan(
     progress : callable, optional
         ``progress(fraction)`` during the work done in this process (verification,
         grammar tables).
+
+    Returns
+    -------
+    PlanResult
 
     Raises
     ------

@@ -207,7 +207,26 @@ def run_batch(
 ) -> BatchOutcome:
     """Drop ``n`` parts at random (non-overlapping, seeded) and run the batch strategy
     with contacts on the fields the device realises (exactly what drop ``seed`` of
-    :func:`run_drops` does)."""
+    :func:`run_drops` does).
+
+    Parameters
+    ----------
+    plan : BatchPlan
+    n : int
+        Parts dropped; at most the trap array's cells.
+    seed : int
+    record : bool
+        Keep each part's trajectory per step.
+    progress : callable, optional
+        ``progress(fraction)``.
+    starts : array_like (n, 3), optional
+        Start poses instead of a random drop.
+
+    Returns
+    -------
+    BatchOutcome
+        Part by part: oriented, jammed, between cells, lost.
+    """
     return run_drops(
         plan,
         n,

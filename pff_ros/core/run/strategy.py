@@ -30,7 +30,15 @@ MAX_STEP_DURATION = 1e6
 
 @dataclass
 class Step:
-    """One field applied for ``duration`` seconds."""
+    """One field applied for ``duration`` seconds.
+
+    Parameters
+    ----------
+    field : Field
+        What the step asks for (the device realises it: :mod:`pff_ros.core.run.engine`).
+    duration : float
+        Seconds of simulated time at the strategy's mobilities.
+    """
 
     field: Field
     duration: float
@@ -60,10 +68,23 @@ class Prediction:
     the part's rotational symmetry order k (angles count modulo 2 pi / k) and the
     tolerances within which a final pose counts as the predicted one.
 
-    ``free`` names what the strategy does not fix (empty: the pose is unique up to the
-    listed poses): ``"x"``, ``"y"``, or ``"along_line"`` - translation along the last
-    squeeze line, whose direction is ``free_line_angle`` (rad, world frame).  Tolerances
-    apply to the rest."""
+    Parameters
+    ----------
+    poses : ndarray (K, 3)
+        The predicted poses ``(x, y, theta)`` (m, rad).
+    symmetry_order : int
+        k: angles count modulo ``2 pi / k``.
+    position_tol : float
+        How far (m) a final position may be from a predicted one.
+    angle_tol : float
+        How far (rad) a final angle may be from a predicted one.
+    free : tuple of str
+        What the strategy does not fix (empty: the pose is unique up to the listed
+        poses): ``"x"``, ``"y"``, or ``"along_line"`` - translation along the last
+        squeeze line, whose direction is ``free_line_angle`` (rad, world frame).
+        Tolerances apply to the rest.
+    free_line_angle : float, optional
+    """
 
     poses: np.ndarray
     symmetry_order: int = 1
@@ -204,7 +225,32 @@ class PlanReport:
 
 @dataclass
 class Strategy:
-    """A field sequence for one part on one device."""
+    """A field sequence for one part on one device: what the planner makes, the field
+    compiler streams and the engine runs; ``to_json``/``from_json`` are the
+    ``pff_ros/strategy/1`` contract (msg_docs/strategy.md).
+
+    Parameters
+    ----------
+    part : Part
+    steps : list of Step
+    device : str
+        The device profile it was planned for.
+    family : str
+        The planner family that made it (``custom`` for hand-made ones).
+    dynamics : Dynamics
+        The mobilities its durations are simulated seconds at.
+    predicted : Prediction, optional
+        Where it leaves the part.
+    metadata : dict
+        What the planner reports (:attr:`report` reads it typed).
+
+    Examples
+    --------
+    >>> from pff_ros.core import Squeeze, Step, Strategy, load_part
+    >>> s = Strategy(load_part("rect_3x1"), [Step(Squeeze(0.0), 2.0), Step(Squeeze(1.0), 3.0)])
+    >>> s.total_duration
+    5.0
+    """
 
     part: Part
     steps: list

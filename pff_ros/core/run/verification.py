@@ -108,7 +108,29 @@ def verify(
     With ``stop_at_failure`` the starts (drawn all at once) run ``chunk`` at a time and
     the check stops after the first chunk with a failure; ``trials`` in the report is then
     the number actually run.  Strategies that push parts against walls run with contacts,
-    all starts at once."""
+    all starts at once.
+
+    Parameters
+    ----------
+    strategy : Strategy
+    trials : int
+        Random starts.
+    seed : int
+    workspace : Workspace, optional
+        Where starts are drawn (default the device's).
+    fields : list of Field, optional
+        Fields to run instead of the realised ones.
+    settle : SettleRule
+    progress : callable, optional
+    device : str or DeviceProfile, optional
+        Default the strategy's.
+    stop_at_failure : bool
+    chunk : int
+
+    Returns
+    -------
+    Verification
+    """
     if strategy.predicted is None:
         raise ValueError("verify: the strategy has no prediction to check against")
     if workspace is None:
