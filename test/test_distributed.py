@@ -135,3 +135,19 @@ def test_a_catalogue_through_a_real_dask_scheduler_and_worker(tmp_path):
 def test_plan_entry_never_raises():
     line, text = plan_entry(Entry("nothing", "no_such_part"), "microcilia", "auto", {})
     assert line["status"] == "failed" and "unknown part" in line["reason"] and text is None
+
+
+def test_workers_take_the_parts_that_plan_with_pushes_first():
+    """On a device with walls, parts without 2-fold symmetry plan with pushes and
+    contact sizing (the longest plans); they go first, the rest by vertex count."""
+    from pff_ros.core.scale.catalogue import Entry, planning_cost_hint
+
+    names = ["square", "l_shape", "rect_3x1", "triangle", "s_part_5", "washer"]
+    entries = [Entry(n, n) for n in names]
+    walled = sorted(entries, key=lambda e: planning_cost_hint(e, "microcilia"), reverse=True)
+    first = [e.name for e in walled[:3]]
+    assert set(first) == {"l_shape", "triangle", "washer"}, first  # no 2-fold symmetry
+    assert walled[3].name == "s_part_5"  # 16 vertices before the 4-vertex ones
+    assert planning_cost_hint(Entry("nope", "no_such_part"), "microcilia") == (0, 0)
+    open_device = [planning_cost_hint(e, "ideal")[0] for e in entries]
+    assert open_device == [0] * len(entries)  # no walls: no pushes

@@ -60,6 +60,23 @@ def _load(entry: Entry):
     return load_part(entry.spec)
 
 
+def planning_cost_hint(entry: Entry, device):
+    """A sort key, larger for parts that take longer to plan: a part without 2-fold
+    symmetry on a device with walls is planned with pushes, sized and verified with
+    contacts (several times a squeeze plan's work), then more vertices take longer.
+    Workers take the costly parts first, so one does not start the longest part last
+    while the other idles (longest processing time first)."""
+    from ..devices import load_device
+    from ..physics.pushing import has_walls
+
+    try:
+        part = _load(entry)
+        walls = has_walls(load_device(device))
+    except Exception:  # noqa: BLE001 - a part that does not load fails fast anyway
+        return (0, 0)
+    return (int(walls and part.symmetry_order() % 2 != 0), part.n_vertices)
+
+
 def plan_entry(entry: Entry, device, family, options):
     """Plan and verify one part (runs on a worker).  Never raises: returns
     ``(result line, strategy JSON or None)``; ``status`` is ``planned``, ``refused``
@@ -201,7 +218,8 @@ def run_catalogue(entries, out_dir, device, family="auto", options=None, executo
             for e in todo:
                 record(*plan_entry(e, device, family, opts))
         else:
-            futures = {executor.submit(plan_entry, e, device, family, opts): e for e in todo}
+            first = sorted(todo, key=lambda e: planning_cost_hint(e, device), reverse=True)
+            futures = {executor.submit(plan_entry, e, device, family, opts): e for e in first}
             for fut in as_completed(futures):
                 try:
                     line, text = fut.result()
