@@ -255,9 +255,7 @@ def test_every_module_of_the_package_imports():
 def stepping_outside_the_engine(package=ROOT / "pff_ros"):
     """Calls that step parts through time (a contact world's tick, worlds together, a
     duty cycle's frames) outside the run engine and the physics below it: every run of a
-    strategy goes through ``core/run/engine.py``.  The simulated array, a live driver
-    whose field changes on command, steps its world with the same tick rule
-    (``advance_in_ticks``), which is not listed here."""
+    strategy, and the simulated array's live ticks, go through ``core/run/engine.py``."""
     import ast
 
     stepping = {"advance", "advance_together", "run_frames"}

@@ -29,6 +29,7 @@ from std_srvs.srv import SetBool, Trigger
 from ..argtypes import MAX_PARTS
 from ..core.devices.compiler import realised_from_command
 from ..core.physics.contact import ContactWorld, jams, max_overlap_fraction, random_drop
+from ..core.run.engine import advance_world
 from .common import (
     ERROR,
     OK,
@@ -350,7 +351,7 @@ class ArraySimNode(Node):
                     f"watchdog: no command for {self.watchdog_timeout:g} s, all actuators off",
                 )
             if self.enabled and self.field is not None:
-                self.world.advance_in_ticks(self.field, dt)
+                advance_world(self.world, self.field, dt)
             poses = self.world.poses
         if self.pose_noise > 0:
             poses = poses + self.fault_rng.normal(

@@ -471,18 +471,6 @@ class ContactWorld:
             targets[idx] = st.y
         self.move_towards(cents, thetas, targets, field, dt)
 
-    def advance_in_ticks(self, field, dt, s=None):
-        """Advance ``dt`` seconds in ticks of at most ``TICK_TAUS`` characteristic times
-        of the fastest part, the rule the planner's contact runs keep: how a driver whose
-        own period is longer (an array node ticks at up to 0.25 s) moves parts as they
-        predict.  A part pressed on a wall in ticks of 2.6 characteristic times rattles
-        against it and can end in the wrong basin; in ticks of one it ended 0.1 mm off."""
-        taus = [characteristic_time(field, p, self.dynamics) for p, _ in self._types.values()]
-        taus = [t for t in taus if math.isfinite(t)] if field is not None else []
-        n = tick_count(dt, min(taus)) if taus else 1
-        for _ in range(n):
-            self.advance(field, dt / n, s)
-
     def move_towards(self, cents, thetas, targets, field, dt):
         """The contact-resolved part of a tick: from ``(cents, thetas)`` towards the free
         ``targets`` (rows ``[cx, cy, theta]``)."""

@@ -327,6 +327,25 @@ def run_contacts(worlds, schedule: Schedule, *, tau, together=False, taus=TICK_T
     return out
 
 
+def advance_world(world, field, dt):
+    """Advance one contact world ``dt`` seconds under ``field`` (None: nothing moves) by
+    the tick rule, in ticks of at most ``TICK_TAUS`` characteristic times of its fastest
+    part type: how a driver whose own period is longer (the simulated array ticks at up
+    to 0.25 s) moves parts as the planner's contact runs predict.  A part pressed on a
+    wall in ticks of 2.6 characteristic times rattles against it and can end in the
+    wrong basin; in ticks of one it ended 0.1 mm off."""
+    if field is None:
+        world.advance(None, dt)
+        return
+
+    def fastest(f):
+        found = [characteristic_time(f, p, world.dynamics) for p in set(world.parts)]
+        found = [t for t in found if math.isfinite(t)]
+        return min(found) if found else math.inf
+
+    run_contacts([world], Schedule((field,), (dt,)), tau=fastest)
+
+
 #: A part counts as moving in a tick when it moved more than this many part radii (or
 #: radians): 5e-3 radii per characteristic time at ``TICK_TAUS``.  Below it, what is left
 #: is the contact solver's creep: a part pressed flat on a wall may slide along it at
