@@ -380,11 +380,19 @@ def motion_frame_times(part, bounds, pose_at, frames, samples=2000, rest_share=0
     return times
 
 
-def _frame_progress(progress):
-    """matplotlib's ``progress_callback(frame, total)`` for a ``progress(fraction)``."""
-    if progress is None:
-        return None
-    return lambda i, n: progress((i + 1) / max(n, 1))
+def _write_gif(fig, draw, n_frames, path, fps, progress=None):
+    """Draw frames ``draw(0) ... draw(n_frames - 1)`` of ``fig`` into an animated GIF,
+    each rendered once (``FuncAnimation.save`` renders every frame twice);
+    ``progress(fraction)`` after each frame written."""
+    from matplotlib.animation import PillowWriter
+
+    writer = PillowWriter(fps=fps)
+    with writer.saving(fig, path, fig.dpi):
+        for k in range(n_frames):
+            draw(k)
+            writer.grab_frame()
+            if progress is not None:
+                progress((k + 1) / n_frames)
 
 
 def animate_run(
@@ -402,8 +410,6 @@ def animate_run(
     """Animated GIF of a run: parts from every start, the current step's field behind.
     ``trajectories`` is a list per step of per-start ``[t, x, y, theta]`` arrays;
     ``progress(fraction)`` after each frame written."""
-    from matplotlib.animation import FuncAnimation, PillowWriter
-
     from .core.run.engine import step_starts
 
     bounds = step_starts([s.duration for s in strategy.steps])
@@ -424,34 +430,42 @@ def animate_run(
     pose_at = trajectory_sampler(bounds, trajectories)
     times = motion_frame_times(part, bounds, pose_at, frames)
 
+    shown = {"step": None, "parts": []}  # the field drawn, and this frame's part patches
+
     def draw(frame):
-        ax.clear()
         t = times[frame]
         i, poses = pose_at(t)
-        draw_field(ax, fields[i], extent, n=17)
-        if cells is not None:
-            draw_cells(ax, cells)
-        for k, p in enumerate(poses):
-            ax.add_patch(
-                part_patch(part, p, facecolor=colors[k], alpha=0.8, edgecolor="k", lw=0.6)
-            )
-        ax.set_xlim(extent[0] * MM, extent[2] * MM)
-        ax.set_ylim(extent[1] * MM, extent[3] * MM)
-        ax.set_aspect("equal")
+        if shown["step"] != i:  # the field behind changes only at a step boundary
+            ax.clear()
+            shown["step"], shown["parts"] = i, []
+            draw_field(ax, fields[i], extent, n=17)
+            if cells is not None:
+                draw_cells(ax, cells)
+            ax.set_xlim(extent[0] * MM, extent[2] * MM)
+            ax.set_ylim(extent[1] * MM, extent[3] * MM)
+            ax.set_aspect("equal")
+        _replace_patches(ax, shown, [
+            part_patch(part, p, facecolor=colors[k], alpha=0.8, edgecolor="k", lw=0.6)
+            for k, p in enumerate(poses)])
         ax.set_title(f"step {i + 1}/{len(fields)}  model time t = {t:.2f} s", fontsize=9)
 
-    anim = FuncAnimation(fig, draw, frames=frames)
-    anim.save(path, writer=PillowWriter(fps=fps), progress_callback=_frame_progress(progress))
+    _write_gif(fig, draw, frames, path, fps, progress)
     plt.close(fig)
     return path
+
+
+def _replace_patches(ax, shown, patches):
+    """Take the last frame's part patches off ``ax`` and put ``patches`` on: a frame
+    redraws only what moved."""
+    for old in shown["parts"]:
+        old.remove()
+    shown["parts"] = [ax.add_patch(p) for p in patches]
 
 
 def animate_feed(plan, outcome, path, fps=12, max_frames=90, progress=None):
     """Animated GIF of a feeder stream: parts (coloured by arrival) entering at the left,
     turning onto the zone lines and leaving at the right; delivered parts disappear.
     ``progress(fraction)`` after each frame written."""
-    from matplotlib.animation import FuncAnimation, PillowWriter
-
     part, ws = plan.part, plan.device.workspace
     frames = outcome.trajectories
     if not frames:
@@ -462,25 +476,21 @@ def animate_feed(plan, outcome, path, fps=12, max_frames=90, progress=None):
     extent = (ws.xmin, ws.ymin, ws.xmax, ws.ymax)
     colors = plt.cm.viridis(np.linspace(0, 0.9, 12))
 
+    draw_field(ax, plan.realised, extent, n=17)  # one field all along: drawn once
+    ax.set_xlim(extent[0] * MM, extent[2] * MM)
+    ax.set_ylim(extent[1] * MM, extent[3] * MM)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (mm): inlet left, outlet right")
+    shown = {"parts": []}
+
     def draw(k):
-        ax.clear()
         t, poses, lost = frames[k]
-        draw_field(ax, plan.realised, extent, n=17)
-        for i, (p, gone) in enumerate(zip(poses, lost)):
-            if not gone:
-                ax.add_patch(
-                    part_patch(
-                        part, p, facecolor=colors[i % 12], alpha=0.85, edgecolor="k", lw=0.6
-                    )
-                )
-        ax.set_xlim(extent[0] * MM, extent[2] * MM)
-        ax.set_ylim(extent[1] * MM, extent[3] * MM)
-        ax.set_aspect("equal")
-        ax.set_xlabel("x (mm): inlet left, outlet right")
+        _replace_patches(ax, shown, [
+            part_patch(part, p, facecolor=colors[i % 12], alpha=0.85, edgecolor="k", lw=0.6)
+            for i, (p, gone) in enumerate(zip(poses, lost)) if not gone])
         ax.set_title(f"{part.name} feeder on {plan.device.name}, t = {t:.1f} s", fontsize=9)
 
-    anim = FuncAnimation(fig, draw, frames=len(frames))
-    anim.save(path, writer=PillowWriter(fps=fps), progress_callback=_frame_progress(progress))
+    _write_gif(fig, draw, len(frames), path, fps, progress)
     plt.close(fig)
     return path
 

@@ -331,7 +331,7 @@ def test_a_scheduler_that_accepts_and_never_answers_is_one_line(tmp_path):
     try:
         t0 = time.monotonic()
         proc = pff("catalogue", "library", "--output", str(tmp_path / "out"), "--scheduler",
-                   f"tcp://127.0.0.1:{listener.getsockname()[1]}")
+                   f"tcp://127.0.0.1:{listener.getsockname()[1]}", "--connect-timeout", "3")
         took = time.monotonic() - t0
     finally:
         stop.set()
@@ -340,7 +340,7 @@ def test_a_scheduler_that_accepts_and_never_answers_is_one_line(tmp_path):
         listener.close()
     assert proc.returncode == 2, proc.stderr
     assert proc.stderr.strip().splitlines()[-1].startswith("pff: error: the Dask scheduler at")
-    assert "did not answer within 20 s" in proc.stderr and took < 90, (took, proc.stderr)
+    assert "did not answer within 3 s" in proc.stderr and 3 <= took < 60, (took, proc.stderr)
     assert math.isfinite(took)
 
 

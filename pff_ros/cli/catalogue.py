@@ -45,7 +45,7 @@ def run(args):
     done, warnings = finished(args.output)  # read once, not once per part
     for w in warnings:
         print(f"pff catalogue: warning: {w}", file=sys.stderr)
-    with work_executor(args.jobs, args.scheduler) as executor:
+    with work_executor(args.jobs, args.scheduler, args.connect_timeout) as executor:
         bar = tqdm(total=len(entries), desc="catalogue", unit="part", disable=args.json)
         bar.update(sum(e.name in done for e in entries))
 

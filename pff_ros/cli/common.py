@@ -6,7 +6,7 @@ from __future__ import annotations
 import json
 import math
 
-from ..argtypes import COUNT
+from ..argtypes import COUNT, number
 from ..core.devices import DEFAULT_DEVICE
 from ..core.geometry.library import load_part
 
@@ -115,6 +115,8 @@ def add_cluster_options(s):
     g.add_argument("--jobs", type=COUNT, help="local worker processes (default: one per core; "
                    "1: in this process)")
     g.add_argument("--scheduler", help="address of a running Dask scheduler, tcp://HOST:PORT")
+    s.add_argument("--connect-timeout", type=number(float, 0.1, 3600.0), default=20.0,
+                   metavar="S", help="longest wait for the scheduler to answer, s (default 20)")
 
 
 def part_and_device(args):

@@ -46,7 +46,7 @@ def run(args):
     from ..core.scale.distributed import work_executor
 
     bar = Progress("monte carlo", not args.json)
-    with work_executor(args.jobs, args.scheduler) as executor:
+    with work_executor(args.jobs, args.scheduler, args.connect_timeout) as executor:
         rep = monte_carlo(
             strategy,
             unc,

@@ -59,7 +59,7 @@ def connect(client_class, scheduler, timeout=CONNECT_TIMEOUT):
 
 
 @contextlib.contextmanager
-def work_executor(jobs=None, scheduler=None):
+def work_executor(jobs=None, scheduler=None, connect_timeout=None):
     """An executor for independent jobs, closed on exit.
 
     Parameters
@@ -70,6 +70,8 @@ def work_executor(jobs=None, scheduler=None):
     scheduler : str, optional
         Address of a running Dask scheduler (``tcp://127.0.0.1:8786``); ``jobs`` is then
         ignored: the cluster's workers do the work.
+    connect_timeout : float, optional
+        Longest wait for that scheduler to answer, s (default ``CONNECT_TIMEOUT``).
     """
     if jobs is not None and int(jobs) < 1:
         raise ValueError(f"jobs must be a whole number >= 1, got {jobs}")
@@ -80,7 +82,7 @@ def work_executor(jobs=None, scheduler=None):
     from distributed import Client, LocalCluster
 
     if scheduler is not None:
-        client = connect(Client, scheduler)
+        client = connect(Client, scheduler, connect_timeout or CONNECT_TIMEOUT)
         cluster = None
     else:
         # loopback only, no dashboard: nothing listens beyond this machine.  Without the
