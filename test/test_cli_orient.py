@@ -85,24 +85,25 @@ def test_field_plans_orient_the_simulated_part(name, star_file, rng):
         assert len(r["angles"]) == 2
 
 
-def _gripper_squeeze(hull, theta, alpha, grid):
-    """Jaws along ``alpha``: the part (body rotation theta) turns downhill on the width
-    sampled with shapely until a local minimum."""
-    widths = {}
+def _gripper_widths(hull, grid):
+    """The jaw gap of the hull turned by every multiple of ``grid`` over half a turn: the
+    extent across the jaws of the hull's vertices turned about the centroid."""
+    xy = np.asarray(hull.exterior.coords)[:-1]
+    phi = np.arange(round(math.pi / grid)) * grid
+    across = np.outer(np.sin(phi), xy[:, 0]) + np.outer(np.cos(phi), xy[:, 1])
+    return across.max(axis=1) - across.min(axis=1)
 
-    def width(psi):
-        key = round(psi / grid) % round(math.pi / grid)
-        if key not in widths:
-            g = affinity.rotate(hull, key * grid, origin=(0, 0), use_radians=True)
-            widths[key] = g.bounds[3] - g.bounds[1]
-        return widths[key]
 
-    psi = round((theta - alpha) / grid) * grid
+def _gripper_squeeze(widths, theta, alpha, grid):
+    """Jaws along ``alpha``: the part (body rotation theta) turns downhill on the width,
+    one grid step at a time, until a local minimum."""
+    n = len(widths)
+    k = round((theta - alpha) / grid)
     while True:
-        here, left, right = width(psi), width(psi - grid), width(psi + grid)
+        here, left, right = widths[k % n], widths[(k - 1) % n], widths[(k + 1) % n]
         if here <= left and here <= right:
-            return alpha + psi
-        psi = psi - grid if left < right else psi + grid
+            return alpha + k * grid
+        k = k - 1 if left < right else k + 1
 
 
 @pytest.mark.slow
@@ -113,9 +114,10 @@ def test_gripper_plans_orient_an_independent_gripper(name, rng):
     hull = affinity.translate(part.geometry.convex_hull, *(-part.mass.centroid))
     period = 2 * math.pi / math.lcm(r["symmetry_order"], 2)
     grid = 1e-4
+    widths = _gripper_widths(hull, grid)
     for theta in rng.uniform(0, 2 * math.pi, 25):
         for alpha in r["angles"]:
-            theta = _gripper_squeeze(hull, theta, alpha, grid)
+            theta = _gripper_squeeze(widths, theta, alpha, grid)
         assert _gap(theta, r["final"], period) < 3 * grid
     assert len(r["angles"]) >= 2  # these parts need more than one squeeze in the gripper
 
