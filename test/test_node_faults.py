@@ -556,7 +556,7 @@ def test_a_compiler_that_stalls_as_a_run_starts_still_runs_every_step_its_full_l
 
     with Bringup(parts=1, seed=4, time_scale=100.0, verbose=False, family="squeeze") as b:
         stalled = threading.Event()
-        tick = b.compiler._tick
+        tick = b.compiler.stream.tick
         changes = []  # (array's simulated time, command) at each change of command
 
         def stall_once():
@@ -571,7 +571,7 @@ def test_a_compiler_that_stalls_as_a_run_starts_still_runs_every_step_its_full_l
                 changes.append((b.array.sim_time, cmd))
 
         b.client.create_subscription(Float32MultiArray, "array/command", on_command, STREAM_QOS)
-        b.compiler._tick = stall_once  # what _start_run calls
+        b.compiler.stream.tick = stall_once  # what ~/execute calls
         strategy, starts, final, _ = b.run_once(timeout=120.0)
     on = [(t, c) for t, c in changes if np.any(c)]
     assert stalled.is_set() and len(on) >= 2

@@ -3,33 +3,29 @@
 at ``heartbeat_hz``; ``strategy/status``, ``field/markers``, ``~/execute``, ``~/abort``
 (msg_docs/nodes.md).  Compiling, timing and the monitor's decisions live in
 :mod:`pff_ros.core.run.execution`, which strategy is loaded, queued or refused and the run's
-state in :mod:`pff_ros.core.run.run_control`; this node only moves messages and timers."""
+state in :mod:`pff_ros.core.run.run_control`.  Strategies come in through
+:class:`~pff_ros.nodes.strategy_intake.StrategyIntake` and commands go out through
+:class:`~pff_ros.nodes.command_stream.CommandStream`; this node holds its parameters and
+services and wires them together."""
 from __future__ import annotations
 
-import json
 import time
 
-import numpy as np
 from geometry_msgs.msg import PoseArray
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from std_msgs.msg import Float32MultiArray, String
 from std_srvs.srv import Trigger
-from visualization_msgs.msg import MarkerArray
 
-from ..core.run import execution
 from ..core.run.run_control import RunControl, execute_refusal
+from .command_stream import CommandStream
 from .common import (
     ERROR,
-    LEVELS,
     OK,
     STREAM_QOS,
     WARN,
     Diagnostics,
     accept,
-    command_to_msg,
-    field_markers,
     guarded,
     guarded_parameters,
     node_device,
@@ -39,7 +35,6 @@ from .common import (
     run_node,
 )
 from .parameters import COMPILER_SIMPLE, field_compiler_parameters
-from .step_timers import StepTimers
 from .strategy_intake import StrategyIntake
 
 #: Longest an ``~/execute`` request waits for the newest strategy to compile (s, steady).
@@ -69,16 +64,13 @@ class FieldCompilerNode(Node):
         self._pending = {}
         self.add_on_set_parameters_callback(self._check_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
-        self.cmd_pub = self.create_publisher(Float32MultiArray, "array/command", STREAM_QOS)
-        self.status_pub = self.create_publisher(String, "strategy/status", STREAM_QOS)
-        self.marker_pub = self.create_publisher(MarkerArray, "field/markers", STREAM_QOS)
+        self.stream = CommandStream(self)  # array/command, strategy/status, field/markers
         self.create_subscription(PoseArray, "parts/poses", self._on_poses, STREAM_QOS)
         # reentrant: the request awaits a compile whose hand-over runs in the default group
         self.create_service(Trigger, "~/execute", self._on_execute,
                             callback_group=ReentrantCallbackGroup())
         self.create_service(Trigger, "~/abort", self._on_abort)
-        self.steps = StepTimers(self, self._tick)
-        self.timer = self.create_timer(1.0 / g("heartbeat_hz").value, self._tick)
+        self.timer = self.create_timer(1.0 / g("heartbeat_hz").value, self.stream.tick)
         self.create_timer(1.0, self.diag.publish)
         self.intake = StrategyIntake(self, lambda: (self.device, self.nearest), self._on_outcome)
         # the array is watched on the steady clock: with sim time, a dead array also stops
@@ -123,7 +115,8 @@ class FieldCompilerNode(Node):
                 setattr(self, attr, kind(p.value))
 
     # ------------------------------------------------------------ inputs
-    def _now(self):
+    def now(self):
+        """The node's clock (s; sim time with ``use_sim_time``)."""
         return self.get_clock().now().nanoseconds * 1e-9
 
     def _on_outcome(self, arrival, result, superseded):
@@ -136,20 +129,21 @@ class FieldCompilerNode(Node):
         elif outcome[0] == "queued":
             self.diag.report(WARN, "a new strategy arrived while running; it is loaded when "
                                    "this run ends (call ~/execute or ~/abort to switch now)")
-        self._report_load(report)
+        self.report_load(report)
         return outcome
 
-    def _report_load(self, report):
+    def report_load(self, report):
+        """Say what a load did (a LoadReport, or None: nothing loaded)."""
         if report is None:
             return
         self.diag.report(OK if report.exact else WARN, report.message, **report.values)
         self.get_logger().info(report.message)
-        self._publish_status()
+        self.stream.status()
 
     def _watch_array(self):
         text = self.ctl.array_gone(time.monotonic(), self.array_timeout)
         if text:
-            self._stop("failed", text)
+            self.stream.stop("failed", text)
             self.diag.report(ERROR, text)
             self.get_logger().error(text)
 
@@ -172,10 +166,10 @@ class FieldCompilerNode(Node):
             self.diag.report(WARN, refusal)
             return response
         if self.ctl.queued is not None:
-            self.steps.cancel()
-        self._report_load(self.ctl.start(self._now(), self.monitor_enabled, self.device.name,
+            self.stream.steps.cancel()
+        self.report_load(self.ctl.start(self.now(), self.monitor_enabled, self.device.name,
                                          steady_now=time.monotonic()))
-        self._tick()
+        self.stream.tick()
         response.success = True
         response.message = (f"executing {len(self.ctl.loaded.steps)} steps "
                             f"({self.ctl.loaded.total:.2f} s simulated)")
@@ -187,64 +181,9 @@ class FieldCompilerNode(Node):
             response.success = False
             response.message = f"nothing to abort (state {self.ctl.state})"
             return response
-        self._stop("aborted", "aborted on request")
+        self.stream.stop("aborted", "aborted on request")
         response.success, response.message = True, "aborted; all actuators off"
         return response
-
-    # ------------------------------------------------------------ sequencing
-    def _publish_off(self):
-        shape, labels = self.device.unit_shape()
-        if self.device.takes_commands:
-            self.cmd_pub.publish(command_to_msg(np.zeros(shape), labels))
-
-    def _stop(self, state, message):
-        self.ctl.stop(state, message)
-        self.steps.cancel()
-        self._publish_off()
-        self._publish_status()
-        self._report_load(self.ctl.load_queued(self.device))  # one that came meanwhile
-
-    def _tick(self):
-        if not self.ctl.running:
-            self._publish_off()
-            self._publish_status()
-            return
-        tick = self.ctl.tick(self._now(), self.observed)
-        d = tick.decision
-        if d is not None and d.message:
-            self.diag.report(LEVELS[d.level], d.message, restarts=self.ctl.policy.used)
-        if tick.kind == "restart":
-            self._publish_off()
-            self._tick()
-            return
-        if tick.kind == "done":
-            self._stop("done", self.ctl.finish(d))
-            if d is None:
-                self.diag.report(OK, "strategy complete")
-            return
-        shape, labels = self.device.unit_shape()
-        self.cmd_pub.publish(command_to_msg(np.asarray(tick.command).reshape(shape), labels))
-        if tick.new_step:
-            self._begin_step(tick)
-        else:
-            self.steps.ensure_boundary(tick.boundary_in)
-        self._publish_status(tick.t, tick.step)
-
-    def _begin_step(self, tick):
-        """Markers of the step's field, and its timers: a one-shot at its end switches
-        exactly there, whatever the heartbeat; a duty cycle commands once per frame."""
-        stamp = self.get_clock().now().to_msg()
-        shown = getattr(tick.realised, "average", tick.realised)  # a duty cycle's mean
-        self.marker_pub.publish(field_markers(shown, self.device, self.frame_id,
-                                              self.marker_stride, stamp))
-        self.get_logger().info(f"step {tick.step + 1}/{len(self.ctl.loaded.steps)}")
-        self.steps.start(tick.boundary_in, self.ctl.run.compiled.duty_frame_s(tick.step))
-
-    def _publish_status(self, t=None, i=None):
-        c = self.ctl
-        st = execution.status_record(c.state, c.message, self.device.name, c.loaded, t, i,
-                                     c.checked)
-        self.status_pub.publish(String(data=json.dumps(st)))
 
     def destroy_node(self):
         self.intake.close()
