@@ -590,6 +590,37 @@ def plot_architecture(path):
     return _save(fig, path)
 
 
+def plot_layers(layout, path, descriptions=None):
+    """The science core's layers as they are in the source (``layout``:
+    :func:`pff_ros.layout.core_layout`): one band per layer, first at the bottom, with its
+    modules; the number beside each band counts the import statements it makes into the
+    layers below it."""
+    order, modules, imports, violations = layout
+    fig, ax = plt.subplots(figsize=(11, 0.62 * len(order) + 1.0))
+    ax.set_xlim(0, 11)
+    ax.set_ylim(-0.2, len(order) + 0.2)
+    ax.axis("off")
+    colors = plt.cm.Blues(np.linspace(0.15, 0.5, len(order)))
+    for i, name in enumerate(order):
+        ax.add_patch(plt.Rectangle((0.2, i + 0.08), 9.0, 0.84, facecolor=colors[i],
+                                   edgecolor="#08519c", lw=1.0))
+        ax.text(0.35, i + 0.5, name, fontsize=10, fontweight="bold", va="center")
+        ax.text(1.75, i + 0.62, ", ".join(sorted(modules.get(name, []))), fontsize=7.5,
+                va="center", family="monospace")
+        ax.text(1.75, i + 0.3, (descriptions or {}).get(name, ""), fontsize=7.5,
+                va="center", color="#333333")
+        below = sum(n for (a, b), n in imports.items() if a == name)
+        if below:
+            ax.text(9.35, i + 0.5, f"{below} imports of\nlayers below", fontsize=7,
+                    va="center")
+    verdict = ("every import points down" if not violations
+               else f"{len(violations)} imports point up: {violations[0]}")
+    ax.set_title(f"pff_ros.core in layers, each importing only from those below it "
+                 f"({verdict})", fontsize=9)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
 def plot_sorting(parts, sequence, states, path, workspace, colors=("#e66101", "#5e3c99")):
     """Fig. 1: the parts at random starts, then after each field of the sorting sequence
     (``states``: :func:`pff_ros.core.planning.sorting.sorting_stages`)."""

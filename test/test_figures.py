@@ -135,6 +135,22 @@ def test_architecture_picture_has_the_three_nodes(tmp_path):
     assert boxes == 3
 
 
+def test_layers_picture_has_a_band_per_subpackage_of_the_core(tmp_path):
+    from pff_ros.layout import CORE, core_layout, layer_descriptions
+
+    layout = core_layout()
+    path = tmp_path / "layers.png"
+    viz.plot_layers(layout, path, layer_descriptions())
+    subpackages = {p.parent.name for p in CORE.glob("*/__init__.py")}
+    assert set(layout[0]) == subpackages == set(layer_descriptions())
+    # down a column inside the bands, right of their text: one filled run per layer
+    img = pixels(path)
+    column = img[:, int(0.79 * img.shape[1]), :3]
+    filled = (column < 235).any(axis=1)
+    runs = np.count_nonzero(np.diff(filled.astype(int)) == 1) + int(filled[0])
+    assert runs == len(subpackages), runs
+
+
 @pytest.mark.slow
 def test_animation_frames_are_spaced_by_motion_not_by_time():
     """The L-shape's squeeze strategy rests for most of its 1,700 s of model time: frames

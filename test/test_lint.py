@@ -194,30 +194,9 @@ def layer_violations(core=ROOT / "pff_ros" / "core"):
     """Imports from one subpackage of the core into another that is not above it in the
     layer order the core's docstring lists (``- :mod:`.name```, top first): each layer
     builds only on the ones before it, so the folders read as the architecture."""
-    import ast
-    import re
+    from pff_ros.layout import core_layout
 
-    doc = ast.get_docstring(ast.parse((core / "__init__.py").read_text(encoding="utf-8")))
-    order = re.findall(r"^- :mod:`\.(\w+)`", doc, flags=re.M)
-    rank = {name: i for i, name in enumerate(order)}
-    found = []
-    for path in sorted(core.rglob("*.py")):
-        rel = path.relative_to(core).parts
-        if len(rel) == 1:
-            continue
-        layer = rel[0]
-        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
-            if isinstance(node, ast.ImportFrom) and node.level >= 2 and node.module:
-                target = node.module.split(".")[0]
-            elif isinstance(node, ast.ImportFrom) and not node.level and node.module:
-                names = node.module.split(".")
-                if names[:2] != ["pff_ros", "core"] or len(names) < 3:
-                    continue
-                target = names[2]
-            else:
-                continue
-            if target != layer and rank.get(target, len(order)) >= rank.get(layer, -1):
-                found.append(f"{'/'.join(rel)}:{node.lineno} imports {target}")
+    order, _, _, found = core_layout(core)
     return order, found
 
 

@@ -13,12 +13,13 @@ def add_parser(sub):
     """The ``plot`` subcommand and its arguments."""
     s = sub.add_parser(
         "plot", help="pictures: field, squeeze, potential, command, run, sorting, architecture, "
-        "vocabulary (a plate's nodal fields and their equilibria, Fig. 22)"
+        "layers (the core's layers and modules), vocabulary (a plate's nodal fields and "
+        "their equilibria, Fig. 22)"
     )
     s.add_argument(
         "kind",
         choices=["field", "squeeze", "potential", "command", "run", "sorting", "architecture",
-                 "vocabulary"],
+                 "layers", "vocabulary"],
     )
     s.add_argument("--part")
     s.add_argument("--part2", help="the large part (plot sorting)")
@@ -41,6 +42,10 @@ def run(args):
     out = args.output or f"pff_{kind}.png"
     if kind == "architecture":
         viz.plot_architecture(out)
+    elif kind == "layers":
+        from ..layout import core_layout, layer_descriptions
+
+        viz.plot_layers(core_layout(), out, layer_descriptions())
     elif kind == "field":
         part = load_part(args.part or default_part_name())
         field = parse_field(args.field or "squeeze")
