@@ -381,18 +381,38 @@ def motion_frame_times(part, bounds, pose_at, frames, samples=2000, rest_share=0
 
 
 def _write_gif(fig, draw, n_frames, path, fps, progress=None):
-    """Draw frames ``draw(0) ... draw(n_frames - 1)`` of ``fig`` into an animated GIF,
-    each rendered once (``FuncAnimation.save`` renders every frame twice);
-    ``progress(fraction)`` after each frame written."""
-    from matplotlib.animation import PillowWriter
+    """Draw frames ``draw(0) ... draw(n_frames - 1)`` of ``fig`` into an animated GIF.
 
-    writer = PillowWriter(fps=fps)
-    with writer.saving(fig, path, fig.dpi):
-        for k in range(n_frames):
-            draw(k)
-            writer.grab_frame()
-            if progress is not None:
-                progress((k + 1) / n_frames)
+    ``draw(k)`` updates the figure and returns ``(moving, new_background)``: the artists
+    that change from frame to frame (parts, the title; and the axes' spines, which lie
+    over the parts) and whether anything else changed.
+    Everything else is rendered once per background and each frame only draws the moving
+    artists over it (blitting); ``progress(fraction)`` after each frame."""
+    from PIL import Image
+
+    canvas = fig.canvas
+    frames, background = [], None
+    for k in range(n_frames):
+        moving, new_background = draw(k)
+        if new_background or background is None:  # the background without what moves
+            for artist in moving:
+                artist.set_visible(False)
+            canvas.draw()
+            background = canvas.copy_from_bbox(fig.bbox)
+            for artist in moving:
+                artist.set_visible(True)
+            canvas.draw()  # this frame in full (it also places the title)
+        else:
+            canvas.restore_region(background)
+            for artist in moving:
+                artist.axes.draw_artist(artist)
+        frames.append(Image.frombuffer("RGBA", canvas.get_width_height(),
+                                       bytes(canvas.buffer_rgba()), "raw", "RGBA", 0, 1)
+                      .convert("RGB"))
+        if progress is not None:
+            progress((k + 1) / n_frames)
+    frames[0].save(path, save_all=True, append_images=frames[1:], duration=int(1000 / fps),
+                   loop=0)
 
 
 def animate_run(
@@ -435,7 +455,8 @@ def animate_run(
     def draw(frame):
         t = times[frame]
         i, poses = pose_at(t)
-        if shown["step"] != i:  # the field behind changes only at a step boundary
+        new_step = shown["step"] != i
+        if new_step:  # the field behind changes only at a step boundary
             ax.clear()
             shown["step"], shown["parts"] = i, []
             draw_field(ax, fields[i], extent, n=17)
@@ -447,7 +468,9 @@ def animate_run(
         _replace_patches(ax, shown, [
             part_patch(part, p, facecolor=colors[k], alpha=0.8, edgecolor="k", lw=0.6)
             for k, p in enumerate(poses)])
-        ax.set_title(f"step {i + 1}/{len(fields)}  model time t = {t:.2f} s", fontsize=9)
+        title = ax.set_title(f"step {i + 1}/{len(fields)}  model time t = {t:.2f} s",
+                             fontsize=9)
+        return shown["parts"] + list(ax.spines.values()) + [title], new_step
 
     _write_gif(fig, draw, frames, path, fps, progress)
     plt.close(fig)
@@ -488,7 +511,9 @@ def animate_feed(plan, outcome, path, fps=12, max_frames=90, progress=None):
         _replace_patches(ax, shown, [
             part_patch(part, p, facecolor=colors[i % 12], alpha=0.85, edgecolor="k", lw=0.6)
             for i, (p, gone) in enumerate(zip(poses, lost)) if not gone])
-        ax.set_title(f"{part.name} feeder on {plan.device.name}, t = {t:.1f} s", fontsize=9)
+        title = ax.set_title(f"{part.name} feeder on {plan.device.name}, t = {t:.1f} s",
+                             fontsize=9)
+        return shown["parts"] + list(ax.spines.values()) + [title], False
 
     _write_gif(fig, draw, len(frames), path, fps, progress)
     plt.close(fig)

@@ -87,9 +87,9 @@ def test_feed_json_contract(tmp_path):
         "feed",
         "chip_4x2mm",
         "--rate",
-        "30",
+        "60",
         "--duration",
-        "50",
+        "25",
         "--seed",
         "2",
         "--json",
@@ -101,7 +101,7 @@ def test_feed_json_contract(tmp_path):
     assert list(out) == FEED_KEYS
     assert out["entered"] >= out["delivered"] >= out["oriented"] >= 0
     assert out["delivered"] >= 10 and out["oriented"] == out["delivered"] and out["jammed"] == 0
-    assert out["throughput_per_min"] == pytest.approx(60.0 * out["delivered"] / 50.0)
+    assert out["throughput_per_min"] == pytest.approx(60.0 * out["delivered"] / 25.0)
     assert out["field"]["type"] == "zoned"
     assert gif.stat().st_size > 10_000
 
