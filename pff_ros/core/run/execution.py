@@ -9,13 +9,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..devices import DeviceProfile, load_device
+from ..devices import DeviceProfile
 from ..devices.compiler import NotRealisableError, compile_field, morph_refusal
 from ..devices.duty import DutyCycle
 from ..geometry.part import display_degrees
 from ..geometry.workspace import Workspace
 from ..physics.dynamics import DEFAULT_SETTLE, SettleRule
-from .engine import Schedule, run_free, run_independent, step_starts
+from .engine import Schedule, device_profile, run_free, run_independent, step_starts
 from .strategy import Strategy
 
 #: The ideal device's workspace (2 cm x 2 cm), for strategies whose device is unknown here.
@@ -25,12 +25,8 @@ IDEAL_WORKSPACE = Workspace()
 def strategy_workspace(strategy: Strategy, device=None) -> Workspace:
     """The active area a strategy runs on: its device's (or ``device``'s) workspace, the
     ideal 2 cm x 2 cm when the device is not a known profile."""
-    if isinstance(device, DeviceProfile):
-        return device.workspace
-    try:
-        return load_device(device or strategy.device).workspace
-    except ValueError:
-        return IDEAL_WORKSPACE
+    dev = device_profile(strategy, device)
+    return IDEAL_WORKSPACE if dev is None else dev.workspace
 
 
 def walled_device(strategy: Strategy, device=None):
@@ -38,12 +34,8 @@ def walled_device(strategy: Strategy, device=None):
     part against a rim or fence), else None."""
     from ..physics.pushing import strategy_pushes
 
-    try:
-        dev = device if isinstance(device, DeviceProfile) else load_device(
-            device or strategy.device)
-    except ValueError:
-        return None
-    return dev if strategy_pushes(strategy, dev) else None
+    dev = device_profile(strategy, device)
+    return dev if dev is not None and strategy_pushes(strategy, dev) else None
 
 
 def execute(
