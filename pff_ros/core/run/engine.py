@@ -337,13 +337,19 @@ def advance_world(world, field, dt):
     if field is None:
         world.advance(None, dt)
         return
+    run_contacts([world], Schedule((field,), (dt,)), tau=fastest_part(world))
 
-    def fastest(f):
+
+def fastest_part(world):
+    """``tau(field)``: the characteristic time (s) of the world's fastest part type under
+    ``field`` (infinite when nothing moves), the time a contact tick is measured in."""
+
+    def tau(f):
         found = [characteristic_time(f, p, world.dynamics) for p in set(world.parts)]
         found = [t for t in found if math.isfinite(t)]
         return min(found) if found else math.inf
 
-    run_contacts([world], Schedule((field,), (dt,)), tau=fastest)
+    return tau
 
 
 #: A part counts as moving in a tick when it moved more than this many part radii (or
@@ -431,13 +437,8 @@ def run_world(field, parts, poses, duration, workspace: Workspace, boundary="wal
     if world is None:
         world = ContactWorld(parts, poses, workspace, boundary, dynamics)
 
-    def tau(f):  # of the fastest part
-        found = [characteristic_time(f, p, world.dynamics) for p in set(world.parts)]
-        found = [t for t in found if math.isfinite(t)]
-        return min(found) if found else math.inf
-
-    res = run_contacts([world], Schedule((field,), (duration,)), tau=tau, tick_s=dt,
-                       check_every=check_every, record_every=record_every,
+    res = run_contacts([world], Schedule((field,), (duration,)), tau=fastest_part(world),
+                       tick_s=dt, check_every=check_every, record_every=record_every,
                        progress=progress)[0][0]
     return res, world
 
