@@ -2,8 +2,9 @@
 parts into cells, the orienting strategy realised in every cell at once, and a
 continuous feeder whose orienting strategy is laid out in space along a transport lane.
 
-Everything runs with contact physics (:mod:`.contact`): parts never pass through each
-other or through the device's rim.
+Everything runs with contact physics (:mod:`pff_ros.core.physics.contact`, run by
+:mod:`pff_ros.core.run.batches`): parts never pass through each other or through the
+device's rim.
 """
 
 from __future__ import annotations

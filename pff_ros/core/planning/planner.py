@@ -1,7 +1,7 @@
 """The planner's front door: :func:`plan` tries the families a device can realise, sizes
 and verifies them, and returns the shortest verified strategy (or says why there is
 none).  The families live in :mod:`.families`, durations and predictions in
-:mod:`.durations`, verification in :mod:`.verification`."""
+:mod:`.durations`, verification in :mod:`pff_ros.core.run.verification`."""
 
 from __future__ import annotations
 

@@ -1,14 +1,14 @@
 """Plans that push the part against walls (issue 24): the ``push`` family.
 
 A constant field drives the part into a wall (the device's rim, or a fence a profile
-declares) and the part turns until a hull edge lies flat: a push function of period
-2 pi (:mod:`.pushing`), so pushes orient parts whose convex hull is not centrally
-symmetric about the centroid, which squeezes (period pi) cannot.  The planner searches
-the sequences of pushes a device realises for the shortest that leaves one orientation,
-keeping ``min_clearance`` before every push after the first where up to two more pushes
-buy it (Goldberg's planner searches the same monotone step maps, §3.3), then pushes once
-more at right angles: the part slides into the corner of the two walls with both
-coordinates fixed.
+declares) and the part turns until a hull edge lies flat: a push function of period 2 pi
+(:mod:`pff_ros.core.physics.pushing`), so pushes orient parts whose convex hull is not
+centrally symmetric about the centroid, which squeezes (period pi) cannot.  The planner
+searches the sequences of pushes a device realises for the shortest that leaves one
+orientation, keeping ``min_clearance`` before every push after the first where up to two
+more pushes buy it (Goldberg's planner searches the same monotone step maps, §3.3), then
+pushes once more at right angles: the part slides into the corner of the two walls with
+both coordinates fixed.
 
 Durations come from contact simulation (:func:`~pff_ros.core.run.engine.run_independent`)
 of a large sample, sized for a stated share of uniformly random starts, plus the time to

@@ -310,8 +310,9 @@ class Strategy:
     @classmethod
     def from_json(cls, obj):
         """Parse a strategy object: its structure is checked against the published JSON
-        Schema (``msg_docs/strategy.schema.json``, :mod:`.schema`), then numbers for
-        finiteness and the part's geometry; ValueError messages start with the JSON path."""
+        Schema (``msg_docs/strategy.schema.json``, :mod:`pff_ros.core.formats.schema`), then
+        numbers for finiteness and the part's geometry; ValueError messages start with the
+        JSON path."""
         check(obj)
         part = Part.from_json(obj["part"], path="part", validated=True)
         dynamics = Dynamics.from_json(obj["dynamics"])
