@@ -297,3 +297,62 @@ def test_the_public_core_api_is_documented_in_numpydoc_style():
 
     assert undocumented_public_api({"area": area, "Tool": Tool}) == [
         "area: no Parameters", "area: no Returns", "Tool: no Parameters/Attributes"]
+
+
+def broken_doc_references(package=ROOT / "pff_ros", docs=None):
+    """Sphinx-style references in the package's docstrings and in the docs that name a
+    module, function or class that does not exist: ``:mod:`.name``` relative to the
+    module's package, and dotted ``pff_ros.core.x.y`` paths anywhere (text inside
+    double backquotes is an example, not a reference)."""
+    import importlib
+    import re
+
+    def resolves(dotted):
+        parts = dotted.split(".")
+        for k in range(len(parts), 0, -1):
+            try:
+                obj = importlib.import_module(".".join(parts[:k]))
+            except ImportError:
+                continue
+            for name in parts[k:]:
+                if not hasattr(obj, name):
+                    return False
+                obj = getattr(obj, name)
+            return True
+        return False
+
+    if docs is None:
+        docs = [ROOT / "README.md", *sorted((ROOT / "msg_docs").glob("*.md"))]
+    found = []
+    for path in [*sorted(package.rglob("*.py")), *docs]:
+        text = re.sub(r"``.*?``", "", path.read_text(encoding="utf-8"), flags=re.S)
+        for ref in set(re.findall(r"pff_ros\.core(?:\.\w+)+", text)):
+            if not resolves(ref):
+                found.append(f"{path.name}: {ref}")
+        if path.suffix != ".py":
+            continue
+        parts = path.relative_to(package.parent).with_suffix("").parts
+        module = ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+        pkg = module if path.name == "__init__.py" else module.rsplit(".", 1)[0]
+        for dots, name in re.findall(r":(?:mod|func|class|meth):`(\.+)(\w+)", text):
+            base = pkg.split(".")[:len(pkg.split(".")) - (len(dots) - 1)]
+            if not (resolves(".".join(base + [name])) or resolves(f"{module}.{name}")):
+                found.append(f"{path.name}: {dots}{name}")
+    return sorted(found)
+
+
+def test_the_docs_name_modules_and_functions_that_exist(tmp_path, monkeypatch):
+    assert broken_doc_references() == []
+    # the check sees a relative reference to a module that is not there, and a dotted
+    # path to a function that is not there, but not an example in double backquotes
+    pkg = tmp_path / "demo_refs"
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text("")
+    (pkg / "a.py").write_text('"""Uses :mod:`.b` and :mod:`.c`; ``:mod:`.example```."""\n')
+    (pkg / "b.py").write_text("")
+    doc = tmp_path / "doc.md"
+    doc.write_text("See `pff_ros.core.run.engine.run_contacts` and "
+                   "`pff_ros.core.run.engine.run_nothing`.\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    assert broken_doc_references(pkg, [doc]) == [
+        "a.py: .c", "doc.md: pff_ros.core.run.engine.run_nothing"]
