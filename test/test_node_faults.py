@@ -150,6 +150,26 @@ def test_planning_time_is_bounded_by_the_timeout_and_the_worker_then_serves_agai
         worker.close()
 
 
+def test_a_worker_closed_mid_plan_fails_the_request_and_starts_no_other():
+    """Closing (the node's shutdown) ends a plan in flight, and nothing restarts the
+    worker: a fresh one would outlive the node, and the thread still waiting on it would
+    be in rclpy when the interpreter exits (an abort at exit)."""
+    worker = PlanWorker()
+    pid = worker.proc.pid
+    t, box = _plan_in_thread(worker, SLOW)
+    assert _wait(lambda: len(_children(pid)) >= 1, 60.0)
+    worker.close()
+    closed = time.monotonic()
+    t.join(timeout=15.0)
+    assert not t.is_alive(), "the request never returned"
+    assert time.monotonic() - closed < 5.0
+    assert not box["reply"]["ok"], box["reply"]
+    assert worker.restarts == 0 and worker.proc.pid == pid and worker.proc.poll() is not None
+    after = worker.request(dict(CHIP, name="chip"), "microcilia", "squeeze", {}, 10.0)
+    assert after == {"ok": False, "payload": PlanWorker.CLOSED, "verification": None}
+    assert worker.proc.pid == pid
+
+
 # ------------------------------------------------------------ the planner node
 def test_concurrent_plan_calls_all_get_an_answer_from_a_sim_time_planner(rig):
     """16 concurrent ~/plan calls to a standalone planner with use_sim_time and no /clock:
@@ -618,3 +638,33 @@ def test_the_planner_node_stops_a_plan_at_plan_timeout_and_plans_again(rig):
         assert again is not None and again.success, again
     finally:
         nodes.close()
+
+
+def test_a_sigterm_dropped_inside_a_finalizer_still_ends_the_next_wait():
+    """Python prints and drops an exception raised while a ``__del__`` runs, so the
+    Terminated of a SIGTERM arriving then is lost; the waits of ``pff_bringup`` see the
+    stop request all the same (in 0.5 s, not at the wait's 20 s timeout)."""
+    code = r"""
+import os, signal, sys, threading, time
+from pff_ros.nodes.harness import Terminated, request_stop, wait_on
+signal.signal(signal.SIGTERM, request_stop)
+class Finalized:
+    def __del__(self):
+        os.kill(os.getpid(), signal.SIGTERM)
+        for _ in range(100000):  # the handler runs here, and its exception is dropped
+            pass
+Finalized()
+t0 = time.monotonic()
+try:
+    wait_on(threading.Condition(), lambda: False, 20.0)
+except Terminated:
+    print("terminated after", round(time.monotonic() - t0, 2))
+    sys.exit(0)
+print("not terminated")
+sys.exit(1)
+"""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=60)
+    assert out.returncode == 0, out.stdout + out.stderr
+    assert "Exception ignored" in out.stderr and "Terminated" in out.stderr, out.stderr
+    assert float(out.stdout.split()[-1]) < 2.0

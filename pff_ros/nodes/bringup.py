@@ -33,7 +33,7 @@ from ..progress import Progress
 from .array_sim_node import MAX_PARTS, ArraySimNode
 from .common import STREAM_QOS, network_guard, poses_from_msg
 from .field_compiler_node import FieldCompilerNode
-from .harness import NodeGroup, wait_on
+from .harness import NodeGroup, Terminated, check_stop, request_stop, wait_on
 from .parameters import MAX_TICK_SIM_S, MAX_TIME_SCALE
 from .planner_node import PlannerNode
 
@@ -77,8 +77,11 @@ class Client(Node):
         done = threading.Event()
         fut = client.call_async(request if request is not None else client.srv_type.Request())
         fut.add_done_callback(lambda _: done.set())
-        if not done.wait(timeout):
-            raise RuntimeError(f"service {client.srv_name} timed out")
+        end = time.monotonic() + timeout
+        while not done.wait(min(max(end - time.monotonic(), 0.0), 0.5)):
+            check_stop()
+            if time.monotonic() >= end:
+                raise RuntimeError(f"service {client.srv_name} timed out")
         return fut.result()
 
     def wait_poses(self, n=3, timeout=30.0):
@@ -119,6 +122,20 @@ class Bringup:
         # no rclpy signal handlers: Ctrl-C is Python's KeyboardInterrupt in the main thread,
         # and close() shuts the nodes down (under load rclpy's handler could swallow it)
         rclpy.init(context=self.context, signal_handler_options=SignalHandlerOptions.NO)
+        self.nodes = []
+        self.group = None
+        self.closed = False
+        try:  # a Ctrl-C or SIGTERM while the nodes start must not leave them running
+            self._create(part, device, parts, seed, time_scale, rate_hz, start_poses,
+                         extra_array, verbose, family)
+            self.group = NodeGroup(self.context, self.nodes, start=False)
+            self.group.start()
+        except BaseException:
+            self.close()
+            raise
+
+    def _create(self, part, device, parts, seed, time_scale, rate_hz, start_poses,
+                extra_array, verbose, family):
         sim = [Parameter("use_sim_time", value=True)]
         part = part or default_part_name()
         device = device or DEFAULT_DEVICE
@@ -132,6 +149,7 @@ class Bringup:
                 Parameter("family", value=family),
             ],
         )
+        self.nodes.append(self.planner)
         # sim-time timers run time_scale times faster in wall time: a slow heartbeat
         self.compiler = FieldCompilerNode(
             context=self.context,
@@ -143,6 +161,7 @@ class Bringup:
                 Parameter("array_timeout", value=10.0),
             ],
         )
+        self.nodes.append(self.compiler)
         array_params = [
             Parameter("device", value=device),
             Parameter("part.name", value=part),
@@ -161,17 +180,27 @@ class Bringup:
         self.array = ArraySimNode(
             context=self.context, parameter_overrides=array_params + list(extra_array or [])
         )
+        self.nodes.append(self.array)
         self.client = Client(context=self.context)
-        self.nodes = [self.planner, self.compiler, self.array, self.client]
+        self.nodes.append(self.client)
         if not verbose:
             from rclpy.logging import LoggingSeverity
 
             for n in self.nodes:
                 n.get_logger().set_level(LoggingSeverity.WARN)
-        self.group = NodeGroup(self.context, self.nodes)
 
     def close(self):
-        self.group.close()
+        """Stop the executors, destroy the nodes (closing the plan worker) and shut the
+        context down; also what a half-built bringup undoes.  Idempotent."""
+        if self.closed:
+            return
+        self.closed = True
+        if self.group is not None:
+            self.group.close()
+            return
+        for n in self.nodes:
+            n.destroy_node()
+        rclpy.try_shutdown(context=self.context)
 
     def __enter__(self):
         return self
@@ -307,18 +336,10 @@ def time_scale_arg(text):
     return value
 
 
-class Terminated(BaseException):
-    """SIGTERM, raised in the main thread so that the nodes (and the plan worker) close."""
-
-
-def _terminate(signum, frame):
-    raise Terminated()
-
-
 def main(argv=None):
     """``pff_bringup``; Ctrl-C ends it quietly (exit 130), SIGTERM too (exit 143), each
     after closing the nodes and their plan worker."""
-    signal.signal(signal.SIGTERM, _terminate)
+    signal.signal(signal.SIGTERM, request_stop)
     try:
         return _main(argv)
     except KeyboardInterrupt:
@@ -376,7 +397,7 @@ def _main(argv=None):
             [d for d in (os.environ.get("PFF_PART_DIRS", ""), folder) if d]
         )
     t0 = time.monotonic()
-    with Bringup(
+    b = Bringup(
         args.part,
         args.device,
         args.parts,
@@ -384,7 +405,9 @@ def _main(argv=None):
         args.time_scale,
         verbose=args.verbose,
         family=args.family or ("batch" if args.parts > 1 else "auto"),
-    ) as b:
+    )
+    # try/finally, not ``with``: a signal could land in __enter__, before __exit__ is due
+    try:
         bar = Progress("pff_bringup: plan and execute", not args.json)
         try:
             strategy, starts, final, traj = b.run_once(progress=bar)
@@ -393,6 +416,8 @@ def _main(argv=None):
             print(f"pff_bringup: error: {exc}", file=sys.stderr)
             return 1
         bar.done()
+    finally:
+        b.close()
     text, ok, dpos, dang = report(strategy, starts, final, args.part or default_part_name())
     picture = (
         draw(strategy, strategy.device, starts, final, traj, args.output) if args.output else None

@@ -13,12 +13,36 @@ import rclpy
 from rclpy.executors import SingleThreadedExecutor
 
 
+class Terminated(BaseException):
+    """SIGTERM, raised in the main thread so that the nodes (and the plan worker) close."""
+
+
+#: Set by a SIGTERM handler (:func:`request_stop`).  The handler also raises
+#: :class:`Terminated` at once; waits check this too, because an exception raised by a
+#: signal handler while a finalizer runs (a ``__del__`` the garbage collector called) is
+#: printed and dropped, and the program would otherwise go on as if never signalled.
+STOP = threading.Event()
+
+
+def request_stop(signum=None, frame=None):
+    """A SIGTERM handler: remember the request and raise :class:`Terminated`."""
+    STOP.set()
+    raise Terminated()
+
+
+def check_stop():
+    """Raise :class:`Terminated` if a stop was requested (:func:`request_stop`)."""
+    if STOP.is_set():
+        raise Terminated()
+
+
 def wait_on(cv, predicate, timeout):
     """Wait on condition ``cv`` until ``predicate()`` holds (True) or ``timeout`` s pass
     (False); the caller's callbacks ``notify_all`` when their state changes."""
     end = time.monotonic() + timeout
     with cv:
         while not predicate():
+            check_stop()
             left = end - time.monotonic()
             if left <= 0:
                 return False
@@ -29,14 +53,21 @@ def wait_on(cv, predicate, timeout):
 class NodeGroup:
     """Spins ``nodes`` (created on ``context``) until :meth:`close`."""
 
-    def __init__(self, context, nodes):
+    def __init__(self, context, nodes, start=True):
         self.context = context
         self.nodes = list(nodes)
         self.executors = [SingleThreadedExecutor(context=context) for _ in self.nodes]
         for ex, n in zip(self.executors, self.nodes):
             ex.add_node(n)
-        self.threads = [threading.Thread(target=ex.spin, daemon=True) for ex in self.executors]
-        for t in self.threads:
+        self.threads = []  # the spinning ones: close() stops exactly these
+        if start:
+            self.start()
+
+    def start(self):
+        """Spin each node in a thread of its own."""
+        for ex in self.executors[len(self.threads):]:
+            t = threading.Thread(target=ex.spin, daemon=True)
+            self.threads.append(t)
             t.start()
 
     def close(self, shutdown_context=True):

@@ -107,14 +107,17 @@ class PlanWorker:
     The worker runs in a process group of its own (with its planning pool): when it dies
     or overruns its time, the whole group is killed, the request fails with the reason
     and a fresh worker starts.  Death is noticed within ``POLL_S`` seconds even though
-    the pool's processes still hold the reply pipe open."""
+    the pool's processes still hold the reply pipe open.  After :meth:`close` no worker
+    starts again: a request in flight fails within ``POLL_S`` s and later ones at once."""
 
     POLL_S = 0.2
+    CLOSED = "the planner is shutting down"
 
     def __init__(self):
         self.lock = threading.Lock()
         self.proc = None
         self.restarts = 0
+        self.closed = False
         self._start()
 
     def _start(self):
@@ -142,6 +145,8 @@ class PlanWorker:
 
     def _restart(self):
         self._kill_group()
+        if self.closed:  # closing killed it: a fresh worker would outlive its node
+            return
         self.restarts += 1
         self._start()
 
@@ -156,6 +161,8 @@ class PlanWorker:
             {"part": part_json, "device": device, "family": family, "options": options}
         )
         with self.lock:
+            if self.closed:
+                return self._failure(self.CLOSED)
             if self.proc.poll() is not None:
                 self._restart()
             deadline = None if timeout is None else time.monotonic() + float(timeout)
@@ -169,9 +176,14 @@ class PlanWorker:
                     f"the planning worker had died (exit code {code}); restarted, try again"
                 )
             while True:
-                ready, _, _ = select.select([self.proc.stdout], [], [], self.POLL_S)
+                try:
+                    ready, _, _ = select.select([self.proc.stdout], [], [], self.POLL_S)
+                    reply = self.proc.stdout.readline() if ready else None
+                except (ValueError, OSError):  # close() closed the pipe meanwhile
+                    if self.closed:
+                        return self._failure(self.CLOSED)
+                    raise
                 if ready:
-                    reply = self.proc.stdout.readline()
                     if reply:
                         try:
                             return json.loads(reply)
@@ -180,6 +192,8 @@ class PlanWorker:
                             return self._failure("the planning worker sent a garbled reply; "
                                                  "restarted")
                 code = self.proc.poll()
+                if code is not None and self.closed:
+                    return self._failure(self.CLOSED)
                 if code is not None:
                     self._restart()
                     return self._failure(
@@ -194,6 +208,8 @@ class PlanWorker:
                     )
 
     def close(self):
+        """End the worker and its pool for good (a request in flight fails)."""
+        self.closed = True
         if self.proc and self.proc.poll() is None:
             try:
                 self.proc.stdin.close()

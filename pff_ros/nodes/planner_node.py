@@ -84,6 +84,7 @@ class PlannerNode(Node):
         # planning is CPU-bound: a worker process keeps this node (and any executor it
         # shares) responsive and uses the second core
         self.worker = PlanWorker()
+        self._requests = set()  # threads waiting on the worker (joined before destruction)
         self._waiting = 0  # ~/plan requests in progress or queued
         self.pub = self.create_publisher(String, "strategy", STRATEGY_QOS)
         self.create_subscription(PolygonStamped, "part/shape", self._on_shape, 10)
@@ -220,8 +221,11 @@ class PlannerNode(Node):
                 box["reply"] = {"ok": False, "verification": None,
                                 "payload": f"internal error {type(exc).__name__}: {exc}"}
             trigger(guard)
+            self._requests.discard(threading.current_thread())
 
-        threading.Thread(target=work, daemon=True).start()
+        thread = threading.Thread(target=work, daemon=True)
+        self._requests.add(thread)
+        thread.start()
         try:
             reply = await future
         finally:
@@ -308,7 +312,12 @@ class PlannerNode(Node):
                 self._ack_waiters.remove(fut)
 
     def destroy_node(self):
+        # the worker's death ends each waiting thread within PlanWorker.POLL_S; join them,
+        # since a thread still in rclpy (its guard's trigger) at interpreter exit aborts
+        # the process ("terminate called without an active exception")
         self.worker.close()
+        for thread in list(self._requests):
+            thread.join(timeout=5.0)
         return super().destroy_node()
 
 
