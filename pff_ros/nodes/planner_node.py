@@ -190,21 +190,10 @@ class PlannerNode(Node):
         finally:
             self._waiting -= 1
 
-    async def _plan(self, response):
-        if self._part_refusal is not None:
-            # planning the part before it would answer a question nobody asked
-            response.success = False
-            response.message = (f"no plan: the last part/shape was refused ({self._part_refusal});"
-                                " send a valid part")
-            return response
-        device, family = self.get_parameter("device").value, self.get_parameter("family").value
-        timeout = float(self.get_parameter("plan_timeout").value)
-        part = self.part
-        part_json = dict(part.to_json(), name=part.name)
-        options = self._options()
-        # plan in the worker process; await it so this node keeps serving meanwhile.  The
-        # thread hands the reply over through a guard condition, which wakes the executor
-        # at once (a future completed from a plain thread waits for the next timer tick)
+    async def _in_worker(self, part_json, device, family, options, timeout):
+        """Plan in the worker process; awaited, so this node keeps serving meanwhile.  The
+        thread hands the reply over through a guard condition, which wakes the executor
+        at once (a future completed from a plain thread waits for the next timer tick)."""
         future = Future(executor=self.executor)
         box = {}
 
@@ -227,9 +216,23 @@ class PlannerNode(Node):
         self._requests.add(thread)
         thread.start()
         try:
-            reply = await future
+            return await future
         finally:
             self.destroy_guard_condition(guard)
+
+    async def _plan(self, response):
+        if self._part_refusal is not None:
+            # planning the part before it would answer a question nobody asked
+            response.success = False
+            response.message = (f"no plan: the last part/shape was refused ({self._part_refusal});"
+                                " send a valid part")
+            return response
+        device, family = self.get_parameter("device").value, self.get_parameter("family").value
+        timeout = float(self.get_parameter("plan_timeout").value)
+        part = self.part
+        part_json = dict(part.to_json(), name=part.name)
+        options = self._options()
+        reply = await self._in_worker(part_json, device, family, options, timeout)
         ok, payload, ver = reply["ok"], reply["payload"], reply["verification"]
         if not ok:
             response.success = False
