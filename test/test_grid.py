@@ -85,6 +85,48 @@ def test_a_grid_split_by_one_cell_line_lifts_like_its_cells(axis, k, rng, l_part
         assert w.moment[k_pose] == pytest.approx(m, rel=1e-9, abs=1e-19)
 
 
+def _separable_forces(x_changes, y_changes, shape=(32, 30), seed=5):
+    """x forces that change only at the given columns and y forces only at the rows."""
+    rng = np.random.default_rng(seed)
+    fx = np.repeat(rng.normal(size=len(x_changes) + 1), np.diff([0, *x_changes, shape[1]]))
+    fy = np.repeat(rng.normal(size=len(y_changes) + 1), np.diff([0, *y_changes, shape[0]]))
+    forces = np.empty(shape + (2,))
+    forces[..., 0] = fx[None, :]
+    forces[..., 1] = fy[:, None]
+    return forces
+
+
+@pytest.mark.parametrize("x_changes, y_changes", [
+    ((15,), (16,)),  # a coarse radial field: one line each way
+    ((4, 8, 12, 16, 20, 24), (4, 8, 12, 16, 20, 24, 28)),  # a trap array of them
+    ((), (9, 21)),  # y forces only
+])
+def test_a_separable_grid_lifts_like_its_cells(x_changes, y_changes, rng, l_part):
+    """x forces set by the column and y forces by the row take half-plane integrals at
+    each line where a force changes: equal to the cell-by-cell sum of shapely's
+    intersections, on the grid and hanging over its edge."""
+    grid = GridField((-4.5e-3, -4.8e-3), (0.3e-3, 0.3e-3),
+                     _separable_forces(x_changes, y_changes))
+    assert grid._separable is not None  # the closed form is what this test checks
+    poses = np.column_stack([rng.uniform(-1.5e-3, 1.5e-3, (6, 2)), rng.uniform(0, 6.3, 6)])
+    poses = np.vstack([poses, [-4.4e-3, 0.0, 0.4], [3.9e-3, -4.5e-3, 4.0]])
+    w = grid.lift(l_part, poses)
+    for k_pose, pose in enumerate(poses):
+        area, mx, my = shapely_cells(grid, l_part, pose)
+        pc = l_part.centroid_world([pose])[0]
+        f = (area[..., None] * grid.forces).sum((0, 1))
+        m = ((mx - pc[0] * area) * grid.forces[..., 1]
+             - (my - pc[1] * area) * grid.forces[..., 0]).sum()
+        np.testing.assert_allclose(w.force[k_pose], f, rtol=1e-9, atol=1e-15)
+        assert w.moment[k_pose] == pytest.approx(m, rel=1e-9, abs=1e-19)
+
+
+def test_a_grid_that_is_not_separable_takes_the_cell_sum(l_part):
+    forces = _separable_forces((15,), (16,))
+    forces[3, 2, 0] += 0.5  # one cell's x force differs from its column's
+    assert GridField((-4.5e-3, -4.8e-3), (0.3e-3, 0.3e-3), forces)._separable is None
+
+
 def test_part_off_the_array_feels_only_the_cells_under_it(l_part):
     grid = GridField((0.0, 0.0), 0.25e-3, np.tile([1.0, 0.5], (8, 8, 1)))
     pose = np.array([-1e-3, 1e-3, 0.3])  # hangs over the left edge

@@ -66,6 +66,11 @@ class GridField(Field):
         self._coarse = (None if coarse is None or coarse.shape == forces.shape else GridField(
             self.origin, self.pitch * [self.cols / coarse.shape[1], self.rows / coarse.shape[0]],
             coarse))
+        # x forces set by the column and y forces by the row (a coarse radial field, a
+        # trap array of them): the lift of a part wholly on the grid sums half-plane
+        # integrals at the few cell lines where a force changes
+        self._separable = None if self._halves is not None else _separable(
+            forces, self.origin, self.pitch)
 
     @classmethod
     def sample(cls, field, origin, pitch, shape, s=None):
@@ -237,7 +242,43 @@ class GridField(Field):
         poses = _poses(poses)
         if self._halves is not None:
             return self._halves_lift(part, poses)
+        if self._separable is not None:
+            return self._separable_lift(part, poses)
         return self._cell_lift(part, poses)
+
+    def _separable_lift(self, part, poses):
+        """x forces that change only across columns, y forces only across rows: on the
+        grid, ``F_x = f_x,last A + sum_k (f_x,k-1 - f_x,k) A_left(x_k)`` with the moment
+        of each left part, and the same over the rows with the parts above each line.
+        Poses hanging over the grid's edge take the cell sum."""
+        lines, axes, jumps, base = self._separable
+        n = len(poses)
+        out = self._overhanging(part, poses)
+        force = np.tile(base * part.mass.area, (n, 1))
+        area, q = _lines_left_of(part, poses, lines, axes)  # (P, L), (P, L, 2)
+        x_lines = axes == 0
+        force[:, 0] += area[:, x_lines] @ jumps[x_lines]
+        force[:, 1] += area[:, ~x_lines] @ jumps[~x_lines]
+        # moments q x f of forces (f, 0) across vertical lines and (0, f) across
+        # horizontal ones: -q_y f and q_x f
+        moment = q[:, ~x_lines, 0] @ jumps[~x_lines] - q[:, x_lines, 1] @ jumps[x_lines]
+        if out.any():
+            rest = self._cell_lift(part, poses[out])
+            force[out], moment[out] = rest.force, rest.moment
+        return Wrench(force, moment, np.zeros(n))
+
+    def _overhanging(self, part, poses):
+        """Per pose, whether a vertex lies beyond the grid's edge (the bounding circle
+        decides the poses well inside)."""
+        end = self.origin + np.array([self.cols, self.rows]) * self.pitch
+        c = part.centroid_world(poses)
+        r = part.mass.radius
+        near = np.any((c - r < self.origin) | (c + r > end), axis=1)
+        out = np.zeros(len(poses), dtype=bool)
+        if near.any():
+            w = part.world_points(part.edges[0], poses[near])  # (P', E, 2)
+            out[near] = np.any((w < self.origin) | (w > end), axis=(1, 2))
+        return out
 
     def _halves_lift(self, part, poses):
         """A grid of one force on each side of a cell line (or one force): where the
@@ -324,6 +365,52 @@ def _left_of(part, poses, angle, through):
     a, b = part.centered_edges
     area, qu, qv = integrals.halfplane_moments(a, b, angle - poses[:, 2], offset)
     return area, qu[:, None] * d + qv[:, None] * normal
+
+
+def _lines_left_of(part, poses, lines, axes):
+    """:func:`_left_of` for several axis-parallel lines at once: world coordinates
+    ``lines`` (L,) along ``axes`` (L,: 0 a vertical line at x, direction +y, left =
+    smaller x; 1 a horizontal line at y, direction +x, left = larger y).  Returns area
+    (P, L) and first moments about the centroid (P, L, 2)."""
+    n, n_lines = len(poses), len(lines)
+    angle = np.where(axes == 0, 0.5 * np.pi, 0.0)
+    d = np.column_stack([np.cos(angle), np.sin(angle)])  # (L, 2)
+    normal = np.column_stack([-d[:, 1], d[:, 0]])
+    c = part.centroid_world(poses)  # (P, 2)
+    # signed distance of each centroid from each line, positive on its left: x_k - x
+    # for vertical lines, y - y_k for horizontal ones
+    offset = np.where(axes == 0, lines[None, :] - c[:, :1], c[:, 1:] - lines[None, :])
+    a, b = part.centered_edges
+    phi = (angle[None, :] - poses[:, 2:3]).ravel()
+    area, qu, qv = integrals.halfplane_moments(a, b, phi, offset.ravel())
+    qu, qv = qu.reshape(n, n_lines, 1), qv.reshape(n, n_lines, 1)
+    return area.reshape(n, n_lines), qu * d[None] + qv * normal[None]
+
+
+#: At most this many cell lines (both axes together) where a separable grid's forces
+#: change; beyond it the cell sum is cheaper than a half-plane integral per line.
+MAX_SEPARABLE_LINES = 16
+
+
+def _separable(forces, origin, pitch):
+    """``(lines, axes, jumps, base)`` when the x forces depend on the column only and
+    the y forces on the row only, with at most ``MAX_SEPARABLE_LINES`` change lines:
+    each line's world coordinate and axis (0: vertical, where the x force drops by
+    ``jump`` from left to right; 1: horizontal, where the y force rises by ``jump`` from
+    below to above), and ``base`` = (the last column's x force, the first row's y
+    force).  Else None."""
+    fx_cols, fy_rows = forces[0, :, 0], forces[:, 0, 1]
+    if not (np.all(forces[..., 0] == fx_cols[None, :])
+            and np.all(forces[..., 1] == fy_rows[:, None])):
+        return None
+    kx = np.flatnonzero(fx_cols[1:] != fx_cols[:-1]) + 1
+    ky = np.flatnonzero(fy_rows[1:] != fy_rows[:-1]) + 1
+    if len(kx) + len(ky) > MAX_SEPARABLE_LINES:
+        return None
+    lines = np.concatenate([origin[0] + kx * pitch[0], origin[1] + ky * pitch[1]])
+    axes = np.concatenate([np.zeros(len(kx), int), np.ones(len(ky), int)])
+    jumps = np.concatenate([fx_cols[kx - 1] - fx_cols[kx], fy_rows[ky] - fy_rows[ky - 1]])
+    return lines, axes, jumps, np.array([fx_cols[-1], fy_rows[0]])
 
 
 def _cross(q, f):
