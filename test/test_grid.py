@@ -8,6 +8,7 @@ import pytest
 from shapely.geometry import box
 from shapes import random_polygon, regular_polygon
 
+from pff_ros.core.fields import grid as grid_module
 from pff_ros.core.fields.fields import Radial, Squeeze
 from pff_ros.core.fields.grid import GridField
 from pff_ros.core.geometry.part import Part
@@ -101,10 +102,13 @@ def _separable_forces(x_changes, y_changes, shape=(32, 30), seed=5):
     ((4, 8, 12, 16, 20, 24), (4, 8, 12, 16, 20, 24, 28)),  # a trap array of them
     ((), (9, 21)),  # y forces only
 ])
-def test_a_separable_grid_lifts_like_its_cells(x_changes, y_changes, rng, l_part):
+def test_a_separable_grid_lifts_like_its_cells(x_changes, y_changes, rng, l_part,
+                                               monkeypatch):
     """x forces set by the column and y forces by the row take half-plane integrals at
     each line where a force changes: equal to the cell-by-cell sum of shapely's
-    intersections, on the grid and hanging over its edge."""
+    intersections, on the grid and hanging over its edge (the trap lattice's 13 lines
+    are over the default limit, where cell sums are cheaper: raised here)."""
+    monkeypatch.setattr(grid_module, "MAX_SEPARABLE_LINES", 64)
     grid = GridField((-4.5e-3, -4.8e-3), (0.3e-3, 0.3e-3),
                      _separable_forces(x_changes, y_changes))
     assert grid._separable is not None  # the closed form is what this test checks
