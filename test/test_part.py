@@ -58,6 +58,31 @@ def test_symmetry_of_irregular_and_nearly_regular_parts(rng, l_part):
     assert Part(pads).symmetry_order() == 4
 
 
+def test_near_symmetry_of_a_square_is_its_18_degree_turn_in_closed_form():
+    """A unit square's turns by 90 deg are symmetries; of the others up to 2 pi / 12 the
+    closest is 72 deg (18 deg from a symmetry).  Turned by alpha about its centre, each
+    side of the copy cuts a corner triangle of legs (1 - tan(alpha/2)) / 2 and
+    (1 - (1 - sin alpha) / cos alpha) / 2, so the symmetric difference is 4ab."""
+    alpha = math.radians(18.0)
+    a = 0.5 * (1.0 - math.tan(alpha / 2.0))
+    b = 0.5 * (1.0 - (1.0 - math.sin(alpha)) / math.cos(alpha))
+    square = Part([[(0, 0), (1e-3, 0), (1e-3, 1e-3), (0, 1e-3)]])
+    k, share = square.near_symmetry()
+    assert k == 5
+    assert share == pytest.approx(4.0 * a * b, rel=1e-9)
+
+
+def test_near_symmetry_tells_nearly_symmetric_parts_from_asymmetric_ones(rng, l_part):
+    hexagon = regular_polygon(6, 1.5e-3) * (1.0 + 0.01 * rng.standard_normal(6))[:, None]
+    nearly = Part([hexagon])
+    assert nearly.symmetry_order() == 1
+    k, share = nearly.near_symmetry()
+    assert k in (2, 3, 6) and 0.0 < share < 0.05
+    assert l_part.near_symmetry()[1] > 0.5
+    k12, share12 = Part([regular_polygon(12, 1e-3)]).near_symmetry()
+    assert 12 % k12 and share12 > 0.0  # its exact symmetries are skipped
+
+
 def test_world_pose_convention():
     part = Part([[[0, 0], [1, 0], [0, 1]]])
     world = part.world_points(np.array([[1.0, 0.0]]), [[2.0, 3.0, math.pi / 2]])

@@ -217,3 +217,30 @@ def test_a_batch_on_a_device_without_per_pixel_control_is_refused_before_any_pla
     monkeypatch.setattr(planner, "plan_for_cells", never)
     with pytest.raises(PlanningError, match="per-pixel control; m_chip_gen1 is row-controlled"):
         plan(library_part("chip_4x2mm"), device="m_chip_gen1", family="batch")
+
+
+def test_a_nearly_symmetric_part_left_in_several_poses_is_told_why_in_one_line():
+    """The note names the near symmetry of the part with its share, and the best reached;
+    an asymmetric part (or a plan of one pose) gets none."""
+    from pff_ros.core.fields.fields import Squeeze
+    from pff_ros.core.planning.planner import near_symmetry_note
+    from pff_ros.core.run.strategy import Prediction
+
+    rng = np.random.default_rng(3)
+    ring = np.arange(6) * math.pi / 3
+    radii = 1.5e-3 * (1.0 + 0.01 * rng.standard_normal(6))
+    hexagon = Part([np.column_stack([radii * np.cos(ring), radii * np.sin(ring)])])
+    k, share = hexagon.near_symmetry()
+
+    def strategy(part, n_poses):
+        poses = np.zeros((n_poses, 3))
+        poses[:, 2] = np.arange(n_poses) * math.pi
+        return Strategy(part, [Step(Squeeze(0.0), 1.0)], "ideal", "squeeze",
+                        predicted=Prediction(poses, 1, 1e-4, 0.01))
+
+    note = near_symmetry_note(hexagon, strategy(hexagon, 2))
+    assert note.startswith("one pose is out of reach: turned by")
+    assert f"{360 / k:g} deg" in note and f"{share:.1%}" in note and "2 poses (squeeze" in note
+    assert near_symmetry_note(hexagon, strategy(hexagon, 1)) is None
+    triangle = library_part("triangle")
+    assert near_symmetry_note(triangle, strategy(triangle, 2)) is None

@@ -313,6 +313,36 @@ class Part:
         )
 
     # ------------------------------------------------------------------ symmetry
+    def near_symmetry(self, max_order=12):
+        """The rotation the part comes closest to being symmetric under, beyond its
+        exact symmetry.
+
+        For each k in 2 ... ``max_order`` whose turn 2 pi / k is not a symmetry of the
+        part (:meth:`symmetry_order`), the area of the symmetric difference between
+        the part and its copy turned by 2 pi / k about the centroid, as a share of the
+        part's area (shapely).
+
+        Returns
+        -------
+        k : int
+            The order of the closest rotation (0 when every k up to ``max_order`` is
+            an exact symmetry).
+        share : float
+            Its symmetric difference over the part's area: 0 for a symmetry, about
+            2 for a turn that leaves the part nowhere near itself.
+        """
+        cached = self.__dict__.setdefault("_near_sym_cache", {})
+        if max_order not in cached:
+            exact = self.symmetry_order()
+            g, c = self.geometry, tuple(self.mass.centroid)
+            shares = [
+                (float(shapely.area(shapely.symmetric_difference(
+                    g, affinity.rotate(g, 360.0 / k, origin=c)))) / self.mass.area, k)
+                for k in range(2, max_order + 1) if exact % k
+            ]
+            cached[max_order] = (min(shares)[1], min(shares)[0]) if shares else (0, 0.0)
+        return cached[max_order]
+
     def symmetry_order(self, tol=1e-3, max_order=360):
         """Largest k such that rotating the part by 2*pi/k about its centroid maps it
         onto itself, every vertex landing within ``tol * r_P`` of a vertex.

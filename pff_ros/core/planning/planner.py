@@ -415,6 +415,9 @@ class _Planning:
             for r in self.results
         ))
         best.notes.extend("skipped: " + reason for reason in self.reasons)
+        near = near_symmetry_note(self.part, best.strategy)
+        if near:
+            best.notes.append(near)
         best.strategy.metadata["notes"] = best.notes
         return best
 
@@ -468,3 +471,29 @@ class _Planning:
         grammar = PlanResult(strat, None, list(strat.metadata.get("notes", [])))
         self.results.append(grammar)
         return grammar if not self.opts.verify or self.check(grammar, True) else None
+
+
+#: A part whose copy turned by 2 pi / k covers it but for less than this share of its
+#: area is nearly k-fold symmetric: fields act on its orientations 2 pi / k apart almost
+#: alike.  Measured on issue 24's parts: those that reach one pose on microcilia keep
+#: at least 21.7 % (the pentagon), the 12-point star and the perturbed hexagon 2.7 %
+#: and 2.0 %.
+NEAR_SYMMETRY_SHARE = 0.10
+
+
+def near_symmetry_note(part, strategy):
+    """One line for a plan of several poses whose part is nearly symmetric
+    (:meth:`Part.near_symmetry` under ``NEAR_SYMMETRY_SHARE``): why one pose is out of
+    reach, and the best reached; None otherwise."""
+    poses = len(strategy.predicted.poses)
+    if poses < 2:
+        return None
+    k, share = part.near_symmetry()
+    if not 0.0 < share < NEAR_SYMMETRY_SHARE:
+        return None
+    return (
+        f"one pose is out of reach: turned by {360.0 / k:g} deg about its centroid the part "
+        f"covers itself but for {share:.1%} of its area, so every field acts almost alike on "
+        f"orientations {360.0 / k:g} deg apart; the best reached is {poses} poses "
+        f"({strategy.family}, {len(strategy.steps)} steps)"
+    )
