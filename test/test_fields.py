@@ -303,3 +303,30 @@ def test_json_round_trip_of_every_field_type():
         g = field_from_json(f.to_json())
         assert g.to_json() == f.to_json()
         np.testing.assert_allclose(g(pts, 0.5), f(pts, 0.5))
+
+
+def test_distance_edge_integrals_equal_quadrature_on_every_kind_of_edge():
+    """int_0^1 |p(t)| dt in closed form (one log for the two asinh) against scipy's
+    quad: edges beyond, across and before the foot of the perpendicular, through the
+    centre, far from it, and of no length."""
+    from scipy.integrate import quad
+
+    from pff_ros.core.geometry.integrals import distance_edge_integrals
+
+    edges = np.array([
+        [1.0, 0.2, 2.0, 0.3],     # wholly beyond the foot (s0, s1 > 0)
+        [-1.0, 0.5, 1.5, 0.4],    # across it
+        [-3.0, 0.1, -1.0, 0.12],  # wholly before it (s0, s1 < 0): no cancellation
+        [-2.0, -2.0, 1.0, 1.0],   # on a line through the centre (h = 0)
+        [1e3, 1e3, 1e3 + 1e-3, 1e3],  # tiny and far away
+        [0.4, 0.4, 0.4, 0.4],     # of no length
+    ]) * 1e-3
+    got, k = distance_edge_integrals(*edges.T)
+    for (ax, ay, bx, by), g, kk in zip(edges, got, k):
+        if ax == bx and ay == by:
+            assert g == 0.0
+            continue
+        ref = quad(lambda t: math.hypot(ax + t * (bx - ax), ay + t * (by - ay)), 0.0, 1.0,
+                   epsabs=0.0, epsrel=1e-13, limit=200)[0]
+        assert g == pytest.approx(ref, rel=1e-10)
+        assert kk == pytest.approx(ax * (by - ay) - ay * (bx - ax), rel=1e-12, abs=1e-30)
