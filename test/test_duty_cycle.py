@@ -101,3 +101,29 @@ def test_duty_cycle_profile_key_is_validated():
         parse_device({**base, "duty_cycle": {"frames": 1}})
     with pytest.raises(ValueError, match="only binary pixel-controlled arrays"):
         parse_device({**base, "control": "row", "duty_cycle": {"frames": 4}})
+
+
+@pytest.mark.slow
+def test_the_held_pendulum_brings_the_dumbbell_to_one_pose_on_microcilia():
+    """The library dumbbell (no 2-fold symmetry, pivot 1.38 mm off its centroid) on the
+    duty-cycled pixel grid: a lone R + delta G step about the pixel corner at the centre
+    leaves several poses, the held pendulum one - where the continuous pendulum hangs,
+    the pivot-to-centroid arm along G (theta 0) - verified frame by frame."""
+    from pff_ros.core.planning.durations import size_strategy
+    from pff_ros.core.planning.families import pendulum_field
+    from pff_ros.core.planning.plan_context import DeviceContext, PlanOptions
+    from pff_ros.core.planning.planner import plan
+
+    part = load_part("dumbbell")
+    opts = PlanOptions(sizing_starts=256, trials=60)
+    ctx = DeviceContext(load_device("microcilia"))
+    lone = size_strategy(part, [pendulum_field(ctx.centre, 0.3, ctx.magnitude)], "ufo",
+                         ctx, opts, [])
+    assert len(lone.predicted.poses) > 1
+    result = plan(part, device="microcilia", family="ufo", options=opts)
+    s = result.strategy
+    assert [st.field.type_name for st in s.steps][1:] == ["squeeze", "coarse_radial"]
+    assert len(s.predicted.poses) == 1
+    assert abs(math.remainder(s.predicted.poses[0][2], 2 * math.pi)) < 0.02
+    assert result.verification.success_rate == 1.0 and result.verification.trials == 60
+    assert s.total_duration < 60.0

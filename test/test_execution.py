@@ -283,3 +283,25 @@ def test_run_control_says_the_array_is_gone_after_its_timeout_of_silence_in_a_ru
     again = ctl.recompiled(load_device("m_chip_pixel"), False)
     assert again.device.name == "m_chip_pixel" and again.strategy is ctl.loaded.strategy
     assert RunControl().recompiled(dev, False) is None
+
+
+def test_verification_stops_after_a_first_chunk_that_fails_and_else_runs_the_rest_at_once():
+    """A prediction no start reaches: the check ends after its first chunk; a true one:
+    every start runs, with the report of the starts all run together."""
+    import dataclasses
+
+    from pff_ros.core.run.strategy import Prediction, Step, Strategy
+    from pff_ros.core.run.verification import verify
+
+    part = load_part("chip_4x2mm")
+    good = Strategy(part, [Step(Squeeze(0.0), 30.0)], "ideal", "squeeze",
+                    predicted=Prediction(np.zeros((1, 3)), 2, 1e9, 0.05))
+    wrong = dataclasses.replace(good, predicted=Prediction(
+        np.array([[0.0, 0.0, 1.0]]), 2, 1e9, 0.05))
+    whole = verify(good, 120, 3)
+    chunked = verify(good, 120, 3, stop_at_failure=True, chunk=40)
+    assert chunked.trials == whole.trials == 120
+    assert (chunked.successes, chunked.worst_angle_error) == (whole.successes,
+                                                              whole.worst_angle_error)
+    stopped = verify(wrong, 120, 3, stop_at_failure=True, chunk=40)
+    assert stopped.trials == 40 and stopped.successes < 40

@@ -82,6 +82,11 @@ class ArrayDevice(DeviceProfile):
         k = np.clip(k, 0, [self.cols, self.rows])
         return self.origin + k * self.pitch
 
+    def cell_centre_near(self, point):
+        k = np.floor((np.asarray(point, dtype=float) - self.origin) / self.pitch)
+        k = np.clip(k, 0, [self.cols - 1, self.rows - 1])
+        return self.origin + (k + 0.5) * self.pitch
+
     def unit_shape(self):
         d = len(self.directions)
         if self.control == "pixel":

@@ -130,6 +130,12 @@ class DeviceProfile:
         corner nearest to it, so lines run along cell edges)."""
         return np.asarray(point, dtype=float)
 
+    def cell_centre_near(self, point):
+        """Where the centre of a field about ``point`` sits best on the actuators (arrays:
+        the centre of the pixel holding it, so that no four pixels meet under the centre
+        of a pendulum R + delta G; elsewhere the point itself)."""
+        return np.asarray(point, dtype=float)
+
     def unit_shape(self):
         """Shape of the command tensor (control units x directions) and its labels."""
         raise NotImplementedError(f"{type(self).__name__} defines no command shape")

@@ -485,9 +485,49 @@ def ufo_family(part: Part, ctx: DeviceContext, opts=PlanOptions()):
             + (f" and {unsettled} starts did not settle" if unsettled else "")
             + ", not one"
         )
+    if not np.allclose(ctx.device.cell_centre_near(ctx.centre), ctx.centre):
+        # on a pixel grid, whose edges add equilibria to a lone pendulum step (the
+        # library dumbbell on microcilia: 6 poses), hold the pendulum
+        held = held_pendulum(part, ctx, opts)
+        if held is not None:
+            return held
     return size_strategy(
         part, [pendulum_field(ctx.centre, opts.delta, ctx.magnitude)], "ufo", ctx, opts, notes
     )
+
+
+#: Weights of G tried, largest first, for the pendulum a pixel grid has to hold: a heavier
+#: pendulum out-turns the torques of the pixels' edges.  The library dumbbell on microcilia
+#: keeps a second, inverted equilibrium at delta 0.1 and ends in one pose at 0.2 and 0.3.
+HELD_PENDULUM_DELTAS = (0.3, 0.2)
+
+
+def held_pendulum(part: Part, ctx: DeviceContext, opts):
+    """R + delta G on a pixel grid (whose edges add equilibria to the pendulum), held:
+    centred on a pixel centre
+    (``cell_centre_near``), as heavy as ``HELD_PENDULUM_DELTAS`` allow while the
+    continuous model keeps one equilibrium, then a squeeze along G turns the part to the
+    grid's exact equilibrium nearest the pendulum's and a coarse radial field (Claim 1)
+    fixes the position.  The strategy, or None when no weight keeps one equilibrium."""
+    c, m = tuple(ctx.centre), ctx.magnitude
+    centre = tuple(ctx.device.cell_centre_near(ctx.centre))
+    pos_tol, ang_tol = plan_tolerances(part, opts)
+    for delta in HELD_PENDULUM_DELTAS:
+        eqs, unsettled = ufo_equilibria(part, delta, dynamics=ctx.dynamics,
+                                        settle=opts.settle, seed=opts.seed, centre=centre,
+                                        position_tol=pos_tol, angle_tol=ang_tol, magnitude=m)
+        if len(eqs) == 1 and not unsettled:
+            break
+    else:
+        return None
+    notes = [
+        f"pendulum held on {ctx.name}'s pixels: R + {delta:g} G centred on a pixel centre "
+        "(one stable equilibrium in the continuous model; a lone R + delta G step about a "
+        "pixel corner leaves the pixel edges' extra equilibria), a squeeze along G to the "
+        "grid's exact equilibrium nearest it, and a coarse radial field for the position"
+    ]
+    fields = [pendulum_field(centre, delta, m), Squeeze(0.0, c, m), CoarseRadial(c, m)]
+    return size_strategy(part, fields, "ufo", ctx, opts, notes)
 
 
 def device_vocabulary(ctx: DeviceContext):

@@ -105,10 +105,12 @@ def verify(
     orientations) through the strategy, on the fields the device realises; success means
     the final pose is within the predicted tolerances of a predicted pose, up to symmetry.
 
-    With ``stop_at_failure`` the starts (drawn all at once) run ``chunk`` at a time and
-    the check stops after the first chunk with a failure; ``trials`` in the report is then
-    the number actually run.  Strategies that push parts against walls run with contacts,
-    all starts at once.
+    With ``stop_at_failure`` the starts (drawn all at once) run as a first ``chunk`` and
+    then the rest together, and a failure in the first chunk ends the check; ``trials``
+    in the report is then the number actually run.  (The rest goes in one batch because a
+    batch costs much per integration step whatever its size: verifying the held pendulum
+    of the dumbbell frame by frame took 48.8 s of CPU in chunks of 50 and 29.2 s in one.)
+    Strategies that push parts against walls run with contacts, all starts at once.
 
     Parameters
     ----------
@@ -140,11 +142,13 @@ def verify(
     rng = np.random.default_rng(seed)
     starts = workspace.random_starts(strategy.part, trials, rng)
     # contact runs (pushes against walls) cost per tick whatever their size: one run
-    size = chunk if stop_at_failure and walled_device(strategy, device) is None else trials
+    first = chunk if stop_at_failure and walled_device(strategy, device) is None else trials
     done, good, worst_pos, worst_ang = 0, 0, 0.0, 0.0
     counts = np.zeros(len(strategy.predicted.poses))
-    for lo in range(0, trials, size):
-        part_starts = starts[lo : lo + size]
+    for lo, hi in ((0, min(first, trials)), (min(first, trials), trials)):
+        if hi <= lo:
+            continue
+        part_starts = starts[lo:hi]
         cb = (
             None
             if progress is None
