@@ -30,6 +30,20 @@ def shapely_cells(grid, part, pose):
     return area, mx, my
 
 
+def assert_lifts_like_shapely_cells(grid, part, poses):
+    """The grid's lift at each pose equals the sum over cells of force times shapely's
+    intersection area (and its moment about the centroid)."""
+    w = grid.lift(part, poses)
+    for k_pose, pose in enumerate(poses):
+        area, mx, my = shapely_cells(grid, part, pose)
+        pc = part.centroid_world([pose])[0]
+        f = (area[..., None] * grid.forces).sum((0, 1))
+        m = ((mx - pc[0] * area) * grid.forces[..., 1]
+             - (my - pc[1] * area) * grid.forces[..., 0]).sum()
+        np.testing.assert_allclose(w.force[k_pose], f, rtol=1e-9, atol=1e-15)
+        assert w.moment[k_pose] == pytest.approx(m, rel=1e-9, abs=1e-19)
+
+
 def test_cell_pieces_are_exact(rng):
     outer = random_polygon(rng, 40, 0.6e-3, 1.6e-3)
     part = Part(
@@ -75,15 +89,7 @@ def test_a_grid_split_by_one_cell_line_lifts_like_its_cells(axis, k, rng, l_part
     x0, y0, x1, y1 = grid.extent
     on = [box(x0, y0, x1, y1).contains(l_part.world_geometry(p)) for p in poses]
     assert on == [True] * 5 + [False] * 3
-    w = grid.lift(l_part, poses)
-    for k_pose, pose in enumerate(poses):
-        area, mx, my = shapely_cells(grid, l_part, pose)
-        pc = l_part.centroid_world([pose])[0]
-        f = (area[..., None] * grid.forces).sum((0, 1))
-        m = ((mx - pc[0] * area) * grid.forces[..., 1]
-             - (my - pc[1] * area) * grid.forces[..., 0]).sum()
-        np.testing.assert_allclose(w.force[k_pose], f, rtol=1e-9, atol=1e-15)
-        assert w.moment[k_pose] == pytest.approx(m, rel=1e-9, abs=1e-19)
+    assert_lifts_like_shapely_cells(grid, l_part, poses)
 
 
 def _separable_forces(x_changes, y_changes, shape=(32, 30), seed=5):
@@ -114,15 +120,7 @@ def test_a_separable_grid_lifts_like_its_cells(x_changes, y_changes, rng, l_part
     assert grid._separable is not None  # the closed form is what this test checks
     poses = np.column_stack([rng.uniform(-1.5e-3, 1.5e-3, (6, 2)), rng.uniform(0, 6.3, 6)])
     poses = np.vstack([poses, [-4.4e-3, 0.0, 0.4], [3.9e-3, -4.5e-3, 4.0]])
-    w = grid.lift(l_part, poses)
-    for k_pose, pose in enumerate(poses):
-        area, mx, my = shapely_cells(grid, l_part, pose)
-        pc = l_part.centroid_world([pose])[0]
-        f = (area[..., None] * grid.forces).sum((0, 1))
-        m = ((mx - pc[0] * area) * grid.forces[..., 1]
-             - (my - pc[1] * area) * grid.forces[..., 0]).sum()
-        np.testing.assert_allclose(w.force[k_pose], f, rtol=1e-9, atol=1e-15)
-        assert w.moment[k_pose] == pytest.approx(m, rel=1e-9, abs=1e-19)
+    assert_lifts_like_shapely_cells(grid, l_part, poses)
 
 
 def test_a_grid_that_is_not_separable_takes_the_cell_sum(l_part):
