@@ -19,7 +19,7 @@ from pff_ros.core.geometry.part import Part
 from pff_ros.core.physics.contact import TICK_TAUS, ContactWorld
 from pff_ros.core.physics.dynamics import characteristic_time
 from pff_ros.core.physics.pushing import push_function
-from pff_ros.core.planning.plan_context import DeviceContext, PlanningError
+from pff_ros.core.planning.plan_context import DeviceContext, PlanningError, PlanOptions
 from pff_ros.core.planning.planner import plan
 from pff_ros.core.planning.push_plans import (
     Operator,
@@ -225,9 +225,10 @@ def test_regular_polygons_keep_their_symmetry_in_push_plans():
 def test_a_push_plan_thinner_than_contact_resolves_is_refused_and_auto_keeps_fewest_poses():
     """The dumbbell's only push sequences that leave one orientation keep 1e-6 deg of
     clearance: verified with contacts such a plan reached 55 %, so the push family refuses
-    it and names the clearance.  ``auto`` then keeps the plan of fewest poses: the
-    squeeze's two half-turn poses (the paper's best without 2-fold symmetry), verified,
-    not a radial or UFO plan of four or six."""
+    it and names the clearance.  ``auto`` then keeps the plan of fewest poses: the held
+    pendulum's one (R + delta G on a pixel centre, a squeeze along G, a coarse radial
+    field), verified, not the squeeze's two half-turn poses (a reduced sample: the full
+    plan is issue 24's benchmark)."""
     part = load_part("dumbbell")
     ctx = DeviceContext(load_device("microcilia"))
     _, ops = plan_operators(part, ctx)
@@ -235,7 +236,9 @@ def test_a_push_plan_thinner_than_contact_resolves_is_refused_and_auto_keeps_few
     assert thin is not None and thin.clearance < math.radians(0.01)
     with pytest.raises(PlanningError, match=r"keep at most .* deg of clearance.*none is reliable"):
         push_family(part, ctx)
-    result = plan(part, device="microcilia")
-    assert len(result.strategy.predicted.poses) == 2
+    result = plan(part, device="microcilia", options=PlanOptions(sizing_starts=256, trials=60))
+    assert result.strategy.family == "ufo" and len(result.strategy.predicted.poses) == 1
     assert result.verification.success_rate == 1.0
-    assert any("none is reliable" in n for n in result.strategy.metadata["notes"])
+    notes = result.strategy.metadata["notes"]
+    assert any("none is reliable" in n for n in notes)
+    assert any("squeeze (2 steps, 2 pose(s)" in n for n in notes if n.startswith("auto:"))
