@@ -504,11 +504,11 @@ HELD_PENDULUM_DELTAS = (0.3, 0.2)
 
 def held_pendulum(part: Part, ctx: DeviceContext, opts):
     """R + delta G on a pixel grid (whose edges add equilibria to the pendulum), held:
-    centred on a pixel centre
-    (``cell_centre_near``), as heavy as ``HELD_PENDULUM_DELTAS`` allow while the
-    continuous model keeps one equilibrium, then a squeeze along G turns the part to the
-    grid's exact equilibrium nearest the pendulum's and a coarse radial field (Claim 1)
-    fixes the position.  The strategy, or None when no weight keeps one equilibrium."""
+    centred on a pixel centre (``cell_centre_near``), as heavy as
+    ``HELD_PENDULUM_DELTAS`` allow while the continuous model keeps one equilibrium, then
+    a squeeze along G turns the part to the grid's exact equilibrium nearest the
+    pendulum's and a coarse radial field (Claim 1) fixes the position.  The strategy, or
+    None when no weight keeps one equilibrium."""
     c, m = tuple(ctx.centre), ctx.magnitude
     centre = tuple(ctx.device.cell_centre_near(ctx.centre))
     pos_tol, ang_tol = plan_tolerances(part, opts)
@@ -526,7 +526,9 @@ def held_pendulum(part: Part, ctx: DeviceContext, opts):
         "pixel corner leaves the pixel edges' extra equilibria), a squeeze along G to the "
         "grid's exact equilibrium nearest it, and a coarse radial field for the position"
     ]
-    fields = [pendulum_field(centre, delta, m), Squeeze(0.0, c, m), CoarseRadial(c, m)]
+    g = (1.0, 0.0)  # G's direction; the squeeze line runs along it
+    fields = [pendulum_field(centre, delta, m, g), Squeeze(math.atan2(g[1], g[0]), c, m),
+              CoarseRadial(c, m)]
     return size_strategy(part, fields, "ufo", ctx, opts, notes)
 
 
