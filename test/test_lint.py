@@ -121,14 +121,23 @@ def import_cycles(package=ROOT / "pff_ros"):
     return out
 
 
+def planted_package(pkg, modules):
+    """A package at ``pkg`` with an empty ``__init__`` and ``modules`` (file name ->
+    source): what a lint test plants to show that its check sees a fault."""
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text("")
+    for name, source in modules.items():
+        (pkg / name).write_text(source)
+    return pkg
+
+
 def test_the_import_graph_has_no_circles(tmp_path):
     assert import_cycles() == []
     # the check sees a circle through a function-level import
-    pkg = tmp_path / "demo"
-    pkg.mkdir()
-    (pkg / "__init__.py").write_text("")
-    (pkg / "a.py").write_text("from .b import x\n")
-    (pkg / "b.py").write_text("x = 1\n\n\ndef f():\n    from .a import x\n    return x\n")
+    pkg = planted_package(tmp_path / "demo", {
+        "a.py": "from .b import x\n",
+        "b.py": "x = 1\n\n\ndef f():\n    from .a import x\n    return x\n",
+    })
     assert import_cycles(pkg) == [["demo.a", "demo.b"]]
 
 
@@ -345,11 +354,10 @@ def test_the_docs_name_modules_and_functions_that_exist(tmp_path, monkeypatch):
     assert broken_doc_references() == []
     # the check sees a relative reference to a module that is not there, and a dotted
     # path to a function that is not there, but not an example in double backquotes
-    pkg = tmp_path / "demo_refs"
-    pkg.mkdir()
-    (pkg / "__init__.py").write_text("")
-    (pkg / "a.py").write_text('"""Uses :mod:`.b` and :mod:`.c`; ``:mod:`.example```."""\n')
-    (pkg / "b.py").write_text("")
+    pkg = planted_package(tmp_path / "demo_refs", {
+        "a.py": '"""Uses :mod:`.b` and :mod:`.c`; ``:mod:`.example```."""\n',
+        "b.py": "",
+    })
     doc = tmp_path / "doc.md"
     doc.write_text("See `pff_ros.core.run.engine.run_contacts` and "
                    "`pff_ros.core.run.engine.run_nothing`.\n")
