@@ -63,18 +63,31 @@ def test_a_strategy_carries_its_realised_fields_while_its_steps_stay_the_same():
     np.testing.assert_allclose(mean(pts), getattr(fresh, "average", fresh)(pts))
 
 
-def test_averaging_a_schedule_replaces_duty_cycles_by_their_mean():
-    dev = load_device("m_chip_pixel")
-    s = Strategy(PART, [Step(Squeeze(0.0), 1.0)], dev.name, dynamics=dev.dynamics)
-    cycles = [f for f in Schedule.of(s, dev).fields if isinstance(f, DutyCycle)]
-    if not cycles:  # a binary array realises a squeeze exactly: make one that needs magnitude
-        from pff_ros.core.fields.fields import Radial
-        s = Strategy(PART, [Step(Radial(dev.workspace.centre), 1.0)], dev.name,
-                     dynamics=dev.dynamics)
-        cycles = [f for f in Schedule.of(s, dev).fields if isinstance(f, DutyCycle)]
-    assert cycles, "m_chip_pixel realises a radial field by duty cycle"
-    avg = Schedule.of(s, dev).averaged()
-    assert avg.fields[0] is cycles[0].average and avg.durations == (1.0,)
+def test_the_contact_engine_runs_a_duty_cycle_frame_by_frame():
+    """A radial field on microcilia is a duty cycle.  A part alone in the middle never
+    touches the rim, so the contact engine must end where the free engine's
+    frame-by-frame run does (not where the average takes it), in one tick per frame."""
+    from pff_ros.core.devices.duty import run_frames
+    from pff_ros.core.fields.fields import Radial
+
+    cycle = compile_field(Radial(DEV.workspace.centre), DEV).realised
+    assert isinstance(cycle, DutyCycle)
+    start = PART.pose_from_centroid(np.array([[4e-4, -3e-4]]), np.array([0.4]))
+    duration = 7.3 * cycle.frame_s  # ends within a frame: the last tick is shorter
+    framed = run_frames(cycle, PART, start, duration, DEV.dynamics)
+    averaged = run_free(Schedule((cycle.average,), (duration,)), PART, start,
+                        DEV.dynamics)[0]
+    world = ContactWorld([PART], start, DEV.workspace, DEV.boundary, DEV.dynamics)
+    res = run_contacts([world], Schedule((cycle,), (duration,)),
+                       tau=lambda f: characteristic_time(f, PART, DEV.dynamics))[0][0]
+    tau = characteristic_time(cycle.average, PART, DEV.dynamics)
+    per_frame = math.ceil(cycle.frame_s / (TICK_TAUS * tau))
+    assert res.steps == math.ceil(duration / (cycle.frame_s / per_frame) - 1e-9)
+    np.testing.assert_allclose(res.final[:, :2], framed.final[:, :2], atol=2e-7)
+    assert abs(math.remainder(res.final[0, 2] - framed.final[0, 2], 2 * math.pi)) < 1e-5
+    # the frames are not their average: the run would not tell them apart otherwise
+    gap = np.hypot(*(PART.centroid_world(res.final) - PART.centroid_world(averaged)).T)
+    assert gap.max() > 1e-7
 
 
 def test_with_no_contact_the_contact_engine_ends_where_the_free_engine_does():

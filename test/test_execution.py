@@ -305,3 +305,29 @@ def test_verification_stops_after_a_first_chunk_that_fails_and_else_runs_the_res
                                                               whole.worst_angle_error)
     stopped = verify(wrong, 120, 3, stop_at_failure=True, chunk=40)
     assert stopped.trials == 40 and stopped.successes < 40
+
+
+def test_verification_on_a_device_with_a_rim_runs_with_contacts():
+    """A squeeze onto a line beyond microcilia's right rim drives every part into the rim
+    (it is no push, so the plain run ignores the rim).  Verification against where the
+    free parts end (past the rim) fails every start: it ran them with contacts, and there
+    they stop at the rim."""
+    from pff_ros.core.run.engine import realised_fields
+    from pff_ros.core.run.execution import execute
+    from pff_ros.core.run.verification import verify
+
+    dev = load_device("microcilia")
+    part = load_part("chip_4x2mm")
+    ws = dev.workspace
+    line = Squeeze(math.pi / 2, (ws.xmax + 3e-3, 0.0), dev.force_per_area)
+    s = Strategy(part, [Step(line, 10.0)], dev.name, "squeeze", dev.dynamics)
+    starts = ws.random_starts(part, 5, np.random.default_rng(3))  # verify's starts, seed 3
+    real = realised_fields(s)  # what verification runs
+    free, _ = execute(s, starts, fields=real)
+    walled, _ = execute(s, starts, fields=real, contacts="walls")
+    assert np.all(part.centroid_world(free)[:, 0] > ws.xmax)
+    assert np.all(part.centroid_world(walled)[:, 0] < ws.xmax - 0.9e-3)  # half its width
+    s.predicted = Prediction(free, 2, 1e-5, 0.01)
+    assert verify(s, 5, 3).successes == 0
+    s.predicted = Prediction(walled, 2, 1e-5, 0.01)
+    assert verify(s, 5, 3).successes == 5

@@ -447,8 +447,10 @@ class ContactWorld:
                 worst = max(worst, dt / tau)  # radii per tick at full speed
         return max(1, int(math.ceil(worst / MAX_SUBSTEP_TRAVEL)))
 
-    def advance(self, field, dt, s=None):
-        """Move every part ``dt`` seconds under ``field`` (None: nothing moves).
+    def advance(self, field, dt, s=None, invalidate=True):
+        """Move every part ``dt`` seconds under ``field`` (None: nothing moves);
+        ``invalidate=False`` keeps the integrator's Jacobians across a change of field
+        (the frames of a duty cycle).
 
         The free (field-only) motion over the tick comes from the implicit integrator;
         its displacement over ``dt`` is the velocity the contact solver starts from in
@@ -467,7 +469,7 @@ class ContactWorld:
             idx = np.asarray(idx)
             st = self._steppers[key]
             st.y = np.column_stack([cents[idx], thetas[idx]])
-            st.advance(field, dt, s)
+            st.advance(field, dt, s, invalidate=invalidate)
             targets[idx] = st.y
         self.move_towards(cents, thetas, targets, field, dt)
 
@@ -504,11 +506,12 @@ class ContactWorld:
         return frac, area
 
 
-def advance_together(worlds, field, dt, stepper=None):
+def advance_together(worlds, field, dt, stepper=None, invalidate=True):
     """One tick of several independent worlds of one part type (independent drops): the
     free motion of all their parts is one batched integrator call, the contacts are
     resolved world by world.  Returns the :class:`~pff_ros.core.physics.dynamics.Stepper` to pass
-    back next tick (it keeps step sizes and Jacobians)."""
+    back next tick (it keeps step sizes and Jacobians; ``invalidate=False`` keeps them
+    across a change of field, as the frames of a duty cycle do)."""
     worlds = [w for w in worlds if w.bodies]
     if field is None or dt <= 0 or not worlds:
         for w in worlds:
@@ -523,7 +526,7 @@ def advance_together(worlds, field, dt, stepper=None):
     if stepper is None or len(stepper.y) != len(y):
         stepper = Stepper(part, part.pose_from_centroid(y[:, :2], y[:, 2]), worlds[0].dynamics)
     stepper.y = y
-    stepper.advance(field, dt)
+    stepper.advance(field, dt, invalidate=invalidate)
     lo = 0
     for w, c, th in zip(worlds, cents, thetas):
         hi = lo + len(c)

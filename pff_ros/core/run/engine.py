@@ -18,7 +18,7 @@ pictures all run strategies through here.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -87,12 +87,6 @@ class Schedule:
     def total(self):
         """Seconds of the whole schedule."""
         return float(sum(self.durations))
-
-    def averaged(self) -> Schedule:
-        """Duty cycles replaced by their time-averaged fields: what contact runs apply
-        (a contact tick is longer than a frame)."""
-        return replace(self, fields=tuple(f.average if isinstance(f, DutyCycle) else f
-                                          for f in self.fields))
 
 
 def device_profile(strategy: Strategy, device=None):
@@ -256,7 +250,8 @@ def run_contacts(worlds, schedule: Schedule, *, tau, together=False, taus=TICK_T
     ----------
     worlds : list of ContactWorld
     schedule : Schedule
-        Duty cycles must be averaged (:meth:`Schedule.averaged`).
+        A duty cycle runs its frames, from the start of its step, each frame in ticks of
+        the tick rule (:class:`_StepTicks`).
     tau : callable
         ``tau(field)``: the characteristic time (s) the tick rule uses for a step.
     together : bool
@@ -296,35 +291,65 @@ def run_contacts(worlds, schedule: Schedule, *, tau, together=False, taus=TICK_T
     total, done = (schedule.total if known else 0.0), 0.0
     stepper, out = None, [[] for _ in worlds]
     for i, (fld, duration) in enumerate(zip(schedule.fields, schedule.durations)):
-        t_char = tau(fld)
+        t_char = tau(fld.average if isinstance(fld, DutyCycle) else fld)
         limit = duration if duration is not None else (rest.cap or rest.cap_taus * t_char)
-        ticks = (tick_count(limit, t_char, taus) if tick_s is None
-                 else max(1, int(math.ceil(limit / tick_s))))
-        h = limit / ticks
+        ticks = _StepTicks(fld, limit, t_char, taus, tick_s)
         for x in watches:
             x.start_step(rest, t_char)
         t0 = worlds[0].time if worlds else 0.0
-        for k in range(ticks):
+        for k in range(ticks.count):
+            h, f = ticks.length(k), ticks.field(k)
             if before_tick is not None:
-                before_tick(k, t0 + k * h)
+                before_tick(k, t0 + k * ticks.h)
             if together:
-                stepper = advance_together(worlds, fld, h, stepper)
+                stepper = advance_together(worlds, f, h, stepper, invalidate=ticks.smooth)
             else:
                 for w in worlds:
-                    w.advance(fld, h)
+                    w.advance(f, h, invalidate=ticks.smooth)
             if after_tick is not None:
-                after_tick(k, t0 + k * h)
+                after_tick(k, t0 + k * ticks.h)
             for x in watches:
-                x.tick(k, k == ticks - 1)
+                x.tick(k, k == ticks.count - 1)
             if progress is not None:
-                progress((done + (k + 1) * h) / total if known and total > 0
-                         else (i + (k + 1) / ticks) / len(schedule))
+                progress((done + k * ticks.h + h) / total if known and total > 0
+                         else (i + (k + 1) / ticks.count) / len(schedule))
             if duration is None and all(x.resting() for x in watches):
                 break
         done += limit
         for j, x in enumerate(watches):
             out[j].append(x.result(k + 1, limit))
     return out
+
+
+class _StepTicks:
+    """The ticks of one step of a contact run: ``count`` ticks of the tick rule
+    (:func:`~pff_ros.core.physics.contact.tick_count`, or of ``tick_s`` seconds) under
+    one field; under a duty cycle, its frames one after the other from the step's start,
+    each in as many ticks as the rule asks, so that no tick spans two frames."""
+
+    def __init__(self, fld, limit, t_char, taus, tick_s):
+        self.limit = limit
+        self.frames = fld.frames if isinstance(fld, DutyCycle) else None
+        span = fld.frame_s if self.frames else limit
+        per = (tick_count(span, t_char, taus) if tick_s is None
+               else max(1, int(math.ceil(span / tick_s))))
+        self.h = span / per
+        self.per_frame = per
+        self.count = per if not self.frames else max(1, int(math.ceil(limit / self.h - 1e-9)))
+        self._field = fld
+        #: one field all step long (the integrator's Jacobians may be renewed when it
+        #: changes); False for frames, whose changes keep them
+        self.smooth = self.frames is None
+
+    def length(self, k):
+        """Seconds of tick ``k`` (the last may be shorter)."""
+        return self.h if self.frames is None else min(self.h, self.limit - k * self.h)
+
+    def field(self, k):
+        """What the device produces during tick ``k``."""
+        if self.frames is None:
+            return self._field
+        return self.frames[(k // self.per_frame) % len(self.frames)]
 
 
 def advance_world(world, field, dt):

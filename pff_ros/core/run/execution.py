@@ -29,13 +29,20 @@ def strategy_workspace(strategy: Strategy, device=None) -> Workspace:
     return IDEAL_WORKSPACE if dev is None else dev.workspace
 
 
-def walled_device(strategy: Strategy, device=None):
-    """The strategy's device when running it needs contacts with walls (it pushes the
-    part against a rim or fence), else None."""
-    from ..physics.pushing import strategy_pushes
+def walled_device(strategy: Strategy, device=None, contacts="pushes"):
+    """The strategy's device when running it needs contacts with walls, else None.
+
+    ``contacts="pushes"``: when the strategy pushes the part against a rim or fence;
+    ``"walls"``: whenever the device has a rim or fences (verification: a part that
+    starts beside the rim meets it under any field)."""
+    from ..physics.pushing import has_walls, strategy_pushes
 
     dev = device_profile(strategy, device)
-    return dev if dev is not None and strategy_pushes(strategy, dev) else None
+    if dev is None:
+        return None
+    if contacts == "walls":
+        return dev if has_walls(dev) else None
+    return dev if strategy_pushes(strategy, dev) else None
 
 
 def execute(
@@ -46,13 +53,14 @@ def execute(
     record=False,
     progress=None,
     device=None,
+    contacts="pushes",
 ):
     """Simulate a strategy from many start poses, step after step.
 
     A strategy that pushes the part against walls (a constant-field step on a device
     with a rim or fences) runs with contacts, each start alone on its copy of the device
-    (:func:`~pff_ros.core.run.engine.run_independent`); any other runs the single-part
-    dynamics.
+    (:func:`~pff_ros.core.run.engine.run_independent`), a duty cycle frame by frame; any
+    other runs the single-part dynamics.
 
     Parameters
     ----------
@@ -66,6 +74,9 @@ def execute(
         ``progress(fraction)`` over the whole strategy.
     device : str or DeviceProfile, optional
         The device whose walls apply (default the strategy's).
+    contacts : {"pushes", "walls"}
+        When to run with contacts: for push strategies only, or on every device with
+        walls (:func:`walled_device`).
 
     Returns
     -------
@@ -76,10 +87,10 @@ def execute(
     durations = tuple(s.duration for s in strategy.steps)
     schedule = Schedule(tuple(s.field for s in strategy.steps) if fields is None
                         else tuple(fields), durations)
-    walled = walled_device(strategy, device)
+    walled = walled_device(strategy, device, contacts)
     if walled is not None:
         results = run_independent(
-            strategy.part, poses, schedule.averaged().fields, durations, walled.workspace,
+            strategy.part, poses, schedule.fields, durations, walled.workspace,
             walled.boundary, strategy.dynamics, walled.fences, record=record,
             progress=progress)
         return results[-1].final, results

@@ -110,7 +110,9 @@ def verify(
     in the report is then the number actually run.  (The rest goes in one batch because a
     batch costs much per integration step whatever its size: verifying the held pendulum
     of the dumbbell frame by frame took 48.8 s of CPU in chunks of 50 and 29.2 s in one.)
-    Strategies that push parts against walls run with contacts, all starts at once.
+    On a device with a rim or fences every start runs with contacts, alone on its copy
+    of the device (a part that starts beside the rim meets it under any field), duty
+    cycles frame by frame; elsewhere the free-part engine runs them.
 
     Parameters
     ----------
@@ -141,8 +143,9 @@ def verify(
         fields = realised_fields(strategy, device)
     rng = np.random.default_rng(seed)
     starts = workspace.random_starts(strategy.part, trials, rng)
-    # contact runs (pushes against walls) cost per tick whatever their size: one run
-    first = chunk if stop_at_failure and walled_device(strategy, device) is None else trials
+    # contact runs cost per tick whatever their size: one run
+    walls = walled_device(strategy, device, contacts="walls")
+    first = chunk if stop_at_failure and walls is None else trials
     done, good, worst_pos, worst_ang = 0, 0, 0.0, 0.0
     counts = np.zeros(len(strategy.predicted.poses))
     for lo, hi in ((0, min(first, trials)), (min(first, trials), trials)):
@@ -154,7 +157,8 @@ def verify(
             if progress is None
             else (lambda f, lo=lo: progress((lo + f * len(part_starts)) / trials))
         )
-        final, _ = execute(strategy, part_starts, fields=fields, settle=settle, progress=cb)
+        final, _ = execute(strategy, part_starts, fields=fields, settle=settle, progress=cb,
+                           device=device, contacts="walls")
         dpos, dang, nearest = nearest_prediction(strategy.part, final, strategy.predicted)
         ok = strategy.predicted.within(strategy.part, final)
         np.add.at(counts, nearest[ok], 1)
