@@ -19,6 +19,7 @@ from pff_ros.core.geometry.part import Part
 from pff_ros.core.physics.contact import TICK_TAUS, ContactWorld
 from pff_ros.core.physics.dynamics import characteristic_time
 from pff_ros.core.physics.pushing import push_function
+from pff_ros.core.planning.durations import cluster_poses
 from pff_ros.core.planning.plan_context import DeviceContext, PlanningError, PlanOptions
 from pff_ros.core.planning.planner import plan
 from pff_ros.core.planning.push_plans import (
@@ -209,6 +210,41 @@ def test_plan_on_microcilia_gives_one_pose_verified_with_contacts(name):
     assert s.total_duration <= 60.0
     assert s.metadata["clearance"]["min"] >= math.radians(2) - 1e-12
     assert any("simulated time" in n for n in s.metadata["notes"])
+
+
+@pytest.mark.slow
+def test_a_corner_push_fixes_the_position_the_right_angle_push_leaves_open():
+    """On m_chip_pixel_rails the triangle, one orientation on the left rail, turns off it
+    while the last push (-y) presses it on the bottom rail, and ends at two places along
+    it (contact simulation of the right-angle plan).  The push family then ends with a
+    push towards both rails: the part keeps its edge flat on the left rail (the push
+    function's orientation for -x) while it slides into the corner: one pose, verified
+    with contacts from 200 other starts."""
+    part = load_part("triangle")
+    dev = load_device("m_chip_pixel_rails")
+    ctx = DeviceContext(dev)
+    s = push_family(part, ctx, PlanOptions(sizing_starts=512))
+    last, before = s.steps[-1].field, s.steps[-2].field
+    f = dev.force_per_area
+    assert np.allclose(last.force, [-f, -f]) and np.allclose(before.force, [-f, 0.0])
+    assert len(s.predicted.poses) == 1
+    assert any("into the corner: pushed at right angles alone" in n
+               for n in s.metadata["notes"])
+    # the orientation is the -x push's: a hull edge flat on the left rail
+    pf = push_function(part)
+    theta = s.predicted.poses[0, 2]
+    assert gap(pf.final_theta(np.array([theta]), math.pi), theta).max() < 1e-3
+    # the right-angle ending, run with contacts, leaves more than one place
+    starts = dev.workspace.random_starts(part, 48, np.random.default_rng(5))
+    durations = [st.duration for st in s.steps]
+    fields = [st.field for st in s.steps[:-1]] + [Constant((0.0, -dev.force_per_area))]
+    _, real = ctx.realise(fields)
+    right = run_independent(part, starts, real, durations, dev.workspace, dev.boundary,
+                            dev.dynamics, dev.fences)[-1].final
+    p = s.predicted
+    assert len(cluster_poses(part, right, 1, p.position_tol, p.angle_tol)) >= 2
+    again = verify(s, 200, seed=99)
+    assert again.success_rate == 1.0
 
 
 def test_regular_polygons_keep_their_symmetry_in_push_plans():

@@ -120,16 +120,21 @@ class Operator:
     """One step a push plan may take: a push in world direction ``angle`` (rad) or a
     squeeze onto a line at ``angle``, as a map of orientation sets."""
 
-    kind: str  # "push" or "squeeze"
+    kind: str  # "push", "squeeze" or "corner"
     angle: float
     push: PushFunction
     squeeze: object = None  # SqueezeFunction (period pi, relative to the line)
+    #: a corner push: the direction (rad) of the second wall, at right angles to
+    #: ``angle``, the wall the part lies on and slides along
+    toward: float = None
 
     def apply(self, thetas):
         """Orientations (rad) after this step from orientations ``thetas``, and each one's
-        distance (rad) from the edge of its basin."""
+        distance (rad) from the edge of its basin.  A corner push keeps the part pressed
+        on the wall at ``angle`` while it slides along it into the wall at ``toward``:
+        the orientations of a push at ``angle``."""
         th = np.asarray(thetas, dtype=float)
-        if self.kind == "push":
+        if self.kind in ("push", "corner"):
             edge = _gap((self.angle - th)[:, None], self.push.unstable[None, :]).min(axis=1)
             return self.push.final_theta(th, self.angle), edge
         f = self.squeeze
@@ -141,10 +146,29 @@ class Operator:
                       - 0.5 * f.period).min(axis=1)
         return np.mod(th + turn, TWO_PI), edge
 
-    def label(self):
+    def field(self, magnitude, centre):
+        """The field of this step: a constant field of ``magnitude`` into the wall (a
+        corner push: full force towards both walls, as binary actuators give it), or a
+        squeeze onto the line through ``centre``."""
+        from ..fields.fields import Squeeze
+
         if self.kind == "push":
-            names = {0.0: "+x", 0.5 * math.pi: "+y", math.pi: "-x", 1.5 * math.pi: "-y"}
-            return "push " + names.get(self.angle, f"{math.degrees(self.angle):g} deg")
+            return push_field(self.angle, magnitude)
+        if self.kind == "corner":
+            a, b = push_field(self.angle, magnitude), push_field(self.toward, magnitude)
+            return Constant(tuple(np.add(a.force, b.force)))
+        return Squeeze(self.angle, tuple(centre), magnitude)
+
+    def label(self):
+        names = {0.0: "+x", 0.5 * math.pi: "+y", math.pi: "-x", 1.5 * math.pi: "-y"}
+
+        def name(a):
+            return names.get(a, f"{math.degrees(a):g} deg")
+
+        if self.kind == "push":
+            return "push " + name(self.angle)
+        if self.kind == "corner":
+            return f"push {name(self.angle)} {name(self.toward)} into the corner"
         return f"squeeze {math.degrees(self.angle):g} deg"
 
 
@@ -318,6 +342,12 @@ class PushSizing:
     durations: list
     worst: list  # per step, longest time any sampled start needed (s, before the margin)
     orientations: list  # per step, the sampled orientations (rad) the step left
+    finals: list  # per step, the sampled poses the step left
+
+    def prefix(self, n):
+        """The sizing of the first ``n`` steps."""
+        return PushSizing(self.durations[:n], self.worst[:n], self.orientations[:n],
+                          self.finals[:n])
 
 
 def _sample_states(part, poses, opts, rng):
@@ -332,19 +362,24 @@ def _sample_states(part, poses, opts, rng):
     return poses[np.array(pick, dtype=int)]
 
 
-def size_pushes(part, pf, plan_: PushPlan, realised, ctx, opts, share, rng):
+def size_pushes(part, pf, plan_: PushPlan, realised, ctx, opts, share, rng, known=None):
     """Durations of the steps by contact simulation.  The first step from
     ``opts.sizing_starts`` uniformly random starts (a first push: at the wall, plus starts 2
     mrad off every basin boundary, reported as the worst case), sized for ``share`` of
     them; each later step from samples of the states the previous one left (a push: at
     the new wall), sized for all.  A push adds the time to cross the device, which a
     uniform field spends without turning the part; then the margin.  ``pf``: the part's
-    push function."""
+    push function; ``known``: the sizing of the plan's first steps (a :class:`PushSizing`),
+    kept as it is."""
     ws = ctx.workspace
     r = part.mass.radius
-    durations, worst, orients = [], [], []
-    poses = None
+    known = known or PushSizing([], [], [], [])
+    durations, worst = list(known.durations), list(known.worst)
+    orients, finals = list(known.orientations), list(known.finals)
+    poses = finals[-1] if finals else None
     for i, (op, fld) in enumerate(zip(plan_.steps, realised)):
+        if i < len(finals):
+            continue
         typical = None
         if op.kind == "push":
             _, t, _, lo, hi = _frame(ws, op.angle)
@@ -361,6 +396,9 @@ def size_pushes(part, pf, plan_: PushPlan, realised, ctx, opts, share, rng):
                 th, cross = prev[:, 2], part.centroid_world(prev) @ t
             starts = _near_wall(part, th, cross, op.angle, ctx)
             extra = _travel(part, pf, op.angle, ctx, fld)
+        elif op.kind == "corner":  # on the first wall, anywhere along it: slide its length
+            starts = _sample_states(part, poses, opts, rng)
+            extra = math.sqrt(2.0) * _travel(part, pf, op.toward, ctx, fld)
         else:
             starts = (ws.random_starts(part, opts.sizing_starts, rng) if poses is None
                       else _sample_states(part, poses, opts, rng))
@@ -383,7 +421,8 @@ def size_pushes(part, pf, plan_: PushPlan, realised, ctx, opts, share, rng):
         worst.append(float(times.max()) + extra)
         poses = res.final[typical]
         orients.append(poses[:, 2])
-    return PushSizing(durations, worst, orients)
+        finals.append(poses)
+    return PushSizing(durations, worst, orients, finals)
 
 
 def _grid_report(part, fields, durations, predicted, ctx, opts):
@@ -434,6 +473,43 @@ def _no_push_plan(part, pf, ops, period):
             "orientation")
 
 
+def _sized(part, pf, plan_: PushPlan, ctx, opts, rng, known=None):
+    """A push plan's fields as the device realises them, sized by contact simulation
+    (``known``: the sizing of its first steps), and its prediction: the whole plan, as
+    sized, from random starts (the sizing sample starts each push at its wall; a corner
+    remembers how the part came in).  ``(fields, realised, sizing, predicted, runs)``."""
+    wanted = [o.field(ctx.magnitude, ctx.centre) for o in plan_.steps]
+    fields, realised = ctx.realise(wanted)
+    sizing = size_pushes(part, pf, plan_, realised, ctx, opts, opts.success_share, rng,
+                         known)
+    k = part.symmetry_order()
+    pos_tol, ang_tol = plan_tolerances(part, opts)
+    starts = ctx.workspace.random_starts(part, PREDICTION_STARTS, rng)
+    runs = run_independent(part, starts, realised, sizing.durations, ctx.workspace,
+                           ctx.device.boundary, ctx.dynamics, ctx.device.fences)
+    reps = cluster_poses(part, runs[-1].final, k, pos_tol, ang_tol)
+    predicted = Prediction(np.array([r[0] for r in reps]), k, pos_tol, ang_tol)
+    return fields, realised, sizing, predicted, runs
+
+
+def _corner_plan(plan_: PushPlan, ctx: DeviceContext):
+    """The plan with its last push (at right angles to the one before) replaced by a
+    corner push: towards both walls at once, so the part stays on the first wall, its
+    edge flat, while it slides into the second.  None when the device does not realise
+    that field exactly."""
+    a, b = plan_.steps[-2], plan_.steps[-1]
+    if a.kind != "push" or b.kind != "push":
+        return None
+    corner = Operator("corner", a.angle, a.push, toward=b.angle)
+    try:
+        ctx.realise([corner.field(ctx.magnitude, ctx.centre)])
+    except PlanningError:
+        return None
+    state, c = _step(corner, plan_.orientations[-2], plan_.period)
+    return PushPlan(plan_.steps[:-1] + (corner,), plan_.orientations[:-1] + (state,),
+                    plan_.step_clearance[:-1] + (c,), plan_.period)
+
+
 def push_family(part: Part, ctx: DeviceContext, opts=PlanOptions()):
     """Pushes against the device's walls (and squeezes) until one orientation is left,
     then one push at right angles into the corner: one pose for any part whose hull is
@@ -460,22 +536,17 @@ def push_family(part: Part, ctx: DeviceContext, opts=PlanOptions()):
         )
     if plan_ is None:
         raise PlanningError(_no_push_plan(part, pf, ops, period))
-    from ..fields.fields import Squeeze
-
-    wanted = [push_field(o.angle, ctx.magnitude) if o.kind == "push"
-              else Squeeze(o.angle, tuple(ctx.centre), ctx.magnitude) for o in plan_.steps]
-    fields, realised = ctx.realise(wanted)
-    share = opts.success_share
     rng = np.random.default_rng(opts.seed + 104729)
-    sizing = size_pushes(part, pf, plan_, realised, ctx, opts, share, rng)
-    pos_tol, ang_tol = plan_tolerances(part, opts)
-    # the prediction: the whole plan, as sized, from random starts (the sizing sample
-    # starts each push at its wall; a corner remembers how the part came in)
-    starts = ctx.workspace.random_starts(part, PREDICTION_STARTS, rng)
-    runs = run_independent(part, starts, realised, sizing.durations, ctx.workspace,
-                           ctx.device.boundary, ctx.dynamics, ctx.device.fences)
-    reps = cluster_poses(part, runs[-1].final, k, pos_tol, ang_tol)
-    predicted = Prediction(np.array([r[0] for r in reps]), k, pos_tol, ang_tol)
+    fields, _, sizing, predicted, runs = _sized(part, pf, plan_, ctx, opts, rng)
+    corner = _corner_plan(plan_, ctx)
+    if len(predicted.poses) > 1 and corner is not None:
+        # the part turned off the first wall while the last push pressed it on the
+        # second, so it ends at more than one place along the second wall
+        again = _sized(part, pf, corner, ctx, opts, rng, sizing.prefix(len(corner.steps) - 1))
+        if len(again[3].poses) < len(predicted.poses):
+            plan_, (fields, _, sizing, predicted, runs) = corner, again
+    share = opts.success_share
+    ang_tol = plan_tolerances(part, opts)[1]
     orientations = [np.concatenate([o, r.final[:, 2]]) for o, r in zip(sizing.orientations, runs)]
     clear_deg = math.degrees(plan_.clearance)
     singleton = next(i for i, o in enumerate(plan_.orientations) if len(o) == 1)
@@ -489,6 +560,11 @@ def push_family(part: Part, ctx: DeviceContext, opts=PlanOptions()):
         duration_note(ctx, opts.sizing_starts, opts, sizing.worst[0], "contact simulation",
                       ", plus the time to cross the device"),
     ]
+    if plan_.steps[-1].kind == "corner":
+        notes.insert(1, "last step into the corner: pushed at right angles alone, the part "
+                        "turned off the first wall while it met the second and ended at "
+                        "more than one place along it; pushed towards both, it keeps its "
+                        "edge on the first")
     if isinstance(ctx.device, ArrayDevice):  # how its pixel grid changes the plan
         notes.append(_grid_report(part, fields, sizing.durations, predicted, ctx, opts))
     if not reached:
