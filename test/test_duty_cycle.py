@@ -108,7 +108,8 @@ def test_the_held_pendulum_brings_the_dumbbell_to_one_pose_on_microcilia():
     """The library dumbbell (no 2-fold symmetry, pivot 1.38 mm off its centroid) on the
     duty-cycled pixel grid: a lone R + delta G step about the pixel corner at the centre
     leaves several poses, the held pendulum one - where the continuous pendulum hangs,
-    the pivot-to-centroid arm along G (theta 0) - verified frame by frame."""
+    the pivot-to-centroid arm along G (theta 0) - verified frame by frame with
+    contacts."""
     from pff_ros.core.planning.durations import size_strategy
     from pff_ros.core.planning.families import pendulum_field
     from pff_ros.core.planning.plan_context import DeviceContext, PlanOptions
@@ -122,7 +123,12 @@ def test_the_held_pendulum_brings_the_dumbbell_to_one_pose_on_microcilia():
     assert len(lone.predicted.poses) > 1
     result = plan(part, device="microcilia", family="ufo", options=opts)
     s = result.strategy
-    assert [st.field.type_name for st in s.steps][1:] == ["squeeze", "coarse_radial"]
+    kinds = [st.field.type_name for st in s.steps]
+    assert kinds[0] == "squeeze" and kinds[2:] == ["squeeze", "coarse_radial"]
+    assert s.steps[0].field.angle == pytest.approx(s.steps[2].field.angle + math.pi / 2)
+    # the pendulum only has to bring the part into the next squeeze's basin: it ends
+    # long before the lone pendulum, which waits for the part to arrive at its equilibrium
+    assert s.steps[1].duration < 0.5 * lone.steps[0].duration
     assert len(s.predicted.poses) == 1
     assert abs(math.remainder(s.predicted.poses[0][2], 2 * math.pi)) < 0.02
     assert result.verification.success_rate == 1.0 and result.verification.trials == 60

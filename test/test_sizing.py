@@ -117,3 +117,52 @@ def test_default_clearance_out_of_reach_keeps_the_most_and_says_so():
     with pytest.raises(PlanningError, match="the largest is"):
         orienting_plan(hexa, squeeze_analysis(hexa), "squeeze",
                        PlanOptions(clearance_required=True))
+
+
+def test_ready_times_are_when_a_state_stays_ready_and_poses_at_interpolates():
+    """Two recorded runs: one that leaves the ready set and comes back (ready from the
+    sample after its last miss), one that never leaves it (0), one that ends outside
+    (inf).  ``poses_at`` is linear between samples and holds the last one after."""
+    from pff_ros.core.planning.durations import poses_at, ready_times
+
+    t = np.array([0.0, 1.0, 2.0, 3.0])
+    back = np.column_stack([t, t, 2 * t, [0.1, 2.0, 0.3, 0.2]])
+    inside = np.column_stack([t, t, t, [0.1, 0.2, 0.3, 0.2]])
+    out = np.column_stack([t, t, t, [0.1, 0.2, 0.3, 2.5]])
+
+    def ready(poses):
+        return np.abs(poses[:, 2]) < 1.0
+
+    assert list(ready_times([back, inside, out], ready)) == [2.0, 0.0, np.inf]
+    at = poses_at([back, inside], 1.5)
+    np.testing.assert_allclose(at, [[1.5, 3.0, 1.15], [1.5, 1.5, 0.25]])
+    np.testing.assert_allclose(poses_at([back], 7.0), [[3.0, 6.0, 0.2]])
+
+
+@pytest.mark.parametrize("name", ["dumbbell", "triangle", "l_shape"])
+def test_a_squeeze_basin_reaches_to_the_unstable_orientations_around_it(name):
+    """Orientations inside ``squeeze_basin`` of theta end where theta does under the
+    squeeze function; just outside either end they end elsewhere (the next basin or the
+    half-turn copy)."""
+    from pff_ros.core.analysis.equilibria import squeeze_analysis
+    from pff_ros.core.physics.pushing import push_function
+    from pff_ros.core.planning.families import squeeze_basin
+    from pff_ros.core.planning.push_plans import Operator
+
+    part = load_part(name)
+    f = squeeze_analysis(part).function
+    line = 0.4
+    op = Operator("squeeze", line, push_function(part), f)
+    for theta in np.linspace(0.05, 2 * math.pi, 7):
+        below, above = squeeze_basin(f, line, theta)
+        assert below > 0 and above > 0 and below + above <= f.period + 1e-12
+
+        def ends(th):  # orientation after the squeeze (the push planner's squeeze map)
+            return op.apply(np.atleast_1d(th))[0]
+
+        inside = theta + np.linspace(-below, above, 9)[1:-1]
+        gap_in = np.abs(np.mod(ends(inside) - ends(theta) + math.pi, 2 * math.pi) - math.pi)
+        assert np.all(gap_in < 1e-9)
+        outside = np.array([theta - below - 1e-6, theta + above + 1e-6])
+        gap = np.abs(np.mod(ends(outside) - ends(theta) + math.pi, 2 * math.pi) - math.pi)
+        assert np.all(gap > 1e-3)

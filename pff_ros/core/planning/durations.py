@@ -93,8 +93,48 @@ def _spread_subset(part, poses, weights, centre, rng):
     return poses[pick], w
 
 
+def ready_times(trajectories, ready):
+    """Per start, the time (s) from which it stays where ``ready`` says the next step
+    needs it: the recorded sample after its last one that is not ready (0 when every
+    sample is; inf when the last is not).  ``trajectories``: ``[t, x, y, theta]`` rows per
+    start; ``ready(poses) -> bool array``."""
+    out = np.empty(len(trajectories))
+    for i, rows in enumerate(trajectories):
+        bad = np.flatnonzero(~ready(rows[:, 1:4]))
+        if not len(bad):
+            out[i] = 0.0
+        elif bad[-1] + 1 >= len(rows):
+            out[i] = np.inf
+        else:
+            out[i] = rows[bad[-1] + 1, 0]
+    return out
+
+
+def poses_at(trajectories, t):
+    """Poses ``(P, 3)`` at time ``t`` (s) on recorded ``[t, x, y, theta]`` rows: linear
+    between the samples around it, the last sample after a run's end."""
+    out = np.empty((len(trajectories), 3))
+    for i, rows in enumerate(trajectories):
+        ts = rows[:, 0]
+        out[i] = [np.interp(t, ts, rows[:, j]) for j in (1, 2, 3)]
+    out[:, 2] = np.mod(out[:, 2], 2.0 * math.pi)
+    return out
+
+
+def _step_time(fld, part, poses, ctx, opts, band, ready):
+    """How long one step runs from ``poses``: per state the time it arrives (stays within
+    ``band`` of where it settles), or with ``ready`` the time from which it stays ready
+    for the next step; and the run's result."""
+    res = simulate(fld, part, poses, None, ctx.dynamics, opts.settle, arrival_band=band,
+                   record=ready is not None)
+    if ready is None:
+        return res.arrival_times, res
+    return ready_times(res.trajectories, ready), res
+
+
 def size_strategy(
-    part, fields, family, ctx: DeviceContext, opts, notes, progress=None, first_extra=None
+    part, fields, family, ctx: DeviceContext, opts, notes, progress=None, first_extra=None,
+    ready=None,
 ):
     """Realise the fields on the device, size the durations by simulation on what the
     device produces, predict the final poses by clustering, and build the Strategy.
@@ -105,7 +145,10 @@ def size_strategy(
     ``ARRIVAL_BAND`` of the tolerances of their final pose), plus the margin.  Each later
     step starts from the states the previous one left (their clusters, jittered, or
     ``LATER_STEP_STATES`` of them where they spread along a line) and lasts until all of
-    them have arrived.  ``metadata.durations.worst_case`` keeps the
+    them have arrived.  ``ready`` (one entry per step, None or ``ready(poses) -> bool``)
+    ends a step instead once its states lie where the next step needs them (a pendulum
+    that only has to bring the part into the next squeeze's basin), and passes on where
+    they are then.  ``metadata.durations.worst_case`` keeps the
     slowest sampled arrival of every step."""
     fields, realised = ctx.realise(fields)
     rng = np.random.default_rng(opts.seed + 7919)
@@ -120,19 +163,21 @@ def size_strategy(
     k = part.symmetry_order()
     pos_tol, ang_tol = plan_tolerances(part, opts)
     band = (ARRIVAL_BAND * pos_tol, ARRIVAL_BAND * ang_tol)
+    ready = ready or [None] * len(realised)
     for i, fld in enumerate(realised):
-        res = simulate(fld, part, poses, None, ctx.dynamics, opts.settle, arrival_band=band)
-        if not res.settled.all():
-            bad = int((~res.settled).sum())
+        arrive, res = _step_time(fld, part, poses, ctx, opts, band, ready[i])
+        if not res.settled.all() or not np.isfinite(arrive).all():
+            bad = int((~res.settled | ~np.isfinite(arrive)).sum())
             raise PlanningError(
                 f"{family}: step {i + 1} does not settle from {bad} of {len(poses)} states "
                 f"within {opts.settle.max_time_factor:g} characteristic times"
             )
-        arrive = res.arrival_times
         need = np.quantile(arrive[:uniform], opts.success_share) if i == 0 else arrive.max()
         durations.append(float(need * (1.0 + opts.duration_margin)))
         worst.append(float(arrive.max()))
         poses = res.final
+        if ready[i] is not None:  # the states as the step, ended early, leaves them
+            poses = poses_at(res.trajectories, durations[-1])
         if i == 0:  # the share the step serves goes on
             poses, weights = poses[arrive <= need], weights[arrive <= need]
         step_orientations.append(orientation_set(poses[:, 2], k, ang_tol))

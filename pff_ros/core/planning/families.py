@@ -520,16 +520,51 @@ def held_pendulum(part: Part, ctx: DeviceContext, opts):
             break
     else:
         return None
-    notes = [
-        f"pendulum held on {ctx.name}'s pixels: R + {delta:g} G centred on a pixel centre "
-        "(one stable equilibrium in the continuous model; a lone R + delta G step about a "
-        "pixel corner leaves the pixel edges' extra equilibria), a squeeze along G to the "
-        "grid's exact equilibrium nearest it, and a coarse radial field for the position"
-    ]
     g = (1.0, 0.0)  # G's direction; the squeeze line runs along it
-    fields = [pendulum_field(centre, delta, m, g), Squeeze(math.atan2(g[1], g[0]), c, m),
-              CoarseRadial(c, m)]
-    return size_strategy(part, fields, "ufo", ctx, opts, notes)
+    along = math.atan2(g[1], g[0])
+    hang = float(eqs[0][0][2])  # where the continuous pendulum hangs
+    basin = squeeze_basin(squeeze_analysis(part).function, along, hang)
+    notes = [
+        f"pendulum held on {ctx.name}'s pixels: a squeeze across G first (the part then "
+        "hangs a quarter turn off, where the pendulum turns it fastest), R + "
+        f"{delta:g} G centred on a pixel centre (one stable equilibrium in the continuous "
+        "model; a lone R + delta G step about a pixel corner leaves the pixel edges' extra "
+        "equilibria) until the part lies well inside the basin of the next squeeze's "
+        f"equilibrium at {math.degrees(hang) % 360:.1f} deg (within "
+        f"{math.degrees(READY_SHARE * basin[0]):.0f} / "
+        f"{math.degrees(READY_SHARE * basin[1]):.0f} deg of it), a squeeze along G to the "
+        "grid's exact equilibrium there, and a coarse radial field for the position"
+    ]
+    fields = [Squeeze(along + 0.5 * math.pi, c, m), pendulum_field(centre, delta, m, g),
+              Squeeze(along, c, m), CoarseRadial(c, m)]
+    lo, hi = READY_SHARE * basin[0], READY_SHARE * basin[1]
+
+    def in_basin(poses):
+        off = np.mod(poses[:, 2] - hang + math.pi, 2.0 * math.pi) - math.pi
+        return (off > -lo) & (off < hi)
+
+    return size_strategy(part, fields, "ufo", ctx, opts, notes,
+                         ready=[None, in_basin, None, None])
+
+
+#: Share of the next squeeze's basin (either side of its equilibrium) the pendulum must
+#: bring the part into before the squeeze takes over.
+READY_SHARE = 0.5
+
+
+def squeeze_basin(function, line_angle, theta):
+    """How far (rad) below and above orientation ``theta`` the basin of the squeeze
+    equilibrium it falls into reaches, for a squeeze onto a line at ``line_angle`` (rad)
+    with squeeze function ``function`` (period pi): ``(below, above)``, measured from
+    ``theta`` to the unstable orientations on either side (a squeeze leaves a part inside
+    them at the stable orientation between them, and one a half turn away at its copy)."""
+    period = function.period
+    psi = float(np.mod(theta - line_angle, period))
+    u = np.sort(np.mod(function.unstable, period))
+    j = int(np.searchsorted(u, psi, side="right")) - 1  # -1: the last basin wraps
+    below = float(np.mod(psi - u[j], period))
+    above = float(np.mod(u[(j + 1) % len(u)] - psi, period)) or period
+    return below, above
 
 
 def device_vocabulary(ctx: DeviceContext):
