@@ -18,30 +18,39 @@ from .registry import AUTO_FAMILIES, FAMILIES, REGISTRY
 
 
 def _family_phases(part, ctx, families, auto):
-    """``auto``'s order: ``(first, second, why)`` - the families planned first, those
-    planned only when none of the first leaves one pose, and why they were not.
+    """``auto``'s order: phases of families, each planned only while no earlier phase
+    left one verified pose.
 
-    Pushes are sized and verified with contacts, the costliest; on a device with walls
-    they come first only for a part of odd symmetry order, which the half-turn-symmetric
-    families cannot bring to one pose; otherwise last.  On a device that plays the
-    magnitude families (radial, elliptic, UFO) as duty cycles, those come last too: a
-    binary grid's ripple and rounding seldom beat the fields it commands exactly."""
-    from ..physics.pushing import has_walls
-
+    A part of odd symmetry order: the families whose fields can tell it from its half
+    turn first - pushes (on a device with walls) before the magnitude families a binary
+    device plays as duty cycles (the held pendulum) - and the half-turn-symmetric ones
+    last, as they cannot leave one pose.  Any other part: every family at once, except
+    pushes (sized and verified with contacts, the costliest) and, on a device that plays
+    magnitude as duty cycles, the radial, elliptic and UFO families (a binary grid's
+    ripple and rounding seldom beat the fields it commands exactly), which come after."""
     if not auto:
-        return list(families), [], ""
+        return [list(families)]
     late = {f for f in families if REGISTRY[f].duty_cycled} if ctx.device.duty_cycle_frames \
         else set()
-    pushes = [f for f in families if REGISTRY[f].pushes]
-    if pushes and has_walls(ctx.device) and part.symmetry_order() % 2 == 1:
-        first = [f for f in families
-                 if not REGISTRY[f].half_turn_symmetric and f not in late]
-        return first, [f for f in families if f not in first], (
-            f"its fields are symmetric under the half turn, and {part.name} has no 2-fold "
-            "symmetry: the push plan leaves one pose")
-    late.update(pushes)
-    first = [f for f in families if f not in late]
-    return first, [f for f in families if f in late], "another family leaves one pose"
+    if part.symmetry_order() % 2 == 1:
+        breaking = [f for f in families if not REGISTRY[f].half_turn_symmetric]
+        return [p for p in ([f for f in breaking if f not in late],
+                            [f for f in breaking if f in late],
+                            [f for f in families if f not in breaking]) if p]
+    late.update(f for f in families if REGISTRY[f].pushes)
+    return [p for p in ([f for f in families if f not in late],
+                        [f for f in families if f in late]) if p]
+
+
+def _why_not_planned(part, family, found):
+    """Why ``auto`` did not plan ``family`` once the ``found`` family left one pose."""
+    if part.symmetry_order() % 2 == 0:
+        return "another family leaves one pose"
+    if REGISTRY[family].half_turn_symmetric:
+        return (f"its fields are symmetric under the half turn, and {part.name} has no "
+                f"2-fold symmetry: the {found} plan leaves one pose")
+    return f"the {found} plan leaves one pose"
+
 
 __all__ = ["FAMILIES", "PlanOptions", "PlanResult", "PlanningError", "plan"]
 
@@ -367,20 +376,22 @@ class _Planning:
                 self.progress(self.split * self.done / len(self.families))
 
     def one_pose_verified(self):
-        """A first-round strategy that leaves one pose and verifies (in rank order)."""
+        """The family of a strategy so far that leaves one pose and verifies (the first in
+        rank order), or None."""
         unique = sorted((r for r in self.results if len(r.strategy.predicted.poses) == 1),
                         key=_rank)
-        return any(self.full_size(r) and (not self.opts.verify or self.check(r, True))
-                   for r in unique)
+        return next((r.strategy.family for r in unique if self.full_size(r) and (
+            not self.opts.verify or self.check(r, True))), None)
 
     def plan_rounds(self):
-        first, second, why_not = _family_phases(self.part, self.ctx, self.families,
-                                                self.is_auto)
-        self.plan_families(first)
-        if second and self.one_pose_verified():
-            self.reasons.extend(f"{f}: not planned: {why_not}" for f in second)
-            second = []
-        self.plan_families(second)
+        phases = _family_phases(self.part, self.ctx, self.families, self.is_auto)
+        for i, phase in enumerate(phases):
+            found = self.one_pose_verified() if i else None
+            if found is not None:
+                self.reasons.extend(f"{f}: not planned: {_why_not_planned(self.part, f, found)}"
+                                    for later in phases[i:] for f in later)
+                break
+            self.plan_families(phase)
         if self.progress is not None:
             self.progress(self.split)
 
