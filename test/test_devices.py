@@ -192,12 +192,33 @@ def test_grammar_reports_no_strategy_with_the_best_set_size():
 
 
 @pytest.mark.slow
-def test_grammar_on_the_microcilia_vocabulary_poses_a_rectangle():
+def test_verification_with_contacts_catches_a_grammar_plan_balanced_on_an_unstable_pose():
+    """The grammar over microcilia's vocabulary plans the 3 x 1 mm rectangle to one pose
+    at 45 deg, but its third operator leaves the part exactly at 45 deg at the centre,
+    an unstable equilibrium of the fourth: the free engine, started exactly there,
+    keeps it (the plan's own model), 0.01 rad off it ends at 135 deg.  Verification,
+    with contacts on a device with a rim, perturbs the part as the contact solver does
+    and reports the plan failing - so ``auto`` does not choose it (found with contact
+    verification; the grammar's transition table is left as it is, see issue notes)."""
+    from pff_ros.core.physics.dynamics import PLANNING_SETTLE
+    from pff_ros.core.run.engine import Schedule, realised_fields, run_free
+
     part = library_part("rect_3x1")
-    ctx = DeviceContext(load_device("microcilia"))
-    strategy = grammar_family(part, ctx)
+    dev = load_device("microcilia")
+    strategy = grammar_family(part, DeviceContext(dev))
     assert strategy.family == "grammar" and len(strategy.predicted.poses) == 1
-    assert verify(strategy, trials=200, seed=8).success_rate == 1.0
+    real = realised_fields(strategy)
+    d = [st.duration for st in strategy.steps]
+    starts = dev.workspace.random_starts(part, 8, np.random.default_rng(8))
+    before, _ = run_free(Schedule(tuple(real[:-1]), tuple(d[:-1])), part, starts, dev.dynamics,
+                         PLANNING_SETTLE)
+    exact, _ = run_free(Schedule(real[-1:], d[-1:]), part, before, dev.dynamics,
+                        PLANNING_SETTLE, stop_when_settled=False)
+    nudged, _ = run_free(Schedule(real[-1:], d[-1:]), part, before + [0.0, 0.0, 1e-2],
+                         dev.dynamics, PLANNING_SETTLE, stop_when_settled=False)
+    turn = np.abs(np.mod(nudged[:, 2] - exact[:, 2] + math.pi / 2, math.pi) - math.pi / 2)
+    assert np.all(turn > math.radians(80))  # a quarter turn apart, modulo the half turn
+    assert verify(strategy, trials=200, seed=8).success_rate < 0.5
 
 
 @pytest.mark.slow

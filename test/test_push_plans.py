@@ -261,10 +261,10 @@ def test_regular_polygons_keep_their_symmetry_in_push_plans():
 def test_a_push_plan_thinner_than_contact_resolves_is_refused_and_auto_keeps_fewest_poses():
     """The dumbbell's only push sequences that leave one orientation keep 1e-6 deg of
     clearance: verified with contacts such a plan reached 55 %, so the push family refuses
-    it and names the clearance.  ``auto`` then keeps the plan of fewest poses: the held
-    pendulum's one (R + delta G on a pixel centre, a squeeze along G, a coarse radial
-    field), verified, not the squeeze's two half-turn poses (a reduced sample: the full
-    plan is issue 24's benchmark)."""
+    it and names the clearance.  ``auto`` then plans the held pendulum (a squeeze across
+    G, R + delta G on a pixel centre, a squeeze along G, a coarse radial field): one
+    pose, verified, and the half-turn-symmetric families are not planned (a reduced
+    sample: the full plan is issue 24's benchmark)."""
     part = load_part("dumbbell")
     ctx = DeviceContext(load_device("microcilia"))
     _, ops = plan_operators(part, ctx)
@@ -277,4 +277,7 @@ def test_a_push_plan_thinner_than_contact_resolves_is_refused_and_auto_keeps_few
     assert result.verification.success_rate == 1.0
     notes = result.strategy.metadata["notes"]
     assert any("none is reliable" in n for n in notes)
-    assert any("squeeze (2 steps, 2 pose(s)" in n for n in notes if n.startswith("auto:"))
+    # the half-turn-symmetric families are not even planned: the pendulum left one pose
+    assert any(n.startswith("skipped: squeeze: not planned: its fields are symmetric under the "
+                            "half turn") and n.endswith("the ufo plan leaves one pose")
+               for n in notes)
