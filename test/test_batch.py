@@ -91,3 +91,47 @@ def test_feeder_delivers_at_least_20_parts_all_in_one_orientation():
     assert out.throughput_per_min == pytest.approx(60.0 * out.delivered / 90.0)
     # the outlet orientation is the single-part model's: the die's long side along the lane
     assert min(fp.orientation, math.pi - fp.orientation) < 0.05
+
+
+def test_the_cells_turning_field_is_binary_and_turns_an_axis_aligned_die_as_in_closed_form():
+    """The turning field (a squeeze onto each cell's vertical line plus a shear) is
+    realised exactly by binary actuators, and on a die centred in a cell along the x
+    axis it gives no net force and the shear's moment, -f h w^2 / 4 (w = 4 mm along x,
+    h = 2 mm): the squeeze gives a rectangle lying along the axes no moment, which is
+    why the trap's axis-aligned rest needs the shear to leave it."""
+    from pff_ros.core.devices.compiler import realise_exactly, single_command
+    from pff_ros.core.planning.batch import shear_cells
+
+    trap = plan_trap_array(DIE, DEV)
+    f = DEV.force_per_area
+    _, (real,) = realise_exactly(single_command(DEV), [shear_cells(trap, f)])
+    assert set(np.unique(np.round(real.forces / f, 12))) <= {-1.0, 0.0, 1.0}
+    centre = trap.centres[5]
+    pose = DIE.pose_from_centroid(centre[None, :], np.array([0.0]))
+    w = real.lift(DIE, pose)
+    np.testing.assert_allclose(w.force, 0.0, atol=1e-12 * f)
+    assert w.moment[0] == pytest.approx(-f * 2e-3 * (4e-3) ** 2 / 4, rel=1e-9)
+
+
+def test_the_turn_leaves_the_traps_rest_orientations_clear_of_the_first_squeezes_unstable(
+        die_plan):
+    """The trap rests the die along the axes; the single strategy's first squeeze is
+    onto the x axis, unstable with the die across it (90 deg).  After the turn step of
+    the batch plan, a die started at each rest orientation at a sink lies at least
+    ``ENTRY_MARGIN`` from 90 deg (mod 180), by simulation of the realised turn step."""
+    from pff_ros.core.physics.dynamics import simulate
+    from pff_ros.core.planning.batch import ENTRY_MARGIN
+
+    s = die_plan.strategy
+    first = die_plan.single.steps[0].field
+    assert isinstance(first, Squeeze) and first.angle == 0.0
+    turn = next(i for i, n in enumerate(die_plan.notes) if n.startswith("turn:"))
+    assert turn
+    k = 1 + 4  # the trap, then one singulation round of four steps
+    assert s.steps[k].field.to_json()["field"]["type"] == "sum"
+    rest = np.radians([0.0, 90.0, 180.0, 270.0])
+    starts = DIE.pose_from_centroid(np.repeat(die_plan.trap.centres[:1], 4, axis=0), rest)
+    out = simulate(die_plan.realised[k], DIE, starts, s.steps[k].duration, DEV.dynamics,
+                   stop_when_settled=False).final
+    gap = np.abs(np.mod(out[:, 2] - math.pi / 2 + math.pi / 2, math.pi) - math.pi / 2)
+    assert np.all(gap >= ENTRY_MARGIN - 1e-9), np.degrees(out[:, 2])

@@ -19,11 +19,12 @@ def die_plan():
 
 
 def test_seeded_20_drop_singulation_up_to_the_capacity(die_plan):
-    """For N = the capacity, every one of the 20 seeded drops ends with every die
-    singulated (one per cell) and oriented, and no two dies ever overlap by 1 %;
+    """For N = the capacity (at least 14 of the 16 cells), every one of the 20 seeded
+    drops ends with every die singulated (one per cell) and oriented, and no two dies
+    ever overlap by 1 %;
     one part more and some drop leaves two dies sharing a cell or between cells."""
     n = die_plan.capacity
-    assert 1 <= n < die_plan.cells
+    assert 14 <= n < die_plan.cells  # issue 25: at least 14 of the 16 cells filled
     for seed in range(CAPACITY_DROPS):
         out = run_batch(die_plan, n, seed=seed)
         assert out.oriented.all(), (seed, out.summary())

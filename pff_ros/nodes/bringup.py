@@ -354,7 +354,7 @@ def _parser():
     ap = argparse.ArgumentParser(prog="pff_bringup", description=__doc__)
     ap.add_argument("--part", help="library part (default: the library default)")
     ap.add_argument("--device", help=f"device profile (default: {DEFAULT_DEVICE})")
-    ap.add_argument("--parts", type=number(int, 1, MAX_PARTS), default=6,
+    ap.add_argument("--parts", type=number(int, 1, MAX_PARTS), default=14,
                     help=f"parts dropped at seeded random poses, 1 to {MAX_PARTS}")
     ap.add_argument(
         "--family",

@@ -21,7 +21,7 @@ from ..fields.field_json import field_from_json
 from ..fields.fields import CoarseRadial, Constant, Squeeze
 from ..fields.layouts import Tiled, Zoned
 from ..geometry.part import Part
-from ..physics.dynamics import PLANNING_SETTLE, simulate
+from ..physics.dynamics import PLANNING_SETTLE, characteristic_time, simulate
 from ..run.batches import BatchPlan, FeederPlan, TrapArray, run_drops
 from ..run.strategy import Prediction, Step, Strategy
 from .plan_context import DeviceContext, PlanningError, PlanOptions, plan_tolerances
@@ -91,7 +91,9 @@ def _trap_duration(part, trap: TrapArray, trap_real, device, opts):
     cross a cell at full speed) after which one part, from starts all over the device and
     right beside the separating lines, has its centroid within a tenth of a cell of a
     sink; times ``1 + margin``.  The orienting steps after it were sized from anywhere,
-    so the trap only has to bring every part into a cell."""
+    so the trap only has to bring every part into a cell.  ``(seconds, rest, starts)``:
+    also the orientations (rad) the first ``REST_SAMPLE`` starts come to rest at in the
+    trap, and the starts."""
     rng = np.random.default_rng(opts.seed + 104729)
     ws = device.workspace
     starts = ws.random_starts(part, max(opts.duration_samples, 32), rng)
@@ -114,16 +116,173 @@ def _trap_duration(part, trap: TrapArray, trap_real, device, opts):
         c = part.centroid_world(res.final)
         d = np.linalg.norm(c[:, None, :] - centres[None, :, :], axis=-1).min(axis=1)
         if np.all(d <= 0.1 * float(trap.field.cell.min())):
-            return t * (1.0 + opts.duration_margin)
+            rest = simulate(trap_real, part, starts[:REST_SAMPLE], None, device.dynamics,
+                            opts.settle).final[:, 2]
+            return t * (1.0 + opts.duration_margin), rest, starts
     raise PlanningError(
         f"batch: the trap field does not bring every start into a cell within {t:.0f} s"
     )
+
+
+#: Least distance (rad) the orientations a part rests at in a trap cell must keep from
+#: an unstable orientation of the first orienting squeeze; nearer, the cells turn the
+#: part first (:func:`turn_in_cells`).
+ENTRY_MARGIN = math.radians(10.0)
+#: Starts whose orientation at rest in a trap cell the entry check uses.
+REST_SAMPLE = 64
+
+
+def _unstable_gap(function, line_angle, thetas):
+    """Least distance (rad) of each of ``thetas`` from the unstable orientations of a
+    squeeze onto a line at ``line_angle`` (squeeze function ``function``)."""
+    u = line_angle + np.asarray(function.unstable)
+    d = np.mod(np.asarray(thetas)[..., None] - u + 0.5 * function.period,
+               function.period) - 0.5 * function.period
+    return np.abs(d).min(axis=-1)
+
+
+def shear_cells(trap: TrapArray, magnitude):
+    """A turning field in every trap cell: a squeeze onto the cell's vertical centre
+    line (x actuators) and a shear (y actuators: the left half pushes +y, the right half
+    -y), every pixel's force realised exactly by binary actuators.  The squeeze holds the
+    part on the line; the shear turns it clockwise, against the squeeze's torque, to
+    where the two balance, off both axes.  No squeeze or coarse radial field alone can:
+    their x force depends on x alone and their y force on y alone, so they give no
+    torque to a rectangle lying along the axes - the trap rests a die so, balanced on
+    the unstable orientation of a squeeze onto either axis, and it would stay there."""
+    half = 0.5 * trap.field.cell
+    zones = Zoned([-half[0], 0.0, half[0]],
+                  [Constant((0.0, magnitude)), Constant((0.0, -magnitude))],
+                  -half[1], half[1])
+    held = Squeeze(0.5 * math.pi, (0.0, 0.0), magnitude) + zones
+    return Tiled(held, trap.field.origin, trap.field.cell, (trap.field.rows, trap.field.cols))
+
+
+def turn_in_cells(part, trap: TrapArray, rest, single: Strategy, shear_real, device, opts):
+    """How long the cells' shear (:func:`shear_cells`) turns a part resting at the sink
+    at orientations ``rest`` so that all of them lie farthest from the unstable
+    orientations of the single strategy's first squeeze: ``(seconds, least gap rad)``;
+    None when the trap leaves them ``ENTRY_MARGIN`` clear already or the first step is
+    no squeeze."""
+    from ..analysis.equilibria import squeeze_analysis
+
+    first = single.steps[0].field
+    if not isinstance(first, Squeeze):
+        return None
+    f = squeeze_analysis(part).function
+    if _unstable_gap(f, first.angle, rest).min() >= ENTRY_MARGIN:
+        return None
+    starts = part.pose_from_centroid(np.repeat(trap.centres[:1], len(rest), axis=0), rest)
+    tau = characteristic_time(shear_real, part, device.dynamics)
+    horizon = 40.0 * tau
+    res = simulate(shear_real, part, starts, horizon, device.dynamics, opts.settle,
+                   stop_when_settled=False, record=True)
+    grid = np.linspace(0.0, horizon, 801)[1:]
+    thetas = np.array([np.interp(grid, r[:, 0], r[:, 3]) for r in res.trajectories])
+    gap = _unstable_gap(f, first.angle, thetas.T).min(axis=1)  # per time, the worst part
+    best = int(np.argmax(gap))
+    return float(grid[best]), float(gap[best])
+
+
+#: How much longer the orienting steps run in the cells than one free part needs: a
+#: part that starts pressed against another in a crowded cell (or that the
+#: singulation steps just moved on) arrives later.  Measured on 20 seeded drops of the
+#: 4 x 2 mm die on microcilia: at 1, one drop of 7 and one of 8 left two parts short of
+#: their orientation; at 2, every drop of 7, 8 and 14 ended oriented.
+CROWD_FACTOR = 2.0
+
+
+def orienting_in_cells(part, starts, before, before_s, orienting, single: Strategy, device,
+                       opts):
+    """Durations (s) of the orienting steps in the cells, for the states the steps
+    ``before`` them (realised fields, lasting ``before_s``) leave one part from
+    ``starts``: as long as the single-part strategy's step, or as every state takes to
+    settle under it plus the margin if that is longer, times ``CROWD_FACTOR``.  The
+    single strategy was sized from uniformly random orientations; a trap rests the part
+    at few, which may lie near an unstable orientation of the first squeeze, where the
+    part lingers."""
+    from ..run.engine import Schedule, run_free
+
+    states, _ = run_free(Schedule(tuple(before), tuple(before_s)), part, starts,
+                         device.dynamics, opts.settle)
+    out = []
+    for fld, st in zip(orienting, single.steps):
+        res = simulate(fld, part, states, None, device.dynamics, opts.settle)
+        if not res.settled.all():
+            raise PlanningError(
+                f"batch: the orienting step {len(out) + 1} leaves "
+                f"{int((~res.settled).sum())} of {len(states)} states in a cell moving")
+        need = float(np.max(res.settle_times)) * (1.0 + opts.duration_margin)
+        out.append(CROWD_FACTOR * max(st.duration, need))
+        states = res.final
+    return out
+
+
+#: Rounds of singulation after the trap (:func:`singulation_steps`); more did not help
+#: (the 1 mm chip's jams of up to four parts per cell stay).
+SINGULATION_ROUNDS = 1
+
+
+def shifted_lattice(trap: TrapArray, axis):
+    """The trap lattice shifted by half a cell along ``axis`` (0: x, 1: y), one cell
+    more along it so that it covers the trap array."""
+    f = trap.field
+    step = np.zeros(2)
+    step[axis] = 0.5
+    return Tiled(f.field, f.origin - step * f.cell, f.cell,
+                 (f.rows + axis, f.cols + (1 - axis)))
+
+
+def singulation_steps(trap: TrapArray, rounds=None):
+    """The fields that spread doubly filled cells after the trap: ``rounds`` (default
+    ``SINGULATION_ROUNDS``) times the lattice shifted by half a cell in x, the trap,
+    shifted in y, the trap.  Two parts pressed together in a cell lie on either side of
+    a separating line of a shifted lattice, so they leave for two shifted cells and the
+    trap sends them on to two cells; a part alone on the line stays (measured with the
+    turn and orienting steps after: 14 dies in each of 20 seeded drops on microcilia's
+    16 cells end singulated and oriented; 17 of 20 drops of 14 without the round)."""
+    out = []
+    for _ in range(SINGULATION_ROUNDS if rounds is None else rounds):
+        for axis in (0, 1):
+            out += [shifted_lattice(trap, axis), trap.field]
+    return out
 
 
 def _tiled(field, trap, centre):
     """``field`` (planned about the device ``centre``) repeated in every trap cell."""
     return Tiled(field_from_json(translate_field_json(field.to_json(), centre)),
                  trap.field.origin, trap.field.cell, (trap.field.rows, trap.field.cols))
+
+
+def _cell_steps(part, dev, trap: TrapArray, single: Strategy, opts, centre):
+    """The batch strategy's steps and what the device realises for each: the trap, the
+    singulation round, the turn where it is needed, the single strategy tiled and sized
+    in the cells.  ``(steps, realised, trap_time, spread, turn)``."""
+    tiled = [_tiled(s.field, trap, centre) for s in single.steps]
+    try:
+        fields, realised = realise_exactly(single_command(dev), [trap.field, *tiled])
+    except NotRealisableError as exc:
+        raise PlanningError(
+            f"batch: {dev.name} cannot realise the tiled strategy: {exc}"
+        ) from None
+    trap_time, rest, starts = _trap_duration(part, trap, realised[0], dev, opts)
+    steps = [Step(fields[0], trap_time)]
+    spread = singulation_steps(trap)
+    if spread:
+        sf, sr = realise_exactly(single_command(dev), spread)
+        steps += [Step(f, trap_time) for f in sf]
+        realised[1:1] = sr
+    shear = shear_cells(trap, dev.force_per_area)
+    shear_fields, shear_real = realise_exactly(single_command(dev), [shear])
+    turn = turn_in_cells(part, trap, rest, single, shear_real[0], dev, opts)
+    if turn is not None:
+        steps.append(Step(shear_fields[0], turn[0]))
+        realised.insert(len(steps) - 1, shear_real[0])
+    durations = orienting_in_cells(part, starts, realised[:len(steps)],
+                                   [st.duration for st in steps], realised[len(steps):],
+                                   single, dev, opts)
+    steps += [Step(f, d) for f, d in zip(fields[1:], durations)]
+    return steps, realised, trap_time, spread, turn
 
 
 def plan_batch(part: Part, device, single: Strategy, options: PlanOptions | None = None,
@@ -158,17 +317,8 @@ def plan_batch(part: Part, device, single: Strategy, options: PlanOptions | None
     if single.predicted is None:
         raise PlanningError("batch: the single-part strategy has no prediction")
     centre = DeviceContext(dev).centre
-    tiled = [_tiled(s.field, trap, centre) for s in single.steps]
-    try:
-        fields, realised = realise_exactly(single_command(dev), [trap.field, *tiled])
-    except NotRealisableError as exc:
-        raise PlanningError(
-            f"batch: {dev.name} cannot realise the tiled strategy: {exc}"
-        ) from None
-    trap_time = _trap_duration(part, trap, realised[0], dev, opts)
-    steps = [Step(fields[0], trap_time)] + [
-        Step(f, s.duration) for f, s in zip(fields[1:], single.steps)
-    ]
+    steps, realised, trap_time, spread, turn = _cell_steps(part, dev, trap, single, opts,
+                                                           centre)
     pos_tol, ang_tol = single.predicted.position_tol, single.predicted.angle_tol
     shift = trap.centres - centre
     poses = np.array(
@@ -179,6 +329,17 @@ def plan_batch(part: Part, device, single: Strategy, options: PlanOptions | None
         f"trap array: {trap.describe()}",
         f"trap step: coarse radial field in every cell, {trap_time:.2f} s (every start, also "
         "beside the lines between cells, reaches a cell)",
+        *([f"singulation: {SINGULATION_ROUNDS} round(s) of the trap lattice shifted by "
+           "half a cell in x, the trap, shifted in y, the trap: two parts pressed together "
+           "in a cell lie on either side of a line of the shifted lattice and leave for two "
+           "cells"] if spread else []),
+        *([f"turn: a squeeze onto each cell's vertical line with a shear across it (left "
+           f"half +y, right half -y) turns the part for {turn[0]:.2f} s: the trap rests it "
+           "on or near an unstable orientation of the first orienting squeeze, and the "
+           f"turn leaves it {math.degrees(turn[1]):.1f} deg clear"] if turn is not None
+          else []),
+        f"orienting steps sized in the cells, for the states the steps before leave, times "
+        f"{CROWD_FACTOR:g} for crowded cells",
         f"then the {single.family} strategy of {len(single.steps)} step(s) in every cell at once",
         f"each cell ends at {single.predicted.describe()}",
     ]
@@ -208,7 +369,7 @@ def plan_batch(part: Part, device, single: Strategy, options: PlanOptions | None
 #: Seeded drops of the singulation test that sets a trap array's capacity.
 CAPACITY_DROPS = 20
 #: Bumped whenever the contact model or the trap changes what a drop does.
-CAPACITY_MODEL = "batch-3"
+CAPACITY_MODEL = "batch-4"
 
 
 def _capacity_cache():
