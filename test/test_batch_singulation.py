@@ -7,7 +7,7 @@ from pff_ros.core.devices import load_device
 from pff_ros.core.geometry.library import load_part
 from pff_ros.core.planning.batch import CAPACITY_DROPS, plan_batch
 from pff_ros.core.planning.planner import plan_for_cells
-from pff_ros.core.run.batches import run_batch
+from pff_ros.core.run.batches import run_drops
 
 pytestmark = pytest.mark.slow
 
@@ -25,19 +25,13 @@ def test_seeded_20_drop_singulation_up_to_the_capacity(die_plan):
     one part more and some drop leaves two dies sharing a cell or between cells."""
     n = die_plan.capacity
     assert 14 <= n < die_plan.cells  # issue 25: at least 14 of the 16 cells filled
-    for seed in range(CAPACITY_DROPS):
-        out = run_batch(die_plan, n, seed=seed)
+    for seed, out in enumerate(run_drops(die_plan, n, range(CAPACITY_DROPS))):
         assert out.oriented.all(), (seed, out.summary())
         assert len(set(out.cell.tolist())) == n and (out.cell >= 0).all()  # one per cell
         assert out.max_overlap < 0.01
-    for seed in range(CAPACITY_DROPS):
-        out = run_batch(die_plan, n + 1, seed=seed)
-        if not out.oriented.all():
-            assert (out.jammed | out.between).sum() == (
-                ~out.oriented
-            ).sum()  # every miss explained
-            break
-    else:
-        pytest.fail(
-            f"all {CAPACITY_DROPS} drops of {n + 1} parts succeeded: the capacity is not tight"
-        )
+    more = run_drops(die_plan, n + 1, range(CAPACITY_DROPS))
+    missed = [out for out in more if not out.oriented.all()]
+    assert missed, (f"all {CAPACITY_DROPS} drops of {n + 1} parts succeeded: the capacity "
+                    "is not tight")
+    for out in missed:  # every miss explained
+        assert (out.jammed | out.between).sum() == (~out.oriented).sum()
