@@ -264,6 +264,14 @@ class SqueezeFunction:
         j = np.searchsorted(self.unstable, p, side="right") - 1  # -1 wraps to the last
         return self.stable[j]
 
+    def unstable_gap(self, psi):
+        """Distance (rad) of each relative orientation ``psi`` (any shape) from the
+        nearest unstable orientation, modulo the period: how far an orientation error may
+        go before it changes where the squeeze ends."""
+        p = np.mod(np.asarray(psi, dtype=float), self.period)[..., None]
+        return np.abs(np.mod(p - self.unstable + 0.5 * self.period, self.period)
+                      - 0.5 * self.period).min(axis=-1)
+
     def reduced(self, period, tol=1e-3):
         """The same map modulo a smaller period dividing ``self.period`` (part symmetry).
 

@@ -132,15 +132,6 @@ ENTRY_MARGIN = math.radians(10.0)
 REST_SAMPLE = 64
 
 
-def _unstable_gap(function, line_angle, thetas):
-    """Least distance (rad) of each of ``thetas`` from the unstable orientations of a
-    squeeze onto a line at ``line_angle`` (squeeze function ``function``)."""
-    u = line_angle + np.asarray(function.unstable)
-    d = np.mod(np.asarray(thetas)[..., None] - u + 0.5 * function.period,
-               function.period) - 0.5 * function.period
-    return np.abs(d).min(axis=-1)
-
-
 def shear_cells(trap: TrapArray, magnitude):
     """A turning field in every trap cell: a squeeze onto the cell's vertical centre
     line (x actuators) and a shear (y actuators: the left half pushes +y, the right half
@@ -170,7 +161,7 @@ def turn_in_cells(part, trap: TrapArray, rest, single: Strategy, shear_real, dev
     if not isinstance(first, Squeeze):
         return None
     f = squeeze_analysis(part).function
-    if _unstable_gap(f, first.angle, rest).min() >= ENTRY_MARGIN:
+    if f.unstable_gap(np.asarray(rest) - first.angle).min() >= ENTRY_MARGIN:
         return None
     starts = part.pose_from_centroid(np.repeat(trap.centres[:1], len(rest), axis=0), rest)
     tau = characteristic_time(shear_real, part, device.dynamics)
@@ -179,7 +170,7 @@ def turn_in_cells(part, trap: TrapArray, rest, single: Strategy, shear_real, dev
                    stop_when_settled=False, record=True)
     grid = np.linspace(0.0, horizon, 801)[1:]
     thetas = np.array([np.interp(grid, r[:, 0], r[:, 3]) for r in res.trajectories])
-    gap = _unstable_gap(f, first.angle, thetas.T).min(axis=1)  # per time, the worst part
+    gap = f.unstable_gap(thetas.T - first.angle).min(axis=1)  # per time, the worst part
     best = int(np.argmax(gap))
     return float(grid[best]), float(gap[best])
 

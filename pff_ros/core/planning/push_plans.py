@@ -142,8 +142,7 @@ class Operator:
         j = np.searchsorted(f.unstable, psi, side="right") - 1  # -1: the last basin
         lo = f.unstable[j]
         turn = np.mod(f.stable[j] - lo, f.period) - np.mod(psi - lo, f.period)
-        edge = np.abs(np.mod(psi[:, None] - f.unstable[None, :] + 0.5 * f.period, f.period)
-                      - 0.5 * f.period).min(axis=1)
+        edge = f.unstable_gap(psi)
         return np.mod(th + turn, TWO_PI), edge
 
     def field(self, magnitude, centre):
@@ -538,8 +537,8 @@ def push_family(part: Part, ctx: DeviceContext, opts=PlanOptions()):
         raise PlanningError(_no_push_plan(part, pf, ops, period))
     rng = np.random.default_rng(opts.seed + 104729)
     fields, _, sizing, predicted, runs = _sized(part, pf, plan_, ctx, opts, rng)
-    corner = _corner_plan(plan_, ctx)
-    if len(predicted.poses) > 1 and corner is not None:
+    corner = _corner_plan(plan_, ctx) if len(predicted.poses) > 1 else None
+    if corner is not None:
         # the part turned off the first wall while the last push pressed it on the
         # second, so it ends at more than one place along the second wall
         again = _sized(part, pf, corner, ctx, opts, rng, sizing.prefix(len(corner.steps) - 1))
