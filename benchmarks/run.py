@@ -25,6 +25,7 @@ MODULES = [
     "benchmarks.bench_pushing",
     "benchmarks.bench_push_plans",
     "benchmarks.bench_durations",
+    "benchmarks.bench_capacity",
 ]
 
 

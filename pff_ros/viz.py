@@ -677,3 +677,51 @@ def plot_sorting(parts, sequence, states, path, workspace, colors=("#e66101", "#
     )
     fig.tight_layout()
     return _save(fig, path)
+
+
+def plot_parking(plan, outcome, path, trajectories=None):
+    """A parked layout after a run: the slots (filled in order, numbered), the inlet cell
+    where parts are oriented, and every part where it ended, green when it is parked and
+    oriented in its own slot, red when not.
+
+    Parameters
+    ----------
+    plan : pff_ros.core.run.parking.ParkingPlan
+    outcome : pff_ros.core.run.parking.ParkingOutcome
+    path : str
+    """
+    from matplotlib.patches import Rectangle
+
+    dev = plan.device
+    fig, ax = plt.subplots(figsize=(6.4, 6.8))
+    ox, oy = np.asarray(dev.origin) * MM
+    px, py = np.asarray(dev.pitch) * MM
+    for k, s in enumerate(plan.slots):
+        ax.add_patch(Rectangle((ox + s.cols[0] * px, oy + s.rows[0] * py),
+                               (s.cols[1] - s.cols[0]) * px, (s.rows[1] - s.rows[0]) * py,
+                               fill=False, ec="0.6", lw=0.6, zorder=0.5))
+        cx, cy = plan.node(s.vertex) * MM
+        ax.text(cx, cy, str(k + 1), ha="center", va="center", fontsize=6, color="0.35",
+                zorder=3)
+    i = plan.inlet
+    ax.add_patch(Rectangle((ox + i.cols[0] * px, oy + i.rows[0] * py),
+                           (i.cols[1] - i.cols[0]) * px, (i.rows[1] - i.rows[0]) * py,
+                           fill=False, ec="#1f78b4", lw=1.4, ls="--", zorder=0.6,
+                           label="inlet: parts arrive and are oriented here"))
+    for pose, ok in zip(outcome.final, outcome.parked):
+        ax.add_patch(part_patch(plan.part, pose, fc="#66c2a5" if ok else "#fc8d62",
+                                ec="k", lw=0.5, zorder=2))
+    w, h = np.asarray(dev.size) * MM
+    ax.add_patch(Rectangle((ox, oy), w, h, fill=False, ec="k", lw=1.2))
+    ax.set_xlim(ox - 0.5, ox + w + 0.5)
+    ax.set_ylim(oy - 0.5, oy + h + 0.5)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (mm)")
+    ax.set_ylabel("y (mm)")
+    n = len(outcome.parked)
+    ax.set_title(f"{int(outcome.parked.sum())} of {n} x {plan.part.name} parked and oriented "
+                 f"on {dev.name}\n{plan.capacity} slots, {plan.parts_per_mm2:.3f} parts/mm$^2$",
+                 fontsize=9)
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.09), fontsize=7, frameon=False)
+    fig.tight_layout()
+    return _save(fig, path)

@@ -1,4 +1,5 @@
-"""`pff batch` and `pff feed`: JSON contracts (keep exactly), refusals, pictures."""
+"""`pff batch`, `pff feed` and `pff park`: JSON contracts (keep exactly), refusals,
+pictures."""
 
 import json
 
@@ -30,6 +31,25 @@ FEED_KEYS = [
     "jammed",
     "throughput_per_min",
     "field",
+]
+PARK_KEYS = [
+    "part",
+    "device",
+    "slots",
+    "slot_pixels",
+    "inlet_pixels",
+    "parts_per_mm2",
+    "trap_cells",
+    "orientation_deg",
+    "move_duration_s",
+    "total_time_s",
+    "layout",
+    "notes",
+    "parts",
+    "final",
+    "parked",
+    "max_overlap",
+    "time_s",
 ]
 
 
@@ -118,3 +138,27 @@ def test_plot_run_and_animate_draw_a_batch_strategy(plate, tmp_path):
                "--output", str(gif), "--json")
     assert proc.returncode == 0, proc.stderr
     assert png.stat().st_size > 10_000 and gif.stat().st_size > 10_000
+
+
+def test_park_json_contract_and_refusal(plate, tmp_path):
+    """The 6 x 3 mm plate: slots of 6 x 4 pixels; two plates handed to the inlet end in
+    the first two slots of the layout, at the parked angle, and the picture is drawn."""
+    png = tmp_path / "park.png"
+    proc = pff("park", plate, "--parts", "2", "--json", "--plot", str(png))
+    assert proc.returncode == 0, proc.stderr
+    out = json.loads(proc.stdout)
+    assert list(out) == PARK_KEYS
+    assert out["slot_pixels"] == [6, 4] and out["parts"] == 2 and out["parked"] == [True, True]
+    assert out["slots"] == len(out["layout"]) and out["trap_cells"] == 4
+    assert out["parts_per_mm2"] == pytest.approx(out["slots"] / 400.0)
+    final = np.array(out["final"])
+    centres = np.array([slot["centre"] for slot in out["layout"][:2]])
+    # the plate's centroid is its body origin
+    np.testing.assert_allclose(final[:, :2], centres, atol=5e-5)
+    assert abs(out["orientation_deg"]) <= 90.0
+    assert png.stat().st_size > 10_000
+    proc = pff("park", plate, "--parts", str(out["slots"] + 1))
+    assert proc.returncode == 2
+    last = proc.stderr.strip().splitlines()[-1]
+    assert f"more than the {out['slots']} slots of the parked layout" in last
+    assert "Traceback" not in proc.stderr

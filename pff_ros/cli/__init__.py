@@ -28,6 +28,7 @@ COMMANDS = (
     ("animate", "animate"),
     ("batch", "batch"),
     ("feed", "feed"),
+    ("park", "park"),
     ("analyse", "analyse"),
     ("robustness", "robustness"),
     ("catalogue", "catalogue"),

@@ -16,9 +16,10 @@ it in this list (a lint test keeps it so):
 - :mod:`.physics`: free-part dynamics, contacts (pymunk), push functions
 - :mod:`.analysis`: equilibria, turn and squeeze functions, guarantees, Goldberg
 - :mod:`.devices`: device types, the field compiler's entry points, duty cycles
-- :mod:`.run`: strategies, execution, verification, robustness, run control, batch runs
-- :mod:`.planning`: the planner, its family registry and families, durations, batch
-  and feeder planning, sorters
+- :mod:`.run`: strategies, execution, verification, robustness, run control, batch and
+  parking runs
+- :mod:`.planning`: the planner, its family registry and families, durations, batch,
+  feeder and parked-layout planning, sorters
 - :mod:`.scale`: catalogues on Dask workers
 
 The names below are the public API, imported on first use (``from pff_ros.core import
@@ -80,6 +81,8 @@ _EXPORTS = {
     "verify": "run.verification",
     "plan_batch": "planning.batch",
     "run_batch": "run.batches",
+    "plan_parking": "planning.parking",
+    "run_parking": "run.parking",
 }
 
 __all__ = sorted(_EXPORTS)

@@ -2,4 +2,5 @@
 family registry (:mod:`.registry`), what families share (:mod:`.plan_context`), the
 families (:mod:`.families`, pushes in :mod:`.push_plans`, partial poses in
 :mod:`.partial`, grammars in :mod:`.grammar`), step durations (:mod:`.durations`),
-batches and feeders (:mod:`.batch`) and sorters (:mod:`.sorting`)."""
+batches and feeders (:mod:`.batch`), parked layouts (:mod:`.parking`) and sorters
+(:mod:`.sorting`)."""

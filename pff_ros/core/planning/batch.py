@@ -248,7 +248,8 @@ def _tiled(field, trap, centre):
 def _cell_steps(part, dev, trap: TrapArray, single: Strategy, opts, centre):
     """The batch strategy's steps and what the device realises for each: the trap, the
     singulation round, the turn where it is needed, the single strategy tiled and sized
-    in the cells.  ``(steps, realised, trap_time, spread, turn)``."""
+    in the cells.  ``(steps, realised, trap_time, spread, turn, roles)``: roles name what
+    each step does (``trap``, ``singulation``, ``turn``, ``orienting``)."""
     tiled = [_tiled(s.field, trap, centre) for s in single.steps]
     try:
         fields, realised = realise_exactly(single_command(dev), [trap.field, *tiled])
@@ -273,7 +274,9 @@ def _cell_steps(part, dev, trap: TrapArray, single: Strategy, opts, centre):
                                    [st.duration for st in steps], realised[len(steps):],
                                    single, dev, opts)
     steps += [Step(f, d) for f, d in zip(fields[1:], durations)]
-    return steps, realised, trap_time, spread, turn
+    roles = (["trap"] + ["singulation"] * len(spread) + ["turn"] * (turn is not None)
+             + ["orienting"] * len(durations))
+    return steps, realised, trap_time, spread, turn, roles
 
 
 def plan_batch(part: Part, device, single: Strategy, options: PlanOptions | None = None,
@@ -308,8 +311,8 @@ def plan_batch(part: Part, device, single: Strategy, options: PlanOptions | None
     if single.predicted is None:
         raise PlanningError("batch: the single-part strategy has no prediction")
     centre = DeviceContext(dev).centre
-    steps, realised, trap_time, spread, turn = _cell_steps(part, dev, trap, single, opts,
-                                                           centre)
+    steps, realised, trap_time, spread, turn, roles = _cell_steps(part, dev, trap, single,
+                                                                  opts, centre)
     pos_tol, ang_tol = single.predicted.position_tol, single.predicted.angle_tol
     shift = trap.centres - centre
     poses = np.array(
@@ -344,7 +347,7 @@ def plan_batch(part: Part, device, single: Strategy, options: PlanOptions | None
     if "clearance" in single.metadata:  # the cells' squeeze plan tolerates what it did alone
         meta["clearance"] = single.metadata["clearance"]
     strategy = Strategy(part, steps, dev.name, "batch", dev.dynamics, predicted, meta)
-    bp = BatchPlan(strategy, trap, single, realised, notes)
+    bp = BatchPlan(strategy, trap, single, realised, notes, roles=roles)
     if capacity:
         bp.capacity = singulation_capacity(bp, cached_only=capacity == "cached")
     if bp.capacity is not None:

@@ -70,6 +70,9 @@ class BatchPlan:
         The single-part orienting strategy realised in each cell.
     realised : list of Field
         What the device produces for each step.
+    roles : list of str
+        What each step does, when the plan was made here (not read back from JSON):
+        ``trap``, ``singulation``, ``turn``, ``orienting``.
     """
 
     strategy: Strategy
@@ -79,6 +82,7 @@ class BatchPlan:
     notes: list = dc_field(default_factory=list)
 
     capacity: int | None = None
+    roles: list = dc_field(default_factory=list)
 
     @property
     def cells(self):

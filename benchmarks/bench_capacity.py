@@ -1,0 +1,96 @@
+"""Issue 25 figures: how many parts a device singulates and orients at once, and how
+densely oriented parts park.
+
+- the 4 x 2 mm die's batch on microcilia: planning time, the capacity search (target
+  <= 60 s per part and device) and the capacity against the cells (target >= 14 of 16),
+  with the simulated time of the whole batch strategy;
+- the parked layout of oriented dies (``pff park``): slots against the trap array's cells
+  (the baseline: the batch's layout on the same device, target more than 16 parts), the
+  simulated time to fill it, and 20 seeded arrival sequences of a full layout with
+  contacts (every part parked and oriented in every one);
+- full run only: the 1 mm chip's capacity (target >= 48 of 64).
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+import time
+
+from benchmarks.common import Row
+
+
+def _batch(name, drops):
+    from pff_ros.core.geometry.library import load_part
+    from pff_ros.core.planning.batch import plan_batch, singulation_capacity
+    from pff_ros.core.planning.planner import plan_for_cells
+
+    part = load_part(name)
+    t = time.perf_counter()
+    bp = plan_batch(part, "microcilia", plan_for_cells(part, "microcilia"), capacity=False)
+    t_plan = time.perf_counter() - t
+    old = os.environ.get("PFF_CACHE_DIR")
+    os.environ["PFF_CACHE_DIR"] = tempfile.mkdtemp(prefix="pff_bench_capacity_")
+    try:
+        t = time.perf_counter()
+        cap = singulation_capacity(bp, drops)
+        t_cap = time.perf_counter() - t
+    finally:
+        if old is None:
+            os.environ.pop("PFF_CACHE_DIR", None)
+        else:
+            os.environ["PFF_CACHE_DIR"] = old
+    return bp, cap, t_plan, t_cap
+
+
+def _parking(sequences):
+    from pff_ros.core.geometry.library import load_part
+    from pff_ros.core.planning.parking import plan_parking
+    from pff_ros.core.planning.planner import plan_for_cells
+    from pff_ros.core.run.parking import run_parking
+
+    die = load_part("chip_4x2mm")
+    t = time.perf_counter()
+    lay = plan_parking(die, "microcilia", plan_for_cells(die, "microcilia"))
+    t_plan = time.perf_counter() - t
+    t = time.perf_counter()
+    outs = run_parking(lay, lay.capacity, range(sequences))
+    t_run = time.perf_counter() - t
+    return lay, outs, t_plan, t_run
+
+
+def run(quick=False):
+    rows = []
+    bp, cap, t_plan, t_cap = _batch("chip_4x2mm", 20)
+    rows.append(Row(25, "batch capacity, 4 x 2 mm die on microcilia (20 seeded drops)",
+                    "parts", 14.0, float(cap), higher_is_better=True,
+                    note=f"of {bp.cells} cells; the issue measured 6; whole batch strategy "
+                         f"{bp.strategy.total_duration:.1f} s simulated"))
+    rows.append(Row(25, "capacity search + planning, 4 x 2 mm die on microcilia", "s", 60.0,
+                    t_plan + t_cap,
+                    note=f"planning {t_plan:.1f} s, capacity search {t_cap:.1f} s "
+                         "(binary search, 20 drops at once per candidate)"))
+    sequences = 2 if quick else 20
+    lay, outs, t_plan, t_run = _parking(sequences)
+    full = sum(bool(o.parked.all()) for o in outs)
+    rows.append(Row(25, "parked layout: oriented 4 x 2 mm dies on microcilia", "parts", 16.0,
+                    float(lay.capacity), baseline=float(lay.trap_cells),
+                    baseline_name="trap array cells", higher_is_better=True,
+                    note=f"{lay.parts_per_mm2:.4f} parts/mm^2 against "
+                         f"{lay.trap_cells / 400.0:.4f}; {full}/{sequences} seeded arrival "
+                         f"sequences of {lay.capacity} all parked and oriented with contacts "
+                         f"({t_run:.0f} s CPU); filling takes {lay.total_time:.0f} s "
+                         f"simulated; planned in {t_plan:.1f} s"))
+    if not quick:
+        bp, cap, t_plan, t_cap = _batch("chip_1x1mm", 20)
+        rows.append(Row(25, "batch capacity, 1 mm chip on microcilia (20 seeded drops)",
+                        "parts", 48.0, float(cap), higher_is_better=True,
+                        note=f"of {bp.cells} cells; capacity search {t_cap:.0f} s, "
+                             f"planning {t_plan:.1f} s"))
+    return rows
+
+
+if __name__ == "__main__":
+    from benchmarks.run import print_table
+
+    print_table(run())
