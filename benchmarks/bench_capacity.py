@@ -8,7 +8,8 @@ densely oriented parts park.
   (the baseline: the batch's layout on the same device, target more than 16 parts), the
   simulated time to fill it, and 20 seeded arrival sequences of a full layout with
   contacts (every part parked and oriented in every one);
-- full run only: the 1 mm chip's capacity (target >= 48 of 64).
+- full run only: the 1 mm chip's capacity (target >= 48 of 64) and its capacity search
+  (<= 60 s).
 """
 
 from __future__ import annotations
@@ -69,7 +70,8 @@ def run(quick=False):
     rows.append(Row(25, "capacity search + planning, 4 x 2 mm die on microcilia", "s", 60.0,
                     t_plan + t_cap,
                     note=f"planning {t_plan:.1f} s, capacity search {t_cap:.1f} s "
-                         "(binary search, 20 drops at once per candidate)"))
+                         "(binary search; every count up to the first failure runs its 20 "
+                         "drops at once)"))
     sequences = 2 if quick else 20
     lay, outs, t_plan, t_run = _parking(sequences)
     full = sum(bool(o.parked.all()) for o in outs)
@@ -85,8 +87,13 @@ def run(quick=False):
         bp, cap, t_plan, t_cap = _batch("chip_1x1mm", 20)
         rows.append(Row(25, "batch capacity, 1 mm chip on microcilia (20 seeded drops)",
                         "parts", 48.0, float(cap), higher_is_better=True,
-                        note=f"of {bp.cells} cells; capacity search {t_cap:.0f} s, "
-                             f"planning {t_plan:.1f} s"))
+                        note=f"of {bp.cells} cells: cells of 2 x 2 pixels hold up to four "
+                             "chips and one singulation round does not part them"))
+        rows.append(Row(25, "capacity search + planning, 1 mm chip on microcilia", "s", 60.0,
+                        t_plan + t_cap,
+                        note=f"planning {t_plan:.1f} s, capacity search {t_cap:.1f} s "
+                             "(after a failed count, each check's first 4 drops first; "
+                             "87 s with all 20 at once)"))
     return rows
 
 

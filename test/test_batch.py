@@ -135,3 +135,31 @@ def test_the_turn_leaves_the_traps_rest_orientations_clear_of_the_first_squeezes
                    stop_when_settled=False).final
     gap = np.abs(np.mod(out[:, 2] - math.pi / 2 + math.pi / 2, math.pi) - math.pi / 2)
     assert np.all(gap >= ENTRY_MARGIN - 1e-9), np.degrees(out[:, 2])
+
+
+@pytest.mark.slow
+def test_a_capacity_check_in_groups_answers_as_all_drops_at_once_and_stops_at_a_failure(
+        die_plan, monkeypatch):
+    """16 dies in 16 cells jam in some drops: the grouped check gives the answer of all
+    six drops run at once, and runs no drop after the first group with a failure."""
+    from pff_ros.core.planning import batch as batch_mod
+    from pff_ros.core.run.batches import run_drops
+
+    seeds = range(6)
+    each = [bool(o.oriented.all()) for o in run_drops(die_plan, 16, seeds)]
+    assert not all(each)  # the case that matters: some drop fails
+    ran = []
+
+    def counting(plan, n, which):
+        ran.extend(which)
+        return run_drops(plan, n, which)
+
+    monkeypatch.setattr(batch_mod, "run_drops", counting)
+    groups = (2, 2)
+    assert batch_mod._every_drop_passes(die_plan, 16, len(seeds), groups) == all(each)
+    first_bad = each.index(False)
+    ends = np.cumsum(groups + (len(seeds),))
+    assert len(ran) == min(int(ends[np.searchsorted(ends, first_bad + 1)]), len(seeds))
+    ran.clear()
+    assert batch_mod._every_drop_passes(die_plan, 8, 4, groups) is True
+    assert ran == [0, 1, 2, 3]  # a passing count runs every drop once

@@ -411,11 +411,35 @@ def _cached_capacity(cache, key, cells):
     return cap
 
 
+#: After a count has failed, the drops of the next check run in these groups, one group
+#: after another: a count that fails mostly fails within its first few drops.  The
+#: 1 mm chip's search: 87 s with every check's 20 drops at once; the die's checks, which
+#: pass up to the last, run all their drops at once (groups made them 12 % slower).
+CAPACITY_GROUPS = (4, 16)
+
+
+def _every_drop_passes(plan: BatchPlan, n, drops, groups=()):
+    """Does every one of ``drops`` seeded drops of ``n`` parts end singulated and
+    oriented?  The drops run in ``groups`` (each group at once, then the rest at once),
+    the check ending at the first group with a failure: a drop's outcome does not depend
+    on the drops run beside it, so the answer is that of all the drops at once."""
+    start = 0
+    for size in tuple(groups) + (drops,):
+        seeds = range(start, min(drops, start + size))
+        if not len(seeds):
+            break
+        if not all(o.oriented.all() for o in run_drops(plan, n, seeds)):
+            return False
+        start = seeds.stop
+    return True
+
+
 def singulation_capacity(plan: BatchPlan, drops=CAPACITY_DROPS, progress=None, cached_only=False):
     """The most parts for which the whole batch strategy singulates and orients every
     part in each of ``drops`` seeded random drops (seeds 0, 1, ...), with contacts:
     a binary search over 1..cells, each candidate run as ``drops`` drops at once
-    (:func:`run_drops`).  The answer is cached on disk (``$PFF_CACHE_DIR`` or
+    (:func:`run_drops`) - after a failure in groups, given up at the first group with a
+    failure (:func:`_every_drop_passes`).  The answer is cached on disk (``$PFF_CACHE_DIR`` or
     ``~/.cache/pff_ros``), keyed by the content it depends on (:func:`_capacity_key`)
     and checked when read (:func:`_cached_capacity`): an entry in doubt is measured
     again.  With ``cached_only`` nothing is measured (None when not cached).
@@ -438,7 +462,9 @@ def singulation_capacity(plan: BatchPlan, drops=CAPACITY_DROPS, progress=None, c
     checks, expected = 0, max(1.0, math.log2(plan.trap.cells + 1))
     while lo < hi:
         n = (lo + hi + 1) // 2
-        ok = all(o.oriented.all() for o in run_drops(plan, n, range(drops)))
+        # below a count that failed, the next may fail as well: its first drops first
+        ok = _every_drop_passes(plan, n, drops, CAPACITY_GROUPS if hi < plan.trap.cells
+                                else ())
         lo, hi = (n, hi) if ok else (lo, n - 1)
         checks += 1
         if progress is not None:
