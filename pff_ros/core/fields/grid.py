@@ -57,6 +57,10 @@ class GridField(Field):
         # below[r, c] = sum_{i<r} f[i, c]; below_y[r, c] = sum_{i<r} (i + 1/2) f[i, c]
         self._below = np.concatenate([zero, np.cumsum(forces, axis=0)])
         self._below_y = np.concatenate([zero, np.cumsum(forces * centre, axis=0)])
+        # per cell (and a row of zero force above the grid) its force, below and below_y:
+        # one lookup per boundary piece in the cell sum
+        self._table = np.concatenate(
+            [np.concatenate([forces, zero]), self._below, self._below_y], axis=2)
         # one force in every cell (a push on a binary array), or one on each side of a
         # cell line (a squeeze along pixel edges): the lift of a part wholly on the grid
         # then follows from its area and first moment on either side of that line
@@ -209,7 +213,9 @@ class GridField(Field):
         iy, ty = crossings(ny, ylo, y0, np.where(dy != 0, dy, 1.0))
         eid = np.concatenate([eids, eids, ix, iy])
         t = np.concatenate([t_lo, t_hi, tx, ty])
-        order = np.lexsort((t, eid))
+        # pieces in order along each edge: one stable sort on edge + t (t in [0, 1],
+        # so the edges' ranges [2 e, 2 e + 1] never mix); half the time of a lexsort
+        order = np.argsort(2.0 * eid + t, kind="stable")
         eid, t = eid[order], t[order]
         same = eid[1:] == eid[:-1]
         e = eid[:-1][same]
@@ -330,11 +336,8 @@ class GridField(Field):
     def _cell_lift(self, part, poses):
         n = len(poses)
         pid, row, col, pa, px_, py_, fa, fx_ = self._segments(part, poses)
-        inside = row < self.rows
-        f = np.zeros((len(row), 2))
-        f[inside] = self.forces[row[inside], col[inside]]
-        below = self._below[row, col]
-        below_y = self._below_y[row, col]
+        cell = self._table[row, col]  # (N, 6): force (zero above the grid), below, below_y
+        f, below, below_y = cell[:, 0:2], cell[:, 2:4], cell[:, 4:6]
         s_a = pa[:, None] * f + fa[:, None] * below
         s_x = px_[:, None] * f + fx_[:, None] * below
         s_y = py_[:, None] * f + fa[:, None] * below_y
