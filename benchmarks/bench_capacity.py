@@ -9,7 +9,8 @@ densely oriented parts park.
   simulated time to fill it, and 20 seeded arrival sequences of a full layout with
   contacts (every part parked and oriented in every one);
 - full run only: the 1 mm chip's capacity (target >= 48 of 64) and its capacity search
-  (<= 60 s).
+  (<= 60 s), and 1 mm chips handed to the inlet one by one and parked (3 sequences;
+  reported beside the target, since arrivals one by one are not random drops).
 """
 
 from __future__ import annotations
@@ -44,13 +45,13 @@ def _batch(name, drops):
     return bp, cap, t_plan, t_cap
 
 
-def _parking(sequences):
+def _parking(sequences, name="chip_4x2mm"):
     from pff_ros.core.geometry.library import load_part
     from pff_ros.core.planning.parking import plan_parking
     from pff_ros.core.planning.planner import plan_for_cells
     from pff_ros.core.run.parking import run_parking
 
-    die = load_part("chip_4x2mm")
+    die = load_part(name)
     t = time.perf_counter()
     lay = plan_parking(die, "microcilia", plan_for_cells(die, "microcilia"))
     t_plan = time.perf_counter() - t
@@ -94,6 +95,16 @@ def run(quick=False):
                         note=f"planning {t_plan:.1f} s, capacity search {t_cap:.1f} s "
                              "(after a failed count, each check's first 4 drops first; "
                              "87 s with all 20 at once)"))
+        lay, outs, t_plan, t_run = _parking(3, "chip_1x1mm")
+        full = sum(bool(o.parked.all()) for o in outs)
+        rows.append(Row(25, "1 mm chips handed to the inlet one by one, parked and oriented",
+                        "parts", 48.0, float(min(int(o.parked.sum()) for o in outs)),
+                        baseline=float(cap), baseline_name="batch capacity (random drops)",
+                        higher_is_better=True, report_only=True,
+                        note=f"{full}/3 seeded arrival sequences of {lay.capacity} all parked "
+                             f"and oriented with contacts ({t_run:.0f} s CPU); slots of 2 x 2 "
+                             "pixels, the cells' own size; sequential arrivals, not the "
+                             "issue's random drops"))
     return rows
 
 
