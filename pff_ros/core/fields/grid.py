@@ -213,9 +213,7 @@ class GridField(Field):
         iy, ty = crossings(ny, ylo, y0, np.where(dy != 0, dy, 1.0))
         eid = np.concatenate([eids, eids, ix, iy])
         t = np.concatenate([t_lo, t_hi, tx, ty])
-        # pieces in order along each edge: one stable sort on edge + t (t in [0, 1],
-        # so the edges' ranges [2 e, 2 e + 1] never mix); half the time of a lexsort
-        order = np.argsort(2.0 * eid + t, kind="stable")
+        order = np.argsort(2.0 * eid + t, kind="stable")  # by edge, then t (t in [0, 1])
         eid, t = eid[order], t[order]
         same = eid[1:] == eid[:-1]
         e = eid[:-1][same]
