@@ -62,7 +62,7 @@ def run(args):
             "final": out.final.tolist(),
             "parked": out.parked.tolist(),
             "max_overlap": out.max_overlap,
-            "time_s": float(sum(plan.part_time(k) for k in range(n))),
+            "time_s": plan.fill_time(n),
         })
         print(json.dumps(body))
         return 0 if out.parked.all() else 1
@@ -78,7 +78,7 @@ def run(args):
             f"{'parked and oriented' if ok else 'NOT IN ITS SLOT'}"
         )
     lines.append(f"result: {out.summary()}; "
-                 f"{sum(plan.part_time(k) for k in range(n)):.0f} s simulated")
+                 f"{plan.fill_time(n):.0f} s simulated")
     if args.plot:
         lines.append(f"picture written to {args.plot}")
     print("\n".join(lines))

@@ -33,7 +33,7 @@ from ..geometry.part import Part
 from ..physics.contact import ContactWorld
 from ..physics.dynamics import characteristic_time
 from ..run.engine import Schedule, run_contacts
-from ..run.parking import ParkingPlan, Slot, trap_pixels
+from ..run.parking import ParkingPlan, Slot
 from ..run.strategy import Prediction, Strategy
 from .batch import CELL_MARGIN, plan_batch, trap_array_refusal
 from .plan_context import PlanningError, PlanOptions
@@ -157,7 +157,7 @@ def _oriented_pose(bp, node):
 
 def _size_move(part, dev, plan: ParkingPlan, opts):
     """The shortest one-pixel move (``t0 * 2^(j/2)``, ``t0`` the time to cross a pixel
-    at full speed) after which every sample - the oriented pose, and off by the
+    at full speed) after which every sample - the oriented pose, and off by half the
     prediction's position and angle tolerances - follows the longest path node by node,
     within the tolerances at every node; times ``1 + margin``."""
     pos_tol, ang_tol = plan.prediction.position_tol, plan.prediction.angle_tol
@@ -169,9 +169,7 @@ def _size_move(part, dev, plan: ParkingPlan, opts):
                (0, 0, 0.5 * ang_tol), (0, 0, -0.5 * ang_tol), (d, d, 0.5 * ang_tol),
                (-d, -d, -0.5 * ang_tol)][:MOVE_SAMPLES]
     starts = base[None, :] + np.array(offsets, float)
-    shape = (dev.rows, dev.cols)
-    fields = tuple(plan._grid(trap_pixels(shape, v, plan.slot_half, dev.force_per_area))
-                   for v in path)
+    fields = tuple(plan.grid(plan.trap(v)) for v in path)
     targets = [base + np.r_[plan.node(v) - plan.node(plan.inlet.vertex), 0.0] for v in path]
     speed = dev.dynamics.translational_mobility * dev.force_per_area
     t0 = float(dev.pitch.max()) / speed

@@ -134,43 +134,47 @@ class ParkingPlan:
         """World position (m) of a pixel node (column, row)."""
         return np.asarray(self.device.origin, float) + np.asarray(vertex) * self.device.pitch
 
-    def _grid(self, forces):
+    def grid(self, forces):
+        """The device's pixel grid with ``forces`` (rows, cols, 2), N/m^2."""
         return GridField(self.device.origin, self.device.pitch, forces)
+
+    def trap(self, vertex):
+        """Pixel forces of a slot-sized trap about the pixel node ``vertex``: a parked
+        part's slot, or the moving trap on its way."""
+        return trap_pixels((self.device.rows, self.device.cols), vertex, self.slot_half,
+                           self.device.force_per_area)
 
     def _parked(self, k):
         """Pixel forces of the traps holding the parts in the first ``k`` slots."""
-        shape = (self.device.rows, self.device.cols)
-        out = np.zeros(shape + (2,))
+        out = np.zeros((self.device.rows, self.device.cols, 2))
         for s in self.slots[:k]:
-            out[s.pixels()] = trap_pixels(shape, s.vertex, self.slot_half,
-                                          self.device.force_per_area)[s.pixels()]
+            out[s.pixels()] = self.trap(s.vertex)[s.pixels()]
         return out
 
     def schedule(self, k) -> Schedule:
         """The steps that orient the ``k``-th part (0-based) in the inlet and carry it to
         slot ``k``, with the parts in slots ``0..k-1`` held by their traps."""
-        shape = (self.device.rows, self.device.cols)
         held = self._parked(k)
-        fields = [self._grid(held + f) for f in self.orienting]
-        durations = list(self.orienting_durations)
-        path = self.paths[k]
-        for j, v in enumerate(path):
-            fields.append(self._grid(held + trap_pixels(shape, v, self.slot_half,
-                                                        self.device.force_per_area)))
-            durations.append(self.move_duration * (2.0 if j == len(path) - 1 else 1.0))
-        return Schedule(tuple(fields), tuple(durations))
+        fields = [self.grid(held + f) for f in self.orienting]
+        fields += [self.grid(held + self.trap(v)) for v in self.paths[k]]
+        return Schedule(tuple(fields), tuple(self.orienting_durations)
+                        + self._move_durations(len(self.paths[k])))
 
-    def part_time(self, k):
-        """Seconds (simulated) from the ``k``-th part's arrival to its parking."""
-        return self.schedule_time(len(self.paths[k]))
+    def _move_durations(self, moves):
+        """Each move's seconds; the last lasts twice as long (the part settles in)."""
+        return (self.move_duration,) * max(moves - 1, 0) + (2.0 * self.move_duration,) * (
+            moves > 0)
 
-    def schedule_time(self, moves):
-        return float(sum(self.orienting_durations) + self.move_duration * (moves + 1))
+    def fill_time(self, n):
+        """Seconds (simulated) for ``n`` parts, one after another, from the first's
+        arrival to the last one's parking."""
+        return float(sum(sum(self.orienting_durations) + sum(self._move_durations(len(p)))
+                         for p in self.paths[:n]))
 
     @property
     def total_time(self):
         """Seconds (simulated) to fill every slot, one part after another."""
-        return float(sum(self.part_time(k) for k in range(self.capacity)))
+        return self.fill_time(self.capacity)
 
     def to_json(self):
         return {
