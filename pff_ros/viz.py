@@ -679,7 +679,7 @@ def plot_sorting(parts, sequence, states, path, workspace, colors=("#e66101", "#
     return _save(fig, path)
 
 
-def plot_parking(plan, outcome, path, trajectories=None):
+def plot_parking(plan, outcome, path):
     """A parked layout after a run: the slots (filled in order, numbered), the inlet cell
     where parts are oriented, and every part where it ended, green when it is parked and
     oriented in its own slot, red when not.
