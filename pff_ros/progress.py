@@ -6,9 +6,20 @@ from __future__ import annotations
 import sys
 import threading
 import time
+import weakref
 
 #: Shown until :meth:`Progress.done`: a bar at 100 % while work goes on would be a lie.
 LAST_SHOWN = 99.9
+
+#: Reports still running (their threads may print a line at any moment).
+_LIVE = weakref.WeakSet()
+
+
+def stop_all():
+    """Silence every report still running, without a final line: a command that ends on
+    Ctrl-C or an error says so last (a report's thread could otherwise print after it)."""
+    for report in list(_LIVE):
+        report.stop()
 
 
 class Progress:
@@ -46,7 +57,9 @@ class Progress:
             # (percent, time) of the last line; none yet, the first due after QUIET_SECONDS
             self._said = (-self.LINE_STEP, self._t0 + self.QUIET_SECONDS - self.LINE_SECONDS)
             self._spoke = False
-        threading.Thread(target=self._tick, daemon=True).start()
+        _LIVE.add(self)
+        self._thread = threading.Thread(target=self._tick, daemon=True)
+        self._thread.start()
 
     def _line(self, final=False):
         now = time.monotonic()
@@ -59,6 +72,8 @@ class Progress:
     def _tick(self):
         while not self._stop.wait(0.5):
             with self._lock:
+                if self._stop.is_set():  # stopped while this tick waited for the lock
+                    break
                 if self.bar is not None:
                     self.bar.refresh()
                 elif time.monotonic() - self._said[1] >= self.LINE_SECONDS:
@@ -77,6 +92,13 @@ class Progress:
                 self._line()
 
     def done(self):
+        self._finish(final=True)
+
+    def stop(self):
+        """End the report without a final line (the work did not finish)."""
+        self._finish(final=False)
+
+    def _finish(self, final):
         if not self.enabled:
             return
         self._stop.set()
@@ -84,6 +106,7 @@ class Progress:
             if self.bar is not None:
                 self.bar.close()
                 self.bar = None
-            elif self._spoke:
+            elif self._spoke and final:
                 self._line(final=True)
-        self.enabled = False
+            self.enabled = False
+        _LIVE.discard(self)

@@ -237,6 +237,31 @@ def test_progress_in_a_log_prints_lines_and_never_100_percent_before_done(monkey
     assert quiet.getvalue() == ""
 
 
+def test_a_stopped_report_prints_nothing_more(monkeypatch):
+    """Ctrl-C or an error: ``stop_all`` silences every running report without a final
+    line, so the command's own message stays the last (seen under load: a 5 s line
+    printed after "pff: interrupted")."""
+    from pff_ros.progress import stop_all
+
+    monkeypatch.setattr(Progress, "QUIET_SECONDS", 0.0)
+    monkeypatch.setattr(Progress, "LINE_SECONDS", 0.0)  # its thread speaks at every tick
+    log = FakeLog()
+    bar = Progress("work", stream=log)
+    bar(0.3)
+    end = time.monotonic() + 30.0
+    while log.getvalue().count("\n") < 2 and time.monotonic() < end:  # the thread spoke
+        time.sleep(0.05)
+    assert log.getvalue().count("\n") >= 2
+    stop_all()
+    said = log.getvalue()
+    bar._thread.join(timeout=30.0)
+    assert not bar._thread.is_alive() and log.getvalue() == said
+    assert "done" not in said
+    bar(0.9)  # a report that was stopped says nothing, however it is fed
+    bar.done()
+    assert log.getvalue() == said
+
+
 # ------------------------------------------------------------------ commands
 @pytest.mark.slow
 def test_broken_pipe_is_quiet():

@@ -72,8 +72,13 @@ def _quiet_stdout():
 def main(argv=None):
     parser = build_parser()
     args = parser.parse_args(argv)
+    from ..progress import stop_all
+
     try:
-        return args.func(args)
+        try:
+            return args.func(args)
+        finally:
+            stop_all()  # no progress line after the command's own last word
     except KeyboardInterrupt:
         print("pff: interrupted", file=sys.stderr)
         return 130

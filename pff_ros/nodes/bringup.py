@@ -29,7 +29,7 @@ from ..core.geometry.library import default_part_name, load_part
 from ..core.run.engine import step_starts
 from ..core.run.execution import run_report
 from ..core.run.strategy import Strategy
-from ..progress import Progress
+from ..progress import Progress, stop_all
 from .array_sim_node import MAX_PARTS, ArraySimNode
 from .common import STREAM_QOS, network_guard, poses_from_msg
 from .field_compiler_node import FieldCompilerNode
@@ -341,7 +341,10 @@ def main(argv=None):
     after closing the nodes and their plan worker."""
     signal.signal(signal.SIGTERM, request_stop)
     try:
-        return _main(argv)
+        try:
+            return _main(argv)
+        finally:
+            stop_all()  # no progress line after the last word
     except KeyboardInterrupt:
         print("pff_bringup: interrupted", file=sys.stderr)
         return 130
