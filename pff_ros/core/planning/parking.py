@@ -180,14 +180,7 @@ def _size_move(part, dev, plan: ParkingPlan, opts):
                              dev.dynamics, fences=dev.fences, independent=True)
         res = run_contacts([world], Schedule(fields, (t,) * len(fields)),
                            tau=lambda f: characteristic_time(f, part, dev.dynamics))[0]
-        ok = True
-        for i, r in enumerate(res):
-            one = Prediction(check.poses[i:i + 1], check.symmetry_order, check.position_tol,
-                             check.angle_tol)
-            if not one.within(part, r.final).all():
-                ok = False
-                break
-        if ok:
+        if all(check.only(i).within(part, r.final).all() for i, r in enumerate(res)):
             return t * (1.0 + opts.duration_margin)
     raise PlanningError(
         f"parking: the moving trap does not carry {part.name} along its path without "

@@ -285,13 +285,9 @@ def run_parking(plan: ParkingPlan, n, seeds, progress=None, dynamics: Dynamics =
         if progress is not None:
             progress((k + 1) / n)
     out = []
-    want = plan.prediction
     for w, a in zip(worlds, arrivals):
         final = w.poses
-        ok = np.zeros(n, dtype=bool)
-        for k in range(n):
-            one = Prediction(want.poses[k:k + 1], want.symmetry_order, want.position_tol,
-                             want.angle_tol)
-            ok[k] = bool(one.within(part, final[k:k + 1])[0]) and not w.lost[k]
+        ok = np.array([bool(plan.prediction.only(k).within(part, final[k:k + 1])[0])
+                       for k in range(n)]) & ~w.lost
         out.append(ParkingOutcome(a, final, ok, worst))
     return out

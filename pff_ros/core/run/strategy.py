@@ -147,6 +147,12 @@ class Prediction:
         dpos, dang = pose_errors(part, poses, self)
         return (dpos <= self.position_tol) & (dang <= self.angle_tol)
 
+    def only(self, i):
+        """The prediction of pose ``i`` alone, with the same symmetry and tolerances: for
+        checking a pose against its own predicted pose rather than the nearest."""
+        return Prediction(np.asarray(self.poses)[i:i + 1], self.symmetry_order,
+                          self.position_tol, self.angle_tol, self.free, self.free_line_angle)
+
     def describe(self):
         """The outcome in words: one pose, or how many (and a half turn apart when so),
         and what is left free."""
