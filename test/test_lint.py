@@ -169,7 +169,8 @@ def test_the_core_exports_its_public_api_and_says_what_it_needs():
     import sys
 
     named = {"numpy": "numpy", "shapely": "shapely", "scipy": "scipy", "yaml": "PyYAML",
-             "jsonschema": "jsonschema", "pymunk": "pymunk", "dask": "Dask",
+             "jsonschema": "jsonschema", "jsonschema_rs": "jsonschema-rs", "pymunk": "pymunk",
+             "dask": "Dask",
              "distributed": "Dask", "ament_index_python": "ament"}
     used = set()
     for path in (ROOT / "pff_ros" / "core").rglob("*.py"):

@@ -85,6 +85,23 @@ def test_every_mutation_of_a_planned_strategy_is_parsed_or_refused_with_a_value_
     assert cases > 1000 and crashes == 0
 
 
+def test_the_fast_validator_agrees_with_jsonschema_on_mutated_strategies(planned):
+    """jsonschema-rs answers first and jsonschema only describes what it refuses: on a
+    seeded sample of the mutations above (valid and invalid, every family) the two give
+    the same verdict, so a document jsonschema would refuse is never let through."""
+    from pff_ros.core.formats.schema import fast_validator, validator
+
+    fast, slow = fast_validator(), validator()
+    assert fast is not None, "jsonschema-rs is in requirements.txt"
+    rng = random.Random(11)
+    docs = [_replace(obj, path, value) for obj in planned for path in _paths(obj)
+            for value in rng.sample(BAD_VALUES, 1)]
+    docs = rng.sample(docs, 150) + planned
+    verdicts = [(fast.is_valid(d), slow.is_valid(d)) for d in docs]
+    assert [f for f, _ in verdicts] == [s for _, s in verdicts]
+    assert 10 < sum(f for f, _ in verdicts) < len(docs) - 10  # both kinds were asked
+
+
 def _sample():
     return {
         "schema": "pff_ros/strategy/1",

@@ -3,9 +3,10 @@ dynamics and contact, planners, strategies and the runs made of them.  The nodes
 ``pff`` command line and the pictures are thin layers over it.
 
 Needs numpy, shapely 2 and scipy (integrators, quadrature), PyYAML (device profiles and
-the part library), jsonschema (strategy and part files), pymunk (contact between parts
-and with walls: batches, pushes) and, only for ``catalogue`` and distributed Monte Carlo,
-Dask.  Never rclpy or matplotlib.
+the part library), jsonschema (strategy and part files; jsonschema-rs, where installed,
+checks them first and faster), pymunk (contact between parts and with walls: batches,
+pushes) and, only for ``catalogue`` and distributed Monte Carlo, Dask.  Never rclpy or
+matplotlib.
 
 Where things are: one subpackage per layer, each importing only from the layers above
 it in this list (a lint test keeps it so):
