@@ -46,8 +46,11 @@ def l_part():
 def pytest_collection_modifyitems(config, items):
     """Tests that share a module- or class-scoped fixture (a planned strategy, a colcon
     build) run on one pytest-xdist worker, so it is made once (``--dist loadgroup`` in
-    scripts/test.sh); every other test goes to whichever worker is free."""
+    scripts/test.sh); every other test goes to whichever worker is free.  A test that
+    names its group (``pytest.mark.xdist_group``) keeps it."""
     for item in items:
+        if item.get_closest_marker("xdist_group") is not None:
+            continue
         info = getattr(item, "_fixtureinfo", None)
         if info is None:
             continue

@@ -1,21 +1,28 @@
 """The seeded 20-drop singulation test of the library's 4 x 2 mm die on microcilia: the
-measured capacity holds in every drop, and one part more does not (with contacts)."""
+measured capacity holds in every drop, and one part more does not (with contacts).
+
+The plan is the one ``pff batch chip_4x2mm --seed 3`` makes (the golden batch case), and
+both run on one xdist worker: the capacity search (about 50 s) is made once and read
+from the run's cache by the other."""
 
 import pytest
 
 from pff_ros.core.devices import load_device
 from pff_ros.core.geometry.library import load_part
 from pff_ros.core.planning.batch import CAPACITY_DROPS, plan_batch
-from pff_ros.core.planning.planner import plan_for_cells
+from pff_ros.core.planning.planner import PlanOptions, plan_for_cells
 from pff_ros.core.run.batches import run_drops
 
-pytestmark = pytest.mark.slow
+#: the golden batch case's seed (test_golden_outputs.py) and the group the two share
+SEED, GROUP = 3, "die_capacity_seed3"
+pytestmark = [pytest.mark.slow, pytest.mark.xdist_group(GROUP)]
 
 
 @pytest.fixture(scope="module")
 def die_plan():
     part, dev = load_part("chip_4x2mm"), load_device("microcilia")
-    return plan_batch(part, dev, plan_for_cells(part, dev))
+    opts = PlanOptions(seed=SEED)
+    return plan_batch(part, dev, plan_for_cells(part, dev, opts), opts)
 
 
 def test_seeded_20_drop_singulation_up_to_the_capacity(die_plan):

@@ -92,7 +92,7 @@ def test_batch_json_contract(plate, tmp_path):
 
 
 def test_batch_refuses_more_parts_than_cells_in_one_line(plate):
-    proc = pff("batch", plate, "--parts", "5")
+    proc = pff("batch", plate, "--parts", "5", "--seed", "1")  # the plan (and capacity) above
     assert proc.returncode == 2
     # the refusal is one line, the last; before it, in a log, only progress lines
     *progress, last = proc.stderr.strip().splitlines()
@@ -128,7 +128,8 @@ def test_feed_json_contract(tmp_path):
 
 def test_plot_run_and_animate_draw_a_batch_strategy(plate, tmp_path):
     strategy_file = tmp_path / "batch.json"
-    proc = pff("batch", plate, "--parts", "1", "--output", str(strategy_file), "--json")
+    proc = pff("batch", plate, "--parts", "1", "--seed", "1", "--output", str(strategy_file),
+               "--json")  # seed 1: the plan (and the capacity, cached) of the tests above
     assert proc.returncode == 0, proc.stderr
     png, gif = tmp_path / "run.png", tmp_path / "run.gif"
     proc = pff("plot", "run", "--strategy", str(strategy_file), "--starts", "2",

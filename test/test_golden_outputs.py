@@ -115,8 +115,15 @@ def _load(name):
         return json.load(fh)
 
 
-@pytest.mark.parametrize(
-    "name", [pytest.param(k, marks=() if k in QUICK else pytest.mark.slow) for k in CASES])
+def _marks(name):
+    if name in QUICK:
+        return ()
+    if name.startswith("batch_"):  # its capacity search is the singulation test's
+        return (pytest.mark.slow, pytest.mark.xdist_group("die_capacity_seed3"))
+    return (pytest.mark.slow,)
+
+
+@pytest.mark.parametrize("name", [pytest.param(k, marks=_marks(k)) for k in CASES])
 def test_cli_json_output_is_unchanged(name):
     got = _strip(run_cli(CASES[name]))
     want = _load(name)
