@@ -168,14 +168,13 @@ class GridField(Field):
         partial integrals of each piece in its own cell (area, int X, int Y in cell
         units) and its full contributions to each cell below (area, int X).
         """
-        a, b = part.edges
-        n_poses, n_edges = len(poses), len(a)
-        wa = part.world_points(a, poses).reshape(-1, 2)
-        wb = part.world_points(b, poses).reshape(-1, 2)
+        ab = part.edge_ends  # (2E, 2): every edge's start, then every edge's end
+        n_poses, n_edges = len(poses), len(ab) // 2
+        # both ends of every edge in cell units, in one transform: (P, 2E, 2)
+        u = (part.world_points(ab, poses) - self.origin) / self.pitch
         pose_id = np.repeat(np.arange(n_poses), n_edges)
-        ua = (wa - self.origin) / self.pitch
-        ub = (wb - self.origin) / self.pitch
-        x0, y0, x1, y1 = ua[:, 0], ua[:, 1], ub[:, 0], ub[:, 1]
+        x0, y0 = u[:, :n_edges, 0].ravel(), u[:, :n_edges, 1].ravel()
+        x1, y1 = u[:, n_edges:, 0].ravel(), u[:, n_edges:, 1].ravel()
         # clip each edge to 0 <= X <= cols; drop edges wholly left, right or below
         dx = x1 - x0
         safe = np.where(dx != 0, dx, 1.0)

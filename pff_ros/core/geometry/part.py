@@ -200,6 +200,12 @@ class Part:
         return self._edge_a, self._edge_b
 
     @cached_property
+    def edge_ends(self):
+        """Every edge's start, then every edge's end, body frame ``(2E, 2)``: both ends
+        placed in one :meth:`world_points` call."""
+        return np.concatenate([self._edge_a, self._edge_b])
+
+    @cached_property
     def line_clip(self):
         """The boundary prepared for clipping by many lines (:class:`LineClip`)."""
         from .integrals import LineClip
