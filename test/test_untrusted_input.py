@@ -88,11 +88,16 @@ def test_every_mutation_of_a_planned_strategy_is_parsed_or_refused_with_a_value_
 def test_the_fast_validator_agrees_with_jsonschema_on_mutated_strategies(planned):
     """jsonschema-rs answers first and jsonschema only describes what it refuses: on a
     seeded sample of the mutations above (valid and invalid, every family) the two give
-    the same verdict, so a document jsonschema would refuse is never let through."""
-    from pff_ros.core.formats.schema import fast_validator, validator
+    the same verdict, so a document jsonschema would refuse is never let through; and
+    the describing validator (jsonschema skipping what jsonschema-rs finds valid) picks
+    the same error as plain jsonschema, so every message is the same."""
+    from jsonschema.exceptions import best_match
 
-    fast, slow = fast_validator(), validator()
+    from pff_ros.core.formats.schema import describing_validator, fast_validator, validator
+
+    fast, slow, describing = fast_validator(), validator(), describing_validator()
     assert fast is not None, "jsonschema-rs is in requirements.txt"
+    assert describing is not slow
     rng = random.Random(11)
     docs = [_replace(obj, path, value) for obj in planned for path in _paths(obj)
             for value in rng.sample(BAD_VALUES, 1)]
@@ -100,6 +105,15 @@ def test_the_fast_validator_agrees_with_jsonschema_on_mutated_strategies(planned
     verdicts = [(fast.is_valid(d), slow.is_valid(d)) for d in docs]
     assert [f for f, _ in verdicts] == [s for _, s in verdicts]
     assert 10 < sum(f for f, _ in verdicts) < len(docs) - 10  # both kinds were asked
+
+    def chosen(v, doc):
+        e = best_match(v.iter_errors(doc))
+        return e and (e.message, list(e.absolute_path), list(e.absolute_schema_path),
+                      [c.message for c in e.context])
+
+    for doc, (ok, _) in zip(docs, verdicts):
+        if not ok:
+            assert chosen(describing, doc) == chosen(slow, doc)
 
 
 def _sample():

@@ -3,9 +3,12 @@ and its validators (draft 2020-12).  Errors become one-line ValueErrors that sta
 JSON path of the defect, e.g. ``steps[0].field.magnitud: unknown key``.
 
 A document is first checked by jsonschema-rs (compiled, about 300 times faster: 0.07 ms
-against 23 ms for a batch strategy); only one it finds invalid goes through jsonschema,
-whose error tree names the defect.  The two agree on every document the untrusted-input
-test makes (``test/test_untrusted_input.py`` checks that)."""
+against 12-23 ms for a batch strategy); only one it finds invalid goes through jsonschema,
+whose error tree names the defect.  jsonschema then descends only into the members and
+items that jsonschema-rs finds invalid (:func:`describing_validator`): the others would
+add no error, so the errors, and the message chosen from them, are the same.  The two
+validators agree on every document the untrusted-input test makes, and so do the
+messages (``test/test_untrusted_input.py`` checks both)."""
 
 from __future__ import annotations
 
@@ -47,6 +50,65 @@ def fast_validator(ref=None):
     if ref is not None:
         schema = {"$ref": f"#/$defs/{ref}", "$defs": schema["$defs"]}
     return jsonschema_rs.validator_for(schema)
+
+
+_COMPILED = {}  # id(sub-schema) -> (the sub-schema, kept alive; jsonschema-rs for it)
+
+
+def _fast_valid(subschema, instance):
+    """Is ``instance`` valid against ``subschema`` (a part of the published schema, its
+    ``$ref``s into ``$defs``) by jsonschema-rs?  False when in doubt."""
+    if not isinstance(subschema, dict):
+        return False
+    hit = _COMPILED.get(id(subschema))
+    if hit is None:
+        import jsonschema_rs
+
+        compiled = jsonschema_rs.validator_for({**subschema, "$defs": _schema()["$defs"]})
+        hit = _COMPILED[id(subschema)] = (subschema, compiled)
+    try:
+        return hit[1].is_valid(instance)
+    except (ValueError, TypeError, OverflowError):
+        return False
+
+
+def _properties(validator, properties, instance, schema):
+    """jsonschema's ``properties``, descending only into members jsonschema-rs refuses."""
+    if not validator.is_type(instance, "object"):
+        return
+    for name, subschema in properties.items():
+        if name in instance and not _fast_valid(subschema, instance[name]):
+            yield from validator.descend(instance[name], subschema, path=name,
+                                         schema_path=name)
+
+
+def _items(validator, items, instance, schema):
+    """jsonschema's ``items``, descending only into items jsonschema-rs refuses."""
+    from jsonschema import Draft202012Validator
+
+    if (not validator.is_type(instance, "array") or "prefixItems" in schema
+            or not isinstance(items, dict)):
+        yield from Draft202012Validator.VALIDATORS["items"](validator, items, instance, schema)
+        return
+    for index, item in enumerate(instance):
+        if not _fast_valid(items, item):
+            yield from validator.descend(instance=item, schema=items, path=index)
+
+
+@lru_cache(maxsize=8)
+def describing_validator(ref=None):
+    """The validator whose errors name a defect: jsonschema, skipping what jsonschema-rs
+    finds valid (:func:`_properties`, :func:`_items`); plain jsonschema without
+    jsonschema-rs."""
+    if fast_validator(ref) is None:
+        return validator(ref)
+    from jsonschema import Draft202012Validator, validators
+
+    cls = validators.extend(Draft202012Validator, {"properties": _properties, "items": _items})
+    schema = _schema()
+    if ref is not None:
+        schema = {"$ref": f"#/$defs/{ref}", "$defs": schema["$defs"]}
+    return cls(schema)
 
 
 def _path(root, parts):
@@ -142,7 +204,7 @@ def check(obj, ref=None, root=""):
             return
     except (ValueError, TypeError, OverflowError):  # not JSON data: jsonschema says why
         pass
-    error = best_match(validator(ref).iter_errors(obj))
+    error = best_match(describing_validator(ref).iter_errors(obj))
     if error is None:
         return
     # inside a described alternative (a polygon: a ring or a list of rings), say what
