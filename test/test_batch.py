@@ -73,6 +73,7 @@ def test_batch_strategy_compiles_exactly_and_predicts_one_pose_per_cell(die_plan
     assert back.cells == 16 and back.capacity is None
 
 
+@pytest.mark.slow
 def test_more_parts_than_cells_is_refused_with_the_capacity(die_plan):
     die_plan.capacity = 6  # as measured (test_batch_singulation measures it)
     with pytest.raises(ValueError, match=r"17 parts are more than the 16 cells .* capacity 6"):
@@ -113,6 +114,7 @@ def test_the_cells_turning_field_is_binary_and_turns_an_axis_aligned_die_as_in_c
     assert w.moment[0] == pytest.approx(-f * 2e-3 * (4e-3) ** 2 / 4, rel=1e-9)
 
 
+@pytest.mark.slow
 def test_the_turn_leaves_the_traps_rest_orientations_clear_of_the_first_squeezes_unstable(
         die_plan):
     """The trap rests the die along the axes; the single strategy's first squeeze is

@@ -307,6 +307,7 @@ def test_verification_stops_after_a_first_chunk_that_fails_and_else_runs_the_res
     assert stopped.trials == 40 and stopped.successes < 40
 
 
+@pytest.mark.slow
 def test_verification_on_a_device_with_a_rim_runs_with_contacts():
     """A squeeze onto a line beyond microcilia's right rim drives every part into the rim
     (it is no push, so the plain run ignores the rim).  Verification against where the

@@ -84,6 +84,7 @@ def test_the_slot_trap_holds_a_centred_part_and_pulls_an_offset_one_back():
         assert w.moment[0] * th < 0.0
 
 
+@pytest.mark.slow
 def test_the_layout_packs_more_oriented_dies_than_the_trap_array_has_cells(die_layout):
     lay = die_layout
     assert lay.capacity == 31 and lay.capacity > 16

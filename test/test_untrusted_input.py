@@ -85,6 +85,7 @@ def test_every_mutation_of_a_planned_strategy_is_parsed_or_refused_with_a_value_
     assert cases > 1000 and crashes == 0
 
 
+@pytest.mark.slow
 def test_the_fast_validator_agrees_with_jsonschema_on_mutated_strategies(planned):
     """jsonschema-rs answers first and jsonschema only describes what it refuses: on a
     seeded sample of the mutations above (valid and invalid, every family) the two give
