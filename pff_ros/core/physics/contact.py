@@ -16,6 +16,7 @@ relative to the parts); time unit: seconds.
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 
 import numpy as np
 import pymunk
@@ -60,6 +61,16 @@ WALL_RADIUS = 0.05
 #: what the world reads and writes of its bodies, all at once (``pymunk.batch``)
 _STATE = bulk.BodyFields.POSITION | bulk.BodyFields.ANGLE
 _MOTION = bulk.BodyFields.VELOCITY | bulk.BodyFields.ANGULAR_VELOCITY
+
+
+@lru_cache(maxsize=4)
+def _layout(fields):
+    """``(float stride, offset of the 2-vector field, offset of the scalar one)`` of a
+    ``pymunk.batch`` record of ``_STATE`` or ``_MOTION`` (made once, not every tick)."""
+    layout = bulk.get_body_layout(fields)
+    vector, scalar = ((bulk.BodyFields.POSITION, bulk.BodyFields.ANGLE) if fields == _STATE
+                      else (bulk.BodyFields.VELOCITY, bulk.BodyFields.ANGULAR_VELOCITY))
+    return layout.float_stride, layout[vector][0], layout[scalar][0]
 #: Copies of the device per row of an ``independent`` world.
 TILES_PER_ROW = 64
 
@@ -391,39 +402,38 @@ class ContactWorld:
 
     def _native_rows(self):
         """The body index of each pymunk body, in the order ``pymunk.batch`` lists them
-        (-1 for a body that is not a part's); recomputed after an add or remove."""
+        (-1 for a body that is not a part's), and where those that are parts' sit
+        (``mine``, ``rows[mine]``); recomputed after an add or remove."""
         if self._rows is None:
             buf = bulk.Buffer()
             bulk.get_space_bodies(self.space, bulk.BodyFields.BODY_ID, buf)
             ids = np.frombuffer(buf.int_buf(), dtype=np.uintp)
             index = {b.id: i for i, b in enumerate(self.bodies)}
-            self._rows = np.array([index.get(int(k), -1) for k in ids], dtype=np.intp)
+            rows = np.array([index.get(int(k), -1) for k in ids], dtype=np.intp)
+            mine = rows >= 0
+            self._rows = rows, mine, rows[mine]
         return self._rows
 
     def _read_state(self):
         """Refresh every part's position and angle from the space, in one call."""
-        rows = self._native_rows()
-        layout = bulk.get_body_layout(_STATE)
+        _, mine, parts = self._native_rows()
+        stride, at, angle = _layout(_STATE)
         self._buffer.clear()
         bulk.get_space_bodies(self.space, _STATE, self._buffer)
-        rec = np.frombuffer(self._buffer.float_buf(), dtype=float).reshape(-1, layout.float_stride)
-        mine = rows >= 0
-        at, _ = layout[bulk.BodyFields.POSITION]
-        self._at[rows[mine]] = rec[mine, at:at + 2]
-        self._angle[rows[mine]] = rec[mine, layout[bulk.BodyFields.ANGLE][0]]
+        rec = np.frombuffer(self._buffer.float_buf(), dtype=float).reshape(-1, stride)
+        self._at[parts] = rec[mine, at:at + 2]
+        self._angle[parts] = rec[mine, angle]
 
     def _write_motion(self, v, w):
         """Set every part's velocity ``(P, 2)`` and angular velocity ``(P,)`` in one call
         (other bodies: at rest)."""
-        rows = self._native_rows()
-        layout = bulk.get_body_layout(_MOTION)
-        rec = np.zeros((len(rows), layout.float_stride))
-        mine = rows >= 0
-        at, _ = layout[bulk.BodyFields.VELOCITY]
-        rec[mine, at:at + 2] = v[rows[mine]]
-        rec[mine, layout[bulk.BodyFields.ANGULAR_VELOCITY][0]] = w[rows[mine]]
+        rows, mine, parts = self._native_rows()
+        stride, at, angular = _layout(_MOTION)
+        rec = np.zeros((len(rows), stride))
+        rec[mine, at:at + 2] = v[parts]
+        rec[mine, angular] = w[parts]
         buf = bulk.Buffer()
-        buf.set_float_buf(np.ascontiguousarray(rec).ravel())
+        buf.set_float_buf(rec.ravel())
         bulk.set_space_bodies(self.space, _MOTION, buf)
 
     @property
