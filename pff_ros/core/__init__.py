@@ -17,10 +17,10 @@ it in this list (a lint test keeps it so):
 - :mod:`.physics`: free-part dynamics, contacts (pymunk), push functions
 - :mod:`.analysis`: equilibria, turn and squeeze functions, guarantees, Goldberg
 - :mod:`.devices`: device types, the field compiler's entry points, duty cycles
-- :mod:`.run`: strategies, execution, verification, robustness, run control, batch and
-  parking runs
+- :mod:`.run`: strategies, execution, verification, robustness, run control, batch,
+  parking and row-packing runs
 - :mod:`.planning`: the planner, its family registry and families, durations, batch,
-  feeder and parked-layout planning, sorters
+  feeder, parked-layout and row-packing planning, sorters
 - :mod:`.scale`: catalogues on Dask workers
 
 The names below are the public API, imported on first use (``from pff_ros.core import
@@ -84,6 +84,8 @@ _EXPORTS = {
     "run_batch": "run.batches",
     "plan_parking": "planning.parking",
     "run_parking": "run.parking",
+    "plan_row_packing": "planning.row_packing",
+    "run_row_packing": "run.row_packing",
 }
 
 __all__ = sorted(_EXPORTS)
