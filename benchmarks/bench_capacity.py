@@ -10,7 +10,9 @@ densely oriented parts park.
   contacts (every part parked and oriented in every one);
 - full run only: the 1 mm chip's capacity (target >= 48 of 64) and its capacity search
   (<= 60 s), and 1 mm chips handed to the inlet one by one and parked (3 sequences;
-  reported beside the target, since arrivals one by one are not random drops).
+  reported beside the target, since arrivals one by one are not random drops);
+- full run only: the 1 mm chip's row packing (``pff pack``): its capacity from random drops
+  (target >= 48; baseline: the trap array's capacity above) and its capacity search.
 """
 
 from __future__ import annotations
@@ -61,6 +63,27 @@ def _parking(sequences, name="chip_4x2mm"):
     return lay, outs, t_plan, t_run
 
 
+def _row_packing(name="chip_1x1mm"):
+    from pff_ros.core.geometry.library import load_part
+    from pff_ros.core.planning.row_packing import packing_capacity, plan_row_packing
+
+    t = time.perf_counter()
+    plan = plan_row_packing(load_part(name), "microcilia")
+    t_plan = time.perf_counter() - t
+    old = os.environ.get("PFF_CACHE_DIR")
+    os.environ["PFF_CACHE_DIR"] = tempfile.mkdtemp(prefix="pff_bench_capacity_")
+    try:
+        t = time.perf_counter()
+        cap = packing_capacity(plan)
+        t_cap = time.perf_counter() - t
+    finally:
+        if old is None:
+            os.environ.pop("PFF_CACHE_DIR", None)
+        else:
+            os.environ["PFF_CACHE_DIR"] = old
+    return plan, cap, t_plan, t_cap
+
+
 def run(quick=False):
     rows = []
     bp, cap, t_plan, t_cap = _batch("chip_4x2mm", 20)
@@ -105,6 +128,17 @@ def run(quick=False):
                              f"and oriented with contacts ({t_run:.0f} s CPU); slots of 2 x 2 "
                              "pixels, the cells' own size; sequential arrivals, not the "
                              "issue's random drops"))
+        plan, pack_cap, t_plan, t_cap = _row_packing()
+        rows.append(Row(25, "1 mm chips from random drops packed one per slot (row packing, "
+                        "20 seeded drops)", "parts", 48.0, float(pack_cap), baseline=float(cap),
+                        baseline_name="trap array capacity", higher_is_better=True,
+                        note=f"{plan.slots} slots on {len(plan.lines_y)} lines; squeeze onto "
+                             "the lines, then push each half against its rim; "
+                             f"{sum(st.duration for st in plan.strategy.steps):g} s simulated"))
+        rows.append(Row(25, "capacity search + planning, row packing of the 1 mm chip", "s",
+                        60.0, t_plan + t_cap,
+                        note=f"planning {t_plan:.2f} s, capacity search {t_cap:.1f} s (each "
+                             "check's first 4 drops first)"))
     return rows
 
 

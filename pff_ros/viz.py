@@ -725,3 +725,50 @@ def plot_parking(plan, outcome, path):
     ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.09), fontsize=7, frameon=False)
     fig.tight_layout()
     return _save(fig, path)
+
+
+def plot_row_packing(plan, outcome, path, starts=True):
+    """A row packing after a drop: the lines, the slots (outlines), where the parts were
+    dropped (faint) and where they ended, green when alone in a slot at its pose, red when
+    not.
+
+    Parameters
+    ----------
+    plan : pff_ros.core.planning.row_packing.RowPacking
+    outcome : pff_ros.core.run.row_packing.PackingOutcome
+    path : str
+    starts : bool
+        Draw the drop's start poses too.
+    """
+    from matplotlib.patches import Rectangle
+
+    from .core.devices import load_device
+
+    s = plan.strategy
+    dev = load_device(s.device)
+    fig, ax = plt.subplots(figsize=(6.4, 6.8))
+    ox, oy = np.asarray(dev.origin) * MM
+    w, h = np.asarray(dev.size) * MM
+    for y in plan.lines_y * MM:
+        ax.plot([ox, ox + w], [y, y], color="#1f78b4", lw=0.6, ls="--", zorder=0.4)
+    for pose in s.predicted.poses:
+        ax.add_patch(part_patch(s.part, pose, fill=False, ec="0.7", lw=0.5, zorder=0.5))
+    if starts:
+        for pose in outcome.starts:
+            ax.add_patch(part_patch(s.part, pose, fc="0.85", ec="0.6", lw=0.3, zorder=1))
+    for pose, ok in zip(outcome.final, outcome.packed):
+        ax.add_patch(part_patch(s.part, pose, fc="#66c2a5" if ok else "#fc8d62",
+                                ec="k", lw=0.5, zorder=2))
+    ax.add_patch(Rectangle((ox, oy), w, h, fill=False, ec="k", lw=1.2))
+    ax.set_xlim(ox - 0.5, ox + w + 0.5)
+    ax.set_ylim(oy - 0.5, oy + h + 0.5)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (mm)")
+    ax.set_ylabel("y (mm)")
+    n = len(outcome.packed)
+    ax.set_title(f"{int(outcome.packed.sum())} of {n} x {s.part.name} dropped at random, packed "
+                 f"one per slot on {dev.name}\n{plan.slots} slots on {len(plan.lines_y)} lines "
+                 "(dashed), each half filled from its rim; grey: where they were dropped",
+                 fontsize=9)
+    fig.tight_layout()
+    return _save(fig, path)

@@ -2,20 +2,26 @@
 along them against the rim, random drops end one part per slot."""
 
 import dataclasses
+import json
 import math
 
 import numpy as np
 import pytest
 import shapely
+from runpff import pff
 
 from pff_ros.core.devices import load_device
 from pff_ros.core.geometry.library import load_part
 from pff_ros.core.physics.contact import SKIN
-from pff_ros.core.planning.row_packing import plan_row_packing
+from pff_ros.core.planning.row_packing import packing_capacity, plan_row_packing
 from pff_ros.core.run.row_packing import run_row_packing
 
 CHIP = load_part("chip_1x1mm")
 DEV = load_device("microcilia")
+
+
+PACK_KEYS = ["part", "device", "slots", "lines_y", "slot_pitch_m", "capacity", "parts",
+             "final", "slot", "packed", "max_overlap", "time_s", "notes", "strategy"]
 
 
 @pytest.fixture(scope="module")
@@ -83,15 +89,67 @@ def test_what_row_packing_cannot_plan_is_refused_by_name():
 @pytest.mark.slow
 def test_20_seeded_drops_of_48_chips_end_one_per_slot(plan):
     """Issue 25's figure for the 1 mm chip, with contacts: in every one of 20 seeded
-    random drops all 48 chips end in slots of their own, at the rim's orientation, and
-    every half line is filled from its rim without a gap; no two chips ever overlap by
-    1 %."""
+    random drops all 48 chips end in slots of their own at the rim's orientation, every
+    half line is filled from its rim without a gap, and no two chips ever overlap by
+    1 %.  (The 20-drop capacity is 63: ``python -m benchmarks.bench_capacity``.)"""
     for seed, out in enumerate(run_row_packing(plan, 48, range(20))):
         assert out.packed.all(), (seed, out.summary())
         assert out.max_overlap < 0.01
         half, place = np.divmod(out.slot, plan.slots_per_side)
         for j in np.unique(half):
             assert sorted(place[half == j]) == list(range((half == j).sum())), (seed, j)
+
+
+def test_the_capacity_search_finds_a_known_threshold_and_caches_it(plan, tmp_path,
+                                                                      monkeypatch):
+    """The search wired to drops whose outcome is known: every drop of up to 57 parts
+    ends packed, of more some drop (seed 5) does not; the search answers 57, runs no
+    drop twice for a count, and the answer is cached (the real 20-drop figure, 63, is in
+    ``python -m benchmarks.bench_capacity``)."""
+    from types import SimpleNamespace
+
+    from pff_ros.core.run import row_packing as run_mod
+
+    asked = []
+
+    def drops(plan_, n, seeds):
+        asked.extend((n, s) for s in seeds)
+        return [SimpleNamespace(packed=np.array([n <= 57 or s != 5] * n)) for s in seeds]
+
+    monkeypatch.setenv("PFF_CACHE_DIR", str(tmp_path))
+    monkeypatch.setattr(run_mod, "run_row_packing", drops)
+    assert packing_capacity(plan, cached_only=True) is None
+    assert packing_capacity(plan) == 57
+    assert len(asked) == len(set(asked))
+    assert {s for n, s in asked if n == 57} == set(range(20))  # the answer passed all 20
+    asked.clear()
+    assert packing_capacity(plan) == 57 and not asked  # read from the cache
+
+
+@pytest.mark.slow
+def test_pack_json_contract_and_refusal(tmp_path):
+    png = tmp_path / "pack.png"
+    proc = pff("pack", "chip_1x1mm", "--parts", "12", "--seed", "3", "--json", "--plot",
+               str(png))
+    assert proc.returncode == 0, proc.stderr
+    out = json.loads(proc.stdout)
+    assert list(out) == PACK_KEYS
+    assert (out["slots"], out["parts"]) == (144, 12)
+    assert out["capacity"] is None or 48 <= out["capacity"] < 144  # cached or not measured
+    assert out["packed"] == [True] * 12 and len(set(out["slot"])) == 12
+    assert out["strategy"]["family"] == "row_packing"
+    assert len(out["strategy"]["predicted"]["poses"]) == 144 and out["time_s"] == 7.0
+    final = np.array(out["final"])
+    centres = plan_row_packing(CHIP, DEV).slot_centres()[out["slot"]]
+    np.testing.assert_allclose(final[:, :2], centres, atol=0.15e-3)  # the chip's centroid
+    assert png.stat().st_size > 10_000
+    proc = pff("pack", "chip_1x1mm", "--parts", "145")
+    assert proc.returncode == 2
+    last = proc.stderr.strip().splitlines()[-1]
+    assert "145 parts are more than the 144 slots of the row packing" in last
+    assert "Traceback" not in proc.stderr
+    proc = pff("pack", "triangle")
+    assert proc.returncode == 2 and "4-fold symmetry" in proc.stderr
 
 
 @pytest.mark.slow

@@ -29,6 +29,7 @@ COMMANDS = (
     ("batch", "batch"),
     ("feed", "feed"),
     ("park", "park"),
+    ("pack", "pack"),
     ("analyse", "analyse"),
     ("robustness", "robustness"),
     ("catalogue", "catalogue"),

@@ -420,15 +420,24 @@ CAPACITY_GROUPS = (4, 16)
 
 def _every_drop_passes(plan: BatchPlan, n, drops, groups=()):
     """Does every one of ``drops`` seeded drops of ``n`` parts end singulated and
-    oriented?  The drops run in ``groups`` (each group at once, then the rest at once),
-    the check ending at the first group with a failure: a drop's outcome does not depend
-    on the drops run beside it, so the answer is that of all the drops at once."""
+    oriented?  (:func:`every_drop_passes` with the batch's drops.)"""
+    return every_drop_passes(
+        lambda count, seeds: all(o.oriented.all() for o in run_drops(plan, count, seeds)),
+        n, drops, groups)
+
+
+def every_drop_passes(passes, n, drops, groups=()):
+    """Does every one of ``drops`` seeded drops of ``n`` parts succeed?  ``passes(n,
+    seeds)`` runs the drops of ``seeds`` at once and says whether all succeeded.  The
+    drops run in ``groups`` (each group at once, then the rest at once), the check ending
+    at the first group with a failure: a drop's outcome does not depend on the drops run
+    beside it, so the answer is that of all the drops at once."""
     start = 0
     for size in tuple(groups) + (drops,):
         seeds = range(start, min(drops, start + size))
         if not len(seeds):
             break
-        if not all(o.oriented.all() for o in run_drops(plan, n, seeds)):
+        if not passes(n, seeds):
             return False
         start = seeds.stop
     return True
@@ -436,17 +445,28 @@ def _every_drop_passes(plan: BatchPlan, n, drops, groups=()):
 
 def singulation_capacity(plan: BatchPlan, drops=CAPACITY_DROPS, progress=None, cached_only=False):
     """The most parts for which the whole batch strategy singulates and orients every
-    part in each of ``drops`` seeded random drops (seeds 0, 1, ...), with contacts:
-    a binary search over 1..cells, each candidate run as ``drops`` drops at once
-    (:func:`run_drops`) - after a failure in groups, given up at the first group with a
-    failure (:func:`_every_drop_passes`).  The answer is cached on disk (``$PFF_CACHE_DIR`` or
-    ``~/.cache/pff_ros``), keyed by the content it depends on (:func:`_capacity_key`)
-    and checked when read (:func:`_cached_capacity`): an entry in doubt is measured
-    again.  With ``cached_only`` nothing is measured (None when not cached).
+    part in each of ``drops`` seeded random drops (seeds 0, 1, ...), with contacts
+    (:func:`measured_capacity` over the trap array's cells).
 
     Random drops put two parts in one cell more often the fuller the array (the
     orienting steps push a second part out of a cell into a free neighbour while there is
     one), so the capacity is below the number of cells."""
+    return measured_capacity(
+        plan, plan.trap.cells, lambda n, groups: _every_drop_passes(plan, n, drops, groups),
+        drops, progress, cached_only)
+
+
+def measured_capacity(plan, places, check, drops=CAPACITY_DROPS, progress=None,
+                      cached_only=False, groups_from_start=False):
+    """The most parts (of 1..``places``) for which ``check(n, groups)`` holds - every
+    seeded drop of ``n`` parts succeeds: a binary search, each candidate's drops run at
+    once, after a failure in ``groups`` (:data:`CAPACITY_GROUPS`, given up at the first
+    group with a failure).  The answer is cached on disk (``$PFF_CACHE_DIR`` or
+    ``~/.cache/pff_ros``), keyed by the content of ``plan.strategy`` it depends on
+    (:func:`_capacity_key`) and checked when read (:func:`_cached_capacity`): an entry in
+    doubt is measured again.  With ``cached_only`` nothing is measured (None when not
+    cached).  ``groups_from_start``: the first checks run in groups too (a layout whose
+    capacity is far below its places fails them in its first drops)."""
     key = _capacity_key(plan, drops)
     path = _capacity_cache()
     try:
@@ -455,21 +475,20 @@ def singulation_capacity(plan: BatchPlan, drops=CAPACITY_DROPS, progress=None, c
         cache = {}
     if not isinstance(cache, dict):
         cache = {}
-    cached = _cached_capacity(cache, key, plan.trap.cells)
+    cached = _cached_capacity(cache, key, places)
     if cached is not None or cached_only:
         return cached
-    lo, hi = 0, plan.trap.cells  # lo: the largest count known to pass (0 trivially)
-    checks, expected = 0, max(1.0, math.log2(plan.trap.cells + 1))
+    lo, hi = 0, places  # lo: the largest count known to pass (0 trivially)
+    checks, expected = 0, max(1.0, math.log2(places + 1))
     while lo < hi:
         n = (lo + hi + 1) // 2
         # below a count that failed, the next may fail as well: its first drops first
-        ok = _every_drop_passes(plan, n, drops, CAPACITY_GROUPS if hi < plan.trap.cells
-                                else ())
+        ok = check(n, CAPACITY_GROUPS if hi < places or groups_from_start else ())
         lo, hi = (n, hi) if ok else (lo, n - 1)
         checks += 1
         if progress is not None:
             progress(min(0.99, checks / expected))
-    cache[key] = _capacity_record(key, lo, plan.trap.cells)
+    cache[key] = _capacity_record(key, lo, places)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(json.dumps(cache))

@@ -31,6 +31,7 @@ from ..fields.layouts import Tiled, Zoned
 from ..geometry.part import Part
 from ..physics.contact import SKIN
 from ..run.strategy import Prediction, Step, Strategy
+from .batch import CAPACITY_DROPS, every_drop_passes, measured_capacity
 
 #: A part is in its slot when its centroid lies within this fraction of its width of the
 #: slot centre (the next slot's centre is a whole width away) ...
@@ -63,6 +64,9 @@ class RowPacking:
     slots_per_side : int
         Slots on each half of a line, each half filling from its own rim.
     notes : list of str
+    capacity : int or None
+        The most parts that end one per slot in every seeded drop
+        (:func:`packing_capacity`), once measured.
     """
 
     strategy: Strategy
@@ -73,6 +77,7 @@ class RowPacking:
     slot_pitch: float
     slots_per_side: int
     notes: list = field(default_factory=list)
+    capacity: int | None = None
 
     @property
     def slots_per_line(self):
@@ -186,3 +191,18 @@ def plan_row_packing(part: Part, device, line_pixels=2, squeeze_s=2.0, push_s=5.
     strategy = Strategy(part, steps, dev.name, "row_packing", dev.dynamics, prediction,
                         {"notes": notes, "slots": n_lines * per_line})
     return RowPacking(strategy, tuple(realised), lines_y, rims, offset, pitch, per_side, notes)
+
+
+def packing_capacity(plan: RowPacking, drops=CAPACITY_DROPS, progress=None, cached_only=False):
+    """The most parts for which every one of ``drops`` seeded random drops (seeds 0, 1,
+    ...) ends with every part in a slot of its own at the slot's pose, with contacts: a
+    binary search over 1..slots, measured and cached as the trap array's capacity is
+    (:func:`~pff_ros.core.planning.batch.measured_capacity`)."""
+    from ..run.row_packing import run_row_packing
+
+    def passes(n, seeds):
+        return all(o.packed.all() for o in run_row_packing(plan, n, seeds))
+
+    return measured_capacity(
+        plan, plan.slots, lambda n, groups: every_drop_passes(passes, n, drops, groups),
+        drops, progress, cached_only, groups_from_start=True)
