@@ -24,6 +24,22 @@ import time
 from benchmarks.common import Row
 
 
+def _measured_afresh(search):
+    """``(search(), seconds)`` with an empty capacity cache of its own (the user's is
+    neither read nor written)."""
+    old = os.environ.get("PFF_CACHE_DIR")
+    os.environ["PFF_CACHE_DIR"] = tempfile.mkdtemp(prefix="pff_bench_capacity_")
+    try:
+        t = time.perf_counter()
+        out = search()
+        return out, time.perf_counter() - t
+    finally:
+        if old is None:
+            os.environ.pop("PFF_CACHE_DIR", None)
+        else:
+            os.environ["PFF_CACHE_DIR"] = old
+
+
 def _batch(name, drops):
     from pff_ros.core.geometry.library import load_part
     from pff_ros.core.planning.batch import plan_batch, singulation_capacity
@@ -33,17 +49,7 @@ def _batch(name, drops):
     t = time.perf_counter()
     bp = plan_batch(part, "microcilia", plan_for_cells(part, "microcilia"), capacity=False)
     t_plan = time.perf_counter() - t
-    old = os.environ.get("PFF_CACHE_DIR")
-    os.environ["PFF_CACHE_DIR"] = tempfile.mkdtemp(prefix="pff_bench_capacity_")
-    try:
-        t = time.perf_counter()
-        cap = singulation_capacity(bp, drops)
-        t_cap = time.perf_counter() - t
-    finally:
-        if old is None:
-            os.environ.pop("PFF_CACHE_DIR", None)
-        else:
-            os.environ["PFF_CACHE_DIR"] = old
+    cap, t_cap = _measured_afresh(lambda: singulation_capacity(bp, drops))
     return bp, cap, t_plan, t_cap
 
 
@@ -70,17 +76,7 @@ def _row_packing(name="chip_1x1mm"):
     t = time.perf_counter()
     plan = plan_row_packing(load_part(name), "microcilia")
     t_plan = time.perf_counter() - t
-    old = os.environ.get("PFF_CACHE_DIR")
-    os.environ["PFF_CACHE_DIR"] = tempfile.mkdtemp(prefix="pff_bench_capacity_")
-    try:
-        t = time.perf_counter()
-        cap = packing_capacity(plan)
-        t_cap = time.perf_counter() - t
-    finally:
-        if old is None:
-            os.environ.pop("PFF_CACHE_DIR", None)
-        else:
-            os.environ["PFF_CACHE_DIR"] = old
+    cap, t_cap = _measured_afresh(lambda: packing_capacity(plan))
     return plan, cap, t_plan, t_cap
 
 

@@ -679,6 +679,24 @@ def plot_sorting(parts, sequence, states, path, workspace, colors=("#e66101", "#
     return _save(fig, path)
 
 
+def _parts_on_device(ax, dev, part, final, ok):
+    """Parts where they ended (green where ``ok``, red where not) inside the device's
+    outline, axes in mm with half a millimetre of margin."""
+    from matplotlib.patches import Rectangle
+
+    for pose, good in zip(final, ok):
+        ax.add_patch(part_patch(part, pose, fc="#66c2a5" if good else "#fc8d62",
+                                ec="k", lw=0.5, zorder=2))
+    ox, oy = np.asarray(dev.origin) * MM
+    w, h = np.asarray(dev.size) * MM
+    ax.add_patch(Rectangle((ox, oy), w, h, fill=False, ec="k", lw=1.2))
+    ax.set_xlim(ox - 0.5, ox + w + 0.5)
+    ax.set_ylim(oy - 0.5, oy + h + 0.5)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (mm)")
+    ax.set_ylabel("y (mm)")
+
+
 def plot_parking(plan, outcome, path):
     """A parked layout after a run: the slots (filled in order, numbered), the inlet cell
     where parts are oriented, and every part where it ended, green when it is parked and
@@ -708,16 +726,7 @@ def plot_parking(plan, outcome, path):
                            (i.cols[1] - i.cols[0]) * px, (i.rows[1] - i.rows[0]) * py,
                            fill=False, ec="#1f78b4", lw=1.4, ls="--", zorder=0.6,
                            label="inlet: parts arrive and are oriented here"))
-    for pose, ok in zip(outcome.final, outcome.parked):
-        ax.add_patch(part_patch(plan.part, pose, fc="#66c2a5" if ok else "#fc8d62",
-                                ec="k", lw=0.5, zorder=2))
-    w, h = np.asarray(dev.size) * MM
-    ax.add_patch(Rectangle((ox, oy), w, h, fill=False, ec="k", lw=1.2))
-    ax.set_xlim(ox - 0.5, ox + w + 0.5)
-    ax.set_ylim(oy - 0.5, oy + h + 0.5)
-    ax.set_aspect("equal")
-    ax.set_xlabel("x (mm)")
-    ax.set_ylabel("y (mm)")
+    _parts_on_device(ax, dev, plan.part, outcome.final, outcome.parked)
     n = len(outcome.parked)
     ax.set_title(f"{int(outcome.parked.sum())} of {n} x {plan.part.name} parked and oriented "
                  f"on {dev.name}\n{plan.capacity} slots, {plan.parts_per_mm2:.3f} parts/mm$^2$",
@@ -740,8 +749,6 @@ def plot_row_packing(plan, outcome, path, starts=True):
     starts : bool
         Draw the drop's start poses too.
     """
-    from matplotlib.patches import Rectangle
-
     from .core.devices import load_device
 
     s = plan.strategy
@@ -756,15 +763,7 @@ def plot_row_packing(plan, outcome, path, starts=True):
     if starts:
         for pose in outcome.starts:
             ax.add_patch(part_patch(s.part, pose, fc="0.85", ec="0.6", lw=0.3, zorder=1))
-    for pose, ok in zip(outcome.final, outcome.packed):
-        ax.add_patch(part_patch(s.part, pose, fc="#66c2a5" if ok else "#fc8d62",
-                                ec="k", lw=0.5, zorder=2))
-    ax.add_patch(Rectangle((ox, oy), w, h, fill=False, ec="k", lw=1.2))
-    ax.set_xlim(ox - 0.5, ox + w + 0.5)
-    ax.set_ylim(oy - 0.5, oy + h + 0.5)
-    ax.set_aspect("equal")
-    ax.set_xlabel("x (mm)")
-    ax.set_ylabel("y (mm)")
+    _parts_on_device(ax, dev, s.part, outcome.final, outcome.packed)
     n = len(outcome.packed)
     ax.set_title(f"{int(outcome.packed.sum())} of {n} x {s.part.name} dropped at random, packed "
                  f"one per slot on {dev.name}\n{plan.slots} slots on {len(plan.lines_y)} lines "

@@ -241,6 +241,28 @@ def run_batch(
     )[0]
 
 
+def run_seeded_drops(strategy, realised, n, seeds, check_every=10, record=False,
+                     progress=None, starts=None):
+    """``n`` parts of ``strategy`` dropped at random (non-overlapping, one seeded drop per
+    seed, or ``starts``) on its device, and its steps run on the ``realised`` fields with
+    contacts: independent worlds (one pymunk space each) whose free motion is one batched
+    integrator call per tick.  Returns ``(starts, worlds, runs)`` (per world, one
+    :class:`~pff_ros.core.run.engine.StepResult` per step)."""
+    s = strategy
+    dev = load_device(s.device)
+    ws = dev.workspace
+    parts = [s.part] * n
+    if starts is None:
+        starts = [random_drop(parts, ws, np.random.default_rng(seed)) for seed in seeds]
+    worlds = [ContactWorld(parts, st, ws, dev.boundary, s.dynamics, fences=dev.fences)
+              for st in starts]
+    runs = run_contacts(
+        worlds, Schedule(tuple(realised), tuple(st.duration for st in s.steps)),
+        tau=lambda f: characteristic_time(f, s.part, s.dynamics), together=True,
+        check_every=check_every, record_every=2 if record else None, progress=progress)
+    return starts, worlds, runs
+
+
 def run_drops(
     plan: BatchPlan, n, seeds, check_every=10, record=False, progress=None, starts=None
 ) -> list:
@@ -254,19 +276,8 @@ def run_drops(
     ``record``).
     """
     check_capacity(plan, n)
-    s = plan.strategy
-    dev = load_device(s.device)
-    ws = dev.workspace
-    parts = [s.part] * n
-    seeds = list(seeds)
-    if starts is None:
-        starts = [random_drop(parts, ws, np.random.default_rng(seed)) for seed in seeds]
-    worlds = [ContactWorld(parts, st, ws, dev.boundary, s.dynamics, fences=dev.fences)
-              for st in starts]
-    runs = run_contacts(
-        worlds, Schedule(tuple(plan.realised), tuple(st.duration for st in s.steps)),
-        tau=lambda f: characteristic_time(f, s.part, s.dynamics), together=True,
-        check_every=check_every, record_every=2 if record else None, progress=progress)
+    starts, worlds, runs = run_seeded_drops(plan.strategy, plan.realised, n, seeds, check_every,
+                                            record, progress, starts)
     return [
         _outcome(plan, st, w, run[-1].max_overlap, run[-1].max_overlap_m2,
                  [r.trajectories for r in run] if record else [])

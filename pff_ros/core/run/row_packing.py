@@ -8,10 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..devices import load_device
-from ..physics.contact import ContactWorld, random_drop
-from ..physics.dynamics import characteristic_time
-from .engine import Schedule, run_contacts
+from .batches import run_seeded_drops
 
 
 @dataclass
@@ -70,16 +67,7 @@ def run_row_packing(plan, n, seeds, check_every=10):
         raise ValueError(f"the number of parts must be a whole number from 1 to the "
                          f"{plan.slots} slots, got {n!r}")
     s = plan.strategy
-    dev = load_device(s.device)
-    ws = dev.workspace
-    parts = [s.part] * n
-    starts = [random_drop(parts, ws, np.random.default_rng(seed)) for seed in seeds]
-    worlds = [ContactWorld(parts, st, ws, dev.boundary, s.dynamics, fences=dev.fences)
-              for st in starts]
-    runs = run_contacts(
-        worlds, Schedule(tuple(plan.realised), tuple(st.duration for st in s.steps)),
-        tau=lambda f: characteristic_time(f, s.part, s.dynamics), together=True,
-        check_every=check_every)
+    starts, worlds, runs = run_seeded_drops(s, plan.realised, n, list(seeds), check_every)
     out = []
     for st, w, run in zip(starts, worlds, runs):
         final = w.poses
