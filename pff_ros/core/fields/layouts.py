@@ -12,6 +12,14 @@ from .fields import Field
 from .grid import GridField
 
 
+def _without_sampled_grid(self):
+    """Pickled without the lift's sampled grid, a cache built again when first needed
+    (a zoned push over microcilia samples 6 MB; its definition is a few hundred bytes)."""
+    state = self.__dict__.copy()
+    state["_grid"] = None
+    return state
+
+
 class Tiled(Field):
     """A field repeated in a grid of cells (a trap array, §7 "massively parallel"): in
     cell ``(i, j)`` (row i, column j) the field is ``field(p - c_ij)``, ``c_ij`` the
@@ -81,6 +89,8 @@ class Tiled(Field):
 
     #: Samples per cell side of the lift's grid.
     SAMPLES_PER_CELL = 16
+
+    __getstate__ = _without_sampled_grid
 
     def _sampled(self):
         if self._grid is None:
@@ -155,6 +165,8 @@ class Zoned(Field):
             if sel.any():
                 out[sel] = f(pts[sel])
         return out
+
+    __getstate__ = _without_sampled_grid
 
     def _columns(self):
         """Columns of the lift's grid (square samples across the zones' height)."""
