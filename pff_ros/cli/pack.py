@@ -7,7 +7,7 @@ import math
 
 from ..argtypes import PARTS, SEED
 from ..progress import Progress
-from .common import part_and_device
+from .common import add_cluster_options, part_and_device
 
 
 def add_parser(sub):
@@ -32,6 +32,7 @@ def add_parser(sub):
     s.add_argument("--seed", type=SEED, default=0)
     s.add_argument("--plot", help="PNG of the drop and where the parts ended")
     s.add_argument("--json", action="store_true")
+    add_cluster_options(s)
     s.set_defaults(func=run)
     return s
 
@@ -39,12 +40,16 @@ def add_parser(sub):
 def run(args):
     from ..core.planning.row_packing import packing_capacity, plan_row_packing
     from ..core.run.row_packing import run_row_packing
+    from ..core.scale.distributed import work_pool_when_needed
 
     part, device = part_and_device(args)
     plan = plan_row_packing(part, device)
     if args.parts is None:  # the default number of parts is the capacity: measure it
         bar = Progress("pack: measuring the capacity", not args.json)
-        plan.capacity = packing_capacity(plan, progress=bar)
+        with work_pool_when_needed(args.jobs, args.scheduler, args.connect_timeout) as (
+                executor, workers):
+            plan.capacity = packing_capacity(plan, progress=bar, executor=executor,
+                                             workers=workers)
         bar.done()
     else:  # measured before (cached), or not known
         plan.capacity = packing_capacity(plan, cached_only=True)
@@ -89,8 +94,7 @@ def run(args):
         lines.append(f"  warning: {n} parts are more than the tested capacity {plan.capacity}: "
                      "some may stack across a line")
     for k, (f, slot, ok) in enumerate(zip(out.final, out.slot, out.packed)):
-        where = (f"line {slot // plan.slots_per_line + 1}, slot {slot % plan.slots_per_line + 1}"
-                 if slot >= 0 else "no slot")
+        where = plan.describe_slot(slot)
         lines.append(f"  part {k + 1:3d} -> ({f[0] * 1e3:+7.3f}, {f[1] * 1e3:+7.3f}) mm "
                      f"{math.degrees(f[2]):7.2f} deg  {where:18s}  "
                      f"{'packed' if ok else 'NOT PACKED'}")

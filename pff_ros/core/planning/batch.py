@@ -12,6 +12,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+from functools import partial
 
 import numpy as np
 
@@ -350,9 +351,14 @@ def plan_batch(part: Part, device, single: Strategy, options: PlanOptions | None
     bp = BatchPlan(strategy, trap, single, realised, notes, roles=roles)
     if capacity:
         bp.capacity = singulation_capacity(bp, cached_only=capacity == "cached")
-    if bp.capacity is not None:
-        meta["capacity"] = bp.capacity
-        notes.insert(
+    return record_capacity(bp)
+
+
+def record_capacity(bp: BatchPlan) -> BatchPlan:
+    """``bp.capacity``, when known, in the strategy's metadata and second in its notes."""
+    if bp.capacity is not None and "capacity" not in bp.strategy.metadata:
+        bp.strategy.metadata["capacity"] = bp.capacity
+        bp.notes.insert(
             1,
             f"capacity {bp.capacity} parts: every one of {CAPACITY_DROPS} seeded random drops of "
             f"{bp.capacity} ends singulated and oriented (more parts may share a cell)",
@@ -418,55 +424,123 @@ def _cached_capacity(cache, key, cells):
 CAPACITY_GROUPS = (4, 16)
 
 
+def _drops_oriented(plan: BatchPlan, n, seeds):
+    """Do the seeded drops of ``seeds`` (run at once) end with every one of ``n`` parts
+    singulated and oriented?"""
+    return all(o.oriented.all() for o in run_drops(plan, n, seeds))
+
+
 def _every_drop_passes(plan: BatchPlan, n, drops, groups=()):
     """Does every one of ``drops`` seeded drops of ``n`` parts end singulated and
     oriented?  (:func:`every_drop_passes` with the batch's drops.)"""
-    return every_drop_passes(
-        lambda count, seeds: all(o.oriented.all() for o in run_drops(plan, count, seeds)),
-        n, drops, groups)
+    return every_drop_passes(lambda count, seeds: _drops_oriented(plan, count, seeds), n,
+                             drops, groups)
 
 
-def every_drop_passes(passes, n, drops, groups=()):
-    """Does every one of ``drops`` seeded drops of ``n`` parts succeed?  ``passes(n,
-    seeds)`` runs the drops of ``seeds`` at once and says whether all succeeded.  The
-    drops run in ``groups`` (each group at once, then the rest at once), the check ending
-    at the first group with a failure: a drop's outcome does not depend on the drops run
-    beside it, so the answer is that of all the drops at once."""
-    start = 0
+def seeds_pass(passes, n, seeds, executor=None, workers=1):
+    """``passes(n, seeds)``, the drops of ``seeds`` split into up to ``workers`` runs of
+    consecutive seeds on ``executor`` (a ``concurrent.futures``-style executor; None: all
+    at once in this process).  A drop ends the same whichever drops run beside it, so the
+    answer is the same either way; drops run at once share their integrator calls (8 at
+    once took 1.4 s a drop of 63 chips, 1 alone 3.1 s), hence one run per worker."""
+    seeds = range(seeds.start, seeds.stop) if isinstance(seeds, range) else list(seeds)
+    parts = min(int(workers), len(seeds))
+    if executor is None or parts < 2:
+        return bool(passes(n, seeds))
+    bounds = np.linspace(0, len(seeds), parts + 1).round().astype(int)
+    futures = [executor.submit(passes, n, seeds[a:b]) for a, b in zip(bounds, bounds[1:])]
+    return all(bool(f.result()) for f in futures)
+
+
+def every_drop_passes(passes, n, drops, groups=(), executor=None, workers=1, first=0):
+    """Does every one of ``drops`` seeded drops of ``n`` parts (seeds ``first``,
+    ``first + 1``, ...) succeed?  ``passes(n, seeds)`` runs the drops of ``seeds`` at once
+    and says whether all succeeded (:func:`seeds_pass`, on ``executor``).  The drops run
+    in ``groups`` (each group at once, then the rest at once), the check ending at the
+    first group with a failure: a drop's outcome does not depend on the drops run beside
+    it, so the answer is that of all the drops at once."""
+    start, stop = first, first + drops
     for size in tuple(groups) + (drops,):
-        seeds = range(start, min(drops, start + size))
+        seeds = range(start, min(stop, start + size))
         if not len(seeds):
             break
-        if not passes(n, seeds):
+        if not seeds_pass(passes, n, seeds, executor, workers):
             return False
         start = seeds.stop
     return True
 
 
-def singulation_capacity(plan: BatchPlan, drops=CAPACITY_DROPS, progress=None, cached_only=False):
+def singulation_capacity(plan: BatchPlan, drops=CAPACITY_DROPS, progress=None, cached_only=False,
+                         executor=None, workers=1):
     """The most parts for which the whole batch strategy singulates and orients every
     part in each of ``drops`` seeded random drops (seeds 0, 1, ...), with contacts
-    (:func:`measured_capacity` over the trap array's cells).
+    (:func:`measured_capacity` over the trap array's cells; drops on ``executor``, see
+    :func:`seeds_pass`).
 
     Random drops put two parts in one cell more often the fuller the array (the
     orienting steps push a second part out of a cell into a free neighbour while there is
     one), so the capacity is below the number of cells."""
-    return measured_capacity(
-        plan, plan.trap.cells, lambda n, groups: _every_drop_passes(plan, n, drops, groups),
-        drops, progress, cached_only)
+    return measured_capacity(plan, plan.trap.cells, partial(_drops_oriented, plan), drops,
+                             progress, cached_only, executor=executor, workers=workers)
 
 
-def measured_capacity(plan, places, check, drops=CAPACITY_DROPS, progress=None,
-                      cached_only=False, groups_from_start=False):
-    """The most parts (of 1..``places``) for which ``check(n, groups)`` holds - every
-    seeded drop of ``n`` parts succeeds: a binary search, each candidate's drops run at
-    once, after a failure in ``groups`` (:data:`CAPACITY_GROUPS`, given up at the first
-    group with a failure).  The answer is cached on disk (``$PFF_CACHE_DIR`` or
-    ``~/.cache/pff_ros``), keyed by the content of ``plan.strategy`` it depends on
-    (:func:`_capacity_key`) and checked when read (:func:`_cached_capacity`): an entry in
-    doubt is measured again.  With ``cached_only`` nothing is measured (None when not
-    cached).  ``groups_from_start``: the first checks run in groups too (a layout whose
-    capacity is far below its places fails them in its first drops)."""
+class _Search:
+    """The checks of one capacity search: ``passes(n, seeds)`` on the executor, each
+    (count, seeds) run at most once, and progress as checks are done."""
+
+    def __init__(self, passes, drops, executor, workers, progress, places):
+        self.passes, self.drops = passes, drops
+        self.executor, self.workers = executor, workers
+        self.progress, self.checks = progress, 0
+        self.expected = max(1.0, math.log2(places + 1))
+        self.known = {}  # (n, first, count) -> bool
+
+    def __call__(self, n, first, count, groups=()):
+        key = (n, first, count)
+        if key not in self.known:
+            self.known[key] = every_drop_passes(self.passes, n, count, groups, self.executor,
+                                                self.workers, first)
+            self.checks += 1
+            if self.progress is not None:
+                self.progress(min(0.99, self.checks / self.expected))
+        return self.known[key]
+
+    def every_drop(self, n, groups=(), screen=0):
+        """All ``drops`` drops of ``n``: the first ``screen`` (when checked before, not
+        again), then the rest."""
+        if screen and not self(n, 0, screen):
+            return False
+        return self(n, screen, self.drops - screen, () if screen else groups)
+
+
+def _binary_search(ok, lo, hi):
+    """The largest ``n`` in ``lo..hi`` with ``ok(n)``, ``ok(lo)`` known true, by halving."""
+    while lo < hi:
+        n = (lo + hi + 1) // 2
+        lo, hi = (n, hi) if ok(n, hi) else (lo, n - 1)
+    return lo
+
+
+def measured_capacity(plan, places, passes, drops=CAPACITY_DROPS, progress=None,
+                      cached_only=False, screen=0, executor=None, workers=1):
+    """The most parts (of 1..``places``) for which every one of ``drops`` seeded drops
+    (seeds 0, 1, ...) succeeds, ``passes(n, seeds)`` saying whether the drops of
+    ``seeds`` (run at once) all did.
+
+    Without ``screen``: a binary search, each candidate's drops run at once, after a
+    failure in ``groups`` (:data:`CAPACITY_GROUPS`, given up at the first group with a
+    failure).  With ``screen``: a binary search on the first ``screen`` drops alone
+    first, then its answer checked on the other drops, and only if that fails a binary
+    search below it on all of them (a layout whose counts fail in their first drops: the
+    counts below the answer are not run 20 times each).  Both give the largest count
+    that passes every drop when more parts never make a drop succeed that failed with
+    fewer; either way the answer passes all ``drops`` and one more part failed.
+
+    The drops of a check run on ``executor`` in ``workers`` parts (:func:`seeds_pass`).
+    The answer is cached on disk (``$PFF_CACHE_DIR`` or ``~/.cache/pff_ros``), keyed by
+    the content of ``plan.strategy`` it depends on (:func:`_capacity_key`) and checked
+    when read (:func:`_cached_capacity`): an entry in doubt is measured again.  With
+    ``cached_only`` nothing is measured (None when not cached)."""
     key = _capacity_key(plan, drops)
     path = _capacity_cache()
     try:
@@ -478,16 +552,20 @@ def measured_capacity(plan, places, check, drops=CAPACITY_DROPS, progress=None,
     cached = _cached_capacity(cache, key, places)
     if cached is not None or cached_only:
         return cached
-    lo, hi = 0, places  # lo: the largest count known to pass (0 trivially)
-    checks, expected = 0, max(1.0, math.log2(places + 1))
-    while lo < hi:
-        n = (lo + hi + 1) // 2
+    check = _Search(passes, drops, executor, workers, progress, places)
+    screen = min(int(screen), drops)
+    if screen and screen < drops:
+        best = _binary_search(lambda n, hi: check(n, 0, screen), 0, places)
+        if best and check.every_drop(best, screen=screen):
+            lo = best
+        else:
+            lo = _binary_search(lambda n, hi: check.every_drop(n, screen=screen), 0,
+                                best - 1) if best else 0
+    else:
         # below a count that failed, the next may fail as well: its first drops first
-        ok = check(n, CAPACITY_GROUPS if hi < places or groups_from_start else ())
-        lo, hi = (n, hi) if ok else (lo, n - 1)
-        checks += 1
-        if progress is not None:
-            progress(min(0.99, checks / expected))
+        lo = _binary_search(
+            lambda n, hi: check.every_drop(n, CAPACITY_GROUPS if hi < places else ()), 0,
+            places)
     cache[key] = _capacity_record(key, lo, places)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)

@@ -21,7 +21,7 @@ orientation the rim gives them.  Running a packing with contacts is
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from functools import partial
 
 import numpy as np
 
@@ -30,81 +30,15 @@ from ..fields.fields import Constant, Squeeze, Sum
 from ..fields.layouts import Tiled, Zoned
 from ..geometry.part import Part
 from ..physics.contact import SKIN
+from ..run.row_packing import RowPacking, slot_centres
 from ..run.strategy import Prediction, Step, Strategy
-from .batch import CAPACITY_DROPS, every_drop_passes, measured_capacity
+from .batch import CAPACITY_DROPS, measured_capacity
 
 #: A part is in its slot when its centroid lies within this fraction of its width of the
 #: slot centre (the next slot's centre is a whole width away) ...
 SLOT_POSITION_FRACTION = 0.15
 #: ... and its orientation within this angle (rad) of the rim's.
 SLOT_ANGLE_TOL = math.radians(2.0)
-
-
-@dataclass
-class RowPacking:
-    """A planned row packing.
-
-    Attributes
-    ----------
-    strategy : Strategy
-        Two steps: the squeeze onto the lines, then squeeze and push, each half of the
-        device towards its own rim; ``predicted`` holds every slot's pose.
-    realised : tuple of Field
-        What the device produces for each step.
-    lines_y : ndarray (L,)
-        World y of each line (m).
-    rims : (float, float)
-        x of the left and the right rim (m).
-    rim_offset : float
-        From a rim to the centre of the slot against it (m): half the part's width and
-        one contact skin.
-    slot_pitch : float
-        Centre to centre along a line (m): the part's width and the contact model's
-        two skins.
-    slots_per_side : int
-        Slots on each half of a line, each half filling from its own rim.
-    notes : list of str
-    capacity : int or None
-        The most parts that end one per slot in every seeded drop
-        (:func:`packing_capacity`), once measured.
-    """
-
-    strategy: Strategy
-    realised: tuple
-    lines_y: np.ndarray
-    rims: tuple
-    rim_offset: float
-    slot_pitch: float
-    slots_per_side: int
-    notes: list = field(default_factory=list)
-    capacity: int | None = None
-
-    @property
-    def slots_per_line(self):
-        return 2 * self.slots_per_side
-
-    @property
-    def slots(self):
-        """Number of slots."""
-        return len(self.lines_y) * self.slots_per_line
-
-    def slot_centres(self):
-        """Slot centres ``(S, 2)`` (m), line by line: the left half's from the left rim
-        inwards, then the right half's from the right rim inwards."""
-        k = self.rim_offset + np.arange(self.slots_per_side) * self.slot_pitch
-        xs = np.concatenate([self.rims[0] + k, self.rims[1] - k])
-        gx, gy = np.meshgrid(xs, self.lines_y)
-        return np.column_stack([gx.ravel(), gy.ravel()])
-
-    def slot_of(self, centroids):
-        """The slot index of each centroid ``(P, 2)`` (m): the nearest slot centre when
-        within the prediction's position tolerance, else -1."""
-        c = np.atleast_2d(np.asarray(centroids, dtype=float))
-        centres = self.slot_centres()
-        d = np.linalg.norm(c[:, None, :] - centres[None], axis=-1)
-        nearest = d.argmin(axis=1)
-        near = d[np.arange(len(c)), nearest] <= self.strategy.predicted.position_tol
-        return np.where(near, nearest, -1)
 
 
 def _square_orientation(part: Part):
@@ -177,7 +111,7 @@ def plan_row_packing(part: Part, device, line_pixels=2, squeeze_s=2.0, push_s=5.
     per_line = 2 * per_side
     lines_y = y0 + (np.arange(n_lines) + 0.5) * spacing
     rims, offset = (x0, x0 + span_x), 0.5 * width + SKIN * part.mass.radius
-    centres = RowPacking(None, (), lines_y, rims, offset, pitch, per_side).slot_centres()
+    centres = slot_centres(lines_y, rims, offset, pitch, per_side)
     poses = part.pose_from_centroid(centres, np.full(len(centres), theta))
     prediction = Prediction(poses, k, SLOT_POSITION_FRACTION * width, SLOT_ANGLE_TOL)
     notes = [
@@ -188,21 +122,73 @@ def plan_row_packing(part: Part, device, line_pixels=2, squeeze_s=2.0, push_s=5.
         f"for {push_s:g} s (simulated s at the profile's nominal mobilities)",
     ]
     steps = [Step(fields[0], squeeze_s), Step(fields[1], push_s)]
+    layout = {"lines_y": lines_y.tolist(), "rims": list(rims), "rim_offset": offset,
+              "slot_pitch": pitch, "slots_per_side": per_side}
     strategy = Strategy(part, steps, dev.name, "row_packing", dev.dynamics, prediction,
-                        {"notes": notes, "slots": n_lines * per_line})
+                        {"notes": notes, "slots": n_lines * per_line, "layout": layout})
     return RowPacking(strategy, tuple(realised), lines_y, rims, offset, pitch, per_side, notes)
 
 
-def packing_capacity(plan: RowPacking, drops=CAPACITY_DROPS, progress=None, cached_only=False):
+def _drops_packed(plan: RowPacking, n, seeds):
+    """Do the seeded drops of ``seeds`` (run at once) end with every one of ``n`` parts
+    alone in its slot at the slot's pose?"""
+    from ..run import row_packing as run
+
+    return all(o.packed.all() for o in run.run_row_packing(plan, n, seeds))
+
+
+#: The capacity search screens every count on this many drops first: a count above a
+#: row packing's capacity fails in its first few drops (the 1 mm chip's: 130 s with
+#: every passing count run 20 times, 53 s screened; 26 s with two workers).
+PACKING_SCREEN = 2
+
+
+def packing_capacity(plan: RowPacking, drops=CAPACITY_DROPS, progress=None, cached_only=False,
+                     executor=None, workers=1):
     """The most parts for which every one of ``drops`` seeded random drops (seeds 0, 1,
-    ...) ends with every part in a slot of its own at the slot's pose, with contacts: a
-    binary search over 1..slots, measured and cached as the trap array's capacity is
-    (:func:`~pff_ros.core.planning.batch.measured_capacity`)."""
-    from ..run.row_packing import run_row_packing
+    ...) ends with every part in a slot of its own at the slot's pose, with contacts.
 
-    def passes(n, seeds):
-        return all(o.packed.all() for o in run_row_packing(plan, n, seeds))
+    A binary search over 1..slots on the first :data:`PACKING_SCREEN` drops, its answer
+    then checked on all, and a search below with all only if that fails
+    (:func:`~pff_ros.core.planning.batch.measured_capacity`, which caches the answer as
+    it does the trap array's).
 
-    return measured_capacity(
-        plan, plan.slots, lambda n, groups: every_drop_passes(passes, n, drops, groups),
-        drops, progress, cached_only, groups_from_start=True)
+    Parameters
+    ----------
+    plan : RowPacking
+    drops : int
+        Seeded drops every count must pass.
+    progress : callable, optional
+        ``progress(fraction)`` as checks are done.
+    cached_only : bool
+        Measure nothing: the cached answer or None.
+    executor : concurrent.futures.Executor, optional
+        Where the drops of a check run, in ``workers`` runs of consecutive seeds
+        (:func:`~pff_ros.core.planning.batch.seeds_pass`); None: in this process.
+    workers : int
+
+    Returns
+    -------
+    int or None
+        The capacity (0 when even one part fails a drop); None with ``cached_only`` and
+        nothing cached.
+
+    Examples
+    --------
+    >>> from pff_ros.core.geometry.library import load_part
+    >>> plan = plan_row_packing(load_part("chip_1x1mm"), "microcilia")
+    >>> plan.slots, len(plan.lines_y)  # packing_capacity(plan): 63 (about 45 s)
+    (144, 8)
+    """
+    return measured_capacity(plan, plan.slots, partial(_drops_packed, plan), drops, progress,
+                             cached_only, screen=PACKING_SCREEN, executor=executor,
+                             workers=workers)
+
+
+def record_packing_capacity(plan: RowPacking) -> RowPacking:
+    """``plan.capacity``, when known, in the strategy's metadata and second in its notes."""
+    if plan.capacity is not None and "capacity" not in plan.strategy.metadata:
+        plan.strategy.metadata["capacity"] = plan.capacity
+        plan.notes.insert(1, f"capacity {plan.capacity} parts: every one of {CAPACITY_DROPS} "
+                             f"seeded random drops of {plan.capacity} ends one part per slot")
+    return plan

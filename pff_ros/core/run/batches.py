@@ -88,6 +88,9 @@ class BatchPlan:
     def cells(self):
         return self.trap.cells
 
+    #: What a batch layout calls the places that hold one part each.
+    places = cells
+
 
 #: A feeder's tick (characteristic times): half a drop's.
 FEED_TICK_TAUS = 0.1
@@ -183,14 +186,21 @@ def check_capacity(plan: BatchPlan, n):
         )
 
 
+def shared_places(place, places):
+    """Of parts in places ``place`` (cells or slots, -1: in none), which share theirs
+    with another part."""
+    place = np.asarray(place)
+    counts = np.bincount(place[place >= 0], minlength=places)
+    return (place >= 0) & (counts[np.maximum(place, 0)] > 1)
+
+
 def _outcome(plan, starts, world, worst, worst_m2, trajectories):
     s = plan.strategy
     final = world.poses
     cents = s.part.centroid_world(final)
     oriented = s.predicted.within(s.part, final) & ~world.lost
     cell = plan.trap.field.cell_of(cents)
-    counts = np.bincount(cell[cell >= 0], minlength=plan.trap.cells)
-    jammed = (cell >= 0) & (counts[np.maximum(cell, 0)] > 1)
+    jammed = shared_places(cell, plan.trap.cells)
     between = ~oriented & ~jammed
     return BatchOutcome(
         np.asarray(starts),

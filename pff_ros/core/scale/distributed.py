@@ -73,10 +73,19 @@ def work_executor(jobs=None, scheduler=None, connect_timeout=None):
     connect_timeout : float, optional
         Longest wait for that scheduler to answer, s (default ``CONNECT_TIMEOUT``).
     """
+    with work_pool(jobs, scheduler, connect_timeout) as (executor, _):
+        yield executor
+
+
+@contextlib.contextmanager
+def work_pool(jobs=None, scheduler=None, connect_timeout=None):
+    """:func:`work_executor` and how many jobs it runs at once: ``(executor, workers)``,
+    ``(None, 1)`` in this process; for work that splits itself into one piece per
+    worker (the seeded drops of a capacity check)."""
     if jobs is not None and int(jobs) < 1:
         raise ValueError(f"jobs must be a whole number >= 1, got {jobs}")
     if scheduler is None and (jobs or local_workers()) == 1:
-        yield None
+        yield None, 1
         return
     import dask
     from distributed import Client, LocalCluster
@@ -99,8 +108,36 @@ def work_executor(jobs=None, scheduler=None, connect_timeout=None):
         client = Client(cluster)
     client.run(_warm)
     try:
-        yield client.get_executor(pure=False)
+        yield client.get_executor(pure=False), max(1, sum(client.nthreads().values()))
     finally:
         client.close()
         if cluster is not None:
             cluster.close()
+
+
+class _StartedOnFirstJob:
+    """An executor of :func:`work_pool` that starts only when the first job is submitted
+    (a run that finds every capacity it needs in the cache starts no worker)."""
+
+    def __init__(self, jobs, stack):
+        self.jobs, self.stack, self.executor = jobs, stack, None
+
+    def submit(self, fn, *args, **kwargs):
+        if self.executor is None:
+            self.executor, _ = self.stack.enter_context(work_pool(self.jobs))
+        return self.executor.submit(fn, *args, **kwargs)
+
+
+@contextlib.contextmanager
+def work_pool_when_needed(jobs=None, scheduler=None, connect_timeout=None):
+    """:func:`work_pool`, ``(executor, workers)``, whose local workers start with the
+    first job submitted; a scheduler is connected to at once (its worker count is what
+    it says)."""
+    if scheduler is not None or (jobs or local_workers()) == 1:
+        with work_pool(jobs, scheduler, connect_timeout) as pool:
+            yield pool
+        return
+    if int(jobs or 1) < 1:
+        raise ValueError(f"jobs must be a whole number >= 1, got {jobs}")
+    with contextlib.ExitStack() as stack:
+        yield _StartedOnFirstJob(jobs, stack), int(jobs or local_workers())
