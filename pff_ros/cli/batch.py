@@ -7,20 +7,22 @@ import math
 
 from ..argtypes import PARTS, SEED
 from ..progress import Progress
-from .common import part_and_device
+from .common import add_cluster_options, part_and_device
 
 
 def add_parser(sub):
     """The ``batch`` subcommand and its arguments."""
     s = sub.add_parser(
         "batch",
-        help="singulate many parts dropped at random into a trap array and orient them all at "
-        "once",
-        description="Plans a trap array for PART on the device (cells of whole pixels, each a "
-        "sink), "
-        "measures how many parts it singulates in every one of 20 seeded random drops (its "
-        "capacity; "
-        "cached), drops --parts parts at random and runs the strategy with contacts.",
+        help="singulate many parts dropped at random and orient them all at once: a trap "
+        "array, or for square parts on a walled array a row packing when it holds more",
+        description="Plans the batch layouts for PART on the device and chooses the one that "
+        "holds more parts: a trap array (cells of whole pixels, each a sink, the single-part "
+        "strategy in every cell) or, for a square part on a walled pixel array, a row "
+        "packing (slots along lines that hold one part each; see pff pack).  Measures the "
+        "capacity (the most parts that end one per place in every one of 20 seeded random "
+        "drops, with contacts; cached), drops --parts parts at random and runs the "
+        "strategy with contacts.",
     )
     s.add_argument("part")
     s.add_argument("--parts", type=PARTS, help="parts dropped (default: the capacity)")
@@ -30,23 +32,33 @@ def add_parser(sub):
     s.add_argument("--plot", help="PNG of the run, one panel per step")
     s.add_argument("--gif", help="animated GIF of the run")
     s.add_argument("--json", action="store_true")
+    add_cluster_options(s)
     s.set_defaults(func=run)
     return s
 
 
 def run(args):
-    from ..core.planning.batch import plan_batch
+    from ..core.planning.batch_layout import plan_batch_layout
     from ..core.planning.planner import PlanOptions, plan_for_cells
-    from ..core.run.batches import run_batch
+    from ..core.run.row_packing import RowPacking
+    from ..core.scale.distributed import work_pool_when_needed
 
     part, device = part_and_device(args)
     bar = Progress("batch: planning and measuring the capacity", not args.json)
     opts = PlanOptions(seed=args.seed)
-    bp = plan_batch(part, device, plan_for_cells(part, device, opts, bar), opts)
+    with work_pool_when_needed(args.jobs, args.scheduler, args.connect_timeout) as (
+            executor, workers):
+        layout = plan_batch_layout(part, device, plan_for_cells, opts, executor=executor,
+                                   workers=workers, progress=bar)
     bar.done()
+    bp = layout.plan
+    packing = isinstance(bp, RowPacking)
     n = args.parts if args.parts is not None else bp.capacity or 1
+    if packing and n > bp.slots:  # the trap array's run says so for its cells
+        raise ValueError(f"{n} parts are more than the {bp.slots} slots of the row packing "
+                         f"for {part.name} on {device.name} (capacity {bp.capacity})")
     bar = Progress(f"batch: {n} parts with contacts", not args.json)
-    out = run_batch(bp, n, seed=args.seed, record=bool(args.plot or args.gif), progress=bar)
+    out = _run(bp, n, args.seed, bool(args.plot or args.gif), bar)
     bar.done()
     s = bp.strategy
     if args.output:
@@ -60,7 +72,7 @@ def run(args):
                     "part": part.name,
                     "device": device.name,
                     "parts": int(n),
-                    "cells": bp.cells,
+                    "cells": bp.places,
                     "final": out.final.tolist(),
                     "oriented": out.oriented.tolist(),
                     "max_overlap_m2": out.max_overlap_m2,
@@ -70,25 +82,19 @@ def run(args):
         )
         return 0 if out.oriented.all() else 1
     lines = [f"{part.name} on {device.name}: {n} parts dropped at random (seed {args.seed})"]
+    lines += [f"  layout: {why}" for why in layout.choice]
     lines += [f"  {note}" for note in bp.notes]
     if bp.capacity is not None and n > bp.capacity:
         lines.append(
             f"  warning: {n} parts are more than the tested capacity {bp.capacity}: some may "
-            "share a cell"
+            + ("stack across a line" if packing else "share a cell")
         )
-    for i, (st, f, ok, jam) in enumerate(zip(out.starts, out.final, out.oriented, out.jammed)):
-        state = (
-            "singulated and oriented"
-            if ok
-            else "JAMMED (shares a cell)"
-            if jam
-            else "MISSED (between cells)"
-        )
+    for i, (st, f) in enumerate(zip(out.starts, out.final)):
         lines.append(
             f"  part {i + 1:3d}: ({st[0] * 1e3:+7.3f}, {st[1] * 1e3:+7.3f}) mm "
             f"{math.degrees(st[2]):6.1f} deg"
             f" -> ({f[0] * 1e3:+7.3f}, {f[1] * 1e3:+7.3f}) mm {math.degrees(f[2]):7.2f} deg  "
-            f"cell {out.cell[i] + 1:3d}  {state}"
+            + (_slot_state(bp, out, i) if packing else _cell_state(out, i))
         )
     lines.append(f"result: {out.summary()}; largest overlap {out.max_overlap_m2 * 1e6:.4f} mm^2")
     lines += [f"picture written to {p}" for p in pictures]
@@ -96,12 +102,42 @@ def run(args):
     return 0 if out.oriented.all() else 1
 
 
+def _run(bp, n, seed, record, progress):
+    """One seeded drop of ``n`` parts on the chosen layout, with contacts."""
+    from ..core.run.batches import run_batch
+    from ..core.run.row_packing import RowPacking, run_row_packing
+
+    if isinstance(bp, RowPacking):
+        return run_row_packing(bp, n, [seed], record=record, progress=progress)[0]
+    return run_batch(bp, n, seed=seed, record=record, progress=progress)
+
+
+def _cell_state(out, i):
+    state = ("singulated and oriented" if out.oriented[i]
+             else "JAMMED (shares a cell)" if out.jammed[i] else "MISSED (between cells)")
+    return f"cell {out.cell[i] + 1:3d}  {state}"
+
+
+def _slot_state(plan, out, i):
+    state = ("packed" if out.packed[i] else "SHARES A SLOT" if out.shared[i]
+             else "NOT PACKED")
+    return f"{plan.describe_slot(out.slot[i]):18s}  {state}"
+
+
 def _batch_pictures(args, strategy, bp, out, ws):
     from ..core.fields.fields import field_label
+    from ..core.run.row_packing import RowPacking
 
     written = []
     extent = (ws.xmin, ws.ymin, ws.xmax, ws.ymax)
-    if args.plot:
+    packing = isinstance(bp, RowPacking)
+    cells = None if packing else bp.trap.field
+    if args.plot and packing:
+        from ..viz import plot_row_packing
+
+        plot_row_packing(bp, out, args.plot)
+        written.append(args.plot)
+    elif args.plot:
         from ..viz import free_line_of, plot_run
 
         labels = [(field_label(st.field), f) for st, f in zip(strategy.steps, bp.realised)]
@@ -115,7 +151,7 @@ def _batch_pictures(args, strategy, bp, out, ws):
             extent=extent,
             predicted=strategy.predicted.poses,
             free_line=free_line_of(strategy.predicted),
-            cells=bp.trap.field,
+            cells=cells,
             title=f"{len(out.final)} x {strategy.part.name} on {strategy.device}: {out.summary()}",
         )
         written.append(args.plot)
@@ -130,7 +166,7 @@ def _batch_pictures(args, strategy, bp, out, ws):
             args.gif,
             fields=bp.realised,
             extent=extent,
-            cells=bp.trap.field,
+            cells=cells,
             progress=bar,
         )
         bar.done()

@@ -20,7 +20,7 @@ it in this list (a lint test keeps it so):
 - :mod:`.run`: strategies, execution, verification, robustness, run control, batch,
   parking and row-packing runs
 - :mod:`.planning`: the planner, its family registry and families, durations, batch,
-  feeder, parked-layout and row-packing planning, sorters
+  feeder, parked-layout and row-packing planning, the batch layout choice, sorters
 - :mod:`.scale`: catalogues on Dask workers
 
 The names below are the public API, imported on first use (``from pff_ros.core import
@@ -86,6 +86,9 @@ _EXPORTS = {
     "run_parking": "run.parking",
     "plan_row_packing": "planning.row_packing",
     "run_row_packing": "run.row_packing",
+    "row_packing_from_strategy": "run.row_packing",
+    "packing_capacity": "planning.row_packing",
+    "plan_batch_layout": "planning.batch_layout",
 }
 
 __all__ = sorted(_EXPORTS)

@@ -362,9 +362,10 @@ def _parser():
     ap.add_argument(
         "--family",
         default=None,
-        help="planner family: batch (singulate and orient every part in its own cell, the "
-        "default for several parts), auto (the default for one part: the best single-part "
-        "strategy), or a single-part family",
+        help="planner family: batch (one part per place: a trap array's cells or, for a "
+        "square part whose row packing capacity is cached and larger, the row packing's "
+        "slots; the default for several parts), auto (the default for one part: the best "
+        "single-part strategy), or a single-part family",
     )
     ap.add_argument("--seed", type=SEED, default=1)
     ap.add_argument(

@@ -34,14 +34,20 @@ def _random_starts(strategy, ctx, opts, progress=None, stop_at_failure=False):
 
 
 def _one_drop(strategy, ctx, opts, progress=None, stop_at_failure=False):
-    """The verification of a batch strategy: one seeded drop of as many parts as fit (at
-    most 8), run with contacts."""
+    """The verification of a batch strategy (a trap array or a row packing): one seeded
+    drop of as many parts as it holds (at most 8), run with contacts."""
     from ..run.batches import batch_plan_from_strategy, run_batch
+    from ..run.row_packing import row_packing_from_strategy, run_row_packing
     from ..run.verification import BatchVerification
 
-    plan_ = batch_plan_from_strategy(strategy, ctx.device)
-    n = max(1, min(plan_.capacity or plan_.cells, 8))
-    out = run_batch(plan_, n, seed=opts.seed)
+    if strategy.family == "row_packing":
+        plan_ = row_packing_from_strategy(strategy, ctx.device)
+        n = max(1, min(plan_.capacity or plan_.slots, 8))
+        out = run_row_packing(plan_, n, [opts.seed])[0]
+    else:
+        plan_ = batch_plan_from_strategy(strategy, ctx.device)
+        n = max(1, min(plan_.capacity or plan_.cells, 8))
+        out = run_batch(plan_, n, seed=opts.seed)
     return BatchVerification(parts=n, oriented=int(out.oriented.sum()),
                              jammed=int(out.jammed.sum()), between_cells=int(out.between.sum()),
                              max_overlap=out.max_overlap, seed=opts.seed, summary=out.summary())
@@ -148,15 +154,20 @@ def _grammar(part, ctx, opts, progress=None):
 
 
 def _batch(part, ctx, opts, progress=None, *, plan_single):
-    """The trap array and the single-part strategy in every cell (its capacity as far as
-    the cache knows it); ``plan_single(part, device, opts, progress)`` plans the latter
-    (the planner passes its own: a family does not import the planner)."""
-    from .batch import plan_batch
+    """The batch layout that holds more parts, as far as the capacity cache knows
+    (:func:`~pff_ros.core.planning.batch_layout.plan_batch_layout`): the trap array with
+    the single-part strategy in every cell, or the row packing.  ``plan_single(part,
+    device, opts, progress)`` plans the single-part strategy (the planner passes its own:
+    a family does not import the planner)."""
+    from .batch_layout import plan_batch_layout
 
-    bp = plan_batch(part, ctx.device, plan_single(part, ctx.device, opts, progress), opts,
-                    capacity="cached")
-    bp.strategy.metadata["notes"] = list(bp.notes)
-    return bp.strategy
+    layout = plan_batch_layout(part, ctx.device,
+                               lambda p, d, o: plan_single(p, d, o, progress), opts,
+                               capacity="cached")
+    strategy = layout.plan.strategy
+    strategy.metadata["notes"] = [f"layout: {why}" for why in layout.choice] + list(
+        layout.plan.notes)
+    return strategy
 
 
 def _partial(part, ctx, opts, progress=None, family="auto"):

@@ -435,18 +435,16 @@ def run_report(strategy: Strategy, starts, final, title):
     if pred is not None:
         dpos, dang = pred.errors(strategy.part, final)
         ok = pred.within(strategy.part, final)
-        outcome = (
-            pred.describe()
-            if strategy.family != "batch"
-            else f"{len(pred.poses)} poses, one per cell"
-        )
+        places = strategy.report.places
+        word = "slot" if strategy.family == "row_packing" else "cell"
+        outcome = pred.describe() if places is None else f"{len(pred.poses)} poses, one per {word}"
         lines.append(f"predicted final: {outcome}")
-        cells = strategy.report.cells if strategy.family == "batch" else None
-        if cells:
+        if places:
             lines.append(
-                f"  one predicted pose in each of {cells} cells; a part counts when it ends at one"
+                f"  one predicted pose in each of {places} {word}s; a part counts when it ends at "
+                "one"
             )
-        for pose in [] if cells else pred.poses:
+        for pose in [] if places else pred.poses:
             lines.append(
                 f"  predicted pose: x {pose[0] * 1e3:+.4f} mm  y {pose[1] * 1e3:+.4f} mm  "
                 f"theta {display_degrees(pose[2]):8.3f} deg (mod {360 / pred.symmetry_order:g})"

@@ -10,6 +10,7 @@ import numpy as np
 from .batches import batch_plan_from_strategy, run_batch
 from .engine import realised_fields
 from .execution import execute, strategy_workspace
+from .row_packing import row_packing_from_strategy, run_row_packing
 from .strategy import Strategy
 
 
@@ -27,9 +28,14 @@ class SampleRun:
 
 def run_sample(strategy: Strategy, n, seed=0, progress=None) -> SampleRun:
     """Run ``strategy`` from ``n`` random starts (seeded) on what its device realises,
-    recording every trajectory.  A batch strategy drops ``n`` parts at once and runs them
-    with contacts (:func:`~pff_ros.core.run.batches.run_batch`); any other runs each start as
-    :func:`execute` does."""
+    recording every trajectory.  A trap array's batch strategy drops ``n`` parts at once
+    and runs them with contacts (:func:`~pff_ros.core.run.batches.run_batch`), a row
+    packing too (:func:`~pff_ros.core.run.row_packing.run_row_packing`); any other runs
+    each start as :func:`execute` does."""
+    if strategy.family == "row_packing":
+        plan = row_packing_from_strategy(strategy)
+        out = run_row_packing(plan, n, [seed], record=True, progress=progress)[0]
+        return SampleRun(out.starts, out.final, out.trajectories, list(plan.realised))
     if strategy.family == "batch":
         bp = batch_plan_from_strategy(strategy)
         out = run_batch(bp, n, seed=seed, record=True, progress=progress)

@@ -196,8 +196,9 @@ class PlanReport:
     reason : str or None
     pose_shares : dict
         Predicted pose ``(x, y, theta)`` -> share of the verification's random starts.
-    cells, capacity : int or None
-        A batch strategy's trap cells, and the parts it singulates in every drop.
+    cells, slots, capacity : int or None
+        A batch strategy's trap cells, a row packing's slots, and the parts either holds
+        one per place in every drop.
     """
 
     notes: tuple = ()
@@ -208,7 +209,13 @@ class PlanReport:
     reason: str | None = None
     pose_shares: dict = dc_field(default_factory=dict)
     cells: int | None = None
+    slots: int | None = None
     capacity: int | None = None
+
+    @property
+    def places(self):
+        """The cells or slots of a batch layout (None for a single-part strategy)."""
+        return self.cells if self.cells is not None else self.slots
 
     @classmethod
     def of(cls, metadata):
@@ -225,6 +232,7 @@ class PlanReport:
             pose_shares={tuple(float(v) for v in p["pose"]): p["share"]
                          for p in (m.get("reachable") or {}).get("poses", [])},
             cells=m.get("cells"),
+            slots=m.get("slots"),
             capacity=m.get("capacity") if isinstance(m.get("capacity"), int) else None,
         )
 
