@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import textwrap
 
 import matplotlib
 
@@ -148,7 +149,9 @@ def plot_run(
         ax.set_xlim(extent[0] * MM, extent[2] * MM)
         ax.set_ylim(extent[1] * MM, extent[3] * MM)
         ax.set_aspect("equal")
-        ax.set_title(f"step {k + 1}: {label}", fontsize=9)
+        # a long label (a zoned sum) in lines of the panel's width, at most three
+        text = textwrap.shorten(f"step {k + 1}: {label}", 150, placeholder=" ...")
+        ax.set_title("\n".join(textwrap.wrap(text, 50)), fontsize=9)
         ax.set_xlabel("x (mm)")
         if k == 0:
             ax.set_ylabel("y (mm)")
@@ -630,10 +633,13 @@ def plot_layers(layout, path, descriptions=None):
         ax.add_patch(plt.Rectangle((0.2, i + 0.08), 9.0, 0.84, facecolor=colors[i],
                                    edgecolor="#08519c", lw=1.0))
         ax.text(0.35, i + 0.5, name, fontsize=10, fontweight="bold", va="center")
-        ax.text(1.75, i + 0.62, ", ".join(sorted(modules.get(name, []))), fontsize=7.5,
-                va="center", family="monospace")
-        ax.text(1.75, i + 0.3, (descriptions or {}).get(name, ""), fontsize=7.5,
-                va="center", color="#333333")
+        # the modules in lines that stay inside the band (planning has a dozen)
+        rows = textwrap.wrap(", ".join(sorted(modules.get(name, []))), 100)
+        for k, row in enumerate(rows):
+            ax.text(1.75, i + (0.62 if len(rows) == 1 else 0.74 - 0.19 * k), row,
+                    fontsize=7.5 if len(rows) == 1 else 7, va="center", family="monospace")
+        ax.text(1.75, i + (0.3 if len(rows) == 1 else 0.24), (descriptions or {}).get(name, ""),
+                fontsize=7.5, va="center", color="#333333")
         below = sum(n for (a, b), n in imports.items() if a == name)
         if below:
             ax.text(9.35, i + 0.5, f"{below} imports of\nlayers below", fontsize=7,
