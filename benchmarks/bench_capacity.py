@@ -12,7 +12,9 @@ densely oriented parts park.
   (<= 60 s), and 1 mm chips handed to the inlet one by one and parked (3 sequences;
   reported beside the target, since arrivals one by one are not random drops);
 - full run only: the 1 mm chip's row packing (``pff pack``): its capacity from random drops
-  (target >= 48; baseline: the trap array's capacity above) and its capacity search.
+  (target >= 48; baseline: the trap array's capacity above) and its capacity search
+  (target <= 60 s; screened, on one worker per core; baseline: the plain binary search in
+  one process).
 """
 
 from __future__ import annotations
@@ -70,14 +72,31 @@ def _parking(sequences, name="chip_4x2mm"):
 
 
 def _row_packing(name="chip_1x1mm"):
+    """The row packing's plan and its capacity search three ways, each with a cache of
+    its own: screened on 2 drops in this process, the same on a local Dask pool of one
+    worker per core (its start-up included), and the plain binary search (every passing
+    count run 20 times) as the baseline."""
+    from functools import partial
+
     from pff_ros.core.geometry.library import load_part
-    from pff_ros.core.planning.row_packing import packing_capacity, plan_row_packing
+    from pff_ros.core.planning.batch import measured_capacity
+    from pff_ros.core.planning.row_packing import _drops_packed, packing_capacity, plan_row_packing
+    from pff_ros.core.scale.distributed import work_pool
 
     t = time.perf_counter()
     plan = plan_row_packing(load_part(name), "microcilia")
     t_plan = time.perf_counter() - t
     cap, t_cap = _measured_afresh(lambda: packing_capacity(plan))
-    return plan, cap, t_plan, t_cap
+
+    def pooled():
+        with work_pool() as (executor, workers):
+            return packing_capacity(plan, executor=executor, workers=workers), workers
+
+    (cap_pool, workers), t_pool = _measured_afresh(pooled)
+    plain, t_plain = _measured_afresh(
+        lambda: measured_capacity(plan, plan.slots, partial(_drops_packed, plan)))
+    assert cap == cap_pool == plain, (cap, cap_pool, plain)
+    return plan, cap, t_plan, t_cap, t_pool, workers, t_plain
 
 
 def run(quick=False):
@@ -124,17 +143,19 @@ def run(quick=False):
                              f"and oriented with contacts ({t_run:.0f} s CPU); slots of 2 x 2 "
                              "pixels, the cells' own size; sequential arrivals, not the "
                              "issue's random drops"))
-        plan, pack_cap, t_plan, t_cap = _row_packing()
+        plan, pack_cap, t_plan, t_cap, t_pool, workers, t_plain = _row_packing()
         rows.append(Row(25, "1 mm chips from random drops packed one per slot (row packing, "
                         "20 seeded drops)", "parts", 48.0, float(pack_cap), baseline=float(cap),
                         baseline_name="trap array capacity", higher_is_better=True,
                         note=f"{plan.slots} slots on {len(plan.lines_y)} lines; squeeze onto "
                              "the lines, then push each half against its rim; "
                              f"{sum(st.duration for st in plan.strategy.steps):g} s simulated"))
-        rows.append(Row(25, "capacity search + planning, row packing of the 1 mm chip", "s",
-                        60.0, t_plan + t_cap,
-                        note=f"planning {t_plan:.2f} s, capacity search {t_cap:.1f} s (each "
-                             "check's first 4 drops first)"))
+        rows.append(Row(25, "capacity search + planning, row packing of the 1 mm chip, "
+                        f"{workers} workers", "s", 60.0, t_plan + t_pool, baseline=t_plain,
+                        baseline_name="plain binary search, 1 process",
+                        note=f"screened on 2 drops, then its answer on all 20; planning "
+                             f"{t_plan:.2f} s; the same search in 1 process {t_cap:.1f} s; "
+                             "all three answer the same"))
     return rows
 
 
