@@ -43,16 +43,28 @@ def _measured_afresh(search):
 
 
 def _batch(name, drops):
+    """The trap array's plan and its capacity search, in this process and on a local Dask
+    pool of one worker per core (start-up included), each with a cache of its own:
+    ``(plan, capacity, planning s, search s in one process, search s on the pool,
+    workers)``."""
     from pff_ros.core.geometry.library import load_part
     from pff_ros.core.planning.batch import plan_batch, singulation_capacity
     from pff_ros.core.planning.planner import plan_for_cells
+    from pff_ros.core.scale.distributed import work_pool
 
     part = load_part(name)
     t = time.perf_counter()
     bp = plan_batch(part, "microcilia", plan_for_cells(part, "microcilia"), capacity=False)
     t_plan = time.perf_counter() - t
     cap, t_cap = _measured_afresh(lambda: singulation_capacity(bp, drops))
-    return bp, cap, t_plan, t_cap
+
+    def pooled():
+        with work_pool() as (executor, workers):
+            return singulation_capacity(bp, drops, executor=executor, workers=workers), workers
+
+    (cap_pool, workers), t_pool = _measured_afresh(pooled)
+    assert cap == cap_pool, (cap, cap_pool)
+    return bp, cap, t_plan, t_cap, t_pool, workers
 
 
 def _parking(sequences, name="chip_4x2mm"):
@@ -101,16 +113,17 @@ def _row_packing(name="chip_1x1mm"):
 
 def run(quick=False):
     rows = []
-    bp, cap, t_plan, t_cap = _batch("chip_4x2mm", 20)
+    bp, cap, t_plan, t_cap, t_pool, workers = _batch("chip_4x2mm", 20)
     rows.append(Row(25, "batch capacity, 4 x 2 mm die on microcilia (20 seeded drops)",
                     "parts", 14.0, float(cap), higher_is_better=True,
                     note=f"of {bp.cells} cells; the issue measured 6; whole batch strategy "
                          f"{bp.strategy.total_duration:.1f} s simulated"))
-    rows.append(Row(25, "capacity search + planning, 4 x 2 mm die on microcilia", "s", 60.0,
-                    t_plan + t_cap,
-                    note=f"planning {t_plan:.1f} s, capacity search {t_cap:.1f} s "
-                         "(binary search; every count up to the first failure runs its 20 "
-                         "drops at once)"))
+    rows.append(Row(25, f"capacity search + planning, 4 x 2 mm die on microcilia, {workers} "
+                    "workers", "s", 60.0, t_plan + t_pool, baseline=t_plan + t_cap,
+                    baseline_name="the same in 1 process",
+                    note=f"planning {t_plan:.1f} s, capacity search {t_pool:.1f} s on the "
+                         f"pool, {t_cap:.1f} s in 1 process (binary search; every count up "
+                         "to the first failure runs its 20 drops at once)"))
     sequences = 2 if quick else 20
     lay, outs, t_plan, t_run = _parking(sequences)
     full = sum(bool(o.parked.all()) for o in outs)
@@ -123,16 +136,18 @@ def run(quick=False):
                          f"({t_run:.0f} s CPU); filling takes {lay.total_time:.0f} s "
                          f"simulated; planned in {t_plan:.1f} s"))
     if not quick:
-        bp, cap, t_plan, t_cap = _batch("chip_1x1mm", 20)
+        bp, cap, t_plan, t_cap, t_pool, workers = _batch("chip_1x1mm", 20)
         rows.append(Row(25, "batch capacity, 1 mm chip on microcilia (20 seeded drops)",
                         "parts", 48.0, float(cap), higher_is_better=True,
                         note=f"of {bp.cells} cells: cells of 2 x 2 pixels hold up to four "
-                             "chips and one singulation round does not part them"))
-        rows.append(Row(25, "capacity search + planning, 1 mm chip on microcilia", "s", 60.0,
-                        t_plan + t_cap,
-                        note=f"planning {t_plan:.1f} s, capacity search {t_cap:.1f} s "
-                             "(after a failed count, each check's first 4 drops first; "
-                             "87 s with all 20 at once)"))
+                             "chips and one singulation round does not part them (the row "
+                             "packing below is what pff batch runs)"))
+        rows.append(Row(25, f"capacity search + planning, 1 mm chip on microcilia, {workers} "
+                        "workers", "s", 60.0, t_plan + t_pool, baseline=t_plan + t_cap,
+                        baseline_name="the same in 1 process",
+                        note=f"planning {t_plan:.1f} s, capacity search {t_pool:.1f} s on the "
+                             f"pool, {t_cap:.1f} s in 1 process (after a failed count, each "
+                             "check's first 4 drops first)"))
         lay, outs, t_plan, t_run = _parking(3, "chip_1x1mm")
         full = sum(bool(o.parked.all()) for o in outs)
         rows.append(Row(25, "1 mm chips handed to the inlet one by one, parked and oriented",

@@ -281,7 +281,7 @@ def _cell_steps(part, dev, trap: TrapArray, single: Strategy, opts, centre):
 
 
 def plan_batch(part: Part, device, single: Strategy, options: PlanOptions | None = None,
-               capacity=True) -> BatchPlan:
+               capacity=True, executor=None, workers=1, progress=None) -> BatchPlan:
     """Plan singulation and parallel orienting of many ``part`` on ``device``.
 
     Parameters
@@ -295,6 +295,10 @@ def plan_batch(part: Part, device, single: Strategy, options: PlanOptions | None
     capacity : bool or "cached"
         Measure the singulation capacity (:func:`singulation_capacity`); ``"cached"``:
         only when it was measured before (the ROS planner does not wait minutes).
+    executor, workers
+        Where the capacity search runs its drops (:func:`seeds_pass`).
+    progress : callable, optional
+        ``progress(fraction)`` during the capacity search.
 
     Returns
     -------
@@ -350,7 +354,9 @@ def plan_batch(part: Part, device, single: Strategy, options: PlanOptions | None
     strategy = Strategy(part, steps, dev.name, "batch", dev.dynamics, predicted, meta)
     bp = BatchPlan(strategy, trap, single, realised, notes, roles=roles)
     if capacity:
-        bp.capacity = singulation_capacity(bp, cached_only=capacity == "cached")
+        bp.capacity = singulation_capacity(bp, progress=progress,
+                                           cached_only=capacity == "cached",
+                                           executor=executor, workers=workers)
     return record_capacity(bp)
 
 

@@ -87,7 +87,8 @@ def plan_batch_layout(part, device, plan_single, options: PlanOptions | None = N
     except ValueError as exc:
         packing, no_packing = None, str(exc)
     if packing is None:
-        bp = plan_batch(part, dev, plan_single(part, dev, opts), opts, capacity=capacity)
+        bp = plan_batch(part, dev, plan_single(part, dev, opts), opts, capacity=capacity,
+                        executor=executor, workers=workers, progress=progress)
         return BatchLayout(bp, [f"trap array: {no_packing}"])
     try:
         trap = plan_batch(part, dev, plan_single(part, dev, opts), opts, capacity="cached")
@@ -108,7 +109,8 @@ def plan_batch_layout(part, device, plan_single, options: PlanOptions | None = N
             return BatchLayout(packing, [
                 f"row packing: capacity {held}; the trap array's {trap.cells} cells left parts "
                 f"of a drop of {held + 1} (seed 0) unsingulated"], trap)
-        trap.capacity = singulation_capacity(trap, executor=executor, workers=workers)
+        trap.capacity = singulation_capacity(trap, executor=executor, workers=workers,
+                                             progress=progress)
         record_capacity(trap)
     if trap.capacity is not None and trap.capacity > held:
         return BatchLayout(trap, [f"trap array: capacity {trap.capacity} against the row "
