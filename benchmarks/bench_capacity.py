@@ -137,11 +137,12 @@ def run(quick=False):
                          f"simulated; planned in {t_plan:.1f} s"))
     if not quick:
         bp, cap, t_plan, t_cap, t_pool, workers = _batch("chip_1x1mm", 20)
-        rows.append(Row(25, "batch capacity, 1 mm chip on microcilia (20 seeded drops)",
-                        "parts", 48.0, float(cap), higher_is_better=True,
+        rows.append(Row(25, "trap array capacity, 1 mm chip on microcilia (20 seeded drops)",
+                        "parts", 48.0, float(cap), higher_is_better=True, report_only=True,
                         note=f"of {bp.cells} cells: cells of 2 x 2 pixels hold up to four "
-                             "chips and one singulation round does not part them (the row "
-                             "packing below is what pff batch runs)"))
+                             "chips and one singulation round does not part them; reported, "
+                             "not the target's figure: pff batch runs the row packing below "
+                             "for the chip"))
         rows.append(Row(25, f"capacity search + planning, 1 mm chip on microcilia, {workers} "
                         "workers", "s", 60.0, t_plan + t_pool, baseline=t_plan + t_cap,
                         baseline_name="the same in 1 process",
