@@ -548,14 +548,7 @@ def measured_capacity(plan, places, passes, drops=CAPACITY_DROPS, progress=None,
     when read (:func:`_cached_capacity`): an entry in doubt is measured again.  With
     ``cached_only`` nothing is measured (None when not cached)."""
     key = _capacity_key(plan, drops)
-    path = _capacity_cache()
-    try:
-        cache = json.loads(path.read_text())
-    except (OSError, ValueError):
-        cache = {}
-    if not isinstance(cache, dict):
-        cache = {}
-    cached = _cached_capacity(cache, key, places)
+    cached = _cached_capacity(_read_cache(), key, places)
     if cached is not None or cached_only:
         return cached
     check = _Search(passes, drops, executor, workers, progress, places)
@@ -572,13 +565,46 @@ def measured_capacity(plan, places, passes, drops=CAPACITY_DROPS, progress=None,
         lo = _binary_search(
             lambda n, hi: check.every_drop(n, CAPACITY_GROUPS if hi < places else ()), 0,
             places)
-    cache[key] = _capacity_record(key, lo, places)
+    _write_cache(key, _capacity_record(key, lo, places))
+    return lo
+
+
+def _read_cache():
+    """The capacity cache's entries (empty when there is none or it is unreadable)."""
+    try:
+        cache = json.loads(_capacity_cache().read_text())
+    except (OSError, ValueError):
+        return {}
+    return cache if isinstance(cache, dict) else {}
+
+
+def _write_cache(key, record):
+    """One entry into the capacity cache (read again first: another process may have
+    added its own meanwhile)."""
+    cache = _read_cache()
+    cache[key] = record
+    path = _capacity_cache()
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(json.dumps(cache))
     except OSError:
         pass  # a read-only home: measured again next time
-    return lo
+
+
+def failing_count(plan, places, drops=CAPACITY_DROPS):
+    """The fewest parts known (cached by :func:`record_failing_count`) to fail a seeded
+    drop of ``plan``: its capacity is below it.  None when none is known."""
+    key = _capacity_key(plan, drops) + ":fails"
+    return _cached_capacity(_read_cache(), key, places)
+
+
+def record_failing_count(plan, places, n, drops=CAPACITY_DROPS):
+    """Cache that a seeded drop of ``n`` parts of ``plan`` failed (the capacity is below
+    ``n``), checked when read as a capacity is; a smaller count replaces a larger one."""
+    known = failing_count(plan, places, drops)
+    if known is None or n < known:
+        key = _capacity_key(plan, drops) + ":fails"
+        _write_cache(key, _capacity_record(key, n, places))
 
 
 # ------------------------------------------------------------------ continuous feeder

@@ -12,7 +12,13 @@ from dataclasses import dataclass, field
 from ..devices import DeviceProfile, load_device
 from ..run.batches import BatchPlan, run_drops
 from ..run.row_packing import RowPacking
-from .batch import plan_batch, record_capacity, singulation_capacity
+from .batch import (
+    failing_count,
+    plan_batch,
+    record_capacity,
+    record_failing_count,
+    singulation_capacity,
+)
 from .plan_context import PlanningError, PlanOptions
 from .row_packing import packing_capacity, plan_row_packing, record_packing_capacity
 
@@ -57,10 +63,11 @@ def plan_batch_layout(part, device, plan_single, options: PlanOptions | None = N
     options : PlanOptions, optional
     capacity : bool or "cached"
         ``True``: measure what the choice needs (the row packing's capacity, then one
-        drop of one part more on the trap array, and the trap array's capacity only if
-        it holds that drop); ``"cached"``: only what was measured before (the ROS planner
-        does not wait minutes): the row packing is chosen when its capacity is cached
-        and the trap array's is not, or is not larger.  Without the row packing (a part
+        drop, seed 0, of one part more on the trap array - its failure is cached too -
+        and the trap array's capacity only if it holds that drop); ``"cached"``: only
+        what was measured before (the ROS planner does not wait minutes): the row
+        packing is chosen when its capacity is cached and the trap array's is not, or is
+        not larger.  Without the row packing (a part
         that is not square, a device without a rim), as
         :func:`~pff_ros.core.planning.batch.plan_batch`.
     executor, workers
@@ -96,22 +103,33 @@ def plan_batch_layout(part, device, plan_single, options: PlanOptions | None = N
         trap, no_trap = None, str(exc)
     packing.capacity = packing_capacity(packing, cached_only=not measure, executor=executor,
                                         workers=workers, progress=progress)
-    held = packing.capacity
     record_packing_capacity(packing)
     if trap is None:
         return BatchLayout(packing, [f"row packing (the trap array does not apply: {no_trap})"])
+    return _the_larger(packing, trap, measure, executor, workers, progress)
+
+
+def _the_larger(packing: RowPacking, trap: BatchPlan, measure, executor, workers, progress):
+    """Of a row packing and a trap array, the layout that holds more (ties: the row
+    packing), measuring on the trap array only what the choice needs."""
+    held = packing.capacity
     if held is None:
         return BatchLayout(trap, [
             f"trap array: the row packing ({packing.slots} slots) applies, but its capacity "
             "is not measured yet (pff batch or pff pack measures and caches it)"], packing)
-    if measure and trap.capacity is None and held < trap.cells:
-        if not _trap_holds(trap, held + 1):
-            return BatchLayout(packing, [
-                f"row packing: capacity {held}; the trap array's {trap.cells} cells left parts "
-                f"of a drop of {held + 1} (seed 0) unsingulated"], trap)
-        trap.capacity = singulation_capacity(trap, executor=executor, workers=workers,
-                                             progress=progress)
-        record_capacity(trap)
+    fails = failing_count(trap, trap.cells) if trap.capacity is None else None
+    if fails is None and measure and trap.capacity is None and held < trap.cells:
+        if _trap_holds(trap, held + 1):
+            trap.capacity = singulation_capacity(trap, executor=executor, workers=workers,
+                                                 progress=progress)
+            record_capacity(trap)
+        else:
+            fails = held + 1
+            record_failing_count(trap, trap.cells, fails)
+    if fails is not None and fails <= held + 1:
+        return BatchLayout(packing, [
+            f"row packing: capacity {held}; the trap array's {trap.cells} cells left parts "
+            f"of a drop of {fails} (seed 0) unsingulated"], trap)
     if trap.capacity is not None and trap.capacity > held:
         return BatchLayout(trap, [f"trap array: capacity {trap.capacity} against the row "
                                   f"packing's {held}"], packing)
