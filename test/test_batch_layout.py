@@ -164,9 +164,8 @@ def test_the_chip_gets_the_layout_that_holds_more(packing, chip_single, monkeypa
 def test_measuring_runs_only_what_the_choice_needs(packing, chip_single, monkeypatch,
                                                    tmp_path):
     """Measuring: the row packing's capacity first; then one drop of one part more on the
-    trap array; its capacity only when it holds that drop."""
-    _fresh_cache(monkeypatch, tmp_path, "measure")
-    _cache(packing, packing.slots, 50)
+    trap array; its capacity only when it holds that drop.  A failed drop is cached: the
+    next choice runs nothing."""
     asked = []
 
     def holds(trap, n):
@@ -180,10 +179,22 @@ def test_measuring_runs_only_what_the_choice_needs(packing, chip_single, monkeyp
     monkeypatch.setattr(batch_layout, "_trap_holds", holds)
     monkeypatch.setattr(batch_layout, "singulation_capacity", trap_capacity)
     for verdict, want, searched in ((False, RowPacking, False), (True, BatchPlan, True)):
+        _fresh_cache(monkeypatch, tmp_path, f"measure_{verdict}")
+        _cache(packing, packing.slots, 50)
         asked.clear()
         got = plan_batch_layout(CHIP, DEV, lambda p, d, o: chip_single)
         assert isinstance(got.plan, want) and asked[0] == 51
         assert ("search" in asked) == searched
+        if not verdict:
+            assert got.choice == ["row packing: capacity 50; the trap array's 64 cells left "
+                                  "parts of a drop of 51 (seed 0) unsingulated"]
+            asked.clear()
+            again = plan_batch_layout(CHIP, DEV, lambda p, d, o: chip_single)
+            assert isinstance(again.plan, RowPacking) and asked == []
+            assert again.choice == got.choice
+            cached = plan_batch_layout(CHIP, DEV, lambda p, d, o: chip_single,
+                                       capacity="cached")
+            assert cached.choice == got.choice and asked == []
     assert got.choice == ["trap array: capacity 55 against the row packing's 50"]
     assert got.plan.strategy.metadata["capacity"] == 55
 
@@ -237,3 +248,24 @@ def test_the_planner_node_packs_chips_over_dds(packing):
     assert strategy.predicted.within(CHIP, final).all()
     slots = packing.slot_of(CHIP.centroid_world(final))
     assert (slots >= 0).all() and len(set(slots.tolist())) == 12
+
+
+@pytest.mark.slow
+@pytest.mark.ros
+def test_pff_bringup_measures_the_capacity_the_planner_node_reads(tmp_path, monkeypatch):
+    """``pff_bringup``'s batch measures the capacity first, planned with the planner
+    node's own default parameters and the run's seed: the node then finds it in the
+    cache and its strategy states it (a 6 x 3 mm plate, four cells, a quick search)."""
+    from pff_ros.nodes.bringup import Bringup, capacity_lines, measure_batch_capacity
+
+    path = tmp_path / "plate_6x3.json"
+    path.write_text(json.dumps({"polygons": [[[-0.003, -0.0015], [0.003, -0.0015],
+                                              [0.003, 0.0015], [-0.003, 0.0015]]]}))
+    monkeypatch.setenv("PFF_PART_DIRS", str(tmp_path))
+    layout = measure_batch_capacity(load_part(str(path)), DEV, seed=3)
+    assert isinstance(layout.plan, BatchPlan) and layout.plan.capacity is not None
+    with Bringup(part=str(path), parts=2, seed=3, time_scale=20.0, family="batch") as b:
+        strategy, starts, final, trajectory = b.run_once()
+    assert strategy.metadata["capacity"] == layout.plan.capacity
+    assert capacity_lines(strategy, 2)[0].startswith(f"capacity {layout.plan.capacity} parts")
+    assert strategy.predicted.within(strategy.part, final).all()

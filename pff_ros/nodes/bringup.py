@@ -34,7 +34,7 @@ from .array_sim_node import MAX_PARTS, ArraySimNode
 from .common import STREAM_QOS, network_guard, poses_from_msg
 from .field_compiler_node import FieldCompilerNode
 from .harness import NodeGroup, Terminated, check_stop, request_stop, wait_on
-from .parameters import MAX_TICK_SIM_S, MAX_TIME_SCALE
+from .parameters import MAX_TICK_SIM_S, MAX_TIME_SCALE, plan_options, planner_parameters
 from .planner_node import PlannerNode
 
 
@@ -274,7 +274,49 @@ def report(strategy, starts, final, name=None):
         f"{len(strategy.steps)} steps ({strategy.total_duration:.2f} s simulated)\n"
         f"({strategy.time_basis()})",
     )
-    return text, ok, dpos, dang
+    lines = text.split("\n")
+    at = next((i for i, line in enumerate(lines) if line.startswith("result:")), len(lines))
+    lines[at:at] = capacity_lines(strategy, len(final))
+    return "\n".join(lines), ok, dpos, dang
+
+
+def measure_batch_capacity(part, device, seed, progress=None):
+    """Measure (or find cached) the capacity of the batch layout the planner node will
+    plan for ``part`` on ``device`` - planned with the node's default parameters and
+    ``seed``, so that the node reads the same cache entry - on one worker per core.
+    Returns the :class:`~pff_ros.core.planning.batch_layout.BatchLayout`, or None when
+    there is no batch layout (the node then says why)."""
+    from ..core.planning.batch_layout import plan_batch_layout
+    from ..core.planning.plan_context import PlanningError, PlanOptions
+    from ..core.planning.planner import plan_for_cells
+    from ..core.scale.distributed import work_pool_when_needed
+
+    defaults = {name: default for name, default, _ in planner_parameters()}
+    defaults["seed"] = int(seed)
+    opts = PlanOptions(**plan_options(defaults.__getitem__))
+    try:
+        with work_pool_when_needed() as (executor, workers):
+            return plan_batch_layout(part, device, plan_for_cells, opts, executor=executor,
+                                     workers=workers, progress=progress)
+    except (PlanningError, ValueError):
+        return None
+
+
+def capacity_lines(strategy, parts):
+    """What the run report says of a batch layout's capacity (nothing for one part): the
+    cached measurement the planner node found, or how to measure it."""
+    if not strategy.report.places:
+        return []
+    cap = strategy.report.capacity
+    if cap is None:
+        return [f"capacity: not measured on this machine yet (pff batch {strategy.part.name} "
+                "measures and caches it; the planner node only reads the cache)"]
+    lines = [f"capacity {cap} parts: every one of 20 seeded random drops of {cap} ends one "
+             "part per place, with contacts"]
+    if parts > cap:
+        lines.append(f"  warning: {parts} parts are more than the capacity: some may share a "
+                     "place")
+    return lines
 
 
 def draw(strategy, device_name, starts, final, trajectory, path):
@@ -377,6 +419,9 @@ def _parser():
     ap.add_argument("--output", type=output_file, default="pff_demo.png",
                     help="PNG of the run ('' for none); checked before the run starts")
     ap.add_argument("--json", action="store_true")
+    ap.add_argument("--cached-capacity", action="store_true",
+                    help="batch: do not measure the layout's capacity first (the planner node "
+                    "reads only what is cached; the first measurement takes about a minute)")
     ap.add_argument("--verbose", action="store_true", help="show the nodes' INFO logs")
     return ap
 
@@ -401,6 +446,12 @@ def _main(argv=None):
             [d for d in (os.environ.get("PFF_PART_DIRS", ""), folder) if d]
         )
     t0 = time.monotonic()
+    family = args.family or ("batch" if args.parts > 1 else "auto")
+    if family == "batch" and not args.cached_capacity:
+        bar = Progress("pff_bringup: the batch capacity (measured once, then cached)",
+                       not args.json)
+        measure_batch_capacity(part, device, args.seed, bar)
+        bar.done()
     b = Bringup(
         args.part,
         args.device,
@@ -408,7 +459,7 @@ def _main(argv=None):
         args.seed,
         args.time_scale,
         verbose=args.verbose,
-        family=args.family or ("batch" if args.parts > 1 else "auto"),
+        family=family,
     )
     # try/finally, not ``with``: a signal could land in __enter__, before __exit__ is due
     try:

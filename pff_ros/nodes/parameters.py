@@ -15,6 +15,21 @@ from ..core.planning.planner import FAMILIES
 from .common import DEFAULT_FRAME, describe
 
 
+def plan_options(value):
+    """The planner's ``PlanOptions`` keywords from its parameters (``value(name)``: a
+    parameter's value): what the planner node sends its plan worker, and what
+    ``pff_bringup`` plans with when it measures a batch capacity the node will read."""
+    return {
+        "verify": bool(value("verify")),
+        "trials": int(value("trials")),
+        "seed": int(value("seed")),
+        "position_tol": value("position_tolerance") or None,
+        "angle_tol": value("angle_tolerance") or None,
+        "goal": value("goal"),
+        "min_clearance": math.radians(value("min_clearance")),
+    }
+
+
 def planner_parameters():
     """``pff_planner``'s parameters, in the order it declares them."""
     return [

@@ -10,7 +10,6 @@ on ``strategy`` (std_msgs/String, reliable, transient-local, depth 1) and return
 from __future__ import annotations
 
 import json
-import math
 import threading
 import time
 
@@ -46,7 +45,7 @@ from .common import (
     run_node,
     trigger,
 )
-from .parameters import planner_parameters
+from .parameters import plan_options, planner_parameters
 from .plan_worker import PlanWorker
 
 #: Most ``~/plan`` requests waiting behind the one being planned; more get "busy".
@@ -164,16 +163,7 @@ class PlannerNode(Node):
 
     # -------------------------------------------------------------- service
     def _options(self):
-        g = self.get_parameter
-        return {
-            "verify": bool(g("verify").value),
-            "trials": int(g("trials").value),
-            "seed": int(g("seed").value),
-            "position_tol": g("position_tolerance").value or None,
-            "angle_tol": g("angle_tolerance").value or None,
-            "goal": g("goal").value,
-            "min_clearance": math.radians(g("min_clearance").value),
-        }
+        return plan_options(lambda name: self.get_parameter(name).value)
 
     @guarded("plan request")
     async def _on_plan(self, request, response):
