@@ -111,6 +111,16 @@ def _row_packing(name="chip_1x1mm"):
     return plan, cap, t_plan, t_cap, t_pool, workers, t_plain
 
 
+def _search_row(part, t_plan, t_cap, t_pool, workers, how):
+    """The trap array's capacity search + planning on the pool, against the same in one
+    process."""
+    return Row(25, f"capacity search + planning, {part} on microcilia, {workers} workers", "s",
+               60.0, t_plan + t_pool, baseline=t_plan + t_cap,
+               baseline_name="the same in 1 process",
+               note=f"planning {t_plan:.1f} s, capacity search {t_pool:.1f} s on the pool, "
+                    f"{t_cap:.1f} s in 1 process ({how})")
+
+
 def run(quick=False):
     rows = []
     bp, cap, t_plan, t_cap, t_pool, workers = _batch("chip_4x2mm", 20)
@@ -118,12 +128,9 @@ def run(quick=False):
                     "parts", 14.0, float(cap), higher_is_better=True,
                     note=f"of {bp.cells} cells; the issue measured 6; whole batch strategy "
                          f"{bp.strategy.total_duration:.1f} s simulated"))
-    rows.append(Row(25, f"capacity search + planning, 4 x 2 mm die on microcilia, {workers} "
-                    "workers", "s", 60.0, t_plan + t_pool, baseline=t_plan + t_cap,
-                    baseline_name="the same in 1 process",
-                    note=f"planning {t_plan:.1f} s, capacity search {t_pool:.1f} s on the "
-                         f"pool, {t_cap:.1f} s in 1 process (binary search; every count up "
-                         "to the first failure runs its 20 drops at once)"))
+    rows.append(_search_row("4 x 2 mm die", t_plan, t_cap, t_pool, workers,
+                            "binary search; every count up to the first failure runs its 20 "
+                            "drops at once"))
     sequences = 2 if quick else 20
     lay, outs, t_plan, t_run = _parking(sequences)
     full = sum(bool(o.parked.all()) for o in outs)
@@ -143,12 +150,8 @@ def run(quick=False):
                              "chips and one singulation round does not part them; reported, "
                              "not the target's figure: pff batch runs the row packing below "
                              "for the chip"))
-        rows.append(Row(25, f"capacity search + planning, 1 mm chip on microcilia, {workers} "
-                        "workers", "s", 60.0, t_plan + t_pool, baseline=t_plan + t_cap,
-                        baseline_name="the same in 1 process",
-                        note=f"planning {t_plan:.1f} s, capacity search {t_pool:.1f} s on the "
-                             f"pool, {t_cap:.1f} s in 1 process (after a failed count, each "
-                             "check's first 4 drops first)"))
+        rows.append(_search_row("1 mm chip", t_plan, t_cap, t_pool, workers,
+                                "after a failed count, each check's first 4 drops first"))
         lay, outs, t_plan, t_run = _parking(3, "chip_1x1mm")
         full = sum(bool(o.parked.all()) for o in outs)
         rows.append(Row(25, "1 mm chips handed to the inlet one by one, parked and oriented",
