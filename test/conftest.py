@@ -12,6 +12,9 @@ os.environ["ROS_DOMAIN_ID"] = str((_base + int(_worker[2:] or 0)) % 100)
 os.environ.setdefault("MPLBACKEND", "Agg")
 # measured batch capacities are cached on disk: a cache of this run's own (scripts/test.sh
 # makes one shared by the xdist workers), never the user's
+# capacity searches run in the test process: the suite's two workers already fill two
+# cores, and a Dask pool beside them only competes (pff_ros.core.scale.distributed)
+os.environ.setdefault("PFF_JOBS", "1")
 if "PFF_CACHE_DIR" not in os.environ:
     import tempfile
 

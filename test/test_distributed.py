@@ -151,3 +151,29 @@ def test_workers_take_the_parts_that_plan_with_pushes_first():
     assert planning_cost_hint(Entry("nope", "no_such_part"), "microcilia") == (0, 0)
     open_device = [planning_cost_hint(e, "ideal")[0] for e in entries]
     assert open_device == [0] * len(entries)  # no walls: no pushes
+
+
+def test_a_capacity_search_on_two_dask_workers_answers_as_in_process(tmp_path, monkeypatch):
+    """A 6 x 3 mm plate's trap array (four cells): its capacity searched with each check's
+    drops split over a local Dask pool of two equals the search in this process, each
+    with an empty cache; ``PFF_JOBS`` sets the default pool and is checked."""
+    from pff_ros.core.geometry.part import Part
+    from pff_ros.core.planning.batch import plan_batch, singulation_capacity
+    from pff_ros.core.planning.planner import plan_for_cells
+    from pff_ros.core.scale.distributed import default_jobs, work_pool
+
+    plate = Part.from_json({"polygons": [[[-0.003, -0.0015], [0.003, -0.0015],
+                                          [0.003, 0.0015], [-0.003, 0.0015]]]}, name="plate")
+    bp = plan_batch(plate, "microcilia", plan_for_cells(plate, "microcilia"), capacity=False)
+    answers = {}
+    for jobs in (1, 2):
+        monkeypatch.setenv("PFF_CACHE_DIR", str(tmp_path / f"jobs{jobs}"))
+        with work_pool(jobs) as (executor, workers):
+            assert workers == jobs and (executor is None) == (jobs == 1)
+            answers[jobs] = singulation_capacity(bp, 6, executor=executor, workers=workers)
+    assert answers[1] == answers[2] and 1 <= answers[1] <= 4
+    monkeypatch.setenv("PFF_JOBS", "3")
+    assert default_jobs() == 3
+    monkeypatch.setenv("PFF_JOBS", "none")
+    with pytest.raises(ValueError, match="PFF_JOBS must be a whole number >= 1, got 'none'"):
+        default_jobs()

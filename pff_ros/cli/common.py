@@ -112,8 +112,8 @@ def run_strategy(args, progress=None):
 
 def add_cluster_options(s):
     g = s.add_mutually_exclusive_group()
-    g.add_argument("--jobs", type=COUNT, help="local worker processes (default: one per core; "
-                   "1: in this process)")
+    g.add_argument("--jobs", type=COUNT, help="local worker processes (default: $PFF_JOBS, "
+                   "else one per core; 1: in this process)")
     g.add_argument("--scheduler", help="address of a running Dask scheduler, tcp://HOST:PORT")
     s.add_argument("--connect-timeout", type=number(float, 0.1, 3600.0), default=20.0,
                    metavar="S", help="longest wait for the scheduler to answer, s (default 20)")

@@ -18,6 +18,23 @@ def local_workers():
         return max(1, os.cpu_count() or 1)
 
 
+def default_jobs():
+    """Local worker processes when none are asked for: ``PFF_JOBS`` if set, else one per
+    core (:func:`local_workers`).  The test suite sets 1: its two pytest workers already
+    fill two cores, and a pool beside them only competes (a die's capacity search beside
+    one busy process: 92 s on a pool of 2, 73 s in process)."""
+    env = os.environ.get("PFF_JOBS", "").strip()
+    if not env:
+        return local_workers()
+    try:
+        n = int(env)
+    except ValueError:
+        n = 0
+    if n < 1:
+        raise ValueError(f"PFF_JOBS must be a whole number >= 1, got {env!r}")
+    return n
+
+
 def _warm():
     """Import the planner and simulator on a worker once, at start-up, in parallel (a
     cold import of scipy, shapely and the core costs each worker about a second)."""
@@ -65,8 +82,8 @@ def work_executor(jobs=None, scheduler=None, connect_timeout=None):
     Parameters
     ----------
     jobs : int, optional
-        Local worker processes; 1 runs in this process (yields None); default: one per
-        core (:func:`local_workers`), in process when that is 1.
+        Local worker processes; 1 runs in this process (yields None); default:
+        :func:`default_jobs` (``PFF_JOBS``, else one per core), in process when that is 1.
     scheduler : str, optional
         Address of a running Dask scheduler (``tcp://127.0.0.1:8786``); ``jobs`` is then
         ignored: the cluster's workers do the work.
@@ -84,7 +101,8 @@ def work_pool(jobs=None, scheduler=None, connect_timeout=None):
     worker (the seeded drops of a capacity check)."""
     if jobs is not None and int(jobs) < 1:
         raise ValueError(f"jobs must be a whole number >= 1, got {jobs}")
-    if scheduler is None and (jobs or local_workers()) == 1:
+    jobs = jobs or default_jobs()
+    if scheduler is None and jobs == 1:
         yield None, 1
         return
     import dask
@@ -99,7 +117,7 @@ def work_pool(jobs=None, scheduler=None, connect_timeout=None):
         # by a fifth: a catalogue on 2 workers went from 23 s to 19 s
         with dask.config.set({"distributed.worker.profile.enabled": False}):
             cluster = LocalCluster(
-                n_workers=int(jobs or local_workers()),
+                n_workers=int(jobs),
                 threads_per_worker=1,
                 processes=True,
                 host="127.0.0.1",
@@ -133,11 +151,12 @@ def work_pool_when_needed(jobs=None, scheduler=None, connect_timeout=None):
     """:func:`work_pool`, ``(executor, workers)``, whose local workers start with the
     first job submitted; a scheduler is connected to at once (its worker count is what
     it says)."""
-    if scheduler is not None or (jobs or local_workers()) == 1:
+    if jobs is not None and int(jobs) < 1:
+        raise ValueError(f"jobs must be a whole number >= 1, got {jobs}")
+    jobs = jobs or default_jobs()
+    if scheduler is not None or jobs == 1:
         with work_pool(jobs, scheduler, connect_timeout) as pool:
             yield pool
         return
-    if int(jobs or 1) < 1:
-        raise ValueError(f"jobs must be a whole number >= 1, got {jobs}")
     with contextlib.ExitStack() as stack:
-        yield _StartedOnFirstJob(jobs, stack), int(jobs or local_workers())
+        yield _StartedOnFirstJob(jobs, stack), int(jobs)
