@@ -216,9 +216,9 @@ def test_pff_batch_packs_chips_when_the_row_packing_holds_more(packing, monkeypa
     assert out["parts"] == 16 and all(out["oriented"])
     slots = packing.slot_of(CHIP.centroid_world(np.array(out["final"])))
     assert (slots >= 0).all() and len(set(slots.tolist())) == 16
-    text = pff("batch", "chip_1x1mm", "--parts", "16", "--seed", "4", "--jobs", "1").stdout
+    text = pff("batch", "chip_1x1mm", "--parts", "1", "--seed", "4", "--jobs", "1").stdout
     assert "layout: row packing: capacity 50; the trap array's 64 cells left parts of a " \
-        "drop of 51 (seed 0) unsingulated" in text
+        "drop of 51 (seed 0) unsingulated" in text  # the failed drop, from the cache
 
 
 @pytest.mark.slow

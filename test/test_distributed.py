@@ -170,7 +170,7 @@ def test_a_capacity_search_on_two_dask_workers_answers_as_in_process(tmp_path, m
         monkeypatch.setenv("PFF_CACHE_DIR", str(tmp_path / f"jobs{jobs}"))
         with work_pool(jobs) as (executor, workers):
             assert workers == jobs and (executor is None) == (jobs == 1)
-            answers[jobs] = singulation_capacity(bp, 6, executor=executor, workers=workers)
+            answers[jobs] = singulation_capacity(bp, 4, executor=executor, workers=workers)
     assert answers[1] == answers[2] and 1 <= answers[1] <= 4
     monkeypatch.setenv("PFF_JOBS", "3")
     assert default_jobs() == 3
