@@ -5,9 +5,8 @@ from __future__ import annotations
 import json
 import math
 
-from ..argtypes import PARTS, SEED
 from ..progress import Progress
-from .common import add_cluster_options, part_and_device
+from .common import add_cluster_options, add_drop_arguments, part_and_device
 
 
 def add_parser(sub):
@@ -24,10 +23,7 @@ def add_parser(sub):
         "drops, with contacts; cached), drops --parts parts at random and runs the "
         "strategy with contacts.",
     )
-    s.add_argument("part")
-    s.add_argument("--parts", type=PARTS, help="parts dropped (default: the capacity)")
-    s.add_argument("--device", help="device profile (default: microcilia)")
-    s.add_argument("--seed", type=SEED, default=0)
+    add_drop_arguments(s, "parts dropped (default: the capacity)")
     s.add_argument("--output", help="write the batch strategy JSON here")
     s.add_argument("--plot", help="PNG of the run, one panel per step")
     s.add_argument("--gif", help="animated GIF of the run")

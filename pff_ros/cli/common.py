@@ -6,7 +6,7 @@ from __future__ import annotations
 import json
 import math
 
-from ..argtypes import COUNT, number
+from ..argtypes import COUNT, PARTS, SEED, number
 from ..core.devices import DEFAULT_DEVICE
 from ..core.geometry.library import load_part
 
@@ -108,6 +108,15 @@ def run_strategy(args, progress=None):
     run = run_sample(strategy, args.starts, args.seed, progress)
     return (strategy, run.starts, run.final, run.trajectories, run.realised,
             strategy_workspace(strategy))
+
+
+def add_drop_arguments(s, parts_help):
+    """PART, ``--parts`` (``parts_help``), ``--device`` and ``--seed``: the arguments of the
+    commands that put many parts on a device (``batch``, ``pack``, ``park``)."""
+    s.add_argument("part")
+    s.add_argument("--parts", type=PARTS, help=parts_help)
+    s.add_argument("--device", help="device profile (default: microcilia)")
+    s.add_argument("--seed", type=SEED, default=0)
 
 
 def add_cluster_options(s):

@@ -5,9 +5,8 @@ from __future__ import annotations
 import json
 import math
 
-from ..argtypes import PARTS, SEED
 from ..progress import Progress
-from .common import add_cluster_options, part_and_device
+from .common import add_cluster_options, add_drop_arguments, part_and_device
 
 
 def add_parser(sub):
@@ -25,11 +24,8 @@ def add_parser(sub):
         "packing with contacts.  Durations are "
         "simulated seconds at the profile's nominal mobilities.",
     )
-    s.add_argument("part")
-    s.add_argument("--parts", type=PARTS, help="parts dropped (default: the capacity, "
+    add_drop_arguments(s, "parts dropped (default: the capacity, "
                    "measured)")
-    s.add_argument("--device", help="device profile (default: microcilia)")
-    s.add_argument("--seed", type=SEED, default=0)
     s.add_argument("--plot", help="PNG of the drop and where the parts ended")
     s.add_argument("--json", action="store_true")
     add_cluster_options(s)

@@ -5,9 +5,8 @@ from __future__ import annotations
 import json
 import math
 
-from ..argtypes import PARTS, SEED
 from ..progress import Progress
-from .common import part_and_device
+from .common import add_drop_arguments, part_and_device
 
 
 def add_parser(sub):
@@ -23,11 +22,8 @@ def add_parser(sub):
         "inlet one after another (seeded arrivals) and runs everything with contacts.  "
         "Durations are simulated seconds at the profile's nominal mobilities.",
     )
-    s.add_argument("part")
-    s.add_argument("--parts", type=PARTS, help="parts handed to the inlet (default: one per "
+    add_drop_arguments(s, "parts handed to the inlet (default: one per "
                    "slot)")
-    s.add_argument("--device", help="device profile (default: microcilia)")
-    s.add_argument("--seed", type=SEED, default=0)
     s.add_argument("--plot", help="PNG of the layout after the run")
     s.add_argument("--json", action="store_true")
     s.set_defaults(func=run)
