@@ -178,8 +178,14 @@ class ProbeRig:
         stop_all()
         self.executor.shutdown(timeout_sec=5.0)
         self.thread.join(timeout=10.0)
+        if self.thread.is_alive():
+            # still spinning on a loaded machine: destroying the node under its wait set
+            # crashed a pytest worker (in destroy_node) once; shut the context down first,
+            # which wakes the spin, and destroy the node only once it has returned
+            rclpy.try_shutdown(context=self.context)
+            self.thread.join(timeout=30.0)
         self.probe.destroy_node()
-        rclpy.shutdown(context=self.context)
+        rclpy.try_shutdown(context=self.context)
 
 
 __all__ = ["NodeProcess", "Probe", "ProbeRig", "ParameterMsg", "interruptible", "stop_all"]
