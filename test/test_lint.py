@@ -171,7 +171,7 @@ def test_the_core_exports_its_public_api_and_says_what_it_needs():
     named = {"numpy": "numpy", "shapely": "shapely", "scipy": "scipy", "yaml": "PyYAML",
              "jsonschema": "jsonschema", "jsonschema_rs": "jsonschema-rs", "pymunk": "pymunk",
              "dask": "Dask",
-             "distributed": "Dask", "ament_index_python": "ament"}
+             "distributed": "Dask", "ament_index_python": "ament", "numba": "numba"}
     used = set()
     for path in (ROOT / "pff_ros" / "core").rglob("*.py"):
         for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):

@@ -136,7 +136,7 @@ class GridField(Field):
             Area (m^2) and world first moments ``int x dA``, ``int y dA`` (m^3).
         """
         pose = _poses(pose)[:1]
-        seg = self._segments(part, pose)
+        seg = self._segments(self._cell_units(part, pose))
         rows, cols = self.rows, self.cols
         area = np.zeros((rows + 1, cols))
         mxx = np.zeros((rows + 1, cols))
@@ -161,17 +161,20 @@ class GridField(Field):
         ox, oy = self.origin
         return px * py * a, px * py * (ox * a + px * mx), px * py * (oy * a + py * my)
 
-    def _segments(self, part, poses):
-        """Split the part's boundary at every cell line, for all poses.
+    def _cell_units(self, part, poses):
+        """Both ends of every edge in cell units, in one transform: ``(P, 2E, 2)``, every
+        edge's start, then every edge's end."""
+        return (part.world_points(part.edge_ends, poses) - self.origin) / self.pitch
+
+    def _segments(self, u):
+        """Split the part's boundary at every cell line, for all poses: ``u`` is
+        :meth:`_cell_units`.
 
         Returns pose ids, rows (clamped to ``rows`` above the grid), columns, the
         partial integrals of each piece in its own cell (area, int X, int Y in cell
         units) and its full contributions to each cell below (area, int X).
         """
-        ab = part.edge_ends  # (2E, 2): every edge's start, then every edge's end
-        n_poses, n_edges = len(poses), len(ab) // 2
-        # both ends of every edge in cell units, in one transform: (P, 2E, 2)
-        u = (part.world_points(ab, poses) - self.origin) / self.pitch
+        n_poses, n_edges = u.shape[0], u.shape[1] // 2
         pose_id = np.repeat(np.arange(n_poses), n_edges)
         x0, y0 = u[:, :n_edges, 0].ravel(), u[:, :n_edges, 1].ravel()
         x1, y1 = u[:, n_edges:, 0].ravel(), u[:, n_edges:, 1].ravel()
@@ -330,9 +333,21 @@ class GridField(Field):
             force[out], moment[out] = rest.force, rest.moment
         return Wrench(force, moment, np.zeros(n))
 
-    def _cell_lift(self, part, poses):
-        n = len(poses)
-        pid, row, col, pa, px_, py_, fa, fx_ = self._segments(part, poses)
+    def _cell_sums(self, part, poses):
+        """Per pose the cell sums of area and of the x and y integrals weighted by the
+        cell forces, each ``(P, 2)``: compiled (:mod:`.cell_sums`) where numba is
+        installed, else the numpy form."""
+        u = self._cell_units(part, poses)
+        compiled = _compiled_cell_sums()
+        sums = None if compiled is None else compiled(u, u.shape[1] // 2, self.rows,
+                                                      self.cols, self._table)
+        if sums is not None:
+            return sums[:, 0:2], sums[:, 2:4], sums[:, 4:6]
+        return self._cell_sums_numpy(u, len(poses))
+
+    def _cell_sums_numpy(self, u, n):
+        """:meth:`_cell_sums` in numpy, from edge ends ``u`` in cell units."""
+        pid, row, col, pa, px_, py_, fa, fx_ = self._segments(u)
         cell = self._table[row, col]  # (N, 6): force (zero above the grid), below, below_y
         f, below, below_y = cell[:, 0:2], cell[:, 2:4], cell[:, 4:6]
         s_a = pa[:, None] * f + fa[:, None] * below
@@ -342,7 +357,11 @@ class GridField(Field):
         def total(v):
             return np.column_stack([np.bincount(pid, v[:, 0], n), np.bincount(pid, v[:, 1], n)])
 
-        sa, sx, sy = total(s_a), total(s_x), total(s_y)
+        return total(s_a), total(s_x), total(s_y)
+
+    def _cell_lift(self, part, poses):
+        n = len(poses)
+        sa, sx, sy = self._cell_sums(part, poses)
         px, py = self.pitch
         pc = part.centroid_world(poses)
         force = px * py * sa
@@ -358,6 +377,21 @@ class GridField(Field):
         )
         return Wrench(force, moment, np.zeros(n))
 
+
+
+_CELL_SUMS = []
+
+
+def _compiled_cell_sums():
+    """:func:`.cell_sums.cell_sums`, imported (numba and all) at the first cell sum; None
+    where numba is not installed."""
+    if not _CELL_SUMS:
+        try:
+            from .cell_sums import cell_sums
+        except ImportError:
+            cell_sums = None
+        _CELL_SUMS.append(cell_sums)
+    return _CELL_SUMS[0]
 
 
 def _left_of(part, poses, angle, through):
