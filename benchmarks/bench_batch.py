@@ -175,8 +175,44 @@ def capacity_speedup():
     return t_together, t_alone, same
 
 
+def compiled_cell_sum_speedup(drops=4):
+    """``drops`` seeded drops of 14 dies on microcilia with the grid's cell sum compiled
+    (numba) and in numpy (the baseline, the same run): seconds each, and whether every
+    final pose is bitwise the same."""
+    from pff_ros.core.fields import grid
+    from pff_ros.core.geometry.library import load_part
+    from pff_ros.core.planning.batch import plan_batch
+    from pff_ros.core.planning.planner import plan_for_cells
+    from pff_ros.core.run.batches import run_drops
+
+    die = load_part("chip_4x2mm")
+    bp = plan_batch(die, "microcilia", plan_for_cells(die, "microcilia"), capacity=False)
+    run_drops(bp, 14, range(1))  # compile (or load) the loop first
+    t = time.perf_counter()
+    compiled = run_drops(bp, 14, range(drops))
+    t_compiled = time.perf_counter() - t
+    saved = list(grid._CELL_SUMS)
+    grid._CELL_SUMS[:] = [None]  # what a machine without numba runs
+    try:
+        t = time.perf_counter()
+        numpy_form = run_drops(bp, 14, range(drops))
+        t_numpy = time.perf_counter() - t
+    finally:
+        grid._CELL_SUMS[:] = saved
+    same = all(np.array_equal(a.final, b.final) for a, b in zip(compiled, numpy_form))
+    return t_compiled, t_numpy, same
+
+
+def _compiled_row(quick):
+    drops = 2 if quick else 4
+    t_compiled, t_numpy, same = compiled_cell_sum_speedup(drops)
+    return Row(23, f"{drops} seeded drops of 14 dies with contacts, cell sum compiled (numba)",
+               "s", t_numpy, t_compiled, baseline=t_numpy, baseline_name="the numpy cell sum",
+               report_only=True, note=f"final poses bitwise the same: {same}")
+
+
 def run(quick=False):
-    rows = []
+    rows = [_compiled_row(quick)]
     rate, frac, tree, naive = array_rate(50, 2.0 if quick else 3.0)
     rows.append(
         Row(
