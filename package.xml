@@ -30,7 +30,8 @@
   <exec_depend>python3-jsonschema</exec_depend>
   <!-- pymunk (Chipmunk2D) has no rosdep key: pip install pymunk (requirements.txt) -->
   <!-- numba (optional; Debian/Ubuntu package python3-numba, pip install numba): compiles
-       the actuator grids' cell sum: contact runs about twice as fast; numpy without it -->
+       the integration kernels (bitwise the numpy forms): contact runs about twice and
+       radial planning three times as fast; numpy without it -->
   <!-- jsonschema-rs (optional, no rosdep key): pip install jsonschema-rs checks strategies
        about 300 times faster; without it jsonschema checks them all -->
 

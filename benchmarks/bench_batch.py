@@ -177,9 +177,10 @@ def capacity_speedup():
 
 def compiled_cell_sum_speedup(drops=4):
     """``drops`` seeded drops of 14 dies on microcilia with the grid's cell sum compiled
-    (numba) and in numpy (the baseline, the same run): seconds each, and whether every
+    (numba) and in numpy (the baseline, the same run; the numpy forms of every
+    integration kernel): seconds each, and whether every
     final pose is bitwise the same."""
-    from pff_ros.core.fields import grid
+    from pff_ros.core.geometry import integrals
     from pff_ros.core.geometry.library import load_part
     from pff_ros.core.planning.batch import plan_batch
     from pff_ros.core.planning.planner import plan_for_cells
@@ -191,14 +192,14 @@ def compiled_cell_sum_speedup(drops=4):
     t = time.perf_counter()
     compiled = run_drops(bp, 14, range(drops))
     t_compiled = time.perf_counter() - t
-    saved = list(grid._CELL_SUMS)
-    grid._CELL_SUMS[:] = [None]  # what a machine without numba runs
+    saved = list(integrals._COMPILED)
+    integrals._COMPILED[:] = [None]  # what a machine without numba runs
     try:
         t = time.perf_counter()
         numpy_form = run_drops(bp, 14, range(drops))
         t_numpy = time.perf_counter() - t
     finally:
-        grid._CELL_SUMS[:] = saved
+        integrals._COMPILED[:] = saved
     same = all(np.array_equal(a.final, b.final) for a, b in zip(compiled, numpy_form))
     return t_compiled, t_numpy, same
 

@@ -330,3 +330,61 @@ def test_distance_edge_integrals_equal_quadrature_on_every_kind_of_edge():
                    epsabs=0.0, epsrel=1e-13, limit=200)[0]
         assert g == pytest.approx(ref, rel=1e-10)
         assert kk == pytest.approx(ax * (by - ay) - ay * (bx - ax), rel=1e-12, abs=1e-30)
+
+
+def _numpy_forms(fn):
+    """``fn()`` with every integration kernel in its numpy form (as without numba)."""
+    from pff_ros.core.geometry import integrals
+
+    saved = list(integrals._COMPILED)
+    integrals._COMPILED[:] = [None]
+    try:
+        return fn()
+    finally:
+        integrals._COMPILED[:] = saved
+
+
+@pytest.mark.parametrize("n_vertices", [3, 8, 9, 100, 129, 300])
+def test_the_compiled_halfplane_and_radial_kernels_are_bitwise_their_numpy_forms(n_vertices,
+                                                                                  rng):
+    """The numba loops add each pose's edge terms the way numpy's ``sum`` does (eight
+    running sums, halves above 128 edges): the squeeze and radial lifts, the lifted
+    radial potential and the half-plane moments with chords are the same to the last
+    bit, for parts of 3 to 300 edges, the radial centre on a vertex included."""
+    pytest.importorskip("numba")
+    from pff_ros.core.geometry import compiled, integrals
+
+    assert integrals.compiled() is compiled
+    part = Part([random_polygon(rng, n_vertices, 0.5e-3, 1.5e-3)])
+    poses = np.column_stack([rng.uniform(-3e-3, 3e-3, 700), rng.uniform(-3e-3, 3e-3, 700),
+                             rng.uniform(-7.0, 7.0, 700)])
+    radial, squeeze = Radial((1e-4, -2e-4), 1.3), Squeeze(0.3, (2e-4, 1e-4), 0.7)
+    poses[0] = [*(radial.center - part.world_points(part.edges[0][:1], [[0, 0, 0.2]])[0, 0]),
+                0.2]  # a vertex on the centre
+    a, b = part.centered_edges
+    phi, off = rng.uniform(-7.0, 7.0, 700), rng.uniform(-2e-3, 2e-3, 700)
+
+    def everything():
+        return (radial.lift(part, poses), squeeze.lift(part, poses),
+                radial.lifted_potential(part, poses),
+                integrals.halfplane_moments(a, b, phi, off, chord=True))
+
+    loops, numpy_forms = everything(), _numpy_forms(everything)
+    for w_loop, w_numpy in zip(loops[:2], numpy_forms[:2]):
+        np.testing.assert_array_equal(w_loop.force, w_numpy.force)
+        np.testing.assert_array_equal(w_loop.moment, w_numpy.moment)
+    np.testing.assert_array_equal(loops[2], numpy_forms[2])
+    for x, y in zip(loops[3], numpy_forms[3]):
+        np.testing.assert_array_equal(x, y)
+    assert np.abs(loops[0].force).max() > 0 and np.abs(loops[3][3]).max() > 0
+
+
+def test_the_compiled_pairwise_sum_adds_as_numpy_does(rng):
+    """numpy's ``sum`` of a row, block by block and half by half, for every length up to
+    300 and long rows (values over 40 orders of magnitude, where the order shows)."""
+    pytest.importorskip("numba")
+    from pff_ros.core.geometry.compiled import _pairwise_sum
+
+    for n in [*range(301), 511, 1000, 4097, 100_000]:
+        x = rng.standard_normal(n) * np.exp(rng.uniform(-46.0, 46.0, n))
+        assert _pairwise_sum(x, n) == x.sum(), n

@@ -180,9 +180,9 @@ def test_the_compiled_cell_sum_is_bitwise_the_numpy_one(rng):
     and off the grid's edges; an edge crossing more lines than the loop holds takes the
     numpy form."""
     pytest.importorskip("numba")
-    from pff_ros.core.fields import cell_sums
+    from pff_ros.core.geometry import compiled, integrals
 
-    assert grid_module._compiled_cell_sums() is cell_sums.cell_sums  # the grid uses it
+    assert integrals.compiled() is compiled  # the grid uses it
     outer = random_polygon(rng, 40, 0.6e-3, 1.6e-3)
     part = Part(
         [[outer, regular_polygon(5, 0.2e-3)], regular_polygon(4, 0.3e-3, center=(2.6e-3, 0))]
@@ -193,16 +193,16 @@ def test_the_compiled_cell_sum_is_bitwise_the_numpy_one(rng):
                              rng.uniform(0, 2 * math.pi, n)])
     poses[:4, :2] = [(0.0, 0.0), (-2e-3, -2.1e-3), (grid.cols * 0.23e-3 - 2e-3, 0.0),
                      (0.0, 14 * 0.31e-3 - 2.1e-3)]  # on a grid corner and edges
-    compiled = grid._cell_sums(part, poses)
+    loop = grid._cell_sums(part, poses)
     numpy_form = grid._cell_sums_numpy(grid._cell_units(part, poses), n)
-    assert any(np.abs(c).max() > 0 for c in compiled)
-    for c, f in zip(compiled, numpy_form):
+    assert any(np.abs(c).max() > 0 for c in loop)
+    for c, f in zip(loop, numpy_form):
         np.testing.assert_array_equal(c, f)
     # a 1,200-column grid under a bar 600 columns long: more crossings than the loop holds
     wide = GridField((0.0, 0.0), (1e-5, 1e-3), rng.normal(size=(2, 1200, 2)))
     bar = Part([[(0.0, 0.0), (6e-3, 0.0), (6e-3, 1e-3), (0.0, 1e-3)]])
     pose = np.array([[3e-3, 0.6e-3, 0.01]])
     u = wide._cell_units(bar, pose)
-    assert cell_sums.cell_sums(u, 4, wide.rows, wide.cols, wide._table) is None
+    assert compiled.cell_sums(u, 4, wide.rows, wide.cols, wide._table) is None
     for c, f in zip(wide._cell_sums(bar, pose), wide._cell_sums_numpy(u, 1)):
         np.testing.assert_array_equal(c, f)

@@ -427,6 +427,12 @@ class Radial(Field):
     def _edge_terms(self, part, poses):
         a, b = part.edges
         n = len(poses)
+        fast = integrals.compiled()
+        if fast is not None and n:
+            fx, fy, u = fast.radial_edge_sums(a, b, np.cos(poses[:, 2]), np.sin(poses[:, 2]),
+                                              poses[:, 0] - self.center[0],
+                                              poses[:, 1] - self.center[1])
+            return np.column_stack([fx, fy]), u
         fx, fy, u = np.empty(n), np.empty(n), np.empty(n)
         for blk in integrals.pose_blocks(n, len(a)):
             p = poses[blk]

@@ -335,12 +335,12 @@ class GridField(Field):
 
     def _cell_sums(self, part, poses):
         """Per pose the cell sums of area and of the x and y integrals weighted by the
-        cell forces, each ``(P, 2)``: compiled (:mod:`.cell_sums`) where numba is
-        installed, else the numpy form."""
+        cell forces, each ``(P, 2)``: compiled (:mod:`..geometry.compiled`) where
+        numba is installed, else the numpy form."""
         u = self._cell_units(part, poses)
-        compiled = _compiled_cell_sums()
-        sums = None if compiled is None else compiled(u, u.shape[1] // 2, self.rows,
-                                                      self.cols, self._table)
+        fast = integrals.compiled()
+        sums = None if fast is None else fast.cell_sums(u, u.shape[1] // 2, self.rows,
+                                                        self.cols, self._table)
         if sums is not None:
             return sums[:, 0:2], sums[:, 2:4], sums[:, 4:6]
         return self._cell_sums_numpy(u, len(poses))
@@ -377,21 +377,6 @@ class GridField(Field):
         )
         return Wrench(force, moment, np.zeros(n))
 
-
-
-_CELL_SUMS = []
-
-
-def _compiled_cell_sums():
-    """:func:`.cell_sums.cell_sums`, imported (numba and all) at the first cell sum; None
-    where numba is not installed."""
-    if not _CELL_SUMS:
-        try:
-            from .cell_sums import cell_sums
-        except ImportError:
-            cell_sums = None
-        _CELL_SUMS.append(cell_sums)
-    return _CELL_SUMS[0]
 
 
 def _left_of(part, poses, angle, through):

@@ -21,6 +21,21 @@ def pose_blocks(n_poses, n_edges):
         yield slice(start, min(n_poses, start + step))
 
 
+_COMPILED = []
+
+
+def compiled():
+    """:mod:`.compiled` (numba imported and its loops loaded at the first call), or None
+    where numba is not installed: the numpy forms then run."""
+    if not _COMPILED:
+        try:
+            from . import compiled as module
+        except ImportError:
+            module = None
+        _COMPILED.append(module)
+    return _COMPILED[0]
+
+
 def halfplane_moments(a, b, phi, offset, chord=False):
     """Area and first moments of the part on the positive side of a line, per pose.
 
@@ -53,6 +68,10 @@ def halfplane_moments(a, b, phi, offset, chord=False):
     phi = np.asarray(phi, dtype=float)
     offset = np.asarray(offset, dtype=float)
     n = phi.shape[0]
+    fast = compiled()
+    if fast is not None and n:
+        area, qu, qv, length = fast.halfplane_moments(a, b, np.cos(phi), np.sin(phi), offset)
+        return (area, qu, qv, length) if chord else (area, qu, qv)
     area = np.empty(n)
     qu = np.empty(n)
     qv = np.empty(n)
