@@ -254,3 +254,26 @@ def test_each_profile_is_a_device_type_that_answers_for_itself(name):
     one_axis = {"row": 0.0, "column": 0.5 * math.pi}.get(dev.control)
     assert dev.free_line_angle == one_axis
     assert (dev.partial_reason() is not None) == (one_axis is not None or dev.kind == "plate")
+
+
+@pytest.mark.parametrize("device", ["microcilia", "m_chip_pixel"])
+def test_compiled_error_figures_are_bitwise_the_numpy_ones(device):
+    """The compiler's error figures over the Gauss samples come from one numba loop
+    (no temporaries) where numba is installed: every figure is the one numpy gives, for
+    a radial field off the pixel grid and a radial + squeeze sum."""
+    pytest.importorskip("numba")
+    from pff_ros.core.fields.fields import Scaled, Sum
+    from pff_ros.core.geometry import integrals
+
+    dev = load_device(device)
+    for field in (Radial((2e-3, 1e-3), 0.5),
+                  Sum([Radial((1e-3, 0.0)), Scaled(0.2, Squeeze(0.3))])):
+        loop = compile_field(field, dev, nearest=True).errors
+        saved = list(integrals._COMPILED)
+        integrals._COMPILED[:] = [None]
+        try:
+            numpy_form = compile_field(field, dev, nearest=True).errors
+        finally:
+            integrals._COMPILED[:] = saved
+        assert loop == numpy_form
+        assert loop["rms_vector_error"] > 0

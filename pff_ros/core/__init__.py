@@ -6,8 +6,8 @@ Needs numpy, shapely 2 and scipy (integrators, quadrature), PyYAML (device profi
 the part library), jsonschema (strategy and part files; jsonschema-rs, where installed,
 checks them first and faster), pymunk (contact between parts and with walls: batches,
 pushes), numba where installed (the integration kernels and the actuator grids' cell
-sum compiled, bitwise the numpy forms, which run without it) and, only for ``catalogue`` and distributed Monte Carlo, Dask.  Never rclpy or
-matplotlib.
+sum compiled, bitwise the numpy forms, which run without it) and, only for
+``catalogue`` and distributed Monte Carlo, Dask.  Never rclpy or matplotlib.
 
 Where things are: one subpackage per layer, each importing only from the layers above
 it in this list (a lint test keeps it so):

@@ -23,6 +23,7 @@ import numpy as np
 
 from ..fields.fields import Field
 from ..fields.grid import GridField
+from ..geometry import integrals
 from .profile import DeviceProfile
 from .realisation import CompiledField, NotRealisableError, describe_field
 
@@ -301,18 +302,23 @@ def _error_figures(grid, ideal_scaled, samples, scale, s, diff, fpa, lifted):
     """The ``errors`` of a compiled field: command vs target (``diff``, N/m^2), realised
     grid vs ideal field over the array (at the Gauss points where those were evaluated,
     else at the pixel centres), and ``lifted = (force, moment, diffusion, part name)``."""
-    if samples is None:
-        vdiff = grid.forces - ideal_scaled(grid.cell_centres(), s)
+    fast = integrals.compiled()
+    if samples is not None and fast is not None:
+        mean2, max2 = fast.sample_errors(grid.forces, samples, scale)
     else:
-        vdiff = grid.forces[:, None, :, None, :] - scale * samples
-    vec2 = np.einsum("...i,...i->...", vdiff, vdiff)
+        if samples is None:
+            vdiff = grid.forces - ideal_scaled(grid.cell_centres(), s)
+        else:
+            vdiff = grid.forces[:, None, :, None, :] - scale * samples
+        vec2 = np.einsum("...i,...i->...", vdiff, vdiff)
+        mean2, max2 = vec2.mean(), vec2.max()
     ferr, merr, diffuse, ref_name = lifted
     return {
         "realisation_rms": float(np.sqrt((diff**2).mean())),
         "realisation_max": float(diff.max()),
-        "rms_vector_error": float(np.sqrt(vec2.mean())),
-        "max_vector_error": float(np.sqrt(vec2.max())),
-        "relative_rms": float(np.sqrt(vec2.mean()) / fpa),
+        "rms_vector_error": float(np.sqrt(mean2)),
+        "max_vector_error": float(np.sqrt(max2)),
+        "relative_rms": float(np.sqrt(mean2) / fpa),
         "lifted_force_error": ferr,
         "lifted_moment_error": merr,
         "error_diffusion": bool(diffuse),

@@ -52,15 +52,17 @@ class GridField(Field):
             raise ValueError("grid forces contain non-finite values")
         self.forces = forces
         self.rows, self.cols = forces.shape[:2]
-        zero = np.zeros((1, self.cols, 2))
         centre = (np.arange(self.rows) + 0.5)[:, None, None]
-        # below[r, c] = sum_{i<r} f[i, c]; below_y[r, c] = sum_{i<r} (i + 1/2) f[i, c]
-        self._below = np.concatenate([zero, np.cumsum(forces, axis=0)])
-        self._below_y = np.concatenate([zero, np.cumsum(forces * centre, axis=0)])
-        # per cell (and a row of zero force above the grid) its force, below and below_y:
-        # one lookup per boundary piece in the cell sum
-        self._table = np.concatenate(
-            [np.concatenate([forces, zero]), self._below, self._below_y], axis=2)
+        # per cell (and a row of zero force above the grid) its force f, below[r, c] =
+        # sum_{i<r} f[i, c] and below_y[r, c] = sum_{i<r} (i + 1/2) f[i, c]: one lookup
+        # per boundary piece in the cell sum
+        table = np.empty((self.rows + 1, self.cols, 6))
+        table[:-1, :, 0:2] = forces
+        table[-1, :, 0:2] = 0.0
+        table[0, :, 2:6] = 0.0
+        np.cumsum(forces, axis=0, out=table[1:, :, 2:4])
+        np.cumsum(forces * centre, axis=0, out=table[1:, :, 4:6])
+        self._table = table
         # one force in every cell (a push on a binary array), or one on each side of a
         # cell line (a squeeze along pixel edges): the lift of a part wholly on the grid
         # then follows from its area and first moment on either side of that line
@@ -425,7 +427,8 @@ def _separable(forces, origin, pitch):
     below to above), and ``base`` = (the last column's x force, the first row's y
     force).  Else None."""
     fx_cols, fy_rows = forces[0, :, 0], forces[:, 0, 1]
-    if not (np.all(forces[..., 0] == fx_cols[None, :])
+    if not (np.all(forces[-1, :, 0] == fx_cols) and np.all(forces[:, -1, 1] == fy_rows)
+            and np.all(forces[..., 0] == fx_cols[None, :])
             and np.all(forces[..., 1] == fy_rows[:, None])):
         return None
     kx = np.flatnonzero(fx_cols[1:] != fx_cols[:-1]) + 1
@@ -451,11 +454,13 @@ def _two_halves(forces, origin, pitch):
     for one force, ``gcd(k, n)`` lines wide for a split after line ``k`` of ``n``."""
     rows, cols = forces.shape[:2]
     first = forces[0, 0]
-    if np.all(forces == first):
+    if np.all(forces[-1, -1] == first) and np.all(forces == first):
         return 0.0, np.asarray(origin, float).copy(), first.copy(), first.copy(), forces[:1, :1]
     for axis in (1, 0):  # a vertical line between columns, then a horizontal one
         lines = forces[0] if axis == 1 else forces[:, 0]  # one force per column (row)
-        if not np.all(forces == (lines[None] if axis == 1 else lines[:, None])):
+        last = forces[-1] if axis == 1 else forces[:, -1]  # a cheap first test
+        if not (np.all(last == lines)
+                and np.all(forces == (lines[None] if axis == 1 else lines[:, None]))):
             continue
         change = np.flatnonzero(np.any(lines[1:] != lines[:-1], axis=1)) + 1
         if len(change) != 1:

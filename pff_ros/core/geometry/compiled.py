@@ -342,3 +342,30 @@ def radial_edge_sums(a, b, cos_t, sin_t, tx, ty):
     _radial_edge_sums(*(np.ascontiguousarray(v, dtype=np.float64)
                         for v in (cos_t, sin_t, tx, ty, a, b)), out)
     return out[0], out[1], out[2]
+
+
+# ------------------------------------------------------------- error figures
+@_jit
+def _squared_differences(cells, samples, scale, out):
+    """``|cells[r, c] - scale * samples[r, i, c, j]|^2`` into ``out`` in the samples'
+    order (numpy's ``einsum`` of the difference with itself)."""
+    k = 0
+    for r in range(samples.shape[0]):
+        for i in range(samples.shape[1]):
+            for c in range(samples.shape[2]):
+                for j in range(samples.shape[3]):
+                    d0 = cells[r, c, 0] - scale * samples[r, i, c, j, 0]
+                    d1 = cells[r, c, 1] - scale * samples[r, i, c, j, 1]
+                    out[k] = d0 * d0 + d1 * d1
+                    k += 1
+
+
+def sample_errors(cells, samples, scale):
+    """Mean and largest squared length of ``cells[r, c] - scale * samples[r, i, c, j]``
+    for cell vectors ``(R, C, 2)`` and samples ``(R, I, C, J, 2)``: what numpy gives for
+    ``vec2.mean()`` and ``vec2.max()`` of the broadcast difference, without its
+    temporaries."""
+    out = np.empty(samples.shape[0] * samples.shape[1] * samples.shape[2] * samples.shape[3])
+    _squared_differences(np.ascontiguousarray(cells, dtype=np.float64),
+                         np.ascontiguousarray(samples, dtype=np.float64), float(scale), out)
+    return _pairwise_sum(out, len(out)) / len(out), float(out.max())
