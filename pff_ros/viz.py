@@ -633,13 +633,17 @@ def plot_layers(layout, path, descriptions=None):
         ax.add_patch(plt.Rectangle((0.2, i + 0.08), 9.0, 0.84, facecolor=colors[i],
                                    edgecolor="#08519c", lw=1.0))
         ax.text(0.35, i + 0.5, name, fontsize=10, fontweight="bold", va="center")
-        # the modules in lines that stay inside the band (planning has a dozen)
+        # the modules, then the description, in lines that stay inside the band
+        # (planning has a dozen modules and a long description)
         rows = textwrap.wrap(", ".join(sorted(modules.get(name, []))), 100)
-        for k, row in enumerate(rows):
-            ax.text(1.75, i + (0.62 if len(rows) == 1 else 0.74 - 0.19 * k), row,
-                    fontsize=7.5 if len(rows) == 1 else 7, va="center", family="monospace")
-        ax.text(1.75, i + (0.3 if len(rows) == 1 else 0.24), (descriptions or {}).get(name, ""),
-                fontsize=7.5, va="center", color="#333333")
+        said = textwrap.wrap((descriptions or {}).get(name, ""), 125)
+        lines = [(r, "monospace", "k") for r in rows] + [(d, None, "#333333") for d in said]
+        step = 0.72 / max(len(lines), 2)
+        for k, (text, family, color) in enumerate(lines):
+            y = i + 0.5 + step * (0.5 * (len(lines) - 1) - k) + (0.0 if len(lines) > 2
+                                                                 else 0.04 - 0.08 * k)
+            ax.text(1.75, y, text, fontsize=7.5 if len(lines) <= 2 else 7, va="center",
+                    family=family, color=color)
         below = sum(n for (a, b), n in imports.items() if a == name)
         if below:
             ax.text(9.35, i + 0.5, f"{below} imports of\nlayers below", fontsize=7,

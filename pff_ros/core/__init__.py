@@ -13,7 +13,8 @@ Where things are: one subpackage per layer, each importing only from the layers 
 it in this list (a lint test keeps it so):
 
 - :mod:`.formats`: files anyone could have written (schema, JSON paths, resources)
-- :mod:`.geometry`: parts, exact integrals, the part library, workspaces and fences
+- :mod:`.geometry`: parts, exact integrals (compiled with numba where installed), the part
+  library, workspaces and fences
 - :mod:`.fields`: fields and lifted forces, actuator grids, layouts, nodal lines, JSON
 - :mod:`.physics`: free-part dynamics, contacts (pymunk), push functions
 - :mod:`.analysis`: equilibria, turn and squeeze functions, guarantees, Goldberg
