@@ -388,3 +388,46 @@ def test_the_compiled_pairwise_sum_adds_as_numpy_does(rng):
     for n in [*range(301), 511, 1000, 4097, 100_000]:
         x = rng.standard_normal(n) * np.exp(rng.uniform(-46.0, 46.0, n))
         assert _pairwise_sum(x, n) == x.sum(), n
+
+
+def test_a_radial_lift_split_over_threads_is_bitwise_one_thread_and_survives_a_fork(
+        monkeypatch, rng):
+    """A large radial lift runs as runs of poses on two threads: the same bits as one
+    thread; and a process forked after the threads started still lifts (its pool is
+    its own, not the parent's threads it never got)."""
+    pytest.importorskip("numba")
+    import os
+    import pickle
+    import select
+
+    from pff_ros.core.geometry import compiled
+
+    part = Part([random_polygon(rng, 100, 0.5e-3, 1.5e-3)])
+    poses = np.column_stack([rng.uniform(-3e-3, 3e-3, 2000), rng.uniform(-3e-3, 3e-3, 2000),
+                             rng.uniform(0.0, 7.0, 2000)])
+    radial = Radial((1e-4, -2e-4))
+    assert len(poses) * len(part.edges[0]) >= compiled.PARALLEL_WORK
+    monkeypatch.setenv("PFF_JOBS", "1")
+    one = radial.lift(part, poses)
+    monkeypatch.setenv("PFF_JOBS", "2")
+    assert compiled.kernel_threads() == 2
+    two = radial.lift(part, poses)
+    np.testing.assert_array_equal(one.force, two.force)
+    np.testing.assert_array_equal(one.moment, two.moment)
+    read, write = os.pipe()
+    pid = os.fork()
+    if pid == 0:  # the child: lift on two threads again, send the result, leave
+        try:
+            os.write(write, pickle.dumps(radial.lift(part, poses[:1500]).force))
+        finally:
+            os._exit(0)
+    os.close(write)
+    got = b""
+    with os.fdopen(read, "rb", buffering=0) as pipe:
+        while select.select([pipe], [], [], 60.0)[0] and (chunk := pipe.read(1 << 16)):
+            got += chunk
+    if not got:  # 60 s without a byte: the child hangs
+        os.kill(pid, 9)
+    os.waitpid(pid, 0)
+    assert got, "the forked child's lift never answered"
+    np.testing.assert_array_equal(pickle.loads(got), one.force[:1500])

@@ -24,6 +24,8 @@ the C library's).
 from __future__ import annotations
 
 import math
+import os
+from concurrent.futures import ThreadPoolExecutor
 
 import numba
 import numpy as np
@@ -172,6 +174,54 @@ def cell_sums(u, n_edges, rows, cols, table):
     return out
 
 
+# ------------------------------------------------------------- threads
+#: Pose-edge elements from which a kernel call is split over threads (about 0.5 ms of
+#: work; below it the hand-over costs more than it saves).
+PARALLEL_WORK = 50_000
+_POOLS = {}
+
+
+def kernel_threads():
+    """Threads a large kernel call is split over: ``PFF_JOBS`` if set (the test suite
+    sets 1: its pytest workers already fill the cores), else one per core available."""
+    env = os.environ.get("PFF_JOBS", "").strip()
+    if env:
+        try:
+            return max(1, int(env))
+        except ValueError:
+            return 1
+    return max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
+               else os.cpu_count() or 1)
+
+
+def _by_pose(kernel, per_pose, shared, rows, work):
+    """``kernel(*per_pose, *shared, out)`` filling ``out (rows, P)`` pose by pose; a call
+    of at least ``PARALLEL_WORK`` elements runs as consecutive runs of poses on
+    :func:`kernel_threads` threads (the loops release the GIL, and every pose's result
+    is its own, so the split changes no bit)."""
+    per_pose = [np.ascontiguousarray(v, dtype=np.float64) for v in per_pose]
+    shared = [np.ascontiguousarray(v, dtype=np.float64) for v in shared]
+    n = len(per_pose[0])
+    out = np.empty((rows, n))
+    k = min(kernel_threads(), n) if work >= PARALLEL_WORK else 1
+    if k <= 1:
+        kernel(*per_pose, *shared, out)
+        return out
+    key = (os.getpid(), k)  # a forked child has the pool but not its threads
+    if key not in _POOLS:
+        _POOLS[key] = ThreadPoolExecutor(k, thread_name_prefix="pff_kernel")
+    bounds = np.linspace(0, n, k + 1).astype(int)
+
+    def run(lo, hi):
+        piece = np.empty((rows, hi - lo))
+        kernel(*(v[lo:hi] for v in per_pose), *shared, piece)
+        out[:, lo:hi] = piece
+
+    for done in [_POOLS[key].submit(run, lo, hi) for lo, hi in zip(bounds[:-1], bounds[1:])]:
+        done.result()
+    return out
+
+
 # ------------------------------------------------------------- sums over edges
 @_jit
 def _block_sum(a, lo, n):
@@ -279,14 +329,12 @@ def _halfplane_moments(cos_phi, sin_phi, offset, ax, ay, bx, by, out):
 def halfplane_moments(a, b, cos_phi, sin_phi, offset):
     """:func:`.integrals.halfplane_moments` with ``chord=True``, from the cosines and
     sines of ``phi``: ``(area, qu, qv, length)``, each ``(P,)``."""
-    out = np.empty((4, len(offset)))
     a = np.asarray(a, dtype=np.float64)
     b = np.asarray(b, dtype=np.float64)
-    _halfplane_moments(np.ascontiguousarray(cos_phi, dtype=np.float64),
-                       np.ascontiguousarray(sin_phi, dtype=np.float64),
-                       np.ascontiguousarray(offset, dtype=np.float64),
-                       np.ascontiguousarray(a[:, 0]), np.ascontiguousarray(a[:, 1]),
-                       np.ascontiguousarray(b[:, 0]), np.ascontiguousarray(b[:, 1]), out)
+    # one thread: the loop is as fast as memory feeds it (2 threads: 0.91 ms vs 0.87 ms
+    # for 2,000 poses of 100 edges)
+    out = _by_pose(_halfplane_moments, (cos_phi, sin_phi, offset),
+                   (a[:, 0], a[:, 1], b[:, 0], b[:, 1]), 4, 0)
     return out[0], out[1], out[2], out[3]
 
 
@@ -338,9 +386,7 @@ def radial_edge_sums(a, b, cos_t, sin_t, tx, ty):
     """For edges ``a -> b`` (body frame) at poses of angle cosines and sines ``cos_t``,
     ``sin_t`` and offsets ``tx, ty`` from the field's centre: the radial lift's sums
     ``(fx, fy, u)``, each ``(P,)`` (see ``Radial._edge_terms``)."""
-    out = np.empty((3, len(tx)))
-    _radial_edge_sums(*(np.ascontiguousarray(v, dtype=np.float64)
-                        for v in (cos_t, sin_t, tx, ty, a, b)), out)
+    out = _by_pose(_radial_edge_sums, (cos_t, sin_t, tx, ty), (a, b), 3, len(tx) * len(a))
     return out[0], out[1], out[2]
 
 
