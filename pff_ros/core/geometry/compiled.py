@@ -7,18 +7,21 @@ the cost, and the sizing of a plan lifts thousands of poses of a part with a hun
 edges, where every pass writes a temporary of that size.  Each loop here runs the same
 arithmetic as its numpy form, element by element in the same order, and adds the
 edges up the way numpy's ``sum`` does (pairwise, in blocks of eight), so both give
-bitwise the same results (``test_grid``, ``test_fields``, ``test_orienting``).
+bitwise the same results (``test_grid``, ``test_fields``, ``test_devices``).
 
 The numpy forms import this module at their first call and keep to themselves where
 numba is not installed.  numba compiles the loops once and keeps them in its cache
 (a few seconds; about 0.4 s to load them in a new process).  The cosines and sines of
 the poses' angles come in from numpy (its ``sin``/``cos`` may round differently from
-the C library's).
+the C library's).  A large radial lift runs as runs of poses on
+:func:`kernel_threads` threads: the loops release the GIL, and each pose's result is
+its own, so the split changes no bit.
 
 - :func:`cell_sums`: :meth:`GridField._cell_sums <pff_ros.core.fields.grid.GridField>`
 - :func:`halfplane_moments`: :func:`.integrals.halfplane_moments`
 - :func:`radial_edge_sums`: the sums over edges of
   :func:`.integrals.distance_edge_integrals` that a radial field's lift takes
+- :func:`sample_errors`: the field compiler's vector error figures over Gauss samples
 """
 
 from __future__ import annotations
@@ -208,8 +211,9 @@ def _by_pose(kernel, per_pose, shared, rows, work):
         kernel(*per_pose, *shared, out)
         return out
     key = (os.getpid(), k)  # a forked child has the pool but not its threads
-    if key not in _POOLS:
-        _POOLS[key] = ThreadPoolExecutor(k, thread_name_prefix="pff_kernel")
+    # (threads start at the first submit: a pool a racing caller made and lost is idle)
+    pool = _POOLS.get(key) or _POOLS.setdefault(
+        key, ThreadPoolExecutor(k, thread_name_prefix="pff_kernel"))
     bounds = np.linspace(0, n, k + 1).astype(int)
 
     def run(lo, hi):
@@ -217,7 +221,7 @@ def _by_pose(kernel, per_pose, shared, rows, work):
         kernel(*(v[lo:hi] for v in per_pose), *shared, piece)
         out[:, lo:hi] = piece
 
-    for done in [_POOLS[key].submit(run, lo, hi) for lo, hi in zip(bounds[:-1], bounds[1:])]:
+    for done in [pool.submit(run, lo, hi) for lo, hi in zip(bounds[:-1], bounds[1:])]:
         done.result()
     return out
 
