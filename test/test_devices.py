@@ -277,3 +277,30 @@ def test_compiled_error_figures_are_bitwise_the_numpy_ones(device):
             integrals._COMPILED[:] = saved
         assert loop == numpy_form
         assert loop["rms_vector_error"] > 0
+
+
+def test_load_kernels_leaves_nothing_to_load_for_real_work():
+    """A node calls ``load_kernels`` while it starts: afterwards real work (a compile on
+    microcilia, contact runs, a squeeze lift, a push plan) uses the loops it loaded, with
+    no new compile of any of them in the middle of a run."""
+    pytest.importorskip("numba")
+    from pff_ros.core.devices.compiler import load_kernels
+    from pff_ros.core.geometry import compiled
+    from pff_ros.core.geometry.library import load_part
+    from pff_ros.core.physics.contact import random_drop
+    from pff_ros.core.run.engine import run_world
+
+    assert load_kernels()
+    loops = (compiled._cell_sums, compiled._halfplane_moments, compiled._radial_edge_sums,
+             compiled._squared_differences, compiled._pairwise_sum)
+    loaded = [list(f.signatures) for f in loops]
+    assert all(len(s) == 1 for s in loaded)
+    dev = load_device("microcilia")
+    centre = compile_field(CoarseRadial(), dev)
+    compile_field(Radial(), dev, nearest=True)
+    chip = load_part("chip_1x1mm")
+    starts = random_drop([chip] * 6, dev.workspace, np.random.default_rng(1))
+    run_world(centre.realised, [chip] * 6, starts, 0.5, dev.workspace, dev.boundary,
+              dev.dynamics)
+    Squeeze(0.1).lift(library_part("l_shape"), np.zeros((3, 3)))
+    assert [list(f.signatures) for f in loops] == loaded

@@ -27,7 +27,7 @@ from std_msgs.msg import Float32MultiArray
 from std_srvs.srv import SetBool, Trigger
 
 from ..argtypes import MAX_PARTS
-from ..core.devices.compiler import realised_from_command
+from ..core.devices.compiler import load_kernels, realised_from_command
 from ..core.physics.contact import ContactWorld, jams, max_overlap_fraction, random_drop
 from ..core.run.engine import advance_world
 from .common import (
@@ -104,6 +104,7 @@ class ArraySimNode(Node):
         self.watchdog_tripped = False
         self.rejected = 0
         self.world = self._world(self._place(self.types))
+        load_kernels()  # now, not in the first tick of a run (numba's load or compile)
         self._previous, self._previous_time = self.world.poses, 0.0
         self._pending = {}
         self.add_on_set_parameters_callback(self._check_parameters)

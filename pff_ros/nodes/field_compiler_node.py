@@ -17,6 +17,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from std_srvs.srv import Trigger
 
+from ..core.devices.compiler import load_kernels
 from ..core.run.run_control import RunControl, execute_refusal
 from .command_stream import CommandStream
 from .common import (
@@ -56,6 +57,7 @@ class FieldCompilerNode(Node):
             self.declare_parameter(name, value, descriptor)
         g = self.get_parameter
         self.device = node_device(g("device").value)
+        load_kernels()  # now, not in the first compile (numba's load or compile)
         for name, (attr, kind) in COMPILER_SIMPLE.items():
             setattr(self, attr, kind(g(name).value))
         self.ctl = RunControl(int(g("monitor.max_restarts").value))

@@ -36,6 +36,7 @@ __all__ = [
     "compile_field",
     "decode_command",
     "exact_errors",
+    "load_kernels",
     "morph_refusal",
     "realise_exactly",
     "realised_from_command",
@@ -163,3 +164,34 @@ def decode_command(layout, data, expected_labels, expected_shape):
             f"command values must lie in [0, 1], got [{arr.min():.3g}, {arr.max():.3g}]"
         )
     return arr.reshape(expected_shape)
+
+
+def load_kernels():
+    """Load the compiled integration kernels now (numba's import, and its cache or, on a
+    fresh install, a compile of a few seconds): a node calls it while it starts, so its
+    first tick or plan does not stall for them mid-run (an array that fell silent for
+    that long was taken for dead by a compiler with a 2 s ``array_timeout``).  Lifts one
+    small part under a grid's cell sum, a squeeze and a radial field, and the compiler's
+    error figures, through the same calls as real work; without numba it does nothing.
+
+    Returns
+    -------
+    bool
+        Whether the compiled kernels are in use.
+    """
+    from ..fields.fields import Radial, Squeeze
+    from ..fields.grid import GridField
+    from ..geometry import integrals
+
+    fast = integrals.compiled()
+    if fast is None:
+        return False
+    part = Part([[(0.0, 0.0), (1e-3, 0.0), (0.2e-3, 0.9e-3)]])
+    poses = np.array([[0.7e-3, 0.6e-3, 0.3], [0.2e-3, 1.1e-3, 2.0]])
+    forces = np.arange(8.0).reshape(2, 2, 2)  # neither one force per side nor separable
+    GridField((0.0, 0.0), 1e-3, forces).lift(part, poses)
+    Squeeze(0.2).lift(part, poses)
+    Radial().lift(part, poses)
+    fast.sample_errors(forces, np.zeros((2, 2, 2, 2, 2)), 1.0)
+    return True
+
