@@ -192,14 +192,10 @@ def compiled_cell_sum_speedup(drops=4):
     t = time.perf_counter()
     compiled = run_drops(bp, 14, range(drops))
     t_compiled = time.perf_counter() - t
-    saved = list(integrals._COMPILED)
-    integrals._COMPILED[:] = [None]  # what a machine without numba runs
-    try:
+    with integrals.numpy_forms():  # what a machine without numba runs
         t = time.perf_counter()
         numpy_form = run_drops(bp, 14, range(drops))
         t_numpy = time.perf_counter() - t
-    finally:
-        integrals._COMPILED[:] = saved
     same = all(np.array_equal(a.final, b.final) for a, b in zip(compiled, numpy_form))
     return t_compiled, t_numpy, same
 

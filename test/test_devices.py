@@ -269,12 +269,8 @@ def test_compiled_error_figures_are_bitwise_the_numpy_ones(device):
     for field in (Radial((2e-3, 1e-3), 0.5),
                   Sum([Radial((1e-3, 0.0)), Scaled(0.2, Squeeze(0.3))])):
         loop = compile_field(field, dev, nearest=True).errors
-        saved = list(integrals._COMPILED)
-        integrals._COMPILED[:] = [None]
-        try:
+        with integrals.numpy_forms():
             numpy_form = compile_field(field, dev, nearest=True).errors
-        finally:
-            integrals._COMPILED[:] = saved
         assert loop == numpy_form
         assert loop["rms_vector_error"] > 0
 

@@ -332,18 +332,6 @@ def test_distance_edge_integrals_equal_quadrature_on_every_kind_of_edge():
         assert kk == pytest.approx(ax * (by - ay) - ay * (bx - ax), rel=1e-12, abs=1e-30)
 
 
-def _numpy_forms(fn):
-    """``fn()`` with every integration kernel in its numpy form (as without numba)."""
-    from pff_ros.core.geometry import integrals
-
-    saved = list(integrals._COMPILED)
-    integrals._COMPILED[:] = [None]
-    try:
-        return fn()
-    finally:
-        integrals._COMPILED[:] = saved
-
-
 @pytest.mark.parametrize("n_vertices", [3, 8, 9, 100, 129, 300])
 def test_the_compiled_halfplane_and_radial_kernels_are_bitwise_their_numpy_forms(n_vertices,
                                                                                   rng):
@@ -369,7 +357,9 @@ def test_the_compiled_halfplane_and_radial_kernels_are_bitwise_their_numpy_forms
                 radial.lifted_potential(part, poses),
                 integrals.halfplane_moments(a, b, phi, off, chord=True))
 
-    loops, numpy_forms = everything(), _numpy_forms(everything)
+    loops = everything()
+    with integrals.numpy_forms():
+        numpy_forms = everything()
     for w_loop, w_numpy in zip(loops[:2], numpy_forms[:2]):
         np.testing.assert_array_equal(w_loop.force, w_numpy.force)
         np.testing.assert_array_equal(w_loop.moment, w_numpy.moment)

@@ -7,6 +7,8 @@ theorem, so holes and disjoint pads need no special cases.
 
 from __future__ import annotations
 
+import contextlib
+
 import numpy as np
 import shapely
 
@@ -34,6 +36,18 @@ def compiled():
             module = None
         _COMPILED.append(module)
     return _COMPILED[0]
+
+
+@contextlib.contextmanager
+def numpy_forms():
+    """Within the block every kernel runs its numpy form, as without numba (the
+    benchmarks' baseline; the tests' second method)."""
+    saved = list(_COMPILED)
+    _COMPILED[:] = [None]
+    try:
+        yield
+    finally:
+        _COMPILED[:] = saved
 
 
 def halfplane_moments(a, b, phi, offset, chord=False):
