@@ -194,4 +194,3 @@ def load_kernels():
     Radial().lift(part, poses)
     fast.sample_errors(forces, np.zeros((2, 2, 2, 2, 2)), 1.0)
     return True
-
