@@ -25,7 +25,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ..geometry import integrals
-from ..geometry.part import Part, cross2
+from ..geometry.part import Part, cross2, dot2
 
 
 class NoPotentialError(ValueError):
@@ -260,7 +260,7 @@ class Constant(Field):
         return Wrench(force, np.zeros(n), np.zeros(n))
 
     def lifted_potential(self, part, poses, s=None):
-        return -part.mass.area * (part.centroid_world(_poses(poses)) @ self.force)
+        return -part.mass.area * dot2(part.centroid_world(_poses(poses)), self.force)
 
     def magnitude_scale(self, part):
         return float(np.hypot(*self.force))
@@ -285,7 +285,7 @@ class _LineField(Field):
 
     def _halfplane(self, part, poses):
         poses = _poses(poses)
-        offset = (part.centroid_world(poses) - self.through) @ self.normal
+        offset = dot2(part.centroid_world(poses) - self.through, self.normal)
         a, b = part.centered_edges
         area_pos, qu, qv = integrals.halfplane_moments(a, b, self.angle - poses[:, 2], offset)
         return offset, area_pos, qu, qv
@@ -484,7 +484,8 @@ class _QuadraticField(Field):
     def lift(self, part, poses, s=None):
         poses = _poses(poses)
         d = part.centroid_world(poses) - self.center
-        force = -part.mass.area * d @ self.K.T
+        # row by row (d @ K.T through BLAS rounds a row by its place in the batch)
+        force = -part.mass.area * (d[:, :1] * self.K[:, 0] + d[:, 1:] * self.K[:, 1])
         wxx, wyy, wxy = integrals.world_central_second_moments(
             part.mass.second_moments, poses[:, 2]
         )

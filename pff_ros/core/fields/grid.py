@@ -19,7 +19,7 @@ import math
 import numpy as np
 
 from ..geometry import integrals
-from ..geometry.part import Part
+from ..geometry.part import Part, dot2
 from .fields import Field, NoPotentialError, Wrench, _poses
 
 
@@ -269,11 +269,14 @@ class GridField(Field):
         area, q = _lines_left_of(part, poses[on], lines, axes)  # (P, L), (P, L, 2)
         x_lines = axes == 0
         force[on] = base * part.mass.area
-        force[on, 0] += area[:, x_lines] @ jumps[x_lines]
-        force[on, 1] += area[:, ~x_lines] @ jumps[~x_lines]
+        # sums over the lines row by row (BLAS's ``@`` rounds a row by its place in the
+        # batch, so a split batch would differ)
+        force[on, 0] += (area[:, x_lines] * jumps[x_lines]).sum(axis=1)
+        force[on, 1] += (area[:, ~x_lines] * jumps[~x_lines]).sum(axis=1)
         # moments q x f of forces (f, 0) across vertical lines and (0, f) across
         # horizontal ones: -q_y f and q_x f
-        moment[on] = q[:, ~x_lines, 0] @ jumps[~x_lines] - q[:, x_lines, 1] @ jumps[x_lines]
+        moment[on] = ((q[:, ~x_lines, 0] * jumps[~x_lines]).sum(axis=1)
+                      - (q[:, x_lines, 1] * jumps[x_lines]).sum(axis=1))
         if out.any():
             rest = self._cell_lift(part, poses[out])
             force[out], moment[out] = rest.force, rest.moment
@@ -386,7 +389,7 @@ def _left_of(part, poses, angle, through):
     ``angle`` (rad), and its first moment ``(P, 2)`` about the part's centroid."""
     d = np.array([math.cos(angle), math.sin(angle)])
     normal = np.array([-d[1], d[0]])
-    offset = (part.centroid_world(poses) - np.asarray(through, float)) @ normal
+    offset = dot2(part.centroid_world(poses) - np.asarray(through, float), normal)
     a, b = part.centered_edges
     area, qu, qv = integrals.halfplane_moments(a, b, angle - poses[:, 2], offset)
     return area, qu[:, None] * d + qv[:, None] * normal

@@ -30,6 +30,14 @@ def cross2(a, b):
     return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
 
 
+def dot2(a, b):
+    """Dot product of 2-vectors along the last axis, element by element.  Unlike
+    ``a @ b`` (BLAS, whose kernels round a row by its place in the array), each row's
+    value does not depend on the other rows: a batch of poses split in pieces gives the
+    same bits."""
+    return a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1]
+
+
 def wrap_angle(theta):
     """Wrap angles to ``[0, 2*pi)``."""
     return np.mod(theta, 2.0 * math.pi)
