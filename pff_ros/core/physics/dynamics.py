@@ -148,6 +148,71 @@ class SimulationResult:
     max_overlap: float | None = None
     max_overlap_m2: float | None = None
 
+    @classmethod
+    def joined(cls, pieces):
+        """One result of a free-part batch split into consecutive ``pieces`` (their
+        starts in order): the per-start arrays joined, the run's end the latest, capped
+        if any piece was, and ``steps`` the most of any piece (a lower bound on the
+        whole batch's iterations with an accepted step)."""
+        arrivals = [p.arrival_times for p in pieces]
+        return cls(
+            final=np.concatenate([p.final for p in pieces]),
+            settled=np.concatenate([p.settled for p in pieces]),
+            settle_times=np.concatenate([p.settle_times for p in pieces]),
+            end_time=max(p.end_time for p in pieces),
+            trajectories=[tr for p in pieces for tr in p.trajectories],
+            steps=max(p.steps for p in pieces),
+            capped=any(p.capped for p in pieces),
+            arrival_times=None if arrivals[0] is None else np.concatenate(arrivals),
+        )
+
+
+#: Fewest starts a batch is split over worker processes for: a batch's cost per
+#: integration step barely shrinks below it (a 50-vertex star under R + delta G: 150
+#: starts 0.29 s, 75 starts 0.20 s, 40 starts 0.16 s).
+SPLIT_MIN_STARTS = 128
+
+
+@dataclass(frozen=True)
+class Workers:
+    """Worker processes a batch of independent free-part starts may be split over: a
+    ``concurrent.futures`` executor (a process pool) and how many processes it runs.
+
+    Every start is integrated on its own (its own step sizes, Jacobians and settle
+    rule), and the lifts compute each pose's wrench from that pose alone, element by
+    element (no BLAS product across poses: its kernels round a row by its place in the
+    array), so a batch split into consecutive pieces gives bit for bit the results of
+    one batch (``test_split_batches``).  Contact runs are not split: a contact world's
+    tick follows its fastest part.
+    """
+
+    executor: object
+    count: int
+
+    def runs(self, n):
+        """Consecutive ``(lo, hi)`` runs of ``n`` starts, one per process; one run below
+        ``SPLIT_MIN_STARTS`` starts or with one process."""
+        k = self.count if n >= SPLIT_MIN_STARTS and self.count > 1 else 1
+        edges = np.linspace(0, n, k + 1).astype(int)
+        return list(zip(edges[:-1].tolist(), edges[1:].tolist()))
+
+    def map_runs(self, fn, starts, args, progress=None):
+        """``fn(starts[lo:hi], *args)`` for each run, in order, on the executor; with
+        ``progress``, ``progress(share of runs done)`` as each one comes back."""
+        runs = self.runs(len(starts))
+        futures = [self.executor.submit(fn, starts[lo:hi], *args) for lo, hi in runs]
+        out = []
+        for i, fut in enumerate(futures):
+            out.append(fut.result())
+            if progress is not None:
+                progress((i + 1) / len(futures))
+        return out
+
+
+def split_over(workers, n):
+    """Whether ``workers`` (a :class:`Workers` or None) split a batch of ``n`` starts."""
+    return workers is not None and len(workers.runs(n)) > 1
+
 
 def characteristic_time(field: Field, part: Part, dynamics: Dynamics) -> float:
     """tau = r_P / (mt * force scale): the time to move one part radius (s)."""
@@ -425,7 +490,7 @@ def drive(
 def simulate(field: Field, part: Part, start_poses, duration=None,
              dynamics: Dynamics = Dynamics(), settle: SettleRule = DEFAULT_SETTLE, record=False,
              stop_when_settled=None, progress=None, max_iterations=MAX_ITERATIONS,
-             arrival_band=None):
+             arrival_band=None, workers=None):
     """Batch-simulate parts from many start poses under one field.
 
     Parameters
@@ -451,12 +516,18 @@ def simulate(field: Field, part: Part, start_poses, duration=None,
         ``(position m, angle rad)``: also report per part when its centroid and angle
         come to stay within these of where the run leaves them (``arrival_times``): as
         good as final, long before a part that creeps within the band settles.
+    workers : Workers, optional
+        Processes to split a large batch over (the same results, bit for bit).
 
     Returns
     -------
     SimulationResult
     """
     starts = _checked_starts(start_poses, field, duration)
+    if split_over(workers, len(starts)):
+        args = (field, part, duration, dynamics, settle, record, stop_when_settled,
+                max_iterations, arrival_band)
+        return SimulationResult.joined(workers.map_runs(_simulate_run, starts, args, progress))
     if stop_when_settled is None:
         stop_when_settled = not field.time_varying
     n = len(starts)
@@ -495,6 +566,14 @@ def simulate(field: Field, part: Part, start_poses, duration=None,
     return SimulationResult(final=final, settled=settled, settle_times=settle_times,
                             end_time=float(t.max()) if n else 0.0, trajectories=trajs,
                             steps=stats.steps, capped=stats.capped, arrival_times=arrivals)
+
+
+def _simulate_run(starts, field, part, duration, dynamics, settle, record, stop_when_settled,
+                  max_iterations, arrival_band):
+    """One run of a split batch, in a worker process."""
+    return simulate(field, part, starts, duration, dynamics, settle, record=record,
+                    stop_when_settled=stop_when_settled, max_iterations=max_iterations,
+                    arrival_band=arrival_band)
 
 
 def _record(trajectories, part, y, t, acc):

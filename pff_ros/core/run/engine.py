@@ -28,7 +28,14 @@ from ..devices.duty import DutyCycle, run_frames
 from ..geometry.part import Part
 from ..geometry.workspace import Workspace
 from ..physics.contact import TICK_TAUS, ContactWorld, advance_together, tick_count
-from ..physics.dynamics import DEFAULT_SETTLE, Dynamics, SettleRule, characteristic_time, simulate
+from ..physics.dynamics import (
+    DEFAULT_SETTLE,
+    Dynamics,
+    SettleRule,
+    characteristic_time,
+    simulate,
+    split_over,
+)
 from ..physics.dynamics import SimulationResult as StepResult
 from .strategy import Strategy
 
@@ -470,12 +477,14 @@ def run_world(field, parts, poses, duration, workspace: Workspace, boundary="wal
 
 def run_free(schedule: Schedule, part: Part, starts, dynamics: Dynamics = Dynamics(),
              settle: SettleRule = DEFAULT_SETTLE, record=False, progress=None,
-             stop_when_settled=None):
+             stop_when_settled=None, workers=None):
     """Run free parts (no contact with anything) through a schedule: the free engine.
     Each step is one batched integrator run (:func:`~pff_ros.core.physics.dynamics.simulate`);
     a duty cycle runs its actual frames, not their average.  ``stop_when_settled`` as
     :func:`~pff_ros.core.physics.dynamics.simulate` (a field without a potential: False,
-    the whole duration).
+    the whole duration).  ``workers`` (:class:`~pff_ros.core.physics.dynamics.Workers`)
+    runs consecutive runs of a large batch of starts through the whole schedule in its
+    processes: the same results, bit for bit.
 
     Returns
     -------
@@ -483,6 +492,10 @@ def run_free(schedule: Schedule, part: Part, starts, dynamics: Dynamics = Dynami
     results : list of StepResult, one per step
     """
     poses = np.atleast_2d(np.asarray(starts, dtype=float))
+    if split_over(workers, len(poses)):
+        runs = workers.map_runs(_run_free_run, poses, (schedule, part, dynamics, settle,
+                                                       record, stop_when_settled), progress)
+        return _joined_runs(runs, len(schedule))
     results = []
     n = len(schedule)
     for i, (fld, duration) in enumerate(zip(schedule.fields, schedule.durations)):
@@ -495,3 +508,15 @@ def run_free(schedule: Schedule, part: Part, starts, dynamics: Dynamics = Dynami
         results.append(res)
         poses = res.final
     return poses, results
+
+
+def _run_free_run(starts, schedule, part, dynamics, settle, record, stop_when_settled):
+    """One run of a split batch, in a worker process."""
+    return run_free(schedule, part, starts, dynamics, settle, record=record,
+                    stop_when_settled=stop_when_settled)
+
+
+def _joined_runs(runs, n_steps):
+    """``run_free``'s ``(final, results)`` of consecutive runs of starts, as one."""
+    final = np.concatenate([r[0] for r in runs])
+    return final, [StepResult.joined([r[1][i] for r in runs]) for i in range(n_steps)]

@@ -54,6 +54,7 @@ def execute(
     progress=None,
     device=None,
     contacts="pushes",
+    workers=None,
 ):
     """Simulate a strategy from many start poses, step after step.
 
@@ -77,6 +78,8 @@ def execute(
     contacts : {"pushes", "walls"}
         When to run with contacts: for push strategies only, or on every device with
         walls (:func:`walled_device`).
+    workers : Workers, optional
+        Processes to split a large batch of free parts over (the same results).
 
     Returns
     -------
@@ -95,7 +98,7 @@ def execute(
             progress=progress)
         return results[-1].final, results
     return run_free(schedule, strategy.part, poses, strategy.dynamics, settle, record=record,
-                    progress=progress)
+                    progress=progress, workers=workers)
 
 
 class CompiledStrategy:

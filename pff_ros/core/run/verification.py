@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..physics.dynamics import PLANNING_SETTLE
+from ..physics.dynamics import PLANNING_SETTLE, split_over
 from .engine import realised_fields
 from .execution import execute, strategy_workspace, walled_device
 from .strategy import Strategy, nearest_prediction
@@ -100,6 +100,7 @@ def verify(
     device=None,
     stop_at_failure=False,
     chunk=50,
+    workers=None,
 ) -> Verification:
     """Batch-simulate ``trials`` random starts (positions over the device, all
     orientations) through the strategy, on the fields the device realises; success means
@@ -107,29 +108,28 @@ def verify(
 
     With ``stop_at_failure`` the starts (drawn all at once) run as a first ``chunk`` and
     then the rest together, and a failure in the first chunk ends the check; ``trials``
-    in the report is then the number actually run.  (The rest goes in one batch because a
-    batch costs much per integration step whatever its size: verifying the held pendulum
-    of the dumbbell frame by frame took 48.8 s of CPU in chunks of 50 and 29.2 s in one.)
+    in the report is then the number actually run (``workers`` that split ``trials``
+    starts run them all in one batch instead).  (The rest is one batch: a batch costs
+    much per integration step whatever its size; the dumbbell's held pendulum verified
+    in 48.8 s of CPU in chunks of 50, 29.2 s in one.)
     On a device with a rim or fences every start runs with contacts, alone on its copy
-    of the device (a part that starts beside the rim meets it under any field), duty
-    cycles frame by frame; elsewhere the free-part engine runs them.
+    of the device, duty cycles frame by frame; elsewhere the free-part engine runs them.
 
     Parameters
     ----------
     strategy : Strategy
-    trials : int
-        Random starts.
-    seed : int
+    trials, seed : int
+        Random starts, and the seed they are drawn with.
     workspace : Workspace, optional
         Where starts are drawn (default the device's).
     fields : list of Field, optional
         Fields to run instead of the realised ones.
     settle : SettleRule
     progress : callable, optional
-    device : str or DeviceProfile, optional
-        Default the strategy's.
-    stop_at_failure : bool
-    chunk : int
+    device : str or DeviceProfile, optional (default the strategy's)
+    stop_at_failure, chunk : bool, int
+    workers : Workers, optional
+        Processes that share a large batch of free parts (the same verdict).
 
     Returns
     -------
@@ -145,7 +145,8 @@ def verify(
     starts = workspace.random_starts(strategy.part, trials, rng)
     # contact runs cost per tick whatever their size: one run
     walls = walled_device(strategy, device, contacts="walls")
-    first = chunk if stop_at_failure and walls is None else trials
+    early = stop_at_failure and walls is None and not split_over(workers, trials)
+    first = chunk if early else trials
     done, good, worst_pos, worst_ang = 0, 0, 0.0, 0.0
     counts = np.zeros(len(strategy.predicted.poses))
     for lo, hi in ((0, min(first, trials)), (min(first, trials), trials)):
@@ -158,7 +159,7 @@ def verify(
             else (lambda f, lo=lo: progress((lo + f * len(part_starts)) / trials))
         )
         final, _ = execute(strategy, part_starts, fields=fields, settle=settle, progress=cb,
-                           device=device, contacts="walls")
+                           device=device, contacts="walls", workers=workers)
         dpos, dang, nearest = nearest_prediction(strategy.part, final, strategy.predicted)
         ok = strategy.predicted.within(strategy.part, final)
         np.add.at(counts, nearest[ok], 1)

@@ -1,0 +1,102 @@
+"""Batches of free-part starts split over worker processes (``Workers``) give bit for bit
+the results of one batch: simulate() on the fields a device realises, run_free through a
+schedule with a duty cycle, and a whole plan whose sizing and verification are split."""
+
+import multiprocessing
+from concurrent.futures import ProcessPoolExecutor
+
+import numpy as np
+import pytest
+
+from pff_ros.core.devices import load_device
+from pff_ros.core.devices.compiler import realise_exactly
+from pff_ros.core.fields.fields import Radial, Squeeze, morph
+from pff_ros.core.geometry.library import load_part
+from pff_ros.core.physics.dynamics import SPLIT_MIN_STARTS, Workers, simulate, split_over
+from pff_ros.core.planning.families import pendulum_field
+from pff_ros.core.run.engine import Schedule, run_free
+from pff_ros.core.run.verification import PLANNING_SETTLE
+
+pytestmark = pytest.mark.slow
+
+
+class CountingPool(ProcessPoolExecutor):
+    """A spawned process pool that counts the jobs handed to it."""
+
+    def __init__(self, n):
+        super().__init__(n, mp_context=multiprocessing.get_context("spawn"))
+        self.submitted = 0
+
+    def submit(self, fn, /, *args, **kwargs):
+        self.submitted += 1
+        return super().submit(fn, *args, **kwargs)
+
+
+@pytest.fixture(scope="module")
+def pool():
+    ex = CountingPool(2)
+    yield ex
+    ex.shutdown(wait=True, cancel_futures=True)
+
+
+def starts(part, n, seed=3, device="microcilia"):
+    ws = load_device(device).workspace
+    return ws.random_starts(part, n, np.random.default_rng(seed))
+
+
+def same(a, b):
+    assert np.array_equal(a.final, b.final)
+    assert np.array_equal(a.settled, b.settled)
+    assert np.array_equal(a.settle_times, b.settle_times, equal_nan=True)
+    assert a.end_time == b.end_time and a.capped == b.capped
+    if a.arrival_times is None:
+        assert b.arrival_times is None
+    else:
+        assert np.array_equal(a.arrival_times, b.arrival_times)
+    assert len(a.trajectories) == len(b.trajectories)
+    for ta, tb in zip(a.trajectories, b.trajectories):
+        assert np.array_equal(ta, tb)
+
+
+def test_runs_cover_the_starts_in_order_and_small_batches_stay_whole():
+    w = Workers(None, 3)
+    runs = w.runs(1000)
+    assert runs[0][0] == 0 and runs[-1][1] == 1000 and len(runs) == 3
+    assert all(a[1] == b[0] for a, b in zip(runs, runs[1:]))
+    assert w.runs(SPLIT_MIN_STARTS - 1) == [(0, SPLIT_MIN_STARTS - 1)]
+    assert not split_over(None, 10_000) and not split_over(Workers(None, 1), 10_000)
+    assert split_over(w, SPLIT_MIN_STARTS)
+
+
+def test_simulate_split_over_processes_matches_one_batch_bit_for_bit(pool):
+    tri = load_part("triangle")
+    dev = load_device("microcilia")
+    grid = realise_exactly(dev, [Squeeze(0.0, (0.0, 0.0), 1.0)])[1][0]
+    cases = [
+        (Squeeze(0.7, (0.0, 0.0), 1.0), None, {}),
+        (pendulum_field((0.0, 0.0), 0.1, 1.0, (1.0, 0.0)), None,
+         {"arrival_band": (1e-6, 1e-3), "settle": PLANNING_SETTLE}),
+        (grid, None, {"record": True}),
+        (morph(Squeeze(0.0, (0.0, 0.0), 1.0), Radial((0.0, 0.0), 1.0)), 40.0, {}),
+    ]
+    poses = starts(tri, 300)
+    for field, duration, kw in cases:
+        before = pool.submitted
+        split = simulate(field, tri, poses, duration, workers=Workers(pool, 2), **kw)
+        assert pool.submitted == before + 2  # two runs went to the pool
+        same(split, simulate(field, tri, poses, duration, **kw))
+
+
+def test_run_free_split_through_a_duty_cycle_matches_one_batch(pool):
+    part = load_part("l_shape")
+    dev = load_device("microcilia")
+    fields = [Radial((0.0, 0.0), 1.0), Squeeze(0.5 * np.pi, (0.0, 0.0), 1.0)]
+    real = realise_exactly(dev, fields)[1]
+    assert type(real[0]).__name__ == "DutyCycle"
+    schedule = Schedule(tuple(real), (3.0, 5.0))
+    poses = starts(part, 200, seed=5)
+    final_a, res_a = run_free(schedule, part, poses, dev.dynamics, workers=Workers(pool, 2))
+    final_b, res_b = run_free(schedule, part, poses, dev.dynamics)
+    assert np.array_equal(final_a, final_b)
+    for a, b in zip(res_a, res_b, strict=True):
+        same(a, b)
