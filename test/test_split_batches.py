@@ -14,6 +14,7 @@ from pff_ros.core.fields.fields import Radial, Squeeze, morph
 from pff_ros.core.geometry.library import load_part
 from pff_ros.core.physics.dynamics import SPLIT_MIN_STARTS, Workers, simulate, split_over
 from pff_ros.core.planning.families import pendulum_field
+from pff_ros.core.planning.planner import plan
 from pff_ros.core.run.engine import Schedule, run_free
 from pff_ros.core.run.verification import PLANNING_SETTLE
 
@@ -100,3 +101,29 @@ def test_run_free_split_through_a_duty_cycle_matches_one_batch(pool):
     assert np.array_equal(final_a, final_b)
     for a, b in zip(res_a, res_b, strict=True):
         same(a, b)
+
+
+def test_a_plan_on_a_pool_with_split_batches_is_the_inline_plan(pool):
+    """``plan(executor=..., workers=2)`` sizes the full sample and verifies in batches
+    split over the pool; strategy and verification are those of the inline plan."""
+    part = load_part("trapezoid")
+    before = pool.submitted
+    pooled = plan(part, device="ideal", executor=pool, workers=2)
+    inline = plan(part, device="ideal")
+    assert pool.submitted - before >= 4  # the families, and split sizing and verification
+    assert pooled.strategy.dumps() == inline.strategy.dumps()
+    assert pooled.verification.to_json() == inline.verification.to_json()
+    assert pooled.verification.success_rate == 1.0
+
+
+def test_the_plan_worker_splits_over_its_pool_at_most_pff_jobs_processes(monkeypatch):
+    from pff_ros.nodes.plan_worker import split_workers
+
+    monkeypatch.setenv("PFF_PLAN_WORKERS", "3")
+    monkeypatch.setenv("PFF_JOBS", "1")
+    assert split_workers() == 1  # the suite's setting: no split
+    monkeypatch.setenv("PFF_JOBS", "8")
+    assert split_workers() == 3
+    monkeypatch.setenv("PFF_JOBS", "zero")
+    with pytest.raises(ValueError, match="PFF_JOBS"):
+        split_workers()

@@ -17,7 +17,7 @@ import time
 
 from ..core.geometry.part import Part
 from ..core.planning.planner import PlanningError, PlanOptions, plan
-from ..core.scale.distributed import local_workers
+from ..core.scale.distributed import default_jobs, local_workers
 
 _POOL = None
 
@@ -32,6 +32,14 @@ def pool_size():
             raise ValueError(f"PFF_PLAN_WORKERS must be a whole number >= 1, got {env!r}")
         return n
     return local_workers()
+
+
+def split_workers():
+    """Processes of the pool that the worker's own sizing and verification split their
+    batches over: the pool's, at most ``PFF_JOBS`` when that is set (the test suite sets
+    1: its pytest workers fill the cores, and a split batch repeats each integration
+    step's fixed cost in every piece)."""
+    return min(pool_size(), default_jobs())
 
 
 def pool():
@@ -62,6 +70,7 @@ def handle(request):
             family=request["family"],
             options=PlanOptions(**request.get("options", {})),
             executor=pool(),
+            workers=split_workers(),
         )
     except (PlanningError, ValueError, KeyError, TypeError) as exc:
         return {"ok": False, "payload": str(exc), "verification": None}

@@ -126,7 +126,7 @@ def _step_time(fld, part, poses, ctx, opts, band, ready):
     ``band`` of where it settles), or with ``ready`` the time from which it stays ready
     for the next step; and the run's result."""
     res = simulate(fld, part, poses, None, ctx.dynamics, opts.settle, arrival_band=band,
-                   record=ready is not None)
+                   record=ready is not None, workers=ctx.workers)
     if ready is None:
         return res.arrival_times, res
     return ready_times(res.trajectories, ready), res

@@ -99,10 +99,14 @@ def plan_tolerances(part, opts):
 class DeviceContext:
     """What a family needs to know of the device: its workspace, the centre (snapped to a
     pixel corner so squeeze lines run along cell edges), the force per area that a unit
-    field maps to, the mobilities, and how to realise fields on it."""
+    field maps to, the mobilities, how to realise fields on it, and the worker processes
+    (:class:`~pff_ros.core.physics.dynamics.Workers`, or None) that may share its large
+    sizing batches."""
 
-    def __init__(self, device: DeviceProfile, workspace: Workspace | None = None):
+    def __init__(self, device: DeviceProfile, workspace: Workspace | None = None,
+                 workers=None):
         self.device = device
+        self.workers = workers
         self.workspace = workspace or device.workspace
         self.centre = device.grid_node_near(self.workspace.centre)
         self.magnitude = device.force_per_area

@@ -10,6 +10,7 @@ from dataclasses import dataclass, replace
 from dataclasses import field as dc_field
 
 from ..geometry.part import Part
+from ..physics.dynamics import Workers
 from ..run.strategy import Strategy
 from ..run.verification import Verification, verify
 from . import registry
@@ -189,11 +190,13 @@ def _phase(progress, start, share):
 SCREENING_STARTS = 64
 
 
-def _family_job(job):
-    """One family, for an executor: ``(family, strategy or None, reason or None)``."""
+def _family_job(job, workers=None):
+    """One family, for an executor: ``(family, strategy or None, reason or None)``;
+    ``workers`` share its sizing batches (in the process that holds the pool only)."""
     part, device, workspace, fam, opts, progress = job
     try:
-        strategy = REGISTRY[fam].plan(part, DeviceContext(device, workspace), opts, progress)
+        strategy = REGISTRY[fam].plan(part, DeviceContext(device, workspace, workers), opts,
+                                      progress)
     except (PlanningError, ValueError) as exc:
         return fam, None, str(exc)
     return fam, strategy, None
@@ -253,6 +256,7 @@ def plan(
     workspace=None,
     options=None,
     executor=None,
+    workers=1,
     progress=None,
 ) -> PlanResult:
     """Plan a sensorless strategy that brings ``part`` from any start to one known pose.
@@ -272,6 +276,10 @@ def plan(
         Where the families are planned and the two preferred candidates verified
         (concurrently on a pool); without one, in this process, in order.  The result is
         the same either way.
+    workers : int
+        Processes of ``executor``: above 1, the sizing and verification this process
+        does split their large batches of free-part starts over them
+        (:class:`~pff_ros.core.physics.dynamics.Workers`; the same result, bit for bit).
     progress : callable, optional
         ``progress(fraction)`` during the work done in this process (verification,
         grammar tables).
@@ -309,7 +317,7 @@ def plan(
             f"{family}: not realisable on {ctx.name}; {REGISTRY[family].refusal(ctx)}. "
             f"plan with family {' or '.join(allowed[1:])}, or auto, for the best partial pose"
         )
-    planning = _Planning(part, ctx, opts, executor, progress, family)
+    planning = _Planning(part, ctx, opts, executor, progress, family, workers)
     return planning.auto() if family == "auto" else planning.one()
 
 
@@ -318,10 +326,12 @@ class _Planning:
     planned (on a pool or inline), the strategies they gave and why the others gave
     none, and the verification of the preferred ones."""
 
-    def __init__(self, part, ctx, opts, executor, progress, family):
+    def __init__(self, part, ctx, opts, executor, progress, family, workers=1):
         self.part, self.ctx, self.opts, self.progress = part, ctx, opts, progress
         self.pool = executor if executor is not None else _InlineExecutor()
         self.inline = executor is None
+        #: the pool's processes, for the batches this process sizes and verifies
+        self.workers = None if executor is None or workers <= 1 else Workers(executor, workers)
         self.here = progress if executor is None else None  # callbacks do not cross processes
         self.is_auto = family == "auto"
         self.families = list(AUTO_FAMILIES) if self.is_auto else [family]
@@ -340,7 +350,7 @@ class _Planning:
         o = self.opts
         return _verified(result, verify(result.strategy, o.trials, o.seed, self.ctx.workspace,
                                         settle=o.settle, stop_at_failure=stop_at_failure,
-                                        progress=self.verifying))
+                                        progress=self.verifying, workers=self.workers))
 
     def full_size(self, result):
         """Size a screened result on the full sample (the same family's plan again);
@@ -350,7 +360,8 @@ class _Planning:
         if not self.screen or (full if sample is None else sample) >= full:
             return True
         fam, strat, reason = _family_job((self.part, self.ctx.device, self.ctx.workspace,
-                                          result.strategy.family, self.opts, self.here))
+                                          result.strategy.family, self.opts, self.here),
+                                         self.workers)
         if strat is None:
             self.reasons.append(f"{fam}: {reason}")
             self.results[:] = [r for r in self.results if r is not result]
@@ -365,7 +376,10 @@ class _Planning:
 
         jobs = [(self.part, self.ctx.device, self.ctx.workspace, fam, options(fam), self.here)
                 for fam in names]
-        for _, strat, reason in self.pool.map(_family_job, jobs):
+        # one family alone: planned here, its batches split over the pool's processes
+        alone = self.workers is not None and len(jobs) == 1
+        done = [_family_job(jobs[0], self.workers)] if alone else self.pool.map(_family_job, jobs)
+        for _, strat, reason in done:
             if strat is None:
                 self.reasons.append(reason)
             else:
@@ -475,7 +489,8 @@ class _Planning:
         """The grammar, where the ideal families cannot be realised."""
         name = next(n for n, f in REGISTRY.items() if f.auto == "fallback")
         _, strat, reason = _family_job(
-            (self.part, self.ctx.device, self.ctx.workspace, name, self.opts, self.progress))
+            (self.part, self.ctx.device, self.ctx.workspace, name, self.opts, self.progress),
+            self.workers)
         if strat is None:
             self.reasons.append(reason)
             return None
