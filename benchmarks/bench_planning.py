@@ -100,6 +100,7 @@ def _planning_rows(rows, p100):
             note=f"{len(res.strategy.steps)} steps",
         )
     )
+    rows.append(_pooled_row(p100, opts, t_plan, res))
     t_ver, ver = best_time(lambda: verify(res.strategy, trials=200, seed=1), repeat=1)
     rows.append(
         Row(
@@ -110,6 +111,33 @@ def _planning_rows(rows, p100):
             t_ver,
             note=f"success rate {ver.success_rate:.3f}",
         )
+    )
+
+
+def _pooled_row(p100, opts, t_inline, inline):
+    """The same plan on a warm pool of one process per core, its sizing batches split
+    over it (``plan(executor=..., workers=...)``, as the planner node's worker plans)."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    from pff_ros.core.scale.distributed import local_workers
+
+    n = local_workers()
+    with ProcessPoolExecutor(n, mp_context=multiprocessing.get_context("spawn")) as ex:
+        plan(p100, family="radial", options=opts, executor=ex, workers=n)  # warm the pool
+        t, res = best_time(
+            lambda: plan(p100, family="radial", options=opts, executor=ex, workers=n), repeat=3)
+    same = res.strategy.dumps() == inline.strategy.dumps()
+    return Row(
+        3,
+        f"radial + squeeze planning, 100-vertex part, sizing split over a pool of {n}",
+        "s",
+        0.5,
+        t,
+        baseline=t_inline,
+        baseline_name="in process",
+        report_only=True,
+        note="the in-process strategy to the bit" if same else "DIFFERS from in process",
     )
 
 
