@@ -244,3 +244,44 @@ def test_a_nearly_symmetric_part_left_in_several_poses_is_told_why_in_one_line()
     assert near_symmetry_note(hexagon, strategy(hexagon, 1)) is None
     triangle = library_part("triangle")
     assert near_symmetry_note(triangle, strategy(triangle, 2)) is None
+
+
+class _RecordingExecutor:
+    """Runs jobs in this process and records which families were handed to it."""
+
+    def __init__(self):
+        self.families = []
+
+    def map(self, fn, jobs):
+        jobs = list(jobs)
+        self.families += [job[3] for job in jobs]
+        return [fn(job) for job in jobs]
+
+    def submit(self, fn, *args, **kwargs):
+        from concurrent.futures import Future
+
+        fut = Future()
+        fut.set_result(fn(*args, **kwargs))
+        return fut
+
+
+@pytest.mark.slow
+def test_auto_hands_no_refused_family_to_the_pool_and_asks_the_equilibria_once(monkeypatch):
+    """On ideal (no walls) ``push`` is refused before any job starts, with the reason it
+    gave from its job; the triangle's phase of odd-symmetry families is then UFO alone,
+    planned here on the full sample: its equilibria are simulated once, and the plan is
+    the inline one."""
+    from pff_ros.core.planning import families
+
+    calls = []
+    real = families.ufo_equilibria
+    monkeypatch.setattr(families, "ufo_equilibria",
+                        lambda *a, **k: calls.append(1) or real(*a, **k))
+    part = library_part("triangle")
+    inline = plan(part, device="ideal")
+    assert len(calls) == 1  # screened and sized again in one process: asked once
+    assert "skipped: push: ideal has no rim or fences to push parts against" in inline.notes
+    rec = _RecordingExecutor()
+    pooled = plan(part, device="ideal", executor=rec, workers=2)
+    assert "push" not in rec.families
+    assert pooled.strategy.dumps() == inline.strategy.dumps()

@@ -463,17 +463,24 @@ def ufo_equilibria(
 def ufo_family(part: Part, ctx: DeviceContext, opts=PlanOptions()):
     """One field, R + delta G: unique pose where its equilibrium is unique."""
     pos_tol, ang_tol = plan_tolerances(part, opts)
-    eqs, unsettled = ufo_equilibria(
-        part,
-        opts.delta,
-        dynamics=ctx.dynamics,
-        settle=opts.settle,
-        seed=opts.seed,
-        centre=tuple(ctx.centre),
-        position_tol=pos_tol,
-        angle_tol=ang_tol,
-        magnitude=ctx.magnitude,
-    )
+    # auto screens the family on a small sample, then plans it again on the full one:
+    # the context's cache, shared by one plan's jobs in this process, answers the same
+    # question once (0.22 s for a 50-vertex star)
+    key = ("ufo_equilibria", part.geometry.wkb, opts.delta, opts.seed, opts.settle, pos_tol,
+           ang_tol)
+    if key not in ctx.cache:
+        ctx.cache[key] = ufo_equilibria(
+            part,
+            opts.delta,
+            dynamics=ctx.dynamics,
+            settle=opts.settle,
+            seed=opts.seed,
+            centre=tuple(ctx.centre),
+            position_tol=pos_tol,
+            angle_tol=ang_tol,
+            magnitude=ctx.magnitude,
+        )
+    eqs, unsettled = ctx.cache[key]
     notes = [
         f"R + {opts.delta:g} G has {len(eqs)} distinct stable "
         f"equilibri{'um' if len(eqs) == 1 else 'a'} "

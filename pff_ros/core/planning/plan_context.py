@@ -104,15 +104,16 @@ class DeviceContext:
     sizing batches."""
 
     def __init__(self, device: DeviceProfile, workspace: Workspace | None = None,
-                 workers=None):
+                 workers=None, cache=None):
         self.device = device
         self.workers = workers
         self.workspace = workspace or device.workspace
         self.centre = device.grid_node_near(self.workspace.centre)
         self.magnitude = device.force_per_area
         self.dynamics = device.dynamics
-        #: what families work out once per device and reuse (e.g. the exact squeeze angles)
-        self.cache = {}
+        #: what families work out once per device and reuse (e.g. the exact squeeze angles);
+        #: one plan's jobs in one process may share it
+        self.cache = {} if cache is None else cache
 
     @property
     def name(self):

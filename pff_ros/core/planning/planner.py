@@ -190,13 +190,14 @@ def _phase(progress, start, share):
 SCREENING_STARTS = 64
 
 
-def _family_job(job, workers=None):
+def _family_job(job, workers=None, cache=None):
     """One family, for an executor: ``(family, strategy or None, reason or None)``;
-    ``workers`` share its sizing batches (in the process that holds the pool only)."""
+    ``workers`` share its sizing batches and ``cache`` is the device context's cache of
+    the plan's other jobs (both in the process that plans, not on the pool)."""
     part, device, workspace, fam, opts, progress = job
     try:
-        strategy = REGISTRY[fam].plan(part, DeviceContext(device, workspace, workers), opts,
-                                      progress)
+        strategy = REGISTRY[fam].plan(part, DeviceContext(device, workspace, workers, cache),
+                                      opts, progress)
     except (PlanningError, ValueError) as exc:
         return fam, None, str(exc)
     return fam, strategy, None
@@ -332,6 +333,8 @@ class _Planning:
         self.inline = executor is None
         #: the pool's processes, for the batches this process sizes and verifies
         self.workers = None if executor is None or workers <= 1 else Workers(executor, workers)
+        #: the device context's cache of the jobs planned in this process
+        self.cache = {}
         self.here = progress if executor is None else None  # callbacks do not cross processes
         self.is_auto = family == "auto"
         self.families = list(AUTO_FAMILIES) if self.is_auto else [family]
@@ -361,7 +364,7 @@ class _Planning:
             return True
         fam, strat, reason = _family_job((self.part, self.ctx.device, self.ctx.workspace,
                                           result.strategy.family, self.opts, self.here),
-                                         self.workers)
+                                         self.workers, self.cache)
         if strat is None:
             self.reasons.append(f"{fam}: {reason}")
             self.results[:] = [r for r in self.results if r is not result]
@@ -370,16 +373,26 @@ class _Planning:
         return True
 
     def plan_families(self, names):
+        # a family that does not apply to the device is not handed to the pool
+        refused = {f: REGISTRY[f].refusal(self.ctx) for f in names}
+        todo = [f for f in names if refused[f] is None]
+
         def options(fam):
-            unscreened = not REGISTRY[fam].screened or len(names) == 1
+            unscreened = not REGISTRY[fam].screened or len(todo) == 1
             return self.opts if unscreened else self.screening
 
         jobs = [(self.part, self.ctx.device, self.ctx.workspace, fam, options(fam), self.here)
-                for fam in names]
-        # one family alone: planned here, its batches split over the pool's processes
-        alone = self.workers is not None and len(jobs) == 1
-        done = [_family_job(jobs[0], self.workers)] if alone else self.pool.map(_family_job, jobs)
-        for _, strat, reason in done:
+                for fam in todo]
+        # in this process (inline, or one family alone, its batches split over the pool's
+        # processes) the jobs share the plan's context cache
+        here = self.inline or (self.workers is not None and len(jobs) == 1)
+        planned = iter((_family_job(job, self.workers, self.cache) for job in jobs) if here
+                       else self.pool.map(_family_job, jobs))
+        for fam in names:
+            if refused[fam] is not None:
+                strat, reason = None, f"{fam}: {refused[fam]}"
+            else:
+                _, strat, reason = next(planned)
             if strat is None:
                 self.reasons.append(reason)
             else:
@@ -490,7 +503,7 @@ class _Planning:
         name = next(n for n, f in REGISTRY.items() if f.auto == "fallback")
         _, strat, reason = _family_job(
             (self.part, self.ctx.device, self.ctx.workspace, name, self.opts, self.progress),
-            self.workers)
+            self.workers, self.cache)
         if strat is None:
             self.reasons.append(reason)
             return None

@@ -509,12 +509,18 @@ def _corner_plan(plan_: PushPlan, ctx: DeviceContext):
                     plan_.step_clearance[:-1] + (c,), plan_.period)
 
 
+def no_walls(ctx: DeviceContext):
+    """Why a device has nothing to push parts against (None when it has walls)."""
+    return None if has_walls(ctx.device) else (
+        f"{ctx.name} has no rim or fences to push parts against")
+
+
 def push_family(part: Part, ctx: DeviceContext, opts=PlanOptions()):
     """Pushes against the device's walls (and squeezes) until one orientation is left,
     then one push at right angles into the corner: one pose for any part whose hull is
     not centrally symmetric about its centroid."""
-    if not has_walls(ctx.device):
-        raise PlanningError(f"push: {ctx.name} has no rim or fences to push parts against")
+    if no_walls(ctx):
+        raise PlanningError(f"push: {no_walls(ctx)}")
     pf, ops = plan_operators(part, ctx)
     pushes = [o for o in ops if o.kind == "push"]
     if not any(abs(abs(math.remainder(a.angle - b.angle, math.pi)) - 0.5 * math.pi) < 1e-9

@@ -59,6 +59,12 @@ def _whole_pose(ctx):
     return cannot_fix_reason(ctx.device) if partial_device(ctx.device) else None
 
 
+def _walls(ctx):
+    from .push_plans import no_walls
+
+    return _whole_pose(ctx) or no_walls(ctx)
+
+
 def _partial_pose(ctx):
     from .partial import partial_device
 
@@ -183,7 +189,7 @@ REGISTRY = {
         Family("radial", _radial, half_turn_symmetric=True, duty_cycled=True),
         Family("elliptic", _elliptic, half_turn_symmetric=True, duty_cycled=True),
         Family("ufo", _ufo, duty_cycled=True),
-        Family("push", _push, screened=False, pushes=True),
+        Family("push", _push, refusal=_walls, screened=False, pushes=True),
         Family("grammar", _grammar, auto="fallback"),
         Family("batch", _batch, refusal=_trap_array, verify=_one_drop, auto="never"),
         Family("partial", _partial, refusal=_partial_pose, auto="never", selectable=False),
