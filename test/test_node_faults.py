@@ -135,6 +135,44 @@ def test_a_worker_killed_mid_plan_fails_the_request_in_bounded_time_and_is_resta
         worker.close()
 
 
+def _pool_processes(pid):
+    """The worker's pool processes (spawned children; not multiprocessing's resource
+    tracker)."""
+    out = []
+    for c in _children(pid):
+        try:
+            with open(f"/proc/{c}/cmdline", "rb") as fh:
+                if b"spawn_main" in fh.read():
+                    out.append(c)
+        except FileNotFoundError:
+            pass
+    return out
+
+
+def test_a_pool_process_killed_between_plans_costs_the_next_request_nothing():
+    """A process of the worker's pool dies (SIGKILL, as the OOM killer sends): the pool
+    is broken, the next request plans on a fresh pool, and the worker was never
+    restarted."""
+    worker = PlanWorker()
+    try:
+        pid = worker.proc.pid
+        first = worker.request(dict(CHIP, name="chip"), "microcilia", "squeeze",
+                               {"verify": False}, 120.0)
+        assert first["ok"], first["payload"]
+        before = _pool_processes(pid)
+        assert len(before) >= pool_size()
+        os.kill(before[0], signal.SIGKILL)
+        reply = worker.request(dict(CHIP, name="chip"), "microcilia", "squeeze",
+                               {"verify": False}, 120.0)
+        assert reply["ok"], reply["payload"]
+        assert reply["payload"] == first["payload"]
+        assert worker.restarts == 0 and worker.proc.pid == pid
+        fresh = _pool_processes(pid)
+        assert len(fresh) >= pool_size() and before[0] not in fresh
+    finally:
+        worker.close()
+
+
 def test_planning_time_is_bounded_by_the_timeout_and_the_worker_then_serves_again():
     worker = PlanWorker()
     try:

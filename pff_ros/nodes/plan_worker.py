@@ -14,6 +14,7 @@ import subprocess
 import sys
 import threading
 import time
+from concurrent.futures.process import BrokenProcessPool
 
 from ..core.geometry.part import Part
 from ..core.planning.planner import PlanningError, PlanOptions, plan
@@ -51,8 +52,13 @@ def pool():
         from concurrent.futures import ProcessPoolExecutor
 
         n = pool_size()
-        _POOL = ProcessPoolExecutor(max_workers=n, mp_context=multiprocessing.get_context("spawn"))
-        list(_POOL.map(_warm, range(n)))
+        fresh = ProcessPoolExecutor(max_workers=n, mp_context=multiprocessing.get_context("spawn"))
+        try:
+            list(fresh.map(_warm, range(n)))
+        except BrokenProcessPool:  # a process died while it started: the next call tries again
+            fresh.shutdown(wait=False, cancel_futures=True)
+            raise
+        _POOL = fresh
     return _POOL
 
 
@@ -60,23 +66,45 @@ def _warm(_):
     return True
 
 
+def _plan(request):
+    part_json = request["part"]
+    part = Part.from_json(part_json, name=part_json.get("name"))
+    return plan(
+        part,
+        device=request["device"],
+        family=request["family"],
+        options=PlanOptions(**request.get("options", {})),
+        executor=pool(),
+        workers=split_workers(),
+    )
+
+
+def _drop_pool():
+    """Forget a broken pool (a process of it died): the next plan starts a fresh one."""
+    global _POOL
+    if _POOL is not None:
+        _POOL.shutdown(wait=False, cancel_futures=True)
+    _POOL = None
+
+
 def handle(request):
-    try:
-        part_json = request["part"]
-        part = Part.from_json(part_json, name=part_json.get("name"))
-        result = plan(
-            part,
-            device=request["device"],
-            family=request["family"],
-            options=PlanOptions(**request.get("options", {})),
-            executor=pool(),
-            workers=split_workers(),
-        )
-    except (PlanningError, ValueError, KeyError, TypeError) as exc:
-        return {"ok": False, "payload": str(exc), "verification": None}
-    except Exception as exc:  # noqa: BLE001 - one bad request must not end the worker
-        return {"ok": False, "payload": f"internal error {type(exc).__name__}: {exc}",
-                "verification": None}
+    """One request's reply.  A pool process that died (killed, out of memory) breaks the
+    pool, which is not the request's fault: the plan runs once more on a fresh pool."""
+    for attempt in (1, 2):
+        try:
+            result = _plan(request)
+            break
+        except BrokenProcessPool as exc:
+            _drop_pool()
+            if attempt == 2:
+                return {"ok": False, "verification": None, "payload": (
+                    f"a process of the planning pool died twice ({exc}); the pool was "
+                    "restarted")}
+        except (PlanningError, ValueError, KeyError, TypeError) as exc:
+            return {"ok": False, "payload": str(exc), "verification": None}
+        except Exception as exc:  # noqa: BLE001 - one bad request must not end the worker
+            return {"ok": False, "payload": f"internal error {type(exc).__name__}: {exc}",
+                    "verification": None}
     v = result.verification  # a single part's or a batch's: both say their success rate
     ver = {**v.to_json(), "success_rate": v.success_rate} if v is not None else None
     return {"ok": True, "payload": result.strategy.dumps(), "verification": ver}
@@ -95,7 +123,10 @@ def _orphan_watch(parent, period=0.5):
 
 def serve(stdin=sys.stdin, stdout=sys.stdout):
     threading.Thread(target=_orphan_watch, args=(os.getppid(),), daemon=True).start()
-    pool()
+    try:
+        pool()  # warm before the first request
+    except BrokenProcessPool:
+        pass  # the first request starts it again
     for line in stdin:
         if not line.strip():
             continue
