@@ -519,8 +519,9 @@ def push_family(part: Part, ctx: DeviceContext, opts=PlanOptions()):
     """Pushes against the device's walls (and squeezes) until one orientation is left,
     then one push at right angles into the corner: one pose for any part whose hull is
     not centrally symmetric about its centroid."""
-    if no_walls(ctx):
-        raise PlanningError(f"push: {no_walls(ctx)}")
+    refusal = no_walls(ctx)
+    if refusal:
+        raise PlanningError(f"push: {refusal}")
     pf, ops = plan_operators(part, ctx)
     pushes = [o for o in ops if o.kind == "push"]
     if not any(abs(abs(math.remainder(a.angle - b.angle, math.pi)) - 0.5 * math.pi) < 1e-9
