@@ -10,7 +10,7 @@ import pytest
 
 from pff_ros.core.devices import load_device
 from pff_ros.core.devices.compiler import realise_exactly
-from pff_ros.core.fields.fields import Radial, Squeeze, morph
+from pff_ros.core.fields.fields import CoarseRadial, Elliptic, Radial, Skewed, Squeeze, morph
 from pff_ros.core.geometry.library import load_part
 from pff_ros.core.physics.dynamics import SPLIT_MIN_STARTS, Workers, simulate, split_over
 from pff_ros.core.planning.families import pendulum_field
@@ -86,6 +86,23 @@ def test_simulate_split_over_processes_matches_one_batch_bit_for_bit(pool):
         split = simulate(field, tri, poses, duration, workers=Workers(pool, 2), **kw)
         assert pool.submitted == before + 2  # two runs went to the pool
         same(split, simulate(field, tri, poses, duration, **kw))
+
+
+def test_every_other_kind_of_field_splits_bit_for_bit_too(pool):
+    """Skewed lines, quadratic (elliptic) and coarse radial fields, and a vibratory
+    plate's nodal-line mode, whose lift is the one that multiplies batches of edges by its
+    lines' normals."""
+    plate = load_device("vibratory_plate")
+    cases = [
+        (load_part("l_shape"), Skewed(0.4, (0.0, 0.0), 0.5, 1.0), 30.0, "microcilia"),
+        (load_part("l_shape"), Elliptic((0.0, 0.0), (1.0, 0.4), 0.3), 30.0, "microcilia"),
+        (load_part("trapezoid"), CoarseRadial((0.0, 0.0), 1.0), None, "microcilia"),
+        (load_part("plate_triangle"), plate.vocabulary[0].field, 20.0, "vibratory_plate"),
+    ]
+    for part, field, duration, device in cases:
+        poses = starts(part, 260, seed=11, device=device)
+        same(simulate(field, part, poses, duration, workers=Workers(pool, 2)),
+             simulate(field, part, poses, duration))
 
 
 def test_run_free_split_through_a_duty_cycle_matches_one_batch(pool):
