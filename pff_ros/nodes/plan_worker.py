@@ -98,8 +98,8 @@ def handle(request):
             _drop_pool()
             if attempt == 2:
                 return {"ok": False, "verification": None, "payload": (
-                    f"a process of the planning pool died twice ({exc}); the pool was "
-                    "restarted")}
+                    f"a process of the planning pool died twice ({exc}); the next "
+                    "request starts a fresh pool")}
         except (PlanningError, ValueError, KeyError, TypeError) as exc:
             return {"ok": False, "payload": str(exc), "verification": None}
         except Exception as exc:  # noqa: BLE001 - one bad request must not end the worker
