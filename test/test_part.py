@@ -126,3 +126,27 @@ def test_json_round_trip_keeps_holes():
     assert Part.from_json({"vertices": [[0, 0], [1, 0], [0, 1]]}).mass.area == pytest.approx(0.5)
     with pytest.raises(ValueError, match=r"part.polygons\[0\]: expected a ring"):
         Part.from_json({"polygons": [[[0, 0], [1, 0]]]})
+
+
+@pytest.mark.parametrize("name", ["triangle", "washer", "l_shape", "dumbbell"])
+def test_world_geometries_place_the_part_as_world_geometry_does_pose_by_pose(name):
+    """The batched placement (one ``shapely.transform``) is bitwise shapely's own
+    ``affinity`` rotation and translation of each pose, holes and all, including the
+    quarter turns where shapely flushes a cosine or sine to zero."""
+    import shapely
+
+    from pff_ros.core.geometry.library import load_part
+
+    part = load_part(name)
+    rng = np.random.default_rng(5)
+    poses = np.column_stack([rng.uniform(-3e-3, 3e-3, (40, 2)), rng.uniform(-9, 9, 40)])
+    poses[:4, 2] = [0.0, math.pi / 2, math.pi, -math.pi / 2]
+    placed = part.world_geometries(poses)
+    assert placed.shape == (40,)
+    for pose, geom in zip(poses, placed):
+        ref = part.world_geometry(pose)
+        assert shapely.get_type_id(geom) == shapely.get_type_id(ref)
+        np.testing.assert_array_equal(shapely.get_coordinates(geom),
+                                      shapely.get_coordinates(ref))
+        assert shapely.get_num_interior_rings(geom) == shapely.get_num_interior_rings(ref)
+    assert part.world_geometries(np.empty((0, 3))).shape == (0,)

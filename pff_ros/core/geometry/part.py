@@ -266,6 +266,32 @@ class Part:
         g = affinity.rotate(self.geometry, th, origin=(0.0, 0.0), use_radians=True)
         return affinity.translate(g, x, y)
 
+    def world_geometries(self, poses):
+        """The part placed at every pose ``(P, 3)``: an object array of ``P`` shapely
+        geometries, each bitwise :meth:`world_geometry` of its pose (the same rotation
+        and translation, as shapely's ``affinity`` rounds them), in one
+        ``shapely.transform`` call instead of two per pose."""
+        poses = np.atleast_2d(np.asarray(poses, dtype=float))
+        n = len(poses)
+        if not n:
+            return np.empty(0, dtype=object)
+        # shapely.affinity.rotate's cosines and sines: math's, flushed to zero below 2.5e-16
+        cs = np.array([[math.cos(t), math.sin(t)] for t in poses[:, 2].tolist()])
+        cs[np.abs(cs) < 2.5e-16] = 0.0
+        base = self.geometry
+        m = shapely.get_num_coordinates(base)
+
+        def place(coords):
+            xy = coords.reshape(n, m, 2)
+            x, y = xy[..., 0], xy[..., 1]
+            c, s = cs[:, 0:1], cs[:, 1:2]
+            out = np.empty_like(xy)
+            out[..., 0] = (c * x - s * y) + poses[:, 0:1]
+            out[..., 1] = (s * x + c * y) + poses[:, 1:2]
+            return out.reshape(-1, 2)
+
+        return shapely.transform(np.full(n, base, dtype=object), place)
+
     def world_points(self, points, poses):
         """Body points ``(N, 2)`` at poses ``(P, 3)`` -> world points ``(P, N, 2)``."""
         poses = np.atleast_2d(np.asarray(poses, dtype=float))

@@ -110,6 +110,19 @@ def max_overlap_fraction(parts, poses):
     return frac, pair
 
 
+def placed_geometries(parts, poses):
+    """Every part at its pose: an object array of shapely geometries (one
+    ``Part.world_geometries`` call per part type)."""
+    poses = np.asarray(poses, dtype=float)
+    out = np.empty(len(parts), dtype=object)
+    kinds = {}
+    for i, p in enumerate(parts):
+        kinds.setdefault(id(p), (p, []))[1].append(i)
+    for part, idx in kinds.values():
+        out[idx] = part.world_geometries(poses[idx])
+    return out
+
+
 def overlap_stats(parts, poses):
     """``(fraction, area_m2, pair)``: the largest pairwise overlap over the smaller part's
     area, the largest overlap area (m^2), and the pair with the largest fraction (None
@@ -117,7 +130,7 @@ def overlap_stats(parts, poses):
     shapely intersections."""
     if len(poses) < 2:
         return 0.0, 0.0, None
-    geoms = np.array([p.world_geometry(q) for p, q in zip(parts, poses)], dtype=object)
+    geoms = placed_geometries(parts, poses)
     tree = shapely.STRtree(geoms)
     left, right = tree.query(geoms, predicate="intersects")
     keep = left < right
@@ -149,7 +162,7 @@ def touching_pairs(parts, poses, gap):
     """Pairs of parts closer than ``gap`` (m): in contact (``contact_gap`` of a world)."""
     if len(poses) < 2:
         return []
-    geoms = np.array([p.world_geometry(q) for p, q in zip(parts, poses)], dtype=object)
+    geoms = placed_geometries(parts, poses)
     tree = shapely.STRtree(geoms)
     left, right = tree.query(geoms, predicate="dwithin", distance=gap)
     keep = left < right
@@ -230,6 +243,7 @@ class ContactWorld:
         self._at, self._angle = np.zeros((0, 2)), np.zeros(0)
         self._rows = None  # body index of each pymunk body in native order (-1: static)
         self._buffer = bulk.Buffer()
+        self._motion = None  # (rows they were made for, buffers): _motion_buffers
         self._types = {}  # id(part) -> (part, [indices])
         self._steppers = {}
         self._pieces = {}
@@ -426,15 +440,31 @@ class ContactWorld:
 
     def _write_motion(self, v, w):
         """Set every part's velocity ``(P, 2)`` and angular velocity ``(P,)`` in one call
-        (other bodies: at rest)."""
-        rows, mine, parts = self._native_rows()
-        stride, at, angular = _layout(_MOTION)
-        rec = np.zeros((len(rows), stride))
+        (other bodies: at rest).  The record and the buffer that exports it are made once
+        per set of bodies (:meth:`_native_rows`)."""
+        _, mine, parts = self._native_rows()
+        _, at, angular = _layout(_MOTION)
+        rec, buf, _ = self._motion_buffers()
         rec[mine, at:at + 2] = v[parts]
         rec[mine, angular] = w[parts]
-        buf = bulk.Buffer()
-        buf.set_float_buf(rec.ravel())
         bulk.set_space_bodies(self.space, _MOTION, buf)
+
+    def _stop_motion(self):
+        """Set every body at rest, in one call."""
+        bulk.set_space_bodies(self.space, _MOTION, self._motion_buffers()[2])
+
+    def _motion_buffers(self):
+        """``(record, its buffer, a buffer of zeros)`` for ``_MOTION`` of every body, made
+        once per set of bodies (:meth:`_native_rows`)."""
+        rows = self._native_rows()
+        if self._motion is None or self._motion[0] is not rows:
+            shape = (len(rows[0]), _layout(_MOTION)[0])
+            rec, zeros = np.zeros(shape), np.zeros(shape)
+            buf, still = bulk.Buffer(), bulk.Buffer()
+            buf.set_float_buf(rec.reshape(-1))  # views: writing rec writes the buffer
+            still.set_float_buf(zeros.reshape(-1))
+            self._motion = rows, (rec, buf, still)
+        return self._motion[1]
 
     @property
     def contact_gap(self):
@@ -483,21 +513,22 @@ class ContactWorld:
             targets[idx] = st.y
         self.move_towards(cents, thetas, targets, field, dt)
 
-    def move_towards(self, cents, thetas, targets, field, dt):
+    def move_towards(self, cents, thetas, targets, field, dt, substeps=None):
         """The contact-resolved part of a tick: from ``(cents, thetas)`` towards the free
-        ``targets`` (rows ``[cx, cy, theta]``)."""
+        ``targets`` (rows ``[cx, cy, theta]``), in ``substeps`` sub-steps (default
+        :meth:`substeps`)."""
         L = self.length
         v = (targets[:, :2] - cents) / (L * dt)
         w = (targets[:, 2] - thetas) / dt
         self._write_motion(v, w)
-        n = self.substeps(field, dt)
+        n = self.substeps(field, dt) if substeps is None else substeps
         # penetration of the skin is corrected within a sub-step (pymunk's default takes
         # a second of model time, while a squeeze pushes every tick)
         self.space.collision_bias = BIAS_REMAINING ** (n / dt)
         for _ in range(n):
             self.space.step(dt / n)
         # no momentum: the next tick starts from its own free motion
-        self._write_motion(np.zeros_like(v), np.zeros_like(w))
+        self._stop_motion()
         self._read_state()
         self.time += dt
         if self.boundary == "open":
@@ -537,10 +568,11 @@ def advance_together(worlds, field, dt, stepper=None, invalidate=True):
         stepper = Stepper(part, part.pose_from_centroid(y[:, :2], y[:, 2]), worlds[0].dynamics)
     stepper.y = y
     stepper.advance(field, dt, invalidate=invalidate)
+    n = worlds[0].substeps(field, dt)  # one part type: the same in every world
     lo = 0
     for w, c, th in zip(worlds, cents, thetas):
         hi = lo + len(c)
-        w.move_towards(c, th, stepper.y[lo:hi], field, dt)
+        w.move_towards(c, th, stepper.y[lo:hi], field, dt, n)
         lo = hi
     return stepper
 
