@@ -252,19 +252,22 @@ def test_the_planner_node_packs_chips_over_dds(packing):
 
 @pytest.mark.slow
 @pytest.mark.ros
+@pytest.mark.xdist_group("plate_6x3_capacity")  # with test_cli_batch: one search for both
 def test_pff_bringup_measures_the_capacity_the_planner_node_reads(tmp_path, monkeypatch):
     """``pff_bringup``'s batch measures the capacity first, planned with the planner
     node's own default parameters and the run's seed: the node then finds it in the
-    cache and its strategy states it (a 6 x 3 mm plate, four cells, a quick search)."""
+    cache and its strategy states it (a 6 x 3 mm plate, four cells, a quick search).
+    ``pff batch`` plans the same strategy for that seed (test_cli_batch), so the run's
+    cache holds it once for both."""
     from pff_ros.nodes.bringup import Bringup, capacity_lines, measure_batch_capacity
 
     path = tmp_path / "plate_6x3.json"
     path.write_text(json.dumps({"polygons": [[[-0.003, -0.0015], [0.003, -0.0015],
                                               [0.003, 0.0015], [-0.003, 0.0015]]]}))
     monkeypatch.setenv("PFF_PART_DIRS", str(tmp_path))
-    layout = measure_batch_capacity(load_part(str(path)), DEV, seed=3)
+    layout = measure_batch_capacity(load_part(str(path)), DEV, seed=1)
     assert isinstance(layout.plan, BatchPlan) and layout.plan.capacity is not None
-    with Bringup(part=str(path), parts=2, seed=3, time_scale=20.0, family="batch") as b:
+    with Bringup(part=str(path), parts=2, seed=1, time_scale=20.0, family="batch") as b:
         strategy, starts, final, trajectory = b.run_once()
     assert strategy.metadata["capacity"] == layout.plan.capacity
     assert capacity_lines(strategy, 2)[0].startswith(f"capacity {layout.plan.capacity} parts")

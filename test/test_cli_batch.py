@@ -71,6 +71,7 @@ def plate(tmp_path_factory):
     return str(path)
 
 
+@pytest.mark.xdist_group("plate_6x3_capacity")  # the bringup test reads its capacity
 def test_batch_json_contract(plate, tmp_path):
     png = tmp_path / "batch.png"
     proc = pff("batch", plate, "--parts", "2", "--seed", "1", "--json", "--plot", str(png))
@@ -91,6 +92,7 @@ def test_batch_json_contract(plate, tmp_path):
     assert png.stat().st_size > 10_000
 
 
+@pytest.mark.xdist_group("plate_6x3_capacity")
 def test_batch_refuses_more_parts_than_cells_in_one_line(plate):
     proc = pff("batch", plate, "--parts", "5", "--seed", "1")  # the plan (and capacity) above
     assert proc.returncode == 2
@@ -126,6 +128,7 @@ def test_feed_json_contract(tmp_path):
     assert gif.stat().st_size > 10_000
 
 
+@pytest.mark.xdist_group("plate_6x3_capacity")
 def test_plot_run_and_animate_draw_a_batch_strategy(plate, tmp_path):
     strategy_file = tmp_path / "batch.json"
     proc = pff("batch", plate, "--parts", "1", "--seed", "1", "--output", str(strategy_file),
