@@ -150,3 +150,22 @@ def test_world_geometries_place_the_part_as_world_geometry_does_pose_by_pose(nam
                                       shapely.get_coordinates(ref))
         assert shapely.get_num_interior_rings(geom) == shapely.get_num_interior_rings(ref)
     assert part.world_geometries(np.empty((0, 3))).shape == (0,)
+
+
+def test_world_points_compiled_is_bitwise_the_numpy_form():
+    """The compiled placement rounds as the numpy form, at every pose: strided pose rows
+    (a batch's active members) and one pose alike."""
+    from pff_ros.core.geometry.integrals import compiled, numpy_forms
+
+    if compiled() is None:
+        pytest.skip("numba is not installed: only the numpy form runs")
+    part = Part([regular_polygon(7, 1e-3)])
+    rng = np.random.default_rng(11)
+    pts = rng.normal(size=(50, 2)) * 1e-3
+    poses = np.column_stack([rng.normal(size=(300, 2)) * 1e-3, rng.uniform(-7, 7, 300)])
+    for ps in (poses, poses[::3], poses[:1], poses[:0]):
+        fast = part.world_points(pts, ps)
+        with numpy_forms():
+            slow = part.world_points(pts, ps)
+        assert fast.shape == slow.shape == (len(ps), 50, 2)
+        np.testing.assert_array_equal(fast, slow)

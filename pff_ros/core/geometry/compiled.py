@@ -22,6 +22,7 @@ its own, so the split changes no bit.
 - :func:`radial_edge_sums`: the sums over edges of
   :func:`.integrals.distance_edge_integrals` that a radial field's lift takes
 - :func:`sample_errors`: the field compiler's vector error figures over Gauss samples
+- :func:`placed_points`: :meth:`Part.world_points <pff_ros.core.geometry.part.Part.world_points>`
 """
 
 from __future__ import annotations
@@ -392,6 +393,28 @@ def radial_edge_sums(a, b, cos_t, sin_t, tx, ty):
     ``(fx, fy, u)``, each ``(P,)`` (see ``Radial._edge_terms``)."""
     out = _by_pose(_radial_edge_sums, (cos_t, sin_t, tx, ty), (a, b), 3, len(tx) * len(a))
     return out[0], out[1], out[2]
+
+
+# ------------------------------------------------------------- placed points
+@_jit
+def _placed_points(cos_t, sin_t, poses, pts, out):
+    """``out[p, n] = R(theta_p) pts[n] + (x_p, y_p)``, rounded as the numpy form."""
+    for p in range(poses.shape[0]):
+        c, s = cos_t[p], sin_t[p]
+        tx, ty = poses[p, 0], poses[p, 1]
+        for n in range(pts.shape[0]):
+            x, y = pts[n, 0], pts[n, 1]
+            out[p, n, 0] = c * x - s * y + tx
+            out[p, n, 1] = s * x + c * y + ty
+
+
+def placed_points(points, poses):
+    """:meth:`Part.world_points <pff_ros.core.geometry.part.Part.world_points>`: body
+    points ``(N, 2)`` at poses ``(P, 3)`` -> world points ``(P, N, 2)``, without the
+    numpy form's temporaries (half its time for a grid lift's thousands of edges)."""
+    out = np.empty((poses.shape[0], points.shape[0], 2))
+    _placed_points(np.cos(poses[:, 2]), np.sin(poses[:, 2]), poses, points, out)
+    return out
 
 
 # ------------------------------------------------------------- error figures

@@ -21,6 +21,7 @@ from shapely.geometry.polygon import orient
 from shapely.validation import explain_validity
 
 from ..formats.jsonpath import points
+from .integrals import compiled
 
 DEFAULT_MAX_VERTICES = 10_000
 
@@ -296,6 +297,9 @@ class Part:
         """Body points ``(N, 2)`` at poses ``(P, 3)`` -> world points ``(P, N, 2)``."""
         poses = np.atleast_2d(np.asarray(poses, dtype=float))
         pts = np.asarray(points, dtype=float)
+        fast = compiled()
+        if fast is not None and pts.ndim == 2 and poses.ndim == 2:
+            return fast.placed_points(pts, poses)
         c = np.cos(poses[:, 2])[:, None]
         s = np.sin(poses[:, 2])[:, None]
         out = np.empty((len(poses), len(pts), 2))
