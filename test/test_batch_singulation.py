@@ -2,7 +2,7 @@
 measured capacity holds in every drop, and one part more does not (with contacts).
 
 The plan is the one ``pff batch chip_4x2mm --seed 3`` makes (the golden batch case), and
-both run on one xdist worker: the capacity search (about 50 s) is made once and read
+both run on one xdist worker: the capacity search (about 20 s) is made once and read
 from the run's cache by the other."""
 
 import pytest
