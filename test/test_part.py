@@ -169,3 +169,22 @@ def test_world_points_compiled_is_bitwise_the_numpy_form():
             slow = part.world_points(pts, ps)
         assert fast.shape == slow.shape == (len(ps), 50, 2)
         np.testing.assert_array_equal(fast, slow)
+
+
+def test_pose_from_centroid_compiled_is_bitwise_the_numpy_form():
+    """Body-origin poses from centroids: the compiled loop rounds as the numpy form, and
+    placing the part there puts its centroid back where it was given (to rounding)."""
+    from pff_ros.core.geometry.integrals import compiled, numpy_forms
+
+    if compiled() is None:
+        pytest.skip("numba is not installed: only the numpy form runs")
+    rng = np.random.default_rng(12)
+    part = Part([random_polygon(rng, 9)])
+    cents = rng.normal(size=(257, 2)) * 1e-3
+    thetas = rng.uniform(-7, 7, 257)
+    for c, t in ((cents, thetas), (cents[::2], thetas[::2]), (cents[:1], thetas[:1])):
+        fast = part.pose_from_centroid(c, t)
+        with numpy_forms():
+            slow = part.pose_from_centroid(c, t)
+        np.testing.assert_array_equal(fast, slow)
+        np.testing.assert_allclose(part.centroid_world(fast), c, atol=1e-15)

@@ -22,7 +22,9 @@ its own, so the split changes no bit.
 - :func:`radial_edge_sums`: the sums over edges of
   :func:`.integrals.distance_edge_integrals` that a radial field's lift takes
 - :func:`sample_errors`: the field compiler's vector error figures over Gauss samples
-- :func:`placed_points`: :meth:`Part.world_points <pff_ros.core.geometry.part.Part.world_points>`
+- :func:`placed_points`, :func:`origin_poses`: :meth:`Part.world_points
+  <pff_ros.core.geometry.part.Part.world_points>` and :meth:`Part.pose_from_centroid
+  <pff_ros.core.geometry.part.Part.pose_from_centroid>`, called at every integrator stage
 """
 
 from __future__ import annotations
@@ -414,6 +416,25 @@ def placed_points(points, poses):
     numpy form's temporaries (half its time for a grid lift's thousands of edges)."""
     out = np.empty((poses.shape[0], points.shape[0], 2))
     _placed_points(np.cos(poses[:, 2]), np.sin(poses[:, 2]), poses, points, out)
+    return out
+
+
+@_jit
+def _origin_poses(cos_t, sin_t, centroid, theta, cx, cy, out):
+    """``out[p] = (centroid_p - R(theta_p) c, theta_p)``, rounded as the numpy form."""
+    for p in range(theta.shape[0]):
+        c, s = cos_t[p], sin_t[p]
+        out[p, 0] = centroid[p, 0] - (c * cx - s * cy)
+        out[p, 1] = centroid[p, 1] - (s * cx + c * cy)
+        out[p, 2] = theta[p]
+
+
+def origin_poses(centroid, theta, body_centroid):
+    """:meth:`Part.pose_from_centroid <pff_ros.core.geometry.part.Part.pose_from_centroid>`:
+    body-origin poses ``(P, 3)`` from world centroids ``(P, 2)`` and angles ``(P,)``."""
+    out = np.empty((theta.shape[0], 3))
+    _origin_poses(np.cos(theta), np.sin(theta), centroid, theta, float(body_centroid[0]),
+                  float(body_centroid[1]), out)
     return out
 
 

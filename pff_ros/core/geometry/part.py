@@ -315,6 +315,10 @@ class Part:
         """Body-origin pose from a world centroid ``(P, 2)`` and angles ``(P,)``."""
         centroid = np.atleast_2d(np.asarray(centroid, dtype=float))
         theta = np.atleast_1d(np.asarray(theta, dtype=float))
+        fast = compiled()
+        if fast is not None and centroid.ndim == 2 and theta.ndim == 1 and len(theta) == len(
+                centroid):
+            return fast.origin_poses(centroid, theta, self.mass.centroid)
         cx, cy = self.mass.centroid
         c, s = np.cos(theta), np.sin(theta)
         return np.column_stack(
