@@ -1,6 +1,8 @@
 """Issue 3 targets: squeeze functions of 1,000- and 100-vertex parts against a shapely
-brute-force bisection (same equilibria), radial + squeeze planning and verification, and
-the empirical growth of planning time with n beside the paper's bounds."""
+brute-force bisection (same equilibria), radial + squeeze planning and verification (and,
+reported beside it, the same plan sized on the 32 starts of the time the 0.5 s target was
+set, and on a pool), and the empirical growth of planning time with n beside the paper's
+bounds."""
 
 from __future__ import annotations
 
@@ -100,6 +102,7 @@ def _planning_rows(rows, p100):
             note=f"{len(res.strategy.steps)} steps",
         )
     )
+    rows.append(_sample_row(p100, t_plan))
     rows.append(_pooled_row(p100, opts, t_plan, res))
     t_ver, ver = best_time(lambda: verify(res.strategy, trials=200, seed=1), repeat=1)
     rows.append(
@@ -111,6 +114,33 @@ def _planning_rows(rows, p100):
             t_ver,
             note=f"success rate {ver.success_rate:.3f}",
         )
+    )
+
+
+#: Starts that sized a plan's first step when issue 23 set the 0.5 s target
+#: (``PlanOptions.duration_samples = 32`` before b2f7851; issue 24 made it 2,000).
+TARGET_SET_ON_STARTS = 32
+
+
+def _sample_row(p100, t_full):
+    """The same plan sized on the sample the target was set on: what the 0.5 s figure
+    measures without issue 24's larger sample (reported beside the full plan)."""
+    from pff_ros.core.planning.plan_context import SIZING_STARTS
+
+    small = PlanOptions(verify=False, sizing_starts=TARGET_SET_ON_STARTS)
+    plan(p100, family="radial", options=small)
+    t, _ = best_time(lambda: plan(p100, family="radial", options=small), repeat=3)
+    return Row(
+        3,
+        f"radial + squeeze planning, 100-vertex part, sized on {TARGET_SET_ON_STARTS} starts "
+        "(the sample when the target was set)",
+        "s",
+        0.5,
+        t,
+        baseline=t_full,
+        baseline_name=f"sized on {SIZING_STARTS} starts (issue 24)",
+        report_only=True,
+        note="the first step's sample is the only difference",
     )
 
 
