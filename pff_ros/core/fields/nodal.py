@@ -24,7 +24,7 @@ import shapely
 from shapely.geometry import Polygon
 
 from ..geometry import integrals
-from ..geometry.part import Part
+from ..geometry.part import Part, dot2
 
 
 class NodalGeometry:
@@ -146,8 +146,8 @@ class NodalGeometry:
         p_idx, wa_f, e_f, t0, t1, kind, index = self._pieces(*_world_edges(part, poses))
         i0, i1 = self._integrals(wa_f, e_f, t0, t1, kind, index)
         pc = part.centroid_world(poses)[p_idx]
-        alpha = ((wa_f - pc) * e_f).sum(-1)
-        beta = (e_f * e_f).sum(-1)
+        alpha = dot2(wa_f - pc, e_f)
+        beta = dot2(e_f, e_f)
         fx = np.bincount(p_idx, -i0 * e_f[:, 1], minlength=n_poses)
         fy = np.bincount(p_idx, i0 * e_f[:, 0], minlength=n_poses)
         mz = np.bincount(p_idx, alpha * i0 + beta * i1, minlength=n_poses)
@@ -175,12 +175,12 @@ class NodalGeometry:
             sign, s0, s1, j = self._side_distance(wa, e, kind, index, seg)
             u, v = t0[seg], t1[seg]
             sq = s0 * s0 * (v - u) + s0 * s1 * (v * v - u * u) + s1 * s1 * (v**3 - u**3) / 3.0
-            flux[seg] = 0.5 * sign * sq * (self.n[j] * nrm[seg]).sum(-1)
+            flux[seg] = 0.5 * sign * sq * dot2(self.n[j], nrm[seg])
         vert = ~seg
         if vert.any():
             i0, _ = self._integrals(wa[vert], e[vert], t0[vert], t1[vert], kind[vert],
                                     index[vert])
-            kappa = ((wa[vert] - self.vertices[index[vert]]) * nrm[vert]).sum(-1)
+            kappa = dot2(wa[vert] - self.vertices[index[vert]], nrm[vert])
             flux[vert] = kappa * i0 / 3.0
         total = np.bincount(p_idx, flux, minlength=n_poses)
         for tie in self.ties:
@@ -257,16 +257,17 @@ class NodalGeometry:
         """Nearest feature of points ``q`` (N, 2): kind 0 a segment's left side, 1 its
         right side, 2 a vertex; and the segment or vertex index."""
         rel = q[:, None, :] - self.vertices[None, :-1, :]
-        along = (rel * self.d[None]).sum(-1)
+        along = dot2(rel, self.d[None])
         lam = np.clip(along, 0.0, self.length[None])
         near = self.vertices[None, :-1, :] + lam[..., None] * self.d[None]
-        d2 = ((q[:, None, :] - near) ** 2).sum(-1)
+        gap = q[:, None, :] - near
+        d2 = dot2(gap, gap)
         seg = d2.argmin(axis=1)
         rows = np.arange(len(q))
         lam_s = lam[rows, seg]
         at_start = lam_s <= 0.0
         at_end = lam_s >= self.length[seg]
-        side = (rel[rows, seg] * self.n[seg]).sum(-1)
+        side = dot2(rel[rows, seg], self.n[seg])
         kind = np.where(at_start | at_end, 2, np.where(side >= 0, 0, 1))
         index = np.where(at_start, seg, np.where(at_end, seg + 1, seg))
         return kind, index
@@ -276,8 +277,8 @@ class NodalGeometry:
         distance to the segment's line along ``p = a + t e`` as ``s0 + s1 t``."""
         j = index[seg]
         sign = np.where(kind[seg] == 0, 1.0, -1.0)
-        s0 = ((a[seg] - self.vertices[j]) * self.n[j]).sum(-1)
-        s1 = (e[seg] * self.n[j]).sum(-1)
+        s0 = dot2(a[seg] - self.vertices[j], self.n[j])
+        s1 = dot2(e[seg], self.n[j])
         return sign, s0, s1, j
 
     def _integrals(self, a, e, t0, t1, kind, index):
@@ -295,10 +296,10 @@ class NodalGeometry:
         if vert.any():
             w = a[vert] - self.vertices[index[vert]]
             ev = e[vert]
-            ll = (ev * ev).sum(-1)
+            ll = dot2(ev, ev)
             length = np.sqrt(ll)
-            centre = (w * ev).sum(-1) / ll
-            k2 = np.maximum((w * w).sum(-1) / ll - centre * centre, 0.0)
+            centre = dot2(w, ev) / ll
+            k2 = np.maximum(dot2(w, w) / ll - centre * centre, 0.0)
             tau0, tau1 = t0[vert] + centre, t1[vert] + centre
             g = _root_integral(tau1, k2) - _root_integral(tau0, k2)
             r0, r1 = tau0 * tau0 + k2, tau1 * tau1 + k2
