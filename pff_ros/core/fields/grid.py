@@ -51,6 +51,7 @@ class GridField(Field):
         if not np.all(np.isfinite(forces)):
             raise ValueError("grid forces contain non-finite values")
         self.forces = forces
+        self._scale = None  # magnitude_scale, once asked
         self.rows, self.cols = forces.shape[:2]
         centre = (np.arange(self.rows) + 0.5)[:, None, None]
         # per cell (and a row of zero force above the grid) its force f, below[r, c] =
@@ -118,7 +119,11 @@ class GridField(Field):
         raise NoPotentialError("a grid (actuator-array) field is not assumed to have a potential")
 
     def magnitude_scale(self, part):
-        return float(np.sqrt((self.forces**2).sum(-1)).max())
+        """The largest cell force (N/m^2), worked out once: the contact engine asks for it
+        every tick, and the forces are fixed when the field is made (its tables are)."""
+        if self._scale is None:
+            self._scale = float(np.sqrt((self.forces**2).sum(-1)).max())
+        return self._scale
 
     def to_json(self):
         raise TypeError(
