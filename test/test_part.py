@@ -129,11 +129,13 @@ def test_json_round_trip_keeps_holes():
 
 
 @pytest.mark.parametrize("name", ["triangle", "washer", "l_shape", "dumbbell"])
-def test_world_geometries_place_the_part_as_world_geometry_does_pose_by_pose(name):
+def test_world_geometries_place_the_part_as_shapely_affinity_does_pose_by_pose(name):
     """The batched placement (one ``shapely.transform``) is bitwise shapely's own
     ``affinity`` rotation and translation of each pose, holes and all, including the
-    quarter turns where shapely flushes a cosine or sine to zero."""
+    quarter turns where shapely flushes a cosine or sine to zero; ``world_geometry`` is
+    one pose of it."""
     import shapely
+    from shapely import affinity
 
     from pff_ros.core.geometry.library import load_part
 
@@ -144,11 +146,14 @@ def test_world_geometries_place_the_part_as_world_geometry_does_pose_by_pose(nam
     placed = part.world_geometries(poses)
     assert placed.shape == (40,)
     for pose, geom in zip(poses, placed):
-        ref = part.world_geometry(pose)
-        assert shapely.get_type_id(geom) == shapely.get_type_id(ref)
-        np.testing.assert_array_equal(shapely.get_coordinates(geom),
-                                      shapely.get_coordinates(ref))
-        assert shapely.get_num_interior_rings(geom) == shapely.get_num_interior_rings(ref)
+        x, y, th = (float(v) for v in pose)
+        ref = affinity.translate(
+            affinity.rotate(part.geometry, th, origin=(0.0, 0.0), use_radians=True), x, y)
+        for got in (geom, part.world_geometry(pose)):
+            assert shapely.get_type_id(got) == shapely.get_type_id(ref)
+            np.testing.assert_array_equal(shapely.get_coordinates(got),
+                                          shapely.get_coordinates(ref))
+            assert shapely.get_num_interior_rings(got) == shapely.get_num_interior_rings(ref)
     assert part.world_geometries(np.empty((0, 3))).shape == (0,)
 
 

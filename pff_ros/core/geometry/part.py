@@ -263,14 +263,12 @@ class Part:
 
     def world_geometry(self, pose):
         """The part as a shapely geometry placed at ``pose = (x, y, theta)``."""
-        x, y, th = (float(v) for v in pose)
-        g = affinity.rotate(self.geometry, th, origin=(0.0, 0.0), use_radians=True)
-        return affinity.translate(g, x, y)
+        return self.world_geometries(np.reshape(np.asarray(pose, dtype=float), (1, 3)))[0]
 
     def world_geometries(self, poses):
         """The part placed at every pose ``(P, 3)``: an object array of ``P`` shapely
-        geometries, each bitwise :meth:`world_geometry` of its pose (the same rotation
-        and translation, as shapely's ``affinity`` rounds them), in one
+        geometries, each bitwise what ``shapely.affinity.rotate`` about the origin and
+        ``translate`` give (the same cosines, sines and rounding), in one
         ``shapely.transform`` call instead of two per pose."""
         poses = np.atleast_2d(np.asarray(poses, dtype=float))
         n = len(poses)
