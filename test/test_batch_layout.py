@@ -4,7 +4,6 @@ capacity search that decides it - screened on the first drops, its drops split o
 workers - giving the answer of the plain search."""
 
 import json
-import os
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
@@ -223,26 +222,19 @@ def test_pff_batch_packs_chips_when_the_row_packing_holds_more(packing, monkeypa
 
 @pytest.mark.slow
 @pytest.mark.ros
-def test_the_planner_node_packs_chips_over_dds(packing):
+def test_the_planner_node_packs_chips_over_dds(packing, monkeypatch, tmp_path):
     """Over ROS: the planner node's batch family chooses the row packing from the cache,
     the compiler streams its two steps, the array simulates 12 chips with contacts, and
-    each ends at a slot of its own.  The planner's plan worker shares this run's cache
-    folder, so the entry is put there and taken out again."""
+    each ends at a slot of its own.  The cache is a folder of this test's own, which the
+    planner's plan worker inherits (the run's shared cache is left alone: other workers'
+    tests read and write it meanwhile)."""
     from pff_ros.nodes.bringup import Bringup
 
-    path = os.path.join(os.environ["PFF_CACHE_DIR"], "capacity.json")
-    before = open(path).read() if os.path.exists(path) else None
-    try:
-        _cache(packing, packing.slots, 50)
-        with Bringup(part="chip_1x1mm", parts=12, seed=2, time_scale=20.0,
-                     family="batch") as b:
-            strategy, starts, final, trajectory = b.run_once()
-    finally:
-        if before is None:
-            os.remove(path)
-        else:
-            with open(path, "w") as fh:
-                fh.write(before)
+    _fresh_cache(monkeypatch, tmp_path, "dds")
+    _cache(packing, packing.slots, 50)
+    with Bringup(part="chip_1x1mm", parts=12, seed=2, time_scale=20.0,
+                 family="batch") as b:
+        strategy, starts, final, trajectory = b.run_once()
     assert strategy.family == "row_packing"
     assert strategy.metadata["notes"][0].startswith("layout: row packing: capacity 50")
     assert strategy.predicted.within(CHIP, final).all()

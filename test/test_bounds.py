@@ -203,6 +203,38 @@ def test_a_forged_capacity_is_not_believed(die_batch, tmp_path, monkeypatch):
     assert singulation_capacity(die_batch, cached_only=True) is None
 
 
+WRITER = """
+import sys
+from pff_ros.core.planning.batch import _capacity_record, _write_cache
+who = sys.argv[1]
+for i in range(40):
+    key = f"{who}-{i}"
+    _write_cache(key, _capacity_record(key, i % 7, 7))
+"""
+
+
+def test_processes_writing_the_capacity_cache_at_once_lose_no_entry(tmp_path, monkeypatch):
+    """Three processes add 40 entries each while this one keeps reading: every entry is
+    there at the end (no write undid another's), and no read ever saw the cache without
+    the entry that was there first (a half-written file reads as an empty cache)."""
+    from pff_ros.core.planning.batch import _read_cache, _write_cache
+
+    monkeypatch.setenv("PFF_CACHE_DIR", str(tmp_path))
+    _write_cache("first", _capacity_record("first", 3, 7))
+    writers = [subprocess.Popen([sys.executable, "-c", WRITER, f"w{k}"]) for k in range(3)]
+    reads, missing = 0, 0
+    while any(w.poll() is None for w in writers):
+        reads += 1
+        missing += "first" not in _read_cache()
+    assert [w.wait() for w in writers] == [0, 0, 0]
+    cache = _read_cache()
+    assert sorted(cache) == sorted(["first"] + [f"w{k}-{i}" for k in range(3) for i in range(40)])
+    for key, rec in cache.items():
+        assert _cached_capacity(cache, key, 7) == rec["capacity"]
+    assert reads > 0 and missing == 0, f"{missing} of {reads} reads saw no cache"
+    assert not [p.name for p in tmp_path.iterdir() if p.suffix == ".tmp"]  # none left over
+
+
 @pytest.mark.slow
 def test_the_capacity_key_follows_the_content_it_depends_on(die_batch):
     key = _capacity_key(die_batch, 20)

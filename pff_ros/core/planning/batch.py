@@ -579,14 +579,31 @@ def _read_cache():
 
 
 def _write_cache(key, record):
-    """One entry into the capacity cache (read again first: another process may have
-    added its own meanwhile)."""
-    cache = _read_cache()
-    cache[key] = record
+    """One entry into the capacity cache, safe beside other processes doing the same.
+
+    The read, update and write happen under an exclusive lock on a file beside the
+    cache (another process may have added its own entry meanwhile: it is kept), and the
+    new content replaces the cache in one rename, so a reader never sees a half-written
+    file (which it would take for an empty cache)."""
+    import fcntl
+    import os
+    import tempfile
+
     path = _capacity_cache()
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps(cache))
+        with open(path.with_name(path.name + ".lock"), "a") as lock:
+            fcntl.flock(lock, fcntl.LOCK_EX)
+            cache = _read_cache()
+            cache[key] = record
+            fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
+            try:
+                with os.fdopen(fd, "w") as fh:
+                    json.dump(cache, fh)
+                os.replace(tmp, path)
+            except BaseException:
+                os.unlink(tmp)
+                raise
     except OSError:
         pass  # a read-only home: measured again next time
 
