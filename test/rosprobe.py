@@ -60,6 +60,7 @@ class NodeProcess:
             preexec_fn=interruptible,
         )
         self._err = []
+        self.stop_note = "not stopped"
         self._reader = threading.Thread(target=self._read, daemon=True)
         self._reader.start()
         _RUNNING.append(self)
@@ -83,14 +84,21 @@ class NodeProcess:
         return self.proc.poll() is None
 
     def stop(self, sig=signal.SIGINT, timeout=20.0):
-        """Send ``sig`` and return the exit code (killed after ``timeout`` s)."""
+        """Send ``sig`` and return the exit code (killed after ``timeout`` s: then
+        ``stop_note`` says so, for the test's message)."""
         if self.alive():
             self.proc.send_signal(sig)
+            t0 = time.monotonic()
             try:
                 self.proc.wait(timeout)
+                waited = time.monotonic() - t0
+                self.stop_note = f"exited {self.proc.returncode} after {waited:.1f} s"
             except subprocess.TimeoutExpired:
                 self.proc.kill()
                 self.proc.wait()
+                self.stop_note = f"still running {timeout:g} s after {sig!r}: killed"
+        else:
+            self.stop_note = f"had already exited with {self.proc.returncode}"
         self._reader.join(timeout=5.0)
         if self in _RUNNING:
             _RUNNING.remove(self)

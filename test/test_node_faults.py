@@ -583,8 +583,9 @@ def test_barrage_of_malformed_input_kills_no_node_and_leaks_no_memory(rig, capsy
             assert after[name] < 1.10 * before[name], (name, before[name], after[name])
     finally:
         codes = {name: n.stop(signal.SIGINT) for name, n in nodes.items()}
-    assert all(rc == 0 for rc in codes.values()), {
-        name: (rc, nodes[name].stderr[-3000:]) for name, rc in codes.items()}
+    assert all(rc == 0 for rc in codes.values()), {  # the failing ones first, in short
+        name: (rc, nodes[name].stop_note, nodes[name].stderr[-1500:])
+        for name, rc in sorted(codes.items(), key=lambda kv: kv[1] == 0)}
 
 
 def test_the_fastest_documented_time_scale_still_ends_at_the_prediction():
