@@ -8,6 +8,7 @@ from pathlib import Path
 
 from ..argtypes import SEED, TRIALS
 from ..core.devices import DEFAULT_DEVICE
+from ..core.planning.registry import FAMILIES
 from .common import add_cluster_options
 
 
@@ -23,7 +24,7 @@ def add_parser(sub):
     s.add_argument("parts")
     s.add_argument("--device", default=DEFAULT_DEVICE, help="device profile")
     s.add_argument("--family", default="auto",
-                   choices=["auto", "squeeze", "radial", "elliptic", "ufo", "grammar"])
+                   choices=["auto", *(f for f in FAMILIES if f != "batch")])  # one part each
     s.add_argument("--trials", type=TRIALS, default=200, help="verification starts per part")
     s.add_argument("--seed", type=SEED, default=0)
     s.add_argument("--output", default="pff_catalogue", help="output folder")

@@ -8,6 +8,7 @@ import math
 from ..argtypes import CLEARANCE, SEED, TRIALS
 from ..core.devices import DEFAULT_DEVICE
 from ..core.geometry.library import default_part_name, load_part
+from ..core.planning.registry import FAMILIES
 from ..progress import Progress
 
 
@@ -20,7 +21,7 @@ def add_parser(sub):
     s.add_argument(
         "--family",
         default="auto",
-        choices=["auto", "squeeze", "radial", "elliptic", "ufo", "grammar", "batch"],
+        choices=["auto", *FAMILIES],  # every family the planner knows (its registry)
     )
     s.add_argument("--device", default=DEFAULT_DEVICE,
                    help="device profile (see msg_docs/devices.md); the same default as pff demo")

@@ -267,7 +267,7 @@ def plan(
     part : Part
     device : str or DeviceProfile
         The strategy is planned, sized and verified on what this device realises.
-    family : {"auto", "squeeze", "radial", "elliptic", "ufo", "grammar"}
+    family : {"auto"} or one of ``FAMILIES``
         "auto" tries every family the device can realise and returns the shortest
         verified strategy (the grammar is the fall-back on limited devices).
     workspace : Workspace, optional
