@@ -302,3 +302,20 @@ def test_the_demo_refuses_a_part_in_millimetres_in_one_line(tmp_path):
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2 and "Traceback" not in proc.stderr
     assert proc.stderr.strip().splitlines()[-1].startswith("pff_bringup: error: part mm is 4.47 m")
+
+
+def test_every_family_the_planner_knows_is_a_family_pff_plan_takes():
+    """``pff plan --family`` takes what the planner node's ``family`` parameter takes (the
+    registry), so ``push``, documented in msg_docs/cli.md, is not refused by argparse;
+    ``pff catalogue`` plans one part per entry, so all but ``batch``."""
+    from pff_ros.cli import build_parser
+    from pff_ros.core.planning.registry import FAMILIES
+
+    parser = build_parser()
+    for name in ("auto", *FAMILIES):
+        assert parser.parse_args(["plan", "l_shape", "--family", name]).family == name
+    for name in ("auto", *(f for f in FAMILIES if f != "batch")):
+        assert parser.parse_args(["catalogue", "parts.yaml", "--family", name]).family == name
+    assert {"push", "unbalanced"} <= set(FAMILIES)
+    with pytest.raises(SystemExit):
+        parser.parse_args(["catalogue", "parts.yaml", "--family", "batch"])

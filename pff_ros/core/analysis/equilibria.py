@@ -39,9 +39,10 @@ def bisector_offsets(part: Part, psi, guess=None, rtol=1e-13, max_iter=80):
     return offset, chord
 
 
-def _bisect(part, psi, guess, rtol, max_iter):
+def _bisect(part, psi, guess, rtol, max_iter, fraction=0.5):
     """Bisector offsets and chords, and ``qu`` at the bisector, computed in blocks of
-    poses that keep the heights of every edge in cache."""
+    poses that keep the heights of every edge in cache (``fraction``: the share of the
+    area left of the line, one half for a bisector)."""
     psi = np.atleast_1d(np.asarray(psi, dtype=float))
     guess = None if guess is None else np.broadcast_to(np.asarray(guess, dtype=float), psi.shape)
     clip = part.line_clip
@@ -51,12 +52,12 @@ def _bisect(part, psi, guess, rtol, max_iter):
     for blk in integrals.pose_blocks(len(psi), len(clip.ax)):
         s[blk], chord[blk], q[blk] = _newton_bisector(
             part, clip, clip.heights(-psi[blk]), None if guess is None else guess[blk],
-            rtol, max_iter,
+            rtol, max_iter, fraction,
         )
     return s, chord, q
 
 
-def _newton_bisector(part, clip, lines, guess, rtol, max_iter):
+def _newton_bisector(part, clip, lines, guess, rtol, max_iter, fraction=0.5):
     """Safeguarded Newton on the piecewise quadratic area.  A step that meets no vertex
     (the count of vertices above the line is unchanged) lands on the bisector exactly, and
     the chord and ``qu`` there follow from the crossed edges without another clip."""
@@ -75,7 +76,7 @@ def _newton_bisector(part, clip, lines, guess, rtol, max_iter):
         ap, length, bend, qu, cross = clip.moments(
             lines, s[active], rows=None if everyone else active, qu=True, detail=True
         )
-        g = ap - 0.5 * area
+        g = ap - fraction * area
         chord[active], q[active] = length, qu
         done = np.abs(g) <= rtol * area
         pos = g > 0
@@ -431,6 +432,67 @@ def squeeze_analysis(part: Part, magnitude=1.0, samples=None) -> SqueezeAnalysis
     eqs.sort(key=lambda e: e.psi)
     func = SqueezeFunction.from_roots(roots.x, roots.slope, math.pi)
     return SqueezeAnalysis(part, eqs, func, False, magnitude)
+
+
+def unbalanced_offsets(part: Part, psi, imbalance, guess=None):
+    """Translation equilibria in an unbalanced squeeze of ``imbalance`` ``c``
+    (:func:`~pff_ros.core.fields.fields.unbalanced_squeeze`): the centroid offsets (m,
+    positive left of the line) at which the line leaves ``(1 - c) / 2`` of the area on
+    its left, the stronger side's when ``c > 0``.  ``(offset, qu)`` per orientation."""
+    offset, _, qu = _bisect(part, psi, guess, 1e-13, 80, 0.5 * (1.0 - float(imbalance)))
+    return offset, qu
+
+
+def unbalanced_squeeze_function(part: Part, imbalance, samples=None):
+    """The squeeze function of ``part`` in an unbalanced squeeze: a monotone step map of
+    period 2 pi, or None when the moment vanishes at every orientation.
+
+    One side of the line pushes ``(1 + c) / (1 - c)`` times as hard as the other
+    (``imbalance`` ``c`` in (-1, 1), 0 a squeeze), so the part comes to rest with the
+    line cutting ``(1 - c) / 2`` of its area off on the stronger side.  Turned by a half
+    turn the part puts its other side there: unlike a squeeze's (period pi), the map
+    tells orientations a half turn apart for a part without 2-fold symmetry, as a push
+    against a wall does (the limit ``c -> 1``), with no wall and no friction.  The
+    field adds a constant force to a squeeze, which exerts no moment about the centroid:
+    the moment is the squeeze's, ``-2 m qu``, at the offset where the forces balance.
+
+    Parameters
+    ----------
+    part : Part
+    imbalance : float
+        ``c``, in (-1, 1).
+    samples : int, optional
+        Orientations sampled over the period (default ``max(1440, 4 n)``), subdivided
+        where the line crosses a vertex or where a pair of roots could hide.
+
+    Returns
+    -------
+    SqueezeFunction or None
+        Relative orientations ``psi = theta - alpha`` (rad) for a line at ``alpha``.
+
+    Examples
+    --------
+    >>> from pff_ros.core import load_part
+    >>> f = unbalanced_squeeze_function(load_part("triangle"), 0.5)
+    >>> round(f.period, 6), f.n > 0
+    (6.283185, True)
+    """
+    c = float(imbalance)
+    if not -1.0 < c < 1.0:
+        raise ValueError(f"unbalanced squeeze: the imbalance must lie in (-1, 1), got {c!r}")
+
+    def fn(psi):
+        return -2.0 * unbalanced_offsets(part, psi, c)[1]
+
+    def offsets_of(xw):
+        return unbalanced_offsets(part, xw, c)[0]
+
+    roots = periodic_roots(fn, TWO_PI, samples or max(1440, 4 * part.n_vertices),
+                           breaks=_vertex_break_detector(part, offsets_of),
+                           scale=part.mass.area * part.mass.radius)
+    if roots.neutral:
+        return None
+    return SqueezeFunction.from_roots(roots.x, roots.slope, TWO_PI)
 
 
 def symmetry_period(part: Part, field_period=math.pi, tol=1e-3):

@@ -145,5 +145,16 @@ def ripple(cycle: DutyCycle, part: Part, poses, dynamics: Dynamics = Dynamics())
     return worst_p, worst_a
 
 
+def orbit_stray(cycle: DutyCycle, part: Part, poses, periods, dynamics: Dynamics = Dynamics()):
+    """How far (rad) parts turn away from ``poses`` (the averaged field's equilibria) over
+    ``periods`` periods of the frames: the orbit the frames settle into about each, and
+    the way there, included (:func:`ripple` looks at one period only)."""
+    poses = np.asarray(poses, dtype=float)
+    run = run_frames(cycle, part, poses, periods * cycle.period_s, dynamics, record=True)
+    angles = np.stack(run.trajectories)[:, :, 3]  # (poses, frame boundaries)
+    turn = np.mod(angles - poses[:, 2:3] + math.pi, 2.0 * math.pi) - math.pi
+    return float(np.abs(turn).max())
+
+
 def is_duty_cycle(field: Field | DutyCycle | None):
     return isinstance(field, DutyCycle)

@@ -878,6 +878,41 @@ def morph(start: Field, end: Field) -> Morph:
     return Morph(start, end)
 
 
+def unbalanced_squeeze(angle, through=(0.0, 0.0), magnitude=1.0, imbalance=0.5) -> Sum:
+    """A squeeze whose two sides push unequally: ``(1 + c) m'`` on the left of the line
+    (the side its left normal ``n`` points to), ``(1 - c) m'`` on the right, both towards
+    the line, with ``m' = magnitude / (1 + |c|)`` so the stronger side pushes with
+    ``magnitude``.  It is the squeeze of ``m'`` plus the constant force ``-c m' n``
+    (Böhringer's unbalanced squeeze): a binary array plays the weaker side as a duty
+    cycle of ``(1 - |c|) / (1 + |c|)``.  Its squeeze function has period 2 pi
+    (:func:`~pff_ros.core.analysis.equilibria.unbalanced_squeeze_function`).
+
+    Parameters
+    ----------
+    angle : float
+        Direction of the line (rad).
+    through : array_like (2,)
+        A point of the line (m).
+    magnitude : float
+        Force per area of the stronger side (N/m^2).
+    imbalance : float
+        ``c`` in (-1, 1), nonzero: positive when the left side is the stronger.
+
+    Returns
+    -------
+    Sum
+        ``Squeeze(angle, through, m') + Constant(-c m' n)``, ``n`` the line's left normal.
+    """
+    c = float(imbalance)
+    if not (-1.0 < c < 1.0) or c == 0.0:
+        raise ValueError(f"unbalanced squeeze: the imbalance must lie in (-1, 1) and not be 0 "
+                         f"(a squeeze), got {imbalance!r}")
+    m = float(magnitude) / (1.0 + abs(c))
+    # the left normal, exactly axial for lines along the axes (where arrays command it)
+    n = [0.0 if abs(v) < 1e-15 else v for v in (-math.sin(angle), math.cos(angle))]
+    return Sum([Squeeze(angle, through, m), Constant((-c * m * n[0] + 0.0, -c * m * n[1] + 0.0))])
+
+
 def field_label(field):
     """A short human label of a field (squeeze angles in degrees)."""
     j = field.to_json()

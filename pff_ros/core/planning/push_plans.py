@@ -123,10 +123,21 @@ class Operator:
     kind: str  # "push", "squeeze" or "corner"
     angle: float
     push: PushFunction
-    squeeze: object = None  # SqueezeFunction (period pi, relative to the line)
+    squeeze: object = None  # SqueezeFunction (period pi, 2 pi unbalanced; relative to the line)
     #: a corner push: the direction (rad) of the second wall, at right angles to
     #: ``angle``, the wall the part lies on and slides along
     toward: float = None
+    #: an unbalanced squeeze's imbalance (:func:`~pff_ros.core.fields.fields.unbalanced_squeeze`;
+    #: its ``squeeze`` function then has period 2 pi); 0: a squeeze
+    imbalance: float = 0.0
+    #: how far (rad) the part's orientation strays from where the step's averaged field
+    #: leaves it, when a binary array plays the step as a duty cycle: the next step's
+    #: clearance is counted less this
+    ripple: float = 0.0
+    #: how far (rad) from the step's basin boundaries a part that comes from either side
+    #: of the line may still end elsewhere (a squeeze's transient): its clearance is
+    #: counted less this
+    band: float = 0.0
 
     def apply(self, thetas):
         """Orientations (rad) after this step from orientations ``thetas``, and each one's
@@ -149,13 +160,15 @@ class Operator:
         """The field of this step: a constant field of ``magnitude`` into the wall (a
         corner push: full force towards both walls, as binary actuators give it), or a
         squeeze onto the line through ``centre``."""
-        from ..fields.fields import Squeeze
+        from ..fields.fields import Squeeze, unbalanced_squeeze
 
         if self.kind == "push":
             return push_field(self.angle, magnitude)
         if self.kind == "corner":
             a, b = push_field(self.angle, magnitude), push_field(self.toward, magnitude)
             return Constant(tuple(np.add(a.force, b.force)))
+        if self.imbalance:
+            return unbalanced_squeeze(self.angle, tuple(centre), magnitude, self.imbalance)
         return Squeeze(self.angle, tuple(centre), magnitude)
 
     def label(self):
@@ -168,6 +181,11 @@ class Operator:
             return "push " + name(self.angle)
         if self.kind == "corner":
             return f"push {name(self.angle)} {name(self.toward)} into the corner"
+        if self.imbalance:
+            ratio = (1.0 + abs(self.imbalance)) / (1.0 - abs(self.imbalance))
+            side = "left" if self.imbalance > 0 else "right"
+            return (f"unbalanced squeeze {math.degrees(self.angle):g} deg ({side} side "
+                    f"{ratio:.3g}x)")
         return f"squeeze {math.degrees(self.angle):g} deg"
 
 
@@ -235,7 +253,48 @@ def may_follow(prev: Operator, op: Operator):
     return True
 
 
-def _into_corner(level, pushes, period):
+class _Images:
+    """The orientations a search meets, as indices, and each step's image and clearance
+    of every single one, worked out once (:func:`_step`): a set's image is the union of
+    its members' images, its clearance the least of theirs.  A set is a frozenset of
+    indices, equal exactly when the sets of orientations are."""
+
+    def __init__(self, ops, period):
+        self.ops, self.period = ops, period
+        self.number = {op_id: k for k, op_id in enumerate(map(id, ops))}
+        self.values, self.index, self.table = [], {}, {}
+
+    def _number(self, value):
+        i = self.index.get(value)
+        if i is None:
+            i = self.index[value] = len(self.values)
+            self.values.append(value)
+        return i
+
+    def of(self, orientations):
+        """The set of canonical ``orientations`` (as :func:`_canon` gives them)."""
+        return frozenset(self._number(v) for v in orientations)
+
+    def step(self, op, state):
+        """``op`` applied to ``state``: the new set and the step's clearance."""
+        k = self.number[id(op)]
+        image, edge = set(), math.inf
+        for i in state:
+            hit = self.table.get((k, i))
+            if hit is None:
+                out, e = _step(op, (self.values[i],), self.period)
+                hit = self.table[(k, i)] = (self.of(out), e)
+            image |= hit[0]
+            edge = min(edge, hit[1])
+        return frozenset(image), edge - op.band
+
+    def plan(self, path, states, clears):
+        """A :class:`PushPlan` with its sets as sorted orientations."""
+        sets = tuple(tuple(sorted(self.values[i] for i in st)) for st in states)
+        return PushPlan(path, sets, clears, self.period)
+
+
+def _into_corner(level, pushes, images):
     """Every plan of ``level`` that leaves one orientation after a push, finished by a
     push at right angles into the corner: ``[(steps, clearance, plan), ...]``."""
     out = []
@@ -246,25 +305,30 @@ def _into_corner(level, pushes, period):
         for b in pushes:
             if not _right_angle(b.angle, last.angle):
                 continue
-            new, c = _step(b, state, period)
-            plan_ = PushPlan(path + (b,), states + (new,), clears + (c,), period)
+            new, c = images.step(b, state)
+            c -= last.ripple
+            plan_ = images.plan(path + (b,), states + (new,), clears + (c,))
             out.append((len(plan_.steps), plan_.clearance, plan_))
     return out
 
 
-def _next_level(level, ops, period):
+def _next_level(level, ops, images):
     """One breadth-first step: every sequence of ``level`` followed by every step that may
-    follow its last; per (set, last step) the sequence of largest clearance."""
+    follow its last and changes its set (a squeeze that moves nothing leaves the same set
+    and no new wall); per (set, last step) the sequence of largest clearance."""
     nxt = {}
     for (state, _), (path, states, clears) in level.items():
         for op in ops:
             if op is path[-1] or not may_follow(path[-1], op):
                 continue
-            new, c = _step(op, state, period)
-            cand = (path + (op,), states + (new,), clears + (c,))
+            new, c = images.step(op, state)
+            c -= path[-1].ripple  # the last step left the part within its ripple
+            if new == state and op.kind != "push":
+                continue  # a squeeze that moves nothing: the same set, no new wall
             key = (new, id(op))
-            if key not in nxt or min(nxt[key][2]) < min(cand[2]):
-                nxt[key] = cand
+            old = nxt.get(key)
+            if old is None or min(old[2]) < min(min(clears), c):
+                nxt[key] = (path + (op,), states + (new,), clears + (c,))
     return nxt
 
 
@@ -278,23 +342,26 @@ def search_pushes(ops, period, min_clearance=0.0, max_steps=MAX_PUSHES, floor=0.
 
     Breadth-first over the sets of orientations (each step maps a set to a set); at each
     length a set (with the step that reached it) is kept with the largest clearance of
-    the sequences reaching it."""
+    the sequences reaching it.  Every orientation's image under
+    every step is worked out once (:class:`_Images`)."""
     ops = list(ops)
     pushes = [o for o in ops if o.kind == "push"]
-    # keyed by the set and the last step (what may follow depends on it)
+    images = _Images(ops, period)
     level = {}
     for op in ops:
-        state = _first(op, period)
+        state = images.of(_first(op, period))
         level[(state, id(op))] = ((op,), (state,), (math.pi,))
     found = []  # (length, clearance, plan)
     shortest = None
     for length in range(1, max_steps):
-        found.extend(f for f in _into_corner(level, pushes, period) if f[1] >= floor)
+        found.extend(f for f in _into_corner(level, pushes, images) if f[1] >= floor)
         if found and shortest is None:
             shortest = min(f[0] for f in found)
         if shortest is not None and length + 1 >= shortest + 2:
             break
-        level = _next_level(level, ops, period)
+        if any(f[1] >= min_clearance - 1e-12 for f in found):
+            break  # longer plans cannot beat one this short that keeps the clearance
+        level = _next_level(level, ops, images)
     if not found:
         return None, False
     good = [f for f in found if f[1] >= min_clearance - 1e-12]

@@ -153,6 +153,12 @@ def _push(part, ctx, opts, progress=None):
     return push_family(part, ctx, opts)
 
 
+def _unbalanced(part, ctx, opts, progress=None):
+    from .unbalanced import unbalanced_family
+
+    return unbalanced_family(part, ctx, opts)
+
+
 def _grammar(part, ctx, opts, progress=None):
     from .families import grammar_family
 
@@ -190,6 +196,10 @@ REGISTRY = {
         Family("elliptic", _elliptic, half_turn_symmetric=True, duty_cycled=True),
         Family("ufo", _ufo, duty_cycled=True),
         Family("push", _push, refusal=_walls, screened=False, pushes=True),
+        # asked for by name only: its squeeze functions model a part that turns at the
+        # line, and one that crosses the line turns on the way (transient_band), so its
+        # plans leave one pose less often than its search expects (msg_docs/nodes.md)
+        Family("unbalanced", _unbalanced, auto="never", duty_cycled=True),
         Family("grammar", _grammar, auto="fallback"),
         Family("batch", _batch, refusal=_trap_array, verify=_one_drop, auto="never"),
         Family("partial", _partial, refusal=_partial_pose, auto="never", selectable=False),

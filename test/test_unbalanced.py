@@ -1,0 +1,115 @@
+"""Unbalanced squeezes (issue 24): a squeeze whose two sides push unequally, its squeeze
+function of period 2 pi, and the ``unbalanced`` family that plans with it - checked
+against shapely's areas, free-part simulation of the field itself and the paper's
+squeeze function."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+import shapely
+from runpff import pff
+
+from pff_ros.core import unbalanced_squeeze, unbalanced_squeeze_function
+from pff_ros.core.analysis.equilibria import squeeze_analysis, unbalanced_offsets
+from pff_ros.core.fields.field_json import field_from_json
+from pff_ros.core.geometry.library import load_part
+from pff_ros.core.physics.dynamics import simulate
+
+
+@pytest.mark.parametrize("c", [0.5, -0.25])
+def test_one_side_pushes_harder_by_the_stated_ratio_and_the_stronger_with_the_magnitude(c):
+    angle = math.radians(30.0)
+    f = unbalanced_squeeze(angle, (1e-3, -2e-3), 4.0, c)
+    n = np.array([-math.sin(angle), math.cos(angle)])
+    left, right = np.array([1e-3, -2e-3]) + 5e-4 * n, np.array([1e-3, -2e-3]) - 5e-4 * n
+    fl, fr = f(np.array([left, right]))
+    assert np.allclose(fl / np.linalg.norm(fl), -n) and np.allclose(fr / np.linalg.norm(fr), n)
+    strong, weak = (fl, fr) if c > 0 else (fr, fl)
+    assert np.linalg.norm(strong) == pytest.approx(4.0)
+    ratio = np.linalg.norm(strong) / np.linalg.norm(weak)
+    assert ratio == pytest.approx((1 + abs(c)) / (1 - abs(c)))
+    again = field_from_json(json.loads(json.dumps(f.to_json())))  # a sum: no new JSON type
+    pts = np.random.default_rng(1).uniform(-5e-3, 5e-3, (50, 2))
+    assert np.array_equal(again(pts), f(pts))
+
+
+@pytest.mark.parametrize("bad", [0.0, 1.0, -1.0, 1.5, float("nan")])
+def test_an_imbalance_outside_the_open_interval_is_refused_by_name(bad):
+    with pytest.raises(ValueError, match="imbalance"):
+        unbalanced_squeeze(0.0, (0.0, 0.0), 1.0, bad)
+    if bad != 0.0:  # 0 is the squeeze's own function
+        with pytest.raises(ValueError, match="imbalance"):
+            unbalanced_squeeze_function(load_part("l_shape"), bad)
+
+
+def test_the_line_leaves_the_stated_share_of_the_area_on_its_left():
+    part = load_part("l_shape")
+    rng = np.random.default_rng(3)
+    psi = rng.uniform(0, 2 * math.pi, 12)
+    for c in (0.6, -0.3):
+        offset, _ = unbalanced_offsets(part, psi, c)
+        for p, s in zip(psi, offset):
+            # the part at relative orientation p, its centroid s to the left of the x axis
+            pose = part.pose_from_centroid(np.array([[0.0, s]]), np.array([p]))[0]
+            placed = part.world_geometry(pose)
+            left = placed.intersection(shapely.box(-1, 0, 1, 1)).area
+            assert left / placed.area == pytest.approx((1 - c) / 2, abs=1e-9)
+
+
+@pytest.mark.parametrize("name,c", [("l_shape", 0.3), ("l_shape", -0.6), ("triangle", 0.5),
+                                    ("trapezoid", 0.2)])
+def test_parts_resting_on_the_line_turn_as_the_function_says(name, c):
+    """Free-part simulation of the field's lifted force and moment (not the root finder),
+    from the translation equilibrium at every degree: each start at least 1 deg from a
+    basin boundary ends at the stable orientation of its basin."""
+    part = load_part(name)
+    f = unbalanced_squeeze_function(part, c)
+    assert f.period == pytest.approx(2 * math.pi)
+    th = np.radians(np.arange(360.0))
+    th = th[f.unstable_gap(th) > math.radians(1.0)]
+    offset, _ = unbalanced_offsets(part, th, c)
+    starts = part.pose_from_centroid(np.column_stack([np.zeros_like(th), offset]), th)
+    run = simulate(unbalanced_squeeze(0.0, (0.0, 0.0), 1.0, c), part, starts)
+    gap = np.abs(np.mod(run.final[:, 2] - f(th) + math.pi, 2 * math.pi) - math.pi)
+    assert gap.max() < math.radians(0.05), math.degrees(gap.max())
+
+
+def test_with_no_imbalance_it_is_the_squeeze_function_and_with_one_it_tells_the_half_turn():
+    part = load_part("l_shape")
+    plain = squeeze_analysis(part).function
+    f0 = unbalanced_squeeze_function(part, 0.0)
+    both = np.sort(np.mod(np.concatenate([plain.stable, plain.stable + math.pi]), 2 * math.pi))
+    assert np.allclose(np.sort(f0.stable), both, atol=1e-8)
+
+    def half_turn_invariant(f):
+        s = np.asarray(f.stable)
+        d = np.abs(np.mod(s[:, None] + math.pi - s[None, :] + math.pi, 2 * math.pi) - math.pi)
+        return bool(d.min(axis=1).max() < math.radians(0.5))
+
+    assert half_turn_invariant(f0)
+    assert not half_turn_invariant(unbalanced_squeeze_function(part, 0.5))  # no 2-fold symmetry
+    assert half_turn_invariant(unbalanced_squeeze_function(load_part("rect_3x1"), 0.5))
+
+
+@pytest.mark.slow
+def test_pff_plan_unbalanced_brings_the_washer_to_one_pose_on_the_ideal_device():
+    """As a user asks for it: one predicted pose for a part without 2-fold symmetry, with
+    no wall, verified from 200 random starts; the steps are sums of a squeeze and a
+    constant force, the last two on perpendicular lines."""
+    proc = pff("plan", "washer", "--device", "ideal", "--family", "unbalanced", "--json")
+    assert proc.returncode == 0, proc.stderr
+    s = json.loads(proc.stdout)
+    assert s["family"] == "unbalanced" and len(s["predicted"]["poses"]) == 1
+    ver = s["metadata"]["verification"]
+    assert ver["trials"] >= 200 and ver["success_rate"] == 1.0
+    lines = []
+    for step in s["steps"]:
+        fld = step["field"]
+        terms = fld["terms"] if fld["type"] == "sum" else [fld]
+        assert {t["type"] for t in terms} <= {"squeeze", "constant"}
+        lines.append(next(t["angle"] for t in terms if t["type"] == "squeeze"))
+    assert any(st["field"]["type"] == "sum" for st in s["steps"])
+    assert abs(abs(math.remainder(lines[-1] - lines[-2], math.pi)) - math.pi / 2) < 1e-9
+    assert any("transient band" in n for n in s["metadata"]["notes"])
