@@ -13,6 +13,7 @@ from runpff import pff
 
 from pff_ros.core import unbalanced_squeeze, unbalanced_squeeze_function
 from pff_ros.core.analysis.equilibria import squeeze_analysis, unbalanced_offsets
+from pff_ros.core.devices import load_device
 from pff_ros.core.fields.field_json import field_from_json
 from pff_ros.core.geometry.library import load_part
 from pff_ros.core.physics.dynamics import simulate
@@ -113,3 +114,41 @@ def test_pff_plan_unbalanced_brings_the_washer_to_one_pose_on_the_ideal_device()
     assert any(st["field"]["type"] == "sum" for st in s["steps"])
     assert abs(abs(math.remainder(lines[-1] - lines[-2], math.pi)) - math.pi / 2) < 1e-9
     assert any("transient band" in n for n in s["metadata"]["notes"])
+
+
+def test_auto_plans_unbalanced_squeezes_last_and_only_for_parts_without_2_fold_symmetry():
+    from pff_ros.core.planning.plan_context import DeviceContext
+    from pff_ros.core.planning.planner import _family_phases
+    from pff_ros.core.planning.registry import AUTO_FAMILIES, AUTO_LAST
+
+    ctx = DeviceContext(load_device("m_chip_pixel"))
+    names = list(AUTO_FAMILIES + AUTO_LAST)
+    assert AUTO_LAST == ("unbalanced",)
+    odd = _family_phases(load_part("trapezoid"), ctx, names, True)
+    assert odd[-1] == ["unbalanced"] and all("unbalanced" not in p for p in odd[:-1])
+    even = _family_phases(load_part("rect_3x1"), ctx, names, True)
+    assert all("unbalanced" not in p for p in even)
+    assert _family_phases(load_part("rect_3x1"), ctx, ["unbalanced"], False) == [["unbalanced"]]
+
+
+def test_a_part_with_2_fold_symmetry_is_sent_to_the_squeeze_family():
+    from pff_ros.core.planning.plan_context import PlanningError
+    from pff_ros.core.planning.planner import plan
+
+    with pytest.raises(PlanningError, match="2-fold symmetry.*squeeze family"):
+        plan(load_part("rect_3x1"), device="ideal", family="unbalanced")
+
+
+@pytest.mark.slow
+def test_the_trapezoid_reaches_one_pose_on_the_pixel_m_chip_by_duty_cycles():
+    """Issue 24's m_chip_pixel without rails: the squeeze family leaves the trapezoid in
+    two poses a half turn apart; unbalanced squeezes, the weaker side a duty cycle, leave
+    one, verified frame by frame from 200 random starts."""
+    from pff_ros.core.planning.planner import plan
+
+    r = plan(load_part("trapezoid"), device="m_chip_pixel", family="unbalanced")
+    s = r.strategy
+    assert s.family == "unbalanced" and len(s.predicted.poses) == 1
+    assert r.verification.trials >= 200 and r.verification.success_rate == 1.0
+    assert any("cycle m_chip_pixel's binary actuators" in n for n in s.metadata["notes"])
+    assert s.total_duration <= 60.0

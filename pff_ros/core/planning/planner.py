@@ -15,7 +15,7 @@ from ..run.strategy import Strategy
 from ..run.verification import Verification, verify
 from . import registry
 from .plan_context import DeviceContext, PlanningError, PlanOptions, device_context
-from .registry import AUTO_FAMILIES, FAMILIES, REGISTRY
+from .registry import AUTO_FAMILIES, AUTO_LAST, FAMILIES, REGISTRY
 
 
 def _family_phases(part, ctx, families, auto):
@@ -28,16 +28,22 @@ def _family_phases(part, ctx, families, auto):
     last, as they cannot leave one pose.  Any other part: every family at once, except
     pushes (sized and verified with contacts, the costliest) and, on a device that plays
     magnitude as duty cycles, the radial, elliptic and UFO families (a binary grid's
-    ripple and rounding seldom beat the fields it commands exactly), which come after."""
+    ripple and rounding seldom beat the fields it commands exactly), which come after.
+    The families planned last (``auto="last"``, the unbalanced squeezes) come in a phase
+    of their own after all of these, and only for a part of odd symmetry order."""
     if not auto:
         return [list(families)]
+    last = [f for f in families if REGISTRY[f].auto == "last"]
+    families = [f for f in families if f not in last]
+    if part.symmetry_order() % 2 == 0:
+        last = []
     late = {f for f in families if REGISTRY[f].duty_cycled} if ctx.device.duty_cycle_frames \
         else set()
     if part.symmetry_order() % 2 == 1:
         breaking = [f for f in families if not REGISTRY[f].half_turn_symmetric]
         return [p for p in ([f for f in breaking if f not in late],
                             [f for f in breaking if f in late],
-                            [f for f in families if f not in breaking]) if p]
+                            [f for f in families if f not in breaking], last) if p]
     late.update(f for f in families if REGISTRY[f].pushes)
     return [p for p in ([f for f in families if f not in late],
                         [f for f in families if f in late]) if p]
@@ -337,7 +343,7 @@ class _Planning:
         self.cache = {}
         self.here = progress if executor is None else None  # callbacks do not cross processes
         self.is_auto = family == "auto"
-        self.families = list(AUTO_FAMILIES) if self.is_auto else [family]
+        self.families = list(AUTO_FAMILIES + AUTO_LAST) if self.is_auto else [family]
         self.results, self.reasons, self.done = [], [], 0
         # progress: the families are the first half (a step as each one is done), the
         # verification the second

@@ -92,10 +92,11 @@ class Family:
         ``refusal(ctx) -> str or None``: why the family does not apply to the device.
     verify : callable
         ``verify(strategy, ctx, opts, progress=None, stop_at_failure=False)``.
-    auto : {"first", "fallback", "never"}
+    auto : {"first", "last", "fallback", "never"}
         ``first``: ``auto`` plans it with the others (some of them late, see
-        ``half_turn_symmetric``, ``duty_cycled`` and ``pushes``); ``fallback``: only when
-        no other verifies; ``never``: only when asked for.
+        ``half_turn_symmetric``, ``duty_cycled`` and ``pushes``); ``last``: for a part
+        without 2-fold symmetry, after all of those, when none left one verified pose;
+        ``fallback``: only when no other verifies; ``never``: only when asked for.
     screened : bool
         ``auto`` sizes it on a small sample first, and on the full one only when it is
         verified or returned.
@@ -196,10 +197,10 @@ REGISTRY = {
         Family("elliptic", _elliptic, half_turn_symmetric=True, duty_cycled=True),
         Family("ufo", _ufo, duty_cycled=True),
         Family("push", _push, refusal=_walls, screened=False, pushes=True),
-        # asked for by name only: its squeeze functions model a part that turns at the
-        # line, and one that crosses the line turns on the way (transient_band), so its
-        # plans leave one pose less often than its search expects (msg_docs/nodes.md)
-        Family("unbalanced", _unbalanced, auto="never", duty_cycled=True),
+        # last: its search counts each step's transient band against its clearance, so
+        # it finds fewer plans than the others, and each costs more to find (the bands
+        # and ripples are simulated); it is planned where they leave more than one pose
+        Family("unbalanced", _unbalanced, auto="last", duty_cycled=True),
         Family("grammar", _grammar, auto="fallback"),
         Family("batch", _batch, refusal=_trap_array, verify=_one_drop, auto="never"),
         Family("partial", _partial, refusal=_partial_pose, auto="never", selectable=False),
@@ -210,6 +211,9 @@ REGISTRY = {
 FAMILIES = tuple(name for name, f in REGISTRY.items() if f.selectable)
 #: The families ``auto`` plans (the grammar is its fall-back).
 AUTO_FAMILIES = tuple(name for name, f in REGISTRY.items() if f.auto == "first")
+#: The families ``auto`` plans last, for a part without 2-fold symmetry, when the others
+#: leave more than one verified pose.
+AUTO_LAST = tuple(name for name, f in REGISTRY.items() if f.auto == "last")
 
 
 def family(name) -> Family:

@@ -234,8 +234,13 @@ def unbalanced_family(part: Part, ctx: DeviceContext, opts=PlanOptions()):
     """Squeezes and unbalanced squeezes until one orientation is left, the last two onto
     perpendicular lines: one pose for any part without 2-fold symmetry whose sides
     differ, on a device with magnitude control, with no wall."""
-    ops = family_operators(part, ctx)
     k = part.symmetry_order()
+    if k % 2 == 0:
+        raise PlanningError(
+            f"unbalanced: {part.name} has {k}-fold symmetry, so its half turn is itself and "
+            "an unbalanced squeeze tells nothing a squeeze does not: plan with the squeeze "
+            "family")
+    ops = family_operators(part, ctx)
     period = 2.0 * math.pi / k
     want = opts.min_clearance or 0.0
     plan_, reached = search_unbalanced(ops, period, want, floor=PUSH_CLEARANCE_FLOOR)
