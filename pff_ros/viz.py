@@ -48,7 +48,12 @@ def sample_grid(extent, n, centres=False):
 
 def draw_field(ax, field: Field, extent, n=21, s=None, centres=False, reach=0.83, **kw):
     """Quiver of ``field`` over ``extent = (xmin, ymin, xmax, ymax)`` (m).  The longest
-    arrow spans ``reach`` sample spacings (below 0.5, arrows of neighbours never meet)."""
+    arrow spans ``reach`` sample spacings (below 0.5, arrows of neighbours never meet).
+    A duty cycle (a binary array's frames played in turn) is drawn as its time average."""
+    from .core.devices.duty import is_duty_cycle
+
+    if is_duty_cycle(field):
+        field = field.average
     xs, ys = sample_grid(extent, n, centres)
     gx, gy = np.meshgrid(xs, ys)
     f = field(np.stack([gx, gy], -1), s)

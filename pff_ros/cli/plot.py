@@ -102,11 +102,15 @@ def _plot_run(args, out):
 
     if not args.strategy:
         raise ValueError("pff plot run needs --strategy FILE")
+    from ..core.devices.duty import is_duty_cycle
+
     strategy, starts, final, runs, fields, ws = run_strategy(args)
-    labels = [
-        (field_label(s.field), f if f is not None else s.field)
-        for s, f in zip(strategy.steps, fields or [None] * len(strategy.steps))
-    ]
+    labels = []
+    for s, f in zip(strategy.steps, fields or [None] * len(strategy.steps)):
+        if is_duty_cycle(f):  # frames played in turn: the panel shows their time average
+            labels.append((field_label(s.field) + " (duty cycle: average)", f.average))
+        else:
+            labels.append((field_label(s.field), f if f is not None else s.field))
     plot_run(
         strategy.part,
         labels,
