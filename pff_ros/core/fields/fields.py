@@ -932,5 +932,23 @@ def field_label(field):
     if t == "zoned":
         return "zones: " + " | ".join(field_label(f) for f in field.fields)
     if t == "sum":
-        return " + ".join(field_label(f) for f in field.terms)
+        unbalanced = _unbalanced_label(field.terms)
+        return unbalanced or " + ".join(field_label(f) for f in field.terms)
     return t.replace("_", " ")
+
+
+def _unbalanced_label(terms):
+    """The label of a squeeze plus a constant force across its line (an unbalanced
+    squeeze, :func:`unbalanced_squeeze`), or None for any other sum."""
+    if len(terms) != 2 or not isinstance(terms[0], Squeeze) or type(terms[1]) is not Constant:
+        return None
+    sq, push = terms
+    n = np.array([-math.sin(sq.angle), math.cos(sq.angle)])
+    across = float(push.force @ n)
+    along = float(n[0] * push.force[1] - n[1] * push.force[0])
+    if abs(along) > 1e-9 * max(abs(across), 1e-300) or not (
+            0 < abs(across) < sq.magnitude):
+        return None
+    c = -across / sq.magnitude
+    return (f"unbalanced squeeze at {math.degrees(sq.angle) % 180:.0f} deg "
+            f"({'left' if c > 0 else 'right'} side {(1 + abs(c)) / (1 - abs(c)):.3g}x)")
