@@ -24,6 +24,7 @@ MODULES = [
     "benchmarks.bench_distributed",
     "benchmarks.bench_pushing",
     "benchmarks.bench_push_plans",
+    "benchmarks.bench_unbalanced",
     "benchmarks.bench_durations",
     "benchmarks.bench_capacity",
 ]

@@ -152,3 +152,46 @@ def test_the_trapezoid_reaches_one_pose_on_the_pixel_m_chip_by_duty_cycles():
     assert r.verification.trials >= 200 and r.verification.success_rate == 1.0
     assert any("cycle m_chip_pixel's binary actuators" in n for n in s.metadata["notes"])
     assert s.total_duration <= 60.0
+
+
+def test_pff_plot_run_draws_a_duty_cycled_step_as_its_time_average(tmp_path):
+    """``pff plot run`` on a strategy whose step a binary array plays as a duty cycle (it
+    failed on the frames, which are no field): the panel shows their average."""
+    from pff_ros.core.run.strategy import Step, Strategy
+
+    dev = load_device("m_chip_pixel")
+    step = Step(unbalanced_squeeze(0.0, (0.0, 0.0), dev.force_per_area, 0.6), 0.5)
+    path, png = tmp_path / "s.json", tmp_path / "s.png"
+    path.write_text(json.dumps(Strategy(load_part("trapezoid"), [step], dev.name, "custom",
+                                        dev.dynamics, None, {}).to_json()))
+    proc = pff("plot", "run", "--strategy", str(path), "--starts", "2", "--output", str(png),
+               check=False)
+    assert proc.returncode == 0, proc.stderr
+    assert png.stat().st_size > 10_000
+
+
+def test_pff_animate_draws_a_duty_cycled_step_too(tmp_path):
+    from pff_ros.core.run.strategy import Step, Strategy
+
+    dev = load_device("m_chip_pixel")
+    step = Step(unbalanced_squeeze(0.0, (0.0, 0.0), dev.force_per_area, 0.6), 0.5)
+    path, gif = tmp_path / "s.json", tmp_path / "s.gif"
+    path.write_text(json.dumps(Strategy(load_part("trapezoid"), [step], dev.name, "custom",
+                                        dev.dynamics, None, {}).to_json()))
+    proc = pff("animate", str(path), "--starts", "2", "--frames", "4", "--output", str(gif))
+    assert proc.returncode == 0, proc.stderr
+    assert gif.stat().st_size > 10_000
+
+
+def test_an_unbalanced_squeeze_is_labelled_as_one_and_other_sums_as_sums():
+    from pff_ros.core.fields.fields import Constant, Squeeze, Sum, field_label
+
+    assert field_label(unbalanced_squeeze(0.0, (0, 0), 1.0, 0.6)) == \
+        "unbalanced squeeze at 0 deg (left side 4x)"
+    assert field_label(unbalanced_squeeze(math.pi / 2, (0, 0), 1.0, -1 / 3)) == \
+        "unbalanced squeeze at 90 deg (right side 2x)"
+    # a push along the line, or one stronger than the squeeze, is no unbalanced squeeze
+    assert field_label(Sum([Squeeze(0.0, (0, 0), 1.0), Constant((1.0, 0.0))])) == \
+        "squeeze at 0 deg + constant +x (push)"
+    assert "unbalanced" not in field_label(Sum([Squeeze(0.0, (0, 0), 1.0),
+                                                Constant((0.0, 2.0))]))
