@@ -28,6 +28,10 @@ from .push_plans import PUSH_CLEARANCE_FLOOR, Operator, _first, _Images, _right_
 
 #: Longest sequence searched.
 MAX_STEPS = 7
+#: Most sets of orientations a level of the search keeps (the smallest sets, then those of
+#: largest clearance): a part of many near-equal edges on the ideal device (84 steps to
+#: choose from) made 9.4 million set steps in 5 levels, 74 s, without a bound.
+MAX_LEVEL_SETS = 2000
 #: Line angles (deg) tried on a device that realises any field (every 15 deg, as the
 #: squeeze family's candidates), and the weaker side's shares there (fewer lines and
 #: shares where the device commands few, as a binary array does).
@@ -180,14 +184,44 @@ def _ends_plan(path, states):
             and _right_angle(path[-1].angle, path[-2].angle))
 
 
-def search_unbalanced(ops, period, min_clearance=0.0, max_steps=MAX_STEPS, floor=0.0):
+def _next_level(level, ops, images):
+    """Every sequence of ``level`` followed by every other step; per (set, what may follow)
+    the sequence of largest clearance."""
+    nxt = {}
+    for (state, _), (path, states, clears) in level.items():
+        last = path[-1]
+        for op in ops:
+            if op.angle == last.angle and op.imbalance == last.imbalance:
+                continue
+            new, c = images.step(op, state)
+            c -= last.ripple  # the last step left the part within its ripple
+            if new == state and not _ends_plan(path + (op,), states + (new,)):
+                continue
+            key = (new, _line_key(op))
+            old = nxt.get(key)
+            if old is None or min(old[2]) < min(min(clears), c):
+                nxt[key] = (path + (op,), states + (new,), clears + (c,))
+    return nxt
+
+
+def _smallest(level):
+    """The :data:`MAX_LEVEL_SETS` entries of ``level`` of fewest orientations, then of
+    largest clearance."""
+    keep = sorted(level, key=lambda k: (len(k[0]), -min(level[k][2])))[:MAX_LEVEL_SETS]
+    return {k: level[k] for k in keep}
+
+
+def search_unbalanced(ops, period, min_clearance=0.0, max_steps=MAX_STEPS, floor=0.0,
+                      bounded=None):
     """The shortest sequence of ``ops`` that leaves one orientation (modulo ``period``)
     and ends with two perpendicular lines, keeping ``min_clearance`` (rad) before every
     step after the first if one at most two steps longer does, else the shortest of
     largest clearance; sequences keeping less than ``floor`` do not count.
     ``(plan, reached)`` (a :class:`~pff_ros.core.planning.push_plans.PushPlan`), plan None
     when no sequence of up to ``max_steps`` does.  Breadth-first over the sets of
-    orientations, as :func:`~pff_ros.core.planning.push_plans.search_pushes`."""
+    orientations, as :func:`~pff_ros.core.planning.push_plans.search_pushes`, each level
+    cut to :data:`MAX_LEVEL_SETS` sets (``bounded``, a list, then gets the lengths at which
+    it was cut: the answer is then the best found, not proven shortest)."""
     ops = list(ops)
     images = _Images(ops, period)
     level = {}
@@ -206,21 +240,11 @@ def search_unbalanced(ops, period, min_clearance=0.0, max_steps=MAX_STEPS, floor
             break
         if any(f[1] >= min_clearance - 1e-12 for f in found) or length == max_steps:
             break
-        nxt = {}
-        for (state, _), (path, states, clears) in level.items():
-            last = path[-1]
-            for op in ops:
-                if op.angle == last.angle and op.imbalance == last.imbalance:
-                    continue
-                new, c = images.step(op, state)
-                c -= last.ripple  # the last step left the part within its ripple
-                if new == state and not _ends_plan(path + (op,), states + (new,)):
-                    continue
-                key = (new, _line_key(op))
-                old = nxt.get(key)
-                if old is None or min(old[2]) < min(min(clears), c):
-                    nxt[key] = (path + (op,), states + (new,), clears + (c,))
-        level = nxt
+        level = _next_level(level, ops, images)
+        if len(level) > MAX_LEVEL_SETS:
+            level = _smallest(level)
+            if bounded is not None:
+                bounded.append(length + 1)
     if not found:
         return None, False
     good = [f for f in found if f[1] >= min_clearance - 1e-12]
@@ -243,14 +267,18 @@ def unbalanced_family(part: Part, ctx: DeviceContext, opts=PlanOptions()):
     ops = family_operators(part, ctx)
     period = 2.0 * math.pi / k
     want = opts.min_clearance or 0.0
-    plan_, reached = search_unbalanced(ops, period, want, floor=PUSH_CLEARANCE_FLOOR)
+    bounded = []
+    plan_, reached = search_unbalanced(ops, period, want, floor=PUSH_CLEARANCE_FLOOR,
+                                       bounded=bounded)
+    cut = (f" (the search kept the {MAX_LEVEL_SETS} smallest sets of orientations at each "
+           "length: there may be a longer plan it did not see)") if bounded else ""
     if plan_ is None:
         thin, _ = search_unbalanced(ops, period)
         raise PlanningError(
             f"unbalanced: no sequence of up to {MAX_STEPS} squeezes and unbalanced squeezes "
             "leaves one orientation" + ("" if thin is None else (
                 f" keeping {math.degrees(PUSH_CLEARANCE_FLOOR):g} deg of clearance (the best "
-                f"keeps {math.degrees(thin.clearance):.3g} deg)")))
+                f"keeps {math.degrees(thin.clearance):.3g} deg)")) + cut)
     if not reached and opts.clearance_required:
         raise PlanningError(
             f"unbalanced: no plan within two extra steps keeps a clearance of "
@@ -278,6 +306,8 @@ def unbalanced_family(part: Part, ctx: DeviceContext, opts=PlanOptions()):
     if not reached:
         notes.append(f"cannot keep the requested clearance {math.degrees(want):.3g} deg "
                      f"within two extra steps; the best is {clear_deg:.3g} deg")
+    if bounded:
+        notes.append("search bounded" + cut)
     strategy = size_strategy(part, fields, "unbalanced", ctx, opts, notes, first_extra=extra)
     strategy.metadata["clearance"] = plan_.clearance_json()
     return strategy
