@@ -883,7 +883,7 @@ def unbalanced_squeeze(angle, through=(0.0, 0.0), magnitude=1.0, imbalance=0.5) 
     (the side its left normal ``n`` points to), ``(1 - c) m'`` on the right, both towards
     the line, with ``m' = magnitude / (1 + |c|)`` so the stronger side pushes with
     ``magnitude``.  It is the squeeze of ``m'`` plus the constant force ``-c m' n``
-    (Böhringer's unbalanced squeeze): a binary array plays the weaker side as a duty
+    (the unbalanced squeeze): a binary array plays the weaker side as a duty
     cycle of ``(1 - |c|) / (1 + |c|)``.  Its squeeze function has period 2 pi
     (:func:`~pff_ros.core.analysis.equilibria.unbalanced_squeeze_function`).
 
