@@ -312,24 +312,46 @@ def _into_corner(level, pushes, images):
     return out
 
 
-def _next_level(level, ops, images):
-    """One breadth-first step: every sequence of ``level`` followed by every step that may
-    follow its last and changes its set (a squeeze that moves nothing leaves the same set
-    and no new wall); per (set, last step) the sequence of largest clearance."""
+def _push_idle(path, states, op, new):
+    """A squeeze that moves nothing: the same set, and no new wall."""
+    return new == states[-1] and op.kind != "push"
+
+
+def next_level(level, ops, images, key=lambda op: id(op), idle=_push_idle):
+    """One breadth-first step of a search over sets of orientations: every sequence of
+    ``level`` followed by every step that may follow its last (:func:`may_follow`, not
+    itself) unless ``idle(path, states, op, new)`` says the step does nothing for it;
+    per (set, ``key(step)``: what of the step decides what may come after) the sequence of
+    largest clearance.  A step after a duty-cycled one counts its clearance less that
+    one's ripple."""
     nxt = {}
     for (state, _), (path, states, clears) in level.items():
+        last = path[-1]
         for op in ops:
-            if op is path[-1] or not may_follow(path[-1], op):
+            if op is last or not may_follow(last, op):
                 continue
             new, c = images.step(op, state)
-            c -= path[-1].ripple  # the last step left the part within its ripple
-            if new == state and op.kind != "push":
-                continue  # a squeeze that moves nothing: the same set, no new wall
-            key = (new, id(op))
-            old = nxt.get(key)
+            c -= last.ripple  # the last step left the part within its ripple
+            if idle(path, states, op, new):
+                continue
+            k = (new, key(op))
+            old = nxt.get(k)
             if old is None or min(old[2]) < min(min(clears), c):
-                nxt[key] = (path + (op,), states + (new,), clears + (c,))
+                nxt[k] = (path + (op,), states + (new,), clears + (c,))
     return nxt
+
+
+def pick_plan(found, min_clearance):
+    """Of ``found`` ``(length, clearance, plan)``: the shortest keeping ``min_clearance``
+    (the largest clearance among those), else the shortest of largest clearance;
+    ``(plan, reached)``, plan None when nothing was found."""
+    if not found:
+        return None, False
+    good = [f for f in found if f[1] >= min_clearance - 1e-12]
+    if good:
+        return min(good, key=lambda f: (f[0], -f[1]))[2], True
+    n0 = min(f[0] for f in found)
+    return max((f for f in found if f[0] == n0), key=lambda f: f[1])[2], False
 
 
 def search_pushes(ops, period, min_clearance=0.0, max_steps=MAX_PUSHES, floor=0.0):
@@ -361,15 +383,8 @@ def search_pushes(ops, period, min_clearance=0.0, max_steps=MAX_PUSHES, floor=0.
             break
         if any(f[1] >= min_clearance - 1e-12 for f in found):
             break  # longer plans cannot beat one this short that keeps the clearance
-        level = _next_level(level, ops, images)
-    if not found:
-        return None, False
-    good = [f for f in found if f[1] >= min_clearance - 1e-12]
-    if good:
-        best = min(good, key=lambda f: (f[0], -f[1]))
-        return best[2], True
-    n0 = min(f[0] for f in found)
-    return max((f for f in found if f[0] == n0), key=lambda f: f[1])[2], False
+        level = next_level(level, ops, images)
+    return pick_plan(found, min_clearance)
 
 
 def centrally_symmetric_hull(pf: PushFunction, tol=1e-6):

@@ -24,7 +24,15 @@ from ..analysis.equilibria import squeeze_analysis
 from ..geometry.part import Part
 from .durations import near_unstable_starts, size_strategy
 from .plan_context import DeviceContext, PlanningError, PlanOptions
-from .push_plans import PUSH_CLEARANCE_FLOOR, Operator, _first, _Images, _right_angle
+from .push_plans import (
+    PUSH_CLEARANCE_FLOOR,
+    Operator,
+    _first,
+    _Images,
+    _right_angle,
+    next_level,
+    pick_plan,
+)
 
 #: Longest sequence searched.
 MAX_STEPS = 7
@@ -184,24 +192,9 @@ def _ends_plan(path, states):
             and _right_angle(path[-1].angle, path[-2].angle))
 
 
-def _next_level(level, ops, images):
-    """Every sequence of ``level`` followed by every other step; per (set, what may follow)
-    the sequence of largest clearance."""
-    nxt = {}
-    for (state, _), (path, states, clears) in level.items():
-        last = path[-1]
-        for op in ops:
-            if op.angle == last.angle and op.imbalance == last.imbalance:
-                continue
-            new, c = images.step(op, state)
-            c -= last.ripple  # the last step left the part within its ripple
-            if new == state and not _ends_plan(path + (op,), states + (new,)):
-                continue
-            key = (new, _line_key(op))
-            old = nxt.get(key)
-            if old is None or min(old[2]) < min(min(clears), c):
-                nxt[key] = (path + (op,), states + (new,), clears + (c,))
-    return nxt
+def _idle(path, states, op, new):
+    """A step that moves nothing, unless it ends the plan (its line the perpendicular)."""
+    return new == states[-1] and not _ends_plan(path + (op,), states + (new,))
 
 
 def _smallest(level):
@@ -240,18 +233,12 @@ def search_unbalanced(ops, period, min_clearance=0.0, max_steps=MAX_STEPS, floor
             break
         if any(f[1] >= min_clearance - 1e-12 for f in found) or length == max_steps:
             break
-        level = _next_level(level, ops, images)
+        level = next_level(level, ops, images, key=_line_key, idle=_idle)
         if len(level) > MAX_LEVEL_SETS:
             level = _smallest(level)
             if bounded is not None:
                 bounded.append(length + 1)
-    if not found:
-        return None, False
-    good = [f for f in found if f[1] >= min_clearance - 1e-12]
-    if good:
-        return min(good, key=lambda f: (f[0], -f[1]))[2], True
-    n0 = min(f[0] for f in found)
-    return max((f for f in found if f[0] == n0), key=lambda f: f[1])[2], False
+    return pick_plan(found, min_clearance)
 
 
 def unbalanced_family(part: Part, ctx: DeviceContext, opts=PlanOptions()):
