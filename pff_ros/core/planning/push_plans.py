@@ -312,18 +312,13 @@ def _into_corner(level, pushes, images):
     return out
 
 
-def _push_idle(path, states, op, new):
-    """A squeeze that moves nothing: the same set, and no new wall."""
-    return new == states[-1] and op.kind != "push"
-
-
-def next_level(level, ops, images, key=lambda op: id(op), idle=_push_idle):
+def next_level(level, ops, images, key=lambda op: id(op)):
     """One breadth-first step of a search over sets of orientations: every sequence of
     ``level`` followed by every step that may follow its last (:func:`may_follow`, not
-    itself) unless ``idle(path, states, op, new)`` says the step does nothing for it;
-    per (set, ``key(step)``: what of the step decides what may come after) the sequence of
-    largest clearance.  A step after a duty-cycled one counts its clearance less that
-    one's ripple."""
+    itself); per (set, ``key(step)``: what of the step decides what may come after) the
+    sequence of largest clearance.  A step that leaves the set as it was still counts:
+    it moves the part (off a wall, onto another line).  A step after a duty-cycled one
+    counts its clearance less that one's ripple."""
     nxt = {}
     for (state, _), (path, states, clears) in level.items():
         last = path[-1]
@@ -332,8 +327,6 @@ def next_level(level, ops, images, key=lambda op: id(op), idle=_push_idle):
                 continue
             new, c = images.step(op, state)
             c -= last.ripple  # the last step left the part within its ripple
-            if idle(path, states, op, new):
-                continue
             k = (new, key(op))
             old = nxt.get(k)
             if old is None or min(old[2]) < min(min(clears), c):

@@ -8,15 +8,16 @@ any device that controls magnitude (the ideal device; binary arrays by duty cycl
 Goldberg's planner applies to these monotone step maps as to the paper's squeeze
 functions (§3.3): a breadth-first search over the sets of orientations finds the shortest
 sequence of squeezes and unbalanced squeezes that leaves one orientation, keeping the
-requested clearance before every step (less a duty cycle's ripple after a duty-cycled
-step).  The last two steps squeeze onto perpendicular lines, so the position is unique
-too: each fixes the centroid's distance from its line, and the second moves the part
-along the first line only.
+requested clearance before every step (less the step's measured transient band, and a
+duty cycle's ripple after a duty-cycled step).  The last two steps squeeze onto
+perpendicular lines, so the position is unique too: each fixes the centroid's distance
+from its line, and the second moves the part along the first line only.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 
@@ -52,10 +53,10 @@ IDEAL_SHARES = (0.25, 0.5, 0.75)
 UNBALANCED_SHARES = tuple(j / 8 for j in range(1, 8))
 
 
-def unbalanced_operators(part: Part, ctx: DeviceContext, pf, angles, shares=None):
+def unbalanced_operators(part: Part, ctx: DeviceContext, angles, shares=None):
     """Unbalanced squeezes onto the lines at ``angles`` (rad), the weaker side pushing with
     each of ``shares`` (default :data:`UNBALANCED_SHARES`) of the stronger's push, either
-    side the stronger (``pf``: the part's push function, or None): steps whose squeeze
+    side the stronger: steps whose squeeze
     functions have period 2 pi, so that sequences of them tell orientations a half turn
     apart.  Each knows its ripple (:func:`duty_ripple`) and its transient band
     (:func:`transient_band`).  None of them when the device cannot play the field (a
@@ -65,7 +66,7 @@ def unbalanced_operators(part: Part, ctx: DeviceContext, pf, angles, shares=None
     if not angles:
         return []
     try:  # one share on one line stands for all: the same duty cycles
-        ctx.realise([Operator("squeeze", angles[0], pf, imbalance=1.0 / 3.0)
+        ctx.realise([Operator("squeeze", angles[0], None, imbalance=1.0 / 3.0)
                      .field(ctx.magnitude, ctx.centre)])
     except PlanningError:
         return []
@@ -79,11 +80,10 @@ def unbalanced_operators(part: Part, ctx: DeviceContext, pf, angles, shares=None
                 continue
             if band is None:  # -c on a line is c on the line turned by a half turn
                 band = transient_band(
-                    part, Operator("squeeze", 0.0, pf, f, imbalance=imbalance), ctx.dynamics)
+                    part, Operator("squeeze", 0.0, None, f, imbalance=imbalance), ctx.dynamics)
             for a in angles:
-                op = Operator("squeeze", a, pf, f, imbalance=imbalance, band=band)
-                ops.append(Operator("squeeze", a, pf, f, imbalance=imbalance, band=band,
-                                    ripple=duty_ripple(part, op, ctx)))
+                op = Operator("squeeze", a, None, f, imbalance=imbalance, band=band)
+                ops.append(replace(op, ripple=duty_ripple(part, op, ctx)))
     return ops
 
 
@@ -171,7 +171,7 @@ def family_operators(part: Part, ctx: DeviceContext):
         band = transient_band(part, Operator("squeeze", 0.0, None, analysis.function),
                               ctx.dynamics)
         ops = [Operator("squeeze", a, None, analysis.function, band=band) for a in lines]
-    more = unbalanced_operators(part, ctx, None, lines, shares)
+    more = unbalanced_operators(part, ctx, lines, shares)
     if not more:
         raise PlanningError(
             f"unbalanced: {ctx.name} cannot make one side of a squeeze push harder than the "
@@ -190,11 +190,6 @@ def _ends_plan(path, states):
     the first of them (its offset from its line, which the second keeps, is then one)."""
     return (len(path) >= 2 and len(states[-2]) == 1
             and _right_angle(path[-1].angle, path[-2].angle))
-
-
-def _idle(path, states, op, new):
-    """A step that moves nothing, unless it ends the plan (its line the perpendicular)."""
-    return new == states[-1] and not _ends_plan(path + (op,), states + (new,))
 
 
 def _smallest(level):
@@ -233,7 +228,7 @@ def search_unbalanced(ops, period, min_clearance=0.0, max_steps=MAX_STEPS, floor
             break
         if any(f[1] >= min_clearance - 1e-12 for f in found) or length == max_steps:
             break
-        level = next_level(level, ops, images, key=_line_key, idle=_idle)
+        level = next_level(level, ops, images, key=_line_key)
         if len(level) > MAX_LEVEL_SETS:
             level = _smallest(level)
             if bounded is not None:
