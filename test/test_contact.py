@@ -12,13 +12,21 @@ from pff_ros.core.fields.fields import Constant, Radial, Squeeze
 from pff_ros.core.geometry.library import load_part
 from pff_ros.core.geometry.part import Part
 from pff_ros.core.physics.contact import (
+    FRICTION,
+    TICK_TAUS,
     ContactWorld,
     convex_pieces,
     max_overlap_fraction,
     random_drop,
     touching_pairs,
 )
-from pff_ros.core.physics.dynamics import Dynamics, SettleRule, Stepper, simulate
+from pff_ros.core.physics.dynamics import (
+    Dynamics,
+    SettleRule,
+    Stepper,
+    characteristic_time,
+    simulate,
+)
 from pff_ros.core.run.engine import run_world
 
 WS = load_device("microcilia").workspace
@@ -137,3 +145,60 @@ def test_one_tick_rule_for_every_contact_run():
     assert tick_count(1.0, 0.1) == 50 and tick_count(1.01, 0.1) == 51
     assert tick_count(1e-9, 0.1) == 1 and tick_count(5.0, math.inf) == 1
     assert tick_count(1.0, 0.1, taus=0.1) == 100
+
+
+def _sliding_speed(field, friction=None, fences=(), boundary="wall"):
+    """Steady speed (m/s) along the bottom of microcilia of a 1 mm chip resting on it
+    (or on a fence along it) under ``field``."""
+    chip = load_part("chip_1x1mm")
+    dyn = load_device("microcilia").dynamics
+    kw = {} if friction is None else {"friction": friction}
+    tau = characteristic_time(field, chip, dyn)
+    world = ContactWorld([chip], [[-6e-3, WS.ymin + 0.6e-3, 0.0]], WS, boundary, dyn,
+                         fences=fences, **kw)
+    for _ in range(30):
+        world.advance(field, TICK_TAUS * tau)
+    x0, t0 = world.centroids()[0, 0], world.time
+    for _ in range(20):
+        world.advance(field, TICK_TAUS * tau)
+    return (world.centroids()[0, 0] - x0) / (world.time - t0)
+
+
+#: What the contact engine still gets wrong (kept as a failing check until it is fixed).
+CREEP = ("known fault: the engine imposes the free velocity once per tick and Chipmunk "
+         "moves bodies before it solves, so every tick's first sub-step carries a part "
+         "along a wall unconstrained: it creeps by about 1/n of its free tangential "
+         "motion whatever the friction (measured: 0.9 % of the free speed pressed almost "
+         "straight into the rim; 8 % at mu = 1 and 45 deg, where it should stick)")
+
+
+@pytest.mark.xfail(strict=True, reason=CREEP)
+@pytest.mark.parametrize("friction", [None, 0.5])
+def test_a_part_pushed_slantwise_into_the_rim_slides_as_coulomb_friction_says(friction):
+    """Coulomb's law in the first-order model: pushed into the rim at an angle ``a`` from
+    its normal, a part slides at its free speed times ``sin a - mu cos a`` when that is
+    positive and sticks otherwise, with ``mu`` the world's friction (the default, and
+    0.5).  Chipmunk multiplies its two shapes' coefficients; a world that handed each
+    the coefficient itself would slide at ``mu ** 2``."""
+    mu = FRICTION if friction is None else friction
+    free = _sliding_speed(Constant((1.0, 0.0)), boundary="open")
+    for deg in (10, 20, 30, 45, 60):
+        a = math.radians(deg)
+        got = _sliding_speed(Constant((math.sin(a), -math.cos(a))), friction)
+        want = free * max(0.0, math.sin(a) - mu * math.cos(a))
+        assert got == pytest.approx(want, rel=0.01, abs=1e-3 * free), (deg, got, want)
+
+
+def test_a_fence_is_frictionless():
+    """Along a fence (a smooth rail) a part slides at its free tangential speed."""
+    fence = [((WS.xmin, WS.ymin + 0.05e-3), (WS.xmax, WS.ymin + 0.05e-3))]
+    free = _sliding_speed(Constant((1.0, 0.0)), boundary="open")
+    a = math.radians(30)
+    got = _sliding_speed(Constant((math.sin(a), -math.cos(a))), fences=fence)
+    assert got == pytest.approx(free * math.sin(a), rel=0.01)
+
+
+def test_a_bad_friction_coefficient_is_refused_by_name():
+    for bad in (-0.1, float("nan"), float("inf")):
+        with pytest.raises(ValueError, match="friction must be"):
+            ContactWorld([load_part("square")], [[0.0, 0.0, 0.0]], WS, friction=bad)

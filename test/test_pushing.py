@@ -140,3 +140,46 @@ def test_pushes_against_the_rim_end_where_the_push_function_says(name):
                 name, math.degrees(push), math.degrees(theta0), math.degrees(want))
             checked += 1
     assert checked >= 8
+
+
+#: A hexagon of about 3 mm, each vertex moved off the regular one (issue 24's
+#: "perturbed hexagon"): six hull edges, each a stable rest against a wall.
+PERTURBED_HEXAGON = [(1.581e-3, 0.0), (0.7603e-3, 1.3169e-3), (-0.7151e-3, 1.2386e-3),
+                     (-1.4888e-3, 0.0), (-0.7398e-3, -1.2814e-3), (0.7432e-3, -1.2872e-3)]
+
+
+@pytest.mark.parametrize("travel", [
+    0.02,
+    pytest.param(0.005, marks=pytest.mark.xfail(strict=True, reason=(
+        "known fault: the engine imposes the free velocity once per tick, and the "
+        "velocities the solver leaves carry over the tick's later sub-steps; with sub-steps "
+        "four times finer the part rocks a tick at a time 1.1 deg either side of flat "
+        "and walks along the rim (imposing it at every sub-step settles it)"))),
+])
+def test_a_part_pushed_flat_against_a_wall_comes_to_rest_there_at_any_sub_step(
+        travel, monkeypatch):
+    """A part pushed into the rim settles flat on the hull edge the push function names
+    and stays at rest, with the default sub-step and with one four times finer: a
+    first-order contact model must converge as its sub-steps shrink."""
+    from pff_ros.core.physics import contact
+    from pff_ros.core.run.engine import run_independent
+
+    monkeypatch.setattr(contact, "MAX_SUBSTEP_TRAVEL", travel)
+    dev = load_device("microcilia")
+    part = Part([PERTURBED_HEXAGON], name="hexagon_perturbed")
+    pf = push_function(part)
+    push = 1.5 * math.pi
+    field = Constant((0.0, -1.0))
+    thetas = np.radians(np.arange(0.0, 360.0, 30.0) + 7.0)
+    # starts clear of a basin boundary, just above the bottom wall
+    thetas = thetas[gap(push - thetas[:, None], pf.unstable[None, :]).min(axis=1)
+                    > math.radians(5)]
+    lift = dev.workspace.ymin + 1.1 * part.mass.radius
+    starts = part.pose_from_centroid(np.column_stack([np.zeros_like(thetas),
+                                                      np.full_like(thetas, lift)]), thetas)
+    res = run_independent(part, starts, [field], [None], dev.workspace, "wall",
+                          dev.dynamics, cap=20.0)[0]
+    assert res.settled.all(), np.degrees(thetas[~res.settled])
+    want = pf.final_theta(thetas, push)
+    assert gap(res.final[:, 2], want).max() < math.radians(0.05), np.degrees(
+        gap(res.final[:, 2], want))

@@ -54,7 +54,11 @@ def tick_count(duration, tau, taus=TICK_TAUS):
 
 #: Fraction of a penetration left after one sub-step (pymunk's collision bias, per step).
 BIAS_REMAINING = 0.1
-#: Coulomb friction of a fence (a smooth rail) against parts.
+#: Coulomb friction coefficient of a contact between two parts or a part and the rim.
+#: Chipmunk multiplies the coefficients of the two shapes in contact, so each part and
+#: the rim carry its square root (0.3).
+FRICTION = 0.09
+#: Friction of a fence's surface: 0, a smooth rail (its contacts are frictionless).
 FENCE_FRICTION = 0.0
 #: Half-thickness of the rim and of fences, in part radii.
 WALL_RADIUS = 0.05
@@ -185,7 +189,9 @@ class ContactWorld:
         lost (and no longer simulated).
     dynamics : Dynamics
     friction : float
-        Coulomb friction between parts (and with the rim).
+        Coulomb friction coefficient of a contact between two parts or a part and the
+        rim (default ``FRICTION``): a part pushed into the rim at an angle ``a`` from
+        its normal slides only if ``tan a > friction``.  Fences are frictionless.
     open_sides : iterable of str, optional
         With ``wall``, sides without a wall (``"left"``, ``"right"``, ``"bottom"``,
         ``"top"``): a feeder's inlet and outlet.
@@ -211,7 +217,7 @@ class ContactWorld:
         workspace: Workspace,
         boundary="wall",
         dynamics=Dynamics(),
-        friction=0.3,
+        friction=FRICTION,
         open_sides=(),
         overlap_tol=0.01,
         length=None,
@@ -228,6 +234,10 @@ class ContactWorld:
         self.parts = list(parts)
         self.workspace, self.boundary, self.dynamics = workspace, boundary, dynamics
         self.friction = float(friction)
+        if not (math.isfinite(self.friction) and self.friction >= 0):
+            raise ValueError(f"friction must be a finite coefficient >= 0, got {friction!r}")
+        # Chipmunk's contact coefficient is the product of its two shapes'
+        self._surface = math.sqrt(self.friction)
         if length is None:
             length = min(p.mass.radius for p in self.parts) if self.parts else None
         if length is None or not length > 0:
@@ -295,7 +305,7 @@ class ContactWorld:
             seg = pymunk.Segment(
                 self.space.static_body, (a[0] + ox, a[1] + oy), (b[0] + ox, b[1] + oy), r
             )
-            seg.friction = self.friction if i < rim else FENCE_FRICTION
+            seg.friction = self._surface if i < rim else FENCE_FRICTION
             self.space.add(seg)
 
     def _hull_suffices(self):
@@ -348,7 +358,7 @@ class ContactWorld:
         shapes = []
         for verts in self._body_pieces(part):
             shape = pymunk.Poly(body, [tuple(v) for v in verts], radius=SKIN)
-            shape.friction = self.friction
+            shape.friction = self._surface
             shape.elasticity = 0.0
             shapes.append(shape)
         self.space.add(body, *shapes)
