@@ -114,9 +114,11 @@ def test_a_catalogue_through_a_real_dask_scheduler_and_worker(tmp_path):
         (folder / "tri.json").write_text('{"polygons": [[[0, 0], [0.003, 0], [0, 0.002]]]}')
         (folder / "sq.yaml").write_text("vertices: [[0, 0], [0.002, 0], [0.002, 0.002], "
                                         "[0, 0.002]]\n")
+        # the squeeze family: what travels is the point here, and auto's push plans of
+        # the triangle cost 30 s (auto on workers: the two-worker catalogue test)
         run = subprocess.run(
             [sys.executable, "-m", "pff_ros.cli", "catalogue", str(folder), "--scheduler",
-             address, "--output", str(out), "--trials", "20", "--json"],
+             address, "--output", str(out), "--trials", "20", "--family", "squeeze", "--json"],
             capture_output=True, text=True, env=env, timeout=600)
         assert run.returncode == 0, run.stderr
         assert json.loads(run.stdout) == {"parts": 2, "planned": 2, "refused": 0,
