@@ -4,10 +4,17 @@ non-penetration between parts and against the device's rim, by Chipmunk2D (pymun
 Each tick the one integrator (:class:`~pff_ros.core.physics.dynamics.Stepper`, implicit, so stiff
 squeeze lines do not chatter) moves every part as if it were alone; the displacement
 over the tick becomes the body's velocity, and pymunk's contact solver changes only what
-contacts forbid.  Bodies carry no momentum between sub-steps (velocities are imposed
-afresh), and a body's mass is ``A / mt`` and its moment ``J / mr``: a contact impulse
-then moves parts as a force moves them in the viscous model.  With no contact the
-result is the single-part integrator's, to rounding.
+contacts forbid.  Bodies carry no momentum between ticks (each tick imposes its free
+velocity afresh), and a body's mass is ``A / mt`` and its moment ``J / mr``: a contact
+impulse then moves parts as a force moves them in the viscous model.  With no contact
+the result is the single-part integrator's, to rounding.
+
+Known fault (pinned by two strict ``xfail`` tests): the velocity is imposed once per
+tick, and Chipmunk moves bodies before it solves, so a tick's first sub-step carries a
+part along a wall unconstrained (it creeps by about 1/n of its free tangential motion,
+whatever the friction), and the velocities the solver leaves carry over the tick's
+later sub-steps (with sub-steps four times finer than the default, a part flat against
+a wall rocks instead of settling).
 
 Length unit inside pymunk: the smallest part radius (so the solver's slop and bias are
 relative to the parts); time unit: seconds.
