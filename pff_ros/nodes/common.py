@@ -135,6 +135,8 @@ class Diagnostics:
         self._unpublished = False
 
     def report(self, level, message, **values):
+        if self._unpublished:  # a throttled rejection goes out before what replaces it
+            self.publish()
         self.level, self.message = level, message
         self.values.update({k: str(v) for k, v in values.items()})
         self.publish()
