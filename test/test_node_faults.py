@@ -267,6 +267,35 @@ def test_watchdog_runs_on_the_wall_clock_under_sim_time_without_clock(rig):
         nodes.close()
 
 
+def test_the_last_rejection_of_a_burst_is_reported_when_the_watchdog_trips_next(rig):
+    """A good command, then two bad ones within the throttling second, then silence: the
+    first rejection is reported at once, the second waits for the next status, and the
+    watchdog's trip half a second after the good command is that status.  Both
+    rejections must reach /diagnostics, and the watchdog after them (its report
+    overwrote the second unpublished)."""
+    array = ArraySimNode(context=rig.context, parameter_overrides=[
+        Parameter("watchdog_timeout", value=0.5)])
+    nodes = InProcess(rig, array)
+    try:
+        p = rig.probe
+        pub = p.publisher(Float32MultiArray, "array/command")
+        (labels, sizes), n = GOOD
+        assert _wait(lambda: pub.get_subscription_count() > 0, 20.0)
+        assert p.wait_diag("pff_array", "", 10.0)
+        since = time.monotonic()
+        pub.publish(_command(labels, sizes, [1.0, 0, 0, 0] * (n // 4)))
+        assert _wait(lambda: array.field is not None, 10.0)
+        pub.publish(_command(["row", "direction"], [16, 4], [0.0] * 64))
+        pub.publish(_command(labels, sizes, [float("nan")] * n))
+        assert _wait(lambda: array.diag.rejections >= 2, 10.0)
+        assert p.wait_diag("pff_array", "watchdog: no command for 0.5 s", 10.0, since)
+        assert p.wait_diag("pff_array", "do not match the device's", 10.0, since)
+        assert p.wait_diag("pff_array", "NaN", 10.0, since), [
+            d for d in p.diags if d[0] >= since]
+    finally:
+        nodes.close()
+
+
 def test_time_scales_that_would_simulate_wrongly_are_refused(rig):
     array = ArraySimNode(context=rig.context)
     try:
