@@ -251,18 +251,31 @@ def _command(labels, sizes, data):
 GOOD = ([["row", "col", "direction"], [16, 16, 4]], 1024)
 
 
-def test_watchdog_runs_on_the_wall_clock_under_sim_time_without_clock(rig):
+def _array_and_command_publisher(rig, **params):
+    """An array node of this process with ``params``, and the probe's ``array/command``
+    publisher once the node has subscribed: ``(array, nodes, pub)``."""
     array = ArraySimNode(context=rig.context, parameter_overrides=[
-        Parameter("use_sim_time", value=True), Parameter("watchdog_timeout", value=0.5)])
+        Parameter(name, value=value) for name, value in params.items()])
     nodes = InProcess(rig, array)
+    pub = rig.probe.publisher(Float32MultiArray, "array/command")
+    if not _wait(lambda: pub.get_subscription_count() > 0, 20.0):
+        nodes.close()
+        raise AssertionError("the array node did not subscribe to array/command")
+    return array, nodes, pub
+
+
+def _push_command():
+    """A good command: every pixel's first actuator on."""
+    (labels, sizes), n = GOOD
+    return _command(labels, sizes, [1.0, 0, 0, 0] * (n // 4))
+
+
+def test_watchdog_runs_on_the_wall_clock_under_sim_time_without_clock(rig):
+    _, nodes, pub = _array_and_command_publisher(rig, use_sim_time=True, watchdog_timeout=0.5)
     try:
-        p = rig.probe
-        pub = p.publisher(Float32MultiArray, "array/command")
-        (labels, sizes), n = GOOD
-        assert _wait(lambda: pub.get_subscription_count() > 0, 20.0)
         since = time.monotonic()
-        pub.publish(_command(labels, sizes, [1.0, 0, 0, 0] * (n // 4)))
-        assert p.wait_diag("pff_array", "watchdog: no command for 0.5 s", 10.0, since)
+        pub.publish(_push_command())
+        assert rig.probe.wait_diag("pff_array", "watchdog: no command for 0.5 s", 10.0, since)
     finally:
         nodes.close()
 
@@ -273,17 +286,13 @@ def test_the_last_rejection_of_a_burst_is_reported_when_the_watchdog_trips_next(
     watchdog's trip half a second after the good command is that status.  Both
     rejections must reach /diagnostics, and the watchdog after them (its report
     overwrote the second unpublished)."""
-    array = ArraySimNode(context=rig.context, parameter_overrides=[
-        Parameter("watchdog_timeout", value=0.5)])
-    nodes = InProcess(rig, array)
+    array, nodes, pub = _array_and_command_publisher(rig, watchdog_timeout=0.5)
     try:
         p = rig.probe
-        pub = p.publisher(Float32MultiArray, "array/command")
         (labels, sizes), n = GOOD
-        assert _wait(lambda: pub.get_subscription_count() > 0, 20.0)
         assert p.wait_diag("pff_array", "", 10.0)
         since = time.monotonic()
-        pub.publish(_command(labels, sizes, [1.0, 0, 0, 0] * (n // 4)))
+        pub.publish(_push_command())
         assert _wait(lambda: array.field is not None, 10.0)
         pub.publish(_command(["row", "direction"], [16, 4], [0.0] * 64))
         pub.publish(_command(labels, sizes, [float("nan")] * n))
