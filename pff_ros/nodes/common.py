@@ -176,10 +176,8 @@ class Diagnostics:
     def recovered(self, what, message=None):
         """Good input of the kind last rejected: clear the error it left."""
         if self.level == ERROR and self._rejected_what == what:
-            if self._unpublished:
-                self.publish()  # the last rejection is not lost
             self._rejected_what = None
-            self.report(OK, message or f"{what}: valid input again")
+            self.report(OK, message or f"{what}: valid input again")  # after the last rejection
 
     def internal_error(self, what, exc):
         """An unexpected exception while handling ``what``: reported, never fatal."""
